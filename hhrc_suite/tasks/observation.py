@@ -1,0 +1,73 @@
+"""The fixed-size observation of block and sub-goal state, shared by every body.
+
+Layout (float32, `OBS_DIM` = 69), padded to `MAX_SUBGOALS` sub-goal slots in the
+order the spec lists them (never in h2's order, which stays hidden):
+
+    [0:8)     blocks of each color on the robot's side / MAX_BLOCKS_PER_COLOR
+    [8:56)    per sub-goal slot (12 each): present, done, progress (placed/size),
+              open count / 8, and for each color the open count of needs that
+              accept it / 8
+    [56:64)   color handed over at the last step, one-hot (zeros before the first)
+    [64:67)   what happened to it: placed, refused, dropped (one-hot)
+    [67]      t / horizon
+    [68]      steps since the current sub-goal started / horizon
+
+h1's profile and the order of the sub-goals not yet begun are not in it: what
+h2 works on shows only once a block lands on it (its progress rises).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hhrc_suite.tasks.spec import COLOR_INDEX, MAX_BLOCKS_PER_COLOR, MAX_COLORS, MAX_SUBGOALS
+
+SLOT_FEATURES = 4 + MAX_COLORS
+POOL = slice(0, MAX_COLORS)
+SLOTS = slice(MAX_COLORS, MAX_COLORS + MAX_SUBGOALS * SLOT_FEATURES)
+LAST_COLOR = slice(SLOTS.stop, SLOTS.stop + MAX_COLORS)
+LAST_OUTCOME = slice(LAST_COLOR.stop, LAST_COLOR.stop + 3)
+TIME = LAST_OUTCOME.stop
+ELAPSED = TIME + 1
+OBS_DIM = ELAPSED + 1
+COUNT_SCALE = float(MAX_BLOCKS_PER_COLOR)
+
+
+def need_color_matrix(spec) -> np.ndarray:
+    """(MAX_SUBGOALS, MAX_NEEDS, MAX_COLORS) 0/1: which colors each need accepts."""
+    from hhrc_suite.tasks.spec import MAX_NEEDS_PER_SUBGOAL
+
+    out = np.zeros((MAX_SUBGOALS, MAX_NEEDS_PER_SUBGOAL, MAX_COLORS), dtype=np.float32)
+    for s, sg in enumerate(spec.subgoals):
+        for k, nd in enumerate(sg.needs):
+            for c in nd.colors:
+                out[s, k, COLOR_INDEX[c]] = 1.0
+    return out
+
+
+def encode(game, need_colors: np.ndarray | None = None) -> np.ndarray:
+    """Observation of a `Game` (see module docstring)."""
+    spec = game.spec
+    if need_colors is None:
+        need_colors = need_color_matrix(spec)
+    obs = np.zeros(OBS_DIM, dtype=np.float32)
+    obs[POOL] = np.asarray(game.pool, dtype=np.float32) / COUNT_SCALE
+    for s, sg in enumerate(spec.subgoals):
+        base = SLOTS.start + s * SLOT_FEATURES
+        remaining = game.remaining[s]
+        open_total = sum(remaining)
+        obs[base] = 1.0
+        obs[base + 1] = 1.0 if game.done[s] else 0.0
+        obs[base + 2] = np.float32(sg.size - open_total) / np.float32(sg.size)
+        obs[base + 3] = open_total / COUNT_SCALE
+        accept = np.zeros(MAX_COLORS, dtype=np.float32)
+        for k, left in enumerate(remaining):
+            accept += need_colors[s, k] * np.float32(left)
+        obs[base + 4 : base + SLOT_FEATURES] = accept / np.float32(COUNT_SCALE)
+    if game.last_color >= 0:
+        obs[LAST_COLOR.start + game.last_color] = 1.0
+        obs[LAST_OUTCOME.start + game.last_outcome - 1] = 1.0
+    horizon = np.float32(spec.horizon)
+    obs[TIME] = np.float32(game.t) / horizon
+    obs[ELAPSED] = np.float32(game.t - game.k_start) / horizon
+    return obs

@@ -1,0 +1,351 @@
+"""The task specification: blocks, sub-goals, h2's order, horizon, h1's profile.
+
+A `TaskSpec` is plain data. It reads and writes JSON of exactly this shape::
+
+    {"name": "two-towers",
+     "blocks": {"red": 3, "blue": 2, "green": 2, "yellow": 1},
+     "subgoals": [{"name": "base", "needs": [{"colors": ["red"], "count": 2}]},
+                  {"name": "left", "needs": [{"colors": ["blue", "green"], "count": 2}]},
+                  {"name": "top",  "needs": [{"colors": ["yellow", "red"], "count": 1}]}],
+     "order": ["base", "left", "top"],
+     "horizon": 40,
+     "h1": {"drop_repeat": 0.05, "drop_switch": 0.3}}        # optional
+
+Every way a spec can be unplayable raises `TaskSpecError` (a `ValueError`)
+whose message starts with the field that is wrong.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+# The palette. Index i of a color is its action id and its slot in observations.
+COLOR_NAMES: tuple[str, ...] = ("red", "green", "blue", "yellow", "orange", "purple", "cyan", "white")
+COLOR_INDEX: dict[str, int] = {name: i for i, name in enumerate(COLOR_NAMES)}
+MAX_COLORS = len(COLOR_NAMES)
+
+# Bounds that fix the (padded) observation and action spaces.
+MAX_SUBGOALS = 4
+MAX_NEEDS_PER_SUBGOAL = 2
+MAX_BLOCKS_PER_COLOR = 8
+
+
+class TaskSpecError(ValueError):
+    """A task specification that cannot be played. The message names the field."""
+
+
+@dataclass(frozen=True)
+class H1Profile:
+    """h1's error probabilities (see `hhrc_suite.tasks.humans` for how they are used).
+
+    drop_repeat: probability that h1 drops a block of the same color as the one
+        the robot handed over just before (or the first block of an episode).
+    drop_switch: probability that h1 drops a block whose color differs from the
+        previous one handed over (h1 has to switch what it is doing).
+    """
+
+    drop_repeat: float
+    drop_switch: float
+
+    def __post_init__(self) -> None:
+        for name in ("drop_repeat", "drop_switch"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise TaskSpecError(f"h1.{name}: expected a probability, got {value!r}")
+            if not 0.0 <= value < 1.0:
+                raise TaskSpecError(f"h1.{name}: must lie in [0, 1), got {value!r}")
+
+    def to_dict(self) -> dict[str, float]:
+        return {"drop_repeat": float(self.drop_repeat), "drop_switch": float(self.drop_switch)}
+
+
+@dataclass(frozen=True)
+class Need:
+    """`count` blocks, each of any of the allowed `colors`."""
+
+    colors: tuple[str, ...]
+    count: int
+
+
+@dataclass(frozen=True)
+class Subgoal:
+    name: str
+    needs: tuple[Need, ...]
+
+    @property
+    def size(self) -> int:
+        """Number of blocks the sub-goal takes."""
+        return sum(need.count for need in self.needs)
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    name: str
+    blocks: dict[str, int]
+    subgoals: tuple[Subgoal, ...]
+    order: tuple[str, ...]
+    horizon: int
+    h1: H1Profile | None = None
+    # Not part of the JSON: free-form tags a distribution attaches (e.g. its split).
+    meta: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    # ---- derived quantities used by the rules -------------------------------------
+    @property
+    def subgoal_index(self) -> dict[str, int]:
+        return {sg.name: i for i, sg in enumerate(self.subgoals)}
+
+    @property
+    def order_indices(self) -> tuple[int, ...]:
+        """h2's order as indices into `subgoals`."""
+        index = self.subgoal_index
+        return tuple(index[name] for name in self.order)
+
+    @property
+    def min_steps(self) -> int:
+        """Handovers needed when nothing goes wrong: one per block of the structure."""
+        return sum(sg.size for sg in self.subgoals)
+
+    def with_h1(self, h1: H1Profile | None) -> "TaskSpec":
+        return TaskSpec(self.name, dict(self.blocks), self.subgoals, self.order, self.horizon, h1, dict(self.meta))
+
+    # ---- JSON -----------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "name": self.name,
+            "blocks": {color: int(n) for color, n in self.blocks.items()},
+            "subgoals": [
+                {"name": sg.name, "needs": [{"colors": list(nd.colors), "count": nd.count} for nd in sg.needs]}
+                for sg in self.subgoals
+            ],
+            "order": list(self.order),
+            "horizon": self.horizon,
+        }
+        if self.h1 is not None:
+            out["h1"] = self.h1.to_dict()
+        return out
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=1)
+
+    def to_file(self, path: str | Path) -> None:
+        Path(path).write_text(self.to_json() + "\n")
+
+    @classmethod
+    def from_dict(cls, data: Any) -> "TaskSpec":
+        return _parse(data)
+
+    @classmethod
+    def from_json(cls, text: str) -> "TaskSpec":
+        try:
+            data = json.loads(text)
+        except (json.JSONDecodeError, UnicodeDecodeError) as err:
+            raise TaskSpecError(f"file: not valid JSON ({err})") from None
+        return _parse(data)
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> "TaskSpec":
+        try:
+            raw = Path(path).read_bytes()
+        except OSError as err:
+            raise TaskSpecError(f"file: cannot read {str(path)!r} ({err.strerror or err})") from None
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError:
+            raise TaskSpecError(f"file: {str(path)!r} is not UTF-8 text, so not JSON") from None
+        return cls.from_json(text)
+
+
+# ---- parsing ------------------------------------------------------------------------
+_TOP_FIELDS = {"name", "blocks", "subgoals", "order", "horizon", "h1"}
+
+
+def _expect(value: Any, kind: type | tuple[type, ...], where: str, what: str) -> Any:
+    # bool is an int in Python; a JSON `true` is never a valid count.
+    if isinstance(value, bool) and bool not in (kind if isinstance(kind, tuple) else (kind,)):
+        raise TaskSpecError(f"{where}: expected {what}, got {value!r}")
+    if not isinstance(value, kind):
+        raise TaskSpecError(f"{where}: expected {what}, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _parse(data: Any) -> TaskSpec:
+    _expect(data, dict, "spec", "a JSON object")
+    for key in ("name", "blocks", "subgoals", "order", "horizon"):
+        if key not in data:
+            raise TaskSpecError(f"{key}: missing field")
+    unknown = set(data) - _TOP_FIELDS
+    if unknown:
+        raise TaskSpecError(f"{sorted(unknown)[0]}: unknown field (allowed: {sorted(_TOP_FIELDS)})")
+    name = _expect(data["name"], str, "name", "a string")
+    blocks_raw = _expect(data["blocks"], dict, "blocks", "an object of color: count")
+    blocks = {}
+    for color, count in blocks_raw.items():
+        blocks[color] = _expect(count, int, f"blocks.{color}", "an integer count")
+    subgoals = []
+    for i, sg in enumerate(_expect(data["subgoals"], list, "subgoals", "a list")):
+        where = f"subgoals[{i}]"
+        _expect(sg, dict, where, "an object with 'name' and 'needs'")
+        for key in ("name", "needs"):
+            if key not in sg:
+                raise TaskSpecError(f"{where}.{key}: missing field")
+        extra = set(sg) - {"name", "needs"}
+        if extra:
+            raise TaskSpecError(f"{where}.{sorted(extra)[0]}: unknown field")
+        sg_name = _expect(sg["name"], str, f"{where}.name", "a string")
+        needs = []
+        for j, nd in enumerate(_expect(sg["needs"], list, f"{where}.needs", "a list")):
+            nwhere = f"{where}.needs[{j}]"
+            _expect(nd, dict, nwhere, "an object with 'colors' and 'count'")
+            for key in ("colors", "count"):
+                if key not in nd:
+                    raise TaskSpecError(f"{nwhere}.{key}: missing field")
+            extra = set(nd) - {"colors", "count"}
+            if extra:
+                raise TaskSpecError(f"{nwhere}.{sorted(extra)[0]}: unknown field")
+            colors = _expect(nd["colors"], list, f"{nwhere}.colors", "a list of color names")
+            for k, c in enumerate(colors):
+                _expect(c, str, f"{nwhere}.colors[{k}]", "a color name")
+            count = _expect(nd["count"], int, f"{nwhere}.count", "an integer")
+            needs.append(Need(tuple(colors), count))
+        subgoals.append(Subgoal(sg_name, tuple(needs)))
+    order = _expect(data["order"], list, "order", "a list of sub-goal names")
+    for k, o in enumerate(order):
+        _expect(o, str, f"order[{k}]", "a sub-goal name")
+    horizon = _expect(data["horizon"], int, "horizon", "an integer")
+    h1 = None
+    if data.get("h1") is not None:
+        h1_raw = _expect(data["h1"], dict, "h1", "an object with drop_repeat and drop_switch")
+        for key in ("drop_repeat", "drop_switch"):
+            if key not in h1_raw:
+                raise TaskSpecError(f"h1.{key}: missing field")
+        extra = set(h1_raw) - {"drop_repeat", "drop_switch"}
+        if extra:
+            raise TaskSpecError(f"h1.{sorted(extra)[0]}: unknown field")
+        h1 = H1Profile(h1_raw["drop_repeat"], h1_raw["drop_switch"])
+    return TaskSpec(name, blocks, tuple(subgoals), tuple(order), horizon, h1)
+
+
+# ---- validation ---------------------------------------------------------------------
+def validate(spec: TaskSpec) -> None:
+    """Raise `TaskSpecError` naming the field if `spec` cannot be played."""
+    if not isinstance(spec.name, str) or not spec.name:
+        raise TaskSpecError("name: must be a non-empty string")
+    if not isinstance(spec.blocks, dict) or not spec.blocks:
+        raise TaskSpecError("blocks: must name at least one color")
+    for color, count in spec.blocks.items():
+        if color not in COLOR_INDEX:
+            raise TaskSpecError(f"blocks.{color}: unknown color (palette: {', '.join(COLOR_NAMES)})")
+        if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+            raise TaskSpecError(f"blocks.{color}: count must be an integer >= 1, got {count!r}")
+        if count > MAX_BLOCKS_PER_COLOR:
+            raise TaskSpecError(f"blocks.{color}: at most {MAX_BLOCKS_PER_COLOR} blocks of a color, got {count}")
+    if not spec.subgoals:
+        raise TaskSpecError("subgoals: need at least one sub-goal")
+    if len(spec.subgoals) > MAX_SUBGOALS:
+        raise TaskSpecError(f"subgoals: at most {MAX_SUBGOALS} sub-goals (the spaces are padded to it), got {len(spec.subgoals)}")
+    names = [sg.name for sg in spec.subgoals]
+    for i, sg in enumerate(spec.subgoals):
+        where = f"subgoals[{i}]"
+        if not isinstance(sg.name, str) or not sg.name:
+            raise TaskSpecError(f"{where}.name: must be a non-empty string")
+        if names.count(sg.name) > 1:
+            raise TaskSpecError(f"{where}.name: duplicate sub-goal name {sg.name!r}")
+        if not sg.needs:
+            raise TaskSpecError(f"{where}.needs: need at least one requirement")
+        if len(sg.needs) > MAX_NEEDS_PER_SUBGOAL:
+            raise TaskSpecError(f"{where}.needs: at most {MAX_NEEDS_PER_SUBGOAL} requirements, got {len(sg.needs)}")
+        for j, nd in enumerate(sg.needs):
+            nwhere = f"{where}.needs[{j}]"
+            if not nd.colors:
+                raise TaskSpecError(f"{nwhere}.colors: need at least one color")
+            for c in nd.colors:
+                if c not in COLOR_INDEX:
+                    raise TaskSpecError(f"{nwhere}.colors: unknown color {c!r} (palette: {', '.join(COLOR_NAMES)})")
+            if len(set(nd.colors)) != len(nd.colors):
+                raise TaskSpecError(f"{nwhere}.colors: a color is listed twice")
+            if isinstance(nd.count, bool) or not isinstance(nd.count, int) or nd.count < 1:
+                raise TaskSpecError(f"{nwhere}.count: must be an integer >= 1, got {nd.count!r}")
+    order = list(spec.order)
+    if sorted(order) != sorted(names):
+        missing = sorted(set(names) - set(order))
+        extra = sorted(set(order) - set(names))
+        dup = sorted({o for o in order if order.count(o) > 1})
+        detail = "; ".join(
+            part
+            for part in (
+                f"missing {missing}" if missing else "",
+                f"unknown {extra}" if extra else "",
+                f"repeated {dup}" if dup else "",
+            )
+            if part
+        )
+        raise TaskSpecError(f"order: must be a permutation of the sub-goal names ({detail})")
+    short = unsatisfiable_needs(spec)
+    if short:
+        raise TaskSpecError(f"blocks: the blocks cannot satisfy all needs together ({short})")
+    if isinstance(spec.horizon, bool) or not isinstance(spec.horizon, int):
+        raise TaskSpecError(f"horizon: must be an integer, got {spec.horizon!r}")
+    if spec.horizon < spec.min_steps:
+        raise TaskSpecError(
+            f"horizon: {spec.horizon} is shorter than the theoretical minimum of {spec.min_steps} handovers"
+        )
+    if spec.h1 is not None and not isinstance(spec.h1, H1Profile):
+        raise TaskSpecError(f"h1: expected an H1Profile, got {type(spec.h1).__name__}")
+
+
+def unsatisfiable_needs(spec: TaskSpec) -> str:
+    """'' if one assignment of blocks to needs satisfies every need, else a reason.
+
+    A bipartite b-matching (blocks of a color -> needs that allow the color),
+    solved as a max flow; sizes are tiny (at most 8 colors, 8 needs).
+    """
+    needs = [(nd.colors, nd.count) for sg in spec.subgoals for nd in sg.needs]
+    wanted = sum(count for _, count in needs)
+    got = max_assignable(dict(spec.blocks), needs)
+    return "" if got == wanted else f"needs {wanted} blocks in all, at most {got} can be assigned"
+
+
+def max_assignable(supply: dict[str, int], needs: list[tuple[tuple[str, ...], int]]) -> int:
+    """Maximum number of need units that the supply of colored blocks can fill."""
+    colors = [c for c, n in supply.items() if n > 0]
+    # Nodes: 0 source, 1..C colors, C+1..C+N needs, C+N+1 sink.
+    n_c, n_n = len(colors), len(needs)
+    size = n_c + n_n + 2
+    sink = size - 1
+    cap = [[0] * size for _ in range(size)]
+    for i, c in enumerate(colors):
+        cap[0][1 + i] = supply[c]
+        for j, (allowed, _) in enumerate(needs):
+            if c in allowed:
+                cap[1 + i][1 + n_c + j] = supply[c]
+    for j, (_, count) in enumerate(needs):
+        cap[1 + n_c + j][sink] = count
+    flow = 0
+    while True:  # Edmonds-Karp: breadth-first augmenting paths
+        parent = [-1] * size
+        parent[0] = 0
+        queue = [0]
+        for u in queue:
+            for v in range(size):
+                if parent[v] < 0 and cap[u][v] > 0:
+                    parent[v] = u
+                    queue.append(v)
+        if parent[sink] < 0:
+            return flow
+        push, v = math.inf, sink
+        while v != 0:
+            push = min(push, cap[parent[v]][v])
+            v = parent[v]
+        v = sink
+        while v != 0:
+            cap[parent[v]][v] -= push
+            cap[v][parent[v]] += push
+            v = parent[v]
+        flow += push

@@ -98,6 +98,13 @@ class TaskDistribution:
 
     # ---- structure ------------------------------------------------------------------------
     def sample_structure(self, rng: np.random.Generator) -> TaskSpec:
+        for _ in range(1000):  # rejection: a shared color may ask for more than a color can hold
+            spec = self._draw_structure(rng)
+            if spec is not None:
+                return spec
+        raise RuntimeError("sample_structure: no valid structure in 1000 draws; check the bounds")
+
+    def _draw_structure(self, rng: np.random.Generator) -> TaskSpec | None:
         n_sub = int(rng.integers(self.min_subgoals, self.max_subgoals + 1))
         palette = [COLOR_NAMES[i] for i in rng.permutation(len(COLOR_NAMES))]
         own = [palette[2 * s : 2 * s + 2] for s in range(n_sub)]
@@ -124,10 +131,11 @@ class TaskDistribution:
             for nd in sg.needs:
                 for c in nd.colors:
                     blocks[c] = blocks.get(c, 0) + nd.count
+        if max(blocks.values()) > MAX_BLOCKS_PER_COLOR:
+            return None
         for c in list(blocks):
-            if rng.random() < self.spare_prob:
+            if rng.random() < self.spare_prob and blocks[c] < MAX_BLOCKS_PER_COLOR:
                 blocks[c] += 1
-            blocks[c] = min(blocks[c], MAX_BLOCKS_PER_COLOR)
         order = tuple(SUBGOAL_NAMES[i] for i in rng.permutation(n_sub))
         size = sum(sg.size for sg in subgoals)
         horizon = int(self.horizon_factor * size + self.horizon_extra)

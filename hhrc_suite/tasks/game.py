@@ -143,6 +143,19 @@ class Game:
                     open_needs.append((nd.colors, left))
         return max_assignable(supply, open_needs) == sum(n for _, n in open_needs)
 
+    def idle(self, color: int = -1) -> tuple[float, Event]:
+        """A step in which no block moves (the robot reached for a color it lacks).
+
+        Time still runs, so Eq. (1) still charges the step; nothing else changes.
+        """
+        if self.over:
+            raise RuntimeError("idle: the episode is over; reset first")
+        self.t += 1
+        reward = step_reward(self.t, self.k_start, self.position + 1)
+        event = Event(self.t, color, NONE)
+        self.events.append(event)
+        return reward, event
+
     def step(self, color: int) -> tuple[float, Event]:
         """Hand over a block of `color`; return Eq. (1)'s reward and what happened."""
         if self.over:

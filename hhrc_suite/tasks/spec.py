@@ -255,7 +255,7 @@ def validate(spec: TaskSpec) -> None:
         where = f"subgoals[{i}]"
         if not isinstance(sg.name, str) or not sg.name:
             raise TaskSpecError(f"{where}.name: must be a non-empty string")
-        if names.count(sg.name) > 1:
+        if sg.name in names[:i]:
             raise TaskSpecError(f"{where}.name: duplicate sub-goal name {sg.name!r}")
         if not sg.needs:
             raise TaskSpecError(f"{where}.needs: need at least one requirement")
@@ -272,6 +272,8 @@ def validate(spec: TaskSpec) -> None:
                 raise TaskSpecError(f"{nwhere}.colors: a color is listed twice")
             if isinstance(nd.count, bool) or not isinstance(nd.count, int) or nd.count < 1:
                 raise TaskSpecError(f"{nwhere}.count: must be an integer >= 1, got {nd.count!r}")
+            if nd.count > MAX_BLOCKS_PER_COLOR:
+                raise TaskSpecError(f"{nwhere}.count: at most {MAX_BLOCKS_PER_COLOR}, got {nd.count}")
     order = list(spec.order)
     if sorted(order) != sorted(names):
         missing = sorted(set(names) - set(order))

@@ -1,0 +1,1 @@
+"""Environments: the symbolic body, the batched body, and (with robosuite) the physics body."""

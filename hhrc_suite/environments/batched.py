@@ -1,0 +1,194 @@
+"""The batched symbolic body: many tasks' episodes stepped at once in numpy.
+
+It executes exactly the rules of `hhrc_suite.tasks.game` (a test holds them
+together step by step), vectorised over slots: slot b plays `tasks[b]` with the
+generators `make_rngs(seeds[b])`, so slot b reproduces a `BuildSymbolicEnv`
+reset with seed `seeds[b]`. It needs generous tasks (`is_generous`), for which
+h2's feasibility check never refuses a fitting block; every task of
+`TaskDistribution` is generous.
+
+There is no auto-reset: a slot whose episode ended ignores further actions,
+returns reward 0, keeps its done flags and has an all-True action mask until
+the next `reset()` (so every row of the mask has a legal action).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from hhrc_suite.tasks import humans
+from hhrc_suite.tasks.distribution import TaskDistribution
+from hhrc_suite.tasks.game import DROPPED, PLACED, REFUSED, IllegalActionError, is_generous
+from hhrc_suite.tasks.observation import (
+    COUNT_SCALE,
+    ELAPSED,
+    LAST_COLOR,
+    LAST_OUTCOME,
+    OBS_DIM,
+    POOL,
+    SLOT_FEATURES,
+    SLOTS,
+    TIME,
+    need_color_matrix,
+)
+from hhrc_suite.tasks.rng import make_rngs
+from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, MAX_NEEDS_PER_SUBGOAL, MAX_SUBGOALS, TaskSpec
+
+
+class BatchedBuildEnv:
+    def __init__(
+        self,
+        tasks: Sequence[TaskSpec],
+        seed: int = 0,
+        seeds: Sequence[int] | None = None,
+        distribution: TaskDistribution | None = None,
+    ):
+        if len(tasks) == 0:
+            raise ValueError("tasks: need at least one task")
+        self.n = len(tasks)
+        self.obs_dim = OBS_DIM
+        self.n_actions = MAX_COLORS
+        self.distribution = distribution or TaskDistribution.default()
+        self._rows = np.arange(self.n)
+        self._seed_slots(seed, seeds)
+        self.set_tasks(tasks)
+
+    def _seed_slots(self, seed: int, seeds: Sequence[int] | None) -> None:
+        if seeds is None:
+            seeds = np.random.SeedSequence(seed).generate_state(self.n)
+        if len(seeds) != self.n:
+            raise ValueError(f"seeds: need one per task ({self.n}), got {len(seeds)}")
+        self._rngs = [make_rngs(int(s)) for s in seeds]
+
+    def set_tasks(self, tasks: Sequence[TaskSpec]) -> None:
+        """Switch every slot to a new task (same batch size); takes effect at reset."""
+        if len(tasks) != self.n:
+            raise ValueError(f"tasks: the batch has {self.n} slots, got {len(tasks)} tasks")
+        n, S, K, C = self.n, MAX_SUBGOALS, MAX_NEEDS_PER_SUBGOAL, MAX_COLORS
+        self.tasks = list(tasks)
+        self.need_colors = np.zeros((n, S, K, C), dtype=np.float32)
+        self.need_count = np.zeros((n, S, K), dtype=np.int64)
+        self.need_width = np.full((n, S, K), 99, dtype=np.int64)
+        self.start_pool = np.zeros((n, C), dtype=np.int64)
+        self.present = np.zeros((n, S), dtype=bool)
+        self.size = np.ones((n, S), dtype=np.float32)  # 1 in empty slots avoids 0/0
+        self.order = np.zeros((n, S), dtype=np.int64)
+        self.n_sub = np.zeros(n, dtype=np.int64)
+        self.horizon = np.zeros(n, dtype=np.int64)
+        self.profile = np.zeros((n, 2), dtype=np.float64)
+        for b, spec in enumerate(self.tasks):
+            if not is_generous(spec):
+                raise ValueError(
+                    f"tasks[{b}] ({spec.name}): the batched body needs generous tasks "
+                    "(each color at least as many blocks as the needs accepting it ask for); "
+                    "play this one in BuildSymbolicEnv"
+                )
+            self.need_colors[b] = need_color_matrix(spec)
+            for s, sg in enumerate(spec.subgoals):
+                self.present[b, s] = True
+                self.size[b, s] = sg.size
+                for k, nd in enumerate(sg.needs):
+                    self.need_count[b, s, k] = nd.count
+                    self.need_width[b, s, k] = len(nd.colors)
+            for color, count in spec.blocks.items():
+                self.start_pool[b, COLOR_INDEX[color]] = count
+            order = spec.order_indices
+            self.order[b, : len(order)] = order
+            self.n_sub[b] = len(order)
+            self.horizon[b] = spec.horizon
+            profile = spec.h1 or self.distribution.sample_profile(self._rngs[b].task, spec.meta.get("split", "train"))
+            self.profile[b] = (profile.drop_repeat, profile.drop_switch)
+        self.max_horizon = int(self.horizon.max())
+        self._need_colors_bool = self.need_colors > 0
+        self._started = False
+
+    # ---- episodes -----------------------------------------------------------------------------
+    def reset(self, seed: int | None = None):
+        if seed is not None:
+            self._seed_slots(seed, None)
+        n = self.n
+        self.pool = self.start_pool.copy()
+        self.remaining = self.need_count.copy()
+        self.done = np.zeros((n, MAX_SUBGOALS), dtype=bool)
+        self.position = np.zeros(n, dtype=np.int64)
+        self.k_start = np.zeros(n, dtype=np.int64)
+        self.t = np.zeros(n, dtype=np.int64)
+        self.last_color = np.full(n, humans.NO_COLOR, dtype=np.int64)
+        self.last_outcome = np.zeros(n, dtype=np.int64)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
+        self.uniforms = np.ones((n, self.max_horizon), dtype=np.float64)
+        for b in range(n):
+            h = int(self.horizon[b])
+            self.uniforms[b, :h] = humans.draw_episode_uniforms(self._rngs[b].humans, h)
+        self._started = True
+        return self.observe(), self.action_mask()
+
+    def action_mask(self) -> np.ndarray:
+        """Legal colors; a slot whose episode ended ignores actions, so all are allowed there."""
+        return (self.pool > 0) | (self.terminated | self.truncated)[:, None]
+
+    def step(self, actions: np.ndarray):
+        if not self._started:
+            raise RuntimeError("step: call reset() first")
+        act = np.asarray(actions, dtype=np.int64).reshape(self.n)
+        rows = self._rows
+        active = ~(self.terminated | self.truncated)
+        safe_act = np.clip(act, 0, MAX_COLORS - 1)
+        illegal = active & ((act < 0) | (act >= MAX_COLORS) | (self.pool[rows, safe_act] <= 0))
+        if illegal.any():
+            b = int(np.flatnonzero(illegal)[0])
+            legal = [COLOR_NAMES[c] for c in np.flatnonzero(self.pool[b] > 0)]
+            raise IllegalActionError(f"actions[{b}]: color {int(act[b])} is not on the robot's side (legal: {legal})")
+        act = safe_act
+        self.t += active
+        reward = np.where(active, -(self.t - self.k_start) / (self.position + 1.0), 0.0)
+        u = self.uniforms[rows, np.maximum(self.t - 1, 0)]
+        switched = (self.last_color >= 0) & (act != self.last_color)
+        p_drop = np.where(switched, self.profile[:, 1], self.profile[:, 0])
+        drop = active & (u < p_drop)
+        cur = self.order[rows, np.minimum(self.position, MAX_SUBGOALS - 1)]
+        rem_cur = self.remaining[rows, cur]  # (n, K)
+        ok = (rem_cur > 0) & self._need_colors_bool[rows, cur, :, act]
+        need = np.argmin(np.where(ok, self.need_width[rows, cur], 99), axis=1)  # most constrained, first
+        place = active & ~drop & ok.any(axis=1)
+        refuse = active & ~drop & ~place
+        pr = rows[place]
+        self.pool[pr, act[place]] -= 1
+        self.remaining[pr, cur[place], need[place]] -= 1
+        completed = place & (self.remaining[rows, cur].sum(axis=1) == 0)
+        cr = rows[completed]
+        self.done[cr, cur[completed]] = True
+        self.position += completed
+        self.k_start = np.where(completed, self.t, self.k_start)
+        self.last_color = np.where(active, act, self.last_color)
+        outcome = np.select([place, refuse, drop], [PLACED, REFUSED, DROPPED], 0)
+        self.last_outcome = np.where(active, outcome, self.last_outcome)
+        self.terminated |= active & (self.position >= self.n_sub)
+        self.truncated |= active & ~self.terminated & (self.t >= self.horizon)
+        self.last_step_outcome = np.where(active, outcome, 0)
+        return self.observe(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
+
+    def observe(self) -> np.ndarray:
+        n = self.n
+        obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+        obs[:, POOL] = self.pool / np.float32(COUNT_SCALE)
+        slots = obs[:, SLOTS].reshape(n, MAX_SUBGOALS, SLOT_FEATURES)
+        open_total = self.remaining.sum(axis=2)
+        slots[:, :, 0] = self.present
+        slots[:, :, 1] = self.done
+        slots[:, :, 2] = np.where(self.present, (self.size - open_total.astype(np.float32)) / self.size, 0.0)
+        slots[:, :, 3] = open_total / np.float32(COUNT_SCALE)
+        accept = np.einsum("nsk,nskc->nsc", self.remaining.astype(np.float32), self.need_colors)
+        slots[:, :, 4:] = accept / np.float32(COUNT_SCALE)
+        obs[:, SLOTS] = slots.reshape(n, -1)
+        seen = self.last_color >= 0
+        rows = self._rows[seen]
+        obs[rows, LAST_COLOR.start + self.last_color[seen]] = 1.0
+        obs[rows, LAST_OUTCOME.start + self.last_outcome[seen] - 1] = 1.0
+        h = self.horizon.astype(np.float32)
+        obs[:, TIME] = self.t.astype(np.float32) / h
+        obs[:, ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
+        return obs

@@ -1,0 +1,146 @@
+"""`hhrc/BuildSymbolic-v0`: the rules alone, as a gymnasium environment.
+
+Action: a color index (`hhrc_suite.tasks.COLOR_NAMES`), "hand over a block of
+this color". `info["action_mask"]` marks the colors with a block on the robot's
+side. An action outside the mask is refused: with `strict=True` it raises
+`IllegalActionError` (a ValueError) naming the color and the legal ones; by
+default (`strict=False`, what gymnasium's checker and random exploration
+expect) no block moves, the step still costs time under Eq. (1), and
+`info["illegal_action"]` is True. The action is never silently replaced.
+Observation: `hhrc_suite.tasks.observation` (fixed size, hidden part left out).
+Reward: the paper's Eq. (1). `terminated` when h2 finished every sub-goal,
+`truncated` at the task's horizon.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from hhrc_suite.tasks import humans
+from hhrc_suite.tasks.distribution import TaskDistribution
+from hhrc_suite.tasks.game import OUTCOME_NAMES, Game
+from hhrc_suite.tasks.observation import OBS_DIM, encode, need_color_matrix
+from hhrc_suite.tasks.reward import theoretical_max
+from hhrc_suite.tasks.rng import make_rngs
+from hhrc_suite.tasks.spec import COLOR_NAMES, MAX_COLORS, TaskSpec
+
+OBS_HIGH = 2.0  # open counts of a sub-goal can reach 2 x MAX_BLOCKS_PER_COLOR / 8
+
+
+def as_spec(task: TaskSpec | str | Path) -> TaskSpec:
+    """A `TaskSpec` from a spec, a JSON file path, or a name in the built-in library."""
+    if isinstance(task, TaskSpec):
+        return task
+    if isinstance(task, (str, Path)):
+        path = Path(task)
+        if not path.exists():
+            library = Path(__file__).resolve().parent.parent / "tasks" / "library" / f"{task}.json"
+            if library.exists():
+                path = library
+        return TaskSpec.from_file(path)
+    raise TypeError(f"task: expected a TaskSpec or a path, got {type(task).__name__}")
+
+
+class BuildSymbolicEnv(gym.Env):
+    metadata = {"render_modes": ["ansi"], "render_fps": 1}
+
+    def __init__(
+        self,
+        task: TaskSpec | str | Path | None = None,
+        distribution: TaskDistribution | None = None,
+        split: str = "train",
+        render_mode: str | None = None,
+        strict: bool = False,
+    ):
+        self.strict = strict
+        self.distribution = distribution or TaskDistribution.default()
+        self.split = split
+        self.render_mode = render_mode
+        self.observation_space = gym.spaces.Box(0.0, OBS_HIGH, shape=(OBS_DIM,), dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(MAX_COLORS)
+        self._rngs = make_rngs(None)
+        self._fixed_task = task is not None
+        self._spec: TaskSpec | None = as_spec(task) if task is not None else None
+        self._profile = None
+        self.game: Game | None = None
+
+    # ---- tasks (Meta-World style) ---------------------------------------------------------
+    def set_task(self, task: TaskSpec | str | Path) -> None:
+        """Play `task` from the next reset on; nothing else changes."""
+        self._spec = as_spec(task)
+        self._fixed_task = True
+        self._profile = None
+
+    @property
+    def task(self) -> TaskSpec | None:
+        return self._spec
+
+    def _ensure_task(self) -> None:
+        if not self._fixed_task:
+            self._spec = self.distribution.sample(self._rngs.task, self.split)
+            self._profile = None
+        if self._profile is None:
+            # A spec without h1 gets one profile, kept until the task changes.
+            self._profile = self._spec.h1 or self.distribution.sample_profile(self._rngs.task, self.split)
+
+    # ---- gymnasium API ----------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._rngs = make_rngs(seed)
+            self._profile = None if not (self._spec and self._spec.h1) else self._profile
+        if options and "task" in options:
+            self.set_task(options["task"])
+        self._ensure_task()
+        spec = self._spec
+        self.game = Game(spec, self._profile, humans.draw_episode_uniforms(self._rngs.humans, spec.horizon))
+        self._need_colors = need_color_matrix(spec)
+        self._return = 0.0
+        return encode(self.game, self._need_colors), self._info(None)
+
+    def step(self, action):
+        if self.game is None:
+            raise RuntimeError("step: call reset() first")
+        action = int(action)
+        illegal = not (0 <= action < MAX_COLORS and self.game.pool[action] > 0)
+        if illegal and not self.strict:
+            reward, event = self.game.idle(action)
+        else:
+            reward, event = self.game.step(action)
+        self._return += reward
+        terminated = self.game.finished
+        truncated = not terminated and self.game.t >= self._spec.horizon
+        info = self._info(event)
+        info["illegal_action"] = illegal
+        return encode(self.game, self._need_colors), reward, terminated, truncated, info
+
+    def _info(self, event) -> dict:
+        info = {
+            "action_mask": self.game.legal_mask(),
+            "task": self._spec.name,
+            "t": self.game.t,
+            "subgoals_done": int(self.game.position),
+            "episode_return": self._return,
+            "theoretical_max": theoretical_max(self._spec),
+        }
+        if event is not None:
+            info["outcome"] = OUTCOME_NAMES[event.outcome]
+            info["event"] = event
+        return info
+
+    def action_masks(self) -> np.ndarray:
+        """The legal actions (the name sb3-contrib's MaskablePPO looks for)."""
+        return self.game.legal_mask()
+
+    def render(self):
+        if self.render_mode != "ansi" or self.game is None:
+            return None
+        g = self.game
+        pool = ", ".join(f"{COLOR_NAMES[c]}:{n}" for c, n in enumerate(g.pool) if n)
+        status = " ".join(
+            f"{sg.name}[{'done' if g.done[s] else sum(g.remaining[s])}]" for s, sg in enumerate(self._spec.subgoals)
+        )
+        return f"t={g.t} robot side: {pool} | {status}"

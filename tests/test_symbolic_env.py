@@ -1,0 +1,110 @@
+"""hhrc/BuildSymbolic-v0 and the batched body, and their step-by-step agreement."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import hhrc_suite  # noqa: F401  (registers the environments)
+from hhrc_suite.environments.batched import BatchedBuildEnv
+from hhrc_suite.environments.symbolic import BuildSymbolicEnv
+from hhrc_suite.tasks import COLOR_NAMES, IllegalActionError, TaskDistribution, TaskSpec
+from hhrc_suite.tasks import observation as ob
+
+
+def test_passes_gymnasium_checker():
+    check_env(gym.make("hhrc/BuildSymbolic-v0").unwrapped, skip_render_check=True)
+    check_env(BuildSymbolicEnv(task="two-towers"), skip_render_check=True)
+
+
+def test_task_from_path_spec_or_distribution(tmp_path):
+    spec = TaskDistribution.default().sample(np.random.default_rng(0))
+    path = tmp_path / "t.json"
+    spec.to_file(path)
+    for task in (spec, path, str(path)):
+        env = gym.make("hhrc/BuildSymbolic-v0", task=task)
+        env.reset(seed=0)
+        assert env.unwrapped.task == spec
+    env = gym.make("hhrc/BuildSymbolic-v0")
+    env.reset(seed=1)
+    first = env.unwrapped.task
+    env.reset()
+    assert env.unwrapped.task != first  # a fresh task each episode when none is fixed
+
+
+def test_set_task_switches_without_a_new_env():
+    env = BuildSymbolicEnv(task="two-towers")
+    env.reset(seed=0)
+    other = TaskDistribution.default().sample(np.random.default_rng(5))
+    env.set_task(other)
+    obs, info = env.reset()
+    assert env.task == other and info["task"] == other.name
+    assert obs.shape == (ob.OBS_DIM,)
+
+
+def test_illegal_actions_are_refused_or_raise():
+    env = BuildSymbolicEnv(task="two-towers")
+    _, info = env.reset(seed=0)
+    purple = COLOR_NAMES.index("purple")
+    assert not info["action_mask"][purple]
+    obs, reward, term, trunc, info = env.step(purple)
+    assert info["illegal_action"] and reward == -1.0 and obs[ob.TIME] == pytest.approx(1 / 40)
+    strict = BuildSymbolicEnv(task="two-towers", strict=True)
+    strict.reset(seed=0)
+    with pytest.raises(IllegalActionError, match="purple"):
+        strict.step(purple)
+
+
+def test_observation_hides_the_order_and_profile():
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/two-towers.json")
+    reordered = TaskSpec.from_dict({**spec.to_dict(), "order": ["top", "left", "base"], "h1": {"drop_repeat": 0.5, "drop_switch": 0.01}})
+    a = BuildSymbolicEnv(task=spec.with_h1(reordered.h1.__class__(0.01, 0.5)))
+    b = BuildSymbolicEnv(task=reordered)
+    assert np.array_equal(a.reset(seed=0)[0], b.reset(seed=0)[0])
+
+
+def random_actions(mask, rng):
+    return np.array([rng.choice(np.flatnonzero(m)) for m in mask])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_batched_equals_single_for_same_seeds_and_actions(seed):
+    rng = np.random.default_rng(seed)
+    tasks = TaskDistribution.default().sample_many(rng, 24) + [
+        TaskSpec.from_file("hhrc_suite/tasks/library/two-towers.json")
+    ]  # the last one has no h1: both bodies must sample the same profile
+    seeds = [int(s) for s in rng.integers(0, 2**31, len(tasks))]
+    batch = BatchedBuildEnv(tasks, seeds=seeds)
+    singles = [BuildSymbolicEnv(task=t) for t in tasks]
+    for episode in range(2):  # the second episode continues each slot's generators
+        obs, mask = batch.reset()
+        if episode == 0:
+            single_obs = [env.reset(seed=s)[0] for env, s in zip(singles, seeds)]
+        else:
+            single_obs = [env.reset()[0] for env in singles]
+        assert np.array_equal(np.stack(single_obs), obs)
+        ended = np.zeros(len(tasks), dtype=bool)
+        while not ended.all():
+            actions = random_actions(mask, rng)
+            obs, reward, term, trunc, mask = batch.step(actions)
+            for b, env in enumerate(singles):
+                if ended[b]:
+                    assert reward[b] == 0 and (term[b] or trunc[b]) and mask[b].all()
+                    continue
+                o, r, t1, t2, info = env.step(int(actions[b]))
+                assert np.array_equal(o, obs[b])
+                assert np.float32(r) == reward[b]
+                assert (t1, t2) == (term[b], trunc[b])
+                if not (t1 or t2):
+                    assert np.array_equal(info["action_mask"], mask[b])
+            ended |= term | trunc
+
+
+def test_batched_rejects_bad_input():
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/two-towers.json")
+    batch = BatchedBuildEnv([spec, spec], seed=0)
+    batch.reset()
+    with pytest.raises(IllegalActionError, match=r"actions\[1\]"):
+        batch.step(np.array([0, COLOR_NAMES.index("purple")]))
+    with pytest.raises(ValueError, match="slots"):
+        batch.set_tasks([spec])

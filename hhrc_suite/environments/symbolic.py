@@ -22,7 +22,7 @@ import numpy as np
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import OUTCOME_NAMES, Game
-from hhrc_suite.tasks.observation import OBS_DIM, encode, need_color_matrix
+from hhrc_suite.tasks.observation import OBS_DIM, ObservationTracker
 from hhrc_suite.tasks.reward import theoretical_max
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_NAMES, MAX_COLORS, TaskSpec
@@ -97,9 +97,10 @@ class BuildSymbolicEnv(gym.Env):
         self._ensure_task()
         spec = self._spec
         self.game = Game(spec, self._profile, humans.draw_episode_uniforms(self._rngs.humans, spec.horizon))
-        self._need_colors = need_color_matrix(spec)
+        self._tracker = ObservationTracker(self.game)
         self._return = 0.0
-        return encode(self.game, self._need_colors), self._info(None)
+        self._theoretical_max = theoretical_max(spec)
+        return self._tracker.obs.copy(), self._info(None)
 
     def step(self, action):
         if self.game is None:
@@ -115,7 +116,7 @@ class BuildSymbolicEnv(gym.Env):
         truncated = not terminated and self.game.t >= self._spec.horizon
         info = self._info(event)
         info["illegal_action"] = illegal
-        return encode(self.game, self._need_colors), reward, terminated, truncated, info
+        return self._tracker.update(event), reward, terminated, truncated, info
 
     def _info(self, event) -> dict:
         info = {
@@ -124,7 +125,7 @@ class BuildSymbolicEnv(gym.Env):
             "t": self.game.t,
             "subgoals_done": int(self.game.position),
             "episode_return": self._return,
-            "theoretical_max": theoretical_max(self._spec),
+            "theoretical_max": self._theoretical_max,
         }
         if event is not None:
             info["outcome"] = OUTCOME_NAMES[event.outcome]

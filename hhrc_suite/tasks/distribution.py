@@ -88,8 +88,9 @@ class TaskDistribution:
         if split not in SPLITS:
             raise ValueError(f"split: expected one of {SPLITS}, got {split!r}")
         lo, hi = self.profile_clip
+        chol = np.linalg.cholesky(np.asarray(self.profile_cov, dtype=float))
         for _ in range(10_000):
-            z = rng.multivariate_normal(self.profile_mean, self.profile_cov)
+            z = np.asarray(self.profile_mean) + chol @ rng.standard_normal(2)
             p = np.clip(_sigmoid(z), lo, hi)
             profile = H1Profile(float(p[0]), float(p[1]))
             if self.is_heldout_profile(profile) == (split == "heldout"):
@@ -98,13 +99,17 @@ class TaskDistribution:
 
     # ---- structure ------------------------------------------------------------------------
     def sample_structure(self, rng: np.random.Generator) -> TaskSpec:
+        """A random task without an h1 profile."""
+        return TaskSpec(**self._structure_fields(rng))
+
+    def _structure_fields(self, rng: np.random.Generator) -> dict:
         for _ in range(1000):  # rejection: a shared color may ask for more than a color can hold
-            spec = self._draw_structure(rng)
-            if spec is not None:
-                return spec
+            fields = self._draw_structure(rng)
+            if fields is not None:
+                return fields
         raise RuntimeError("sample_structure: no valid structure in 1000 draws; check the bounds")
 
-    def _draw_structure(self, rng: np.random.Generator) -> TaskSpec | None:
+    def _draw_structure(self, rng: np.random.Generator) -> dict | None:
         n_sub = int(rng.integers(self.min_subgoals, self.max_subgoals + 1))
         palette = [COLOR_NAMES[i] for i in rng.permutation(len(COLOR_NAMES))]
         own = [palette[2 * s : 2 * s + 2] for s in range(n_sub)]
@@ -140,17 +145,14 @@ class TaskDistribution:
         size = sum(sg.size for sg in subgoals)
         horizon = int(self.horizon_factor * size + self.horizon_extra)
         blocks = {c: blocks[c] for c in COLOR_NAMES if c in blocks}  # palette order, stable JSON
-        draft = TaskSpec("draft", blocks, tuple(subgoals), order, horizon)
-        digest = hashlib.sha1(draft.to_json().encode()).hexdigest()[:8]
-        return TaskSpec(f"task-{digest}", blocks, tuple(subgoals), order, horizon)
+        digest = hashlib.sha1(repr((blocks, subgoals, order, horizon)).encode()).hexdigest()[:8]
+        return dict(name=f"task-{digest}", blocks=blocks, subgoals=tuple(subgoals), order=order, horizon=horizon)
 
     def sample(self, rng: np.random.Generator, split: str = "train") -> TaskSpec:
         """A random task of `split` with its h1 profile set. Same generator state, same task."""
-        structure = self.sample_structure(rng)
+        fields = self._structure_fields(rng)
         profile = self.sample_profile(rng, split)
-        spec = structure.with_h1(profile)
-        spec.meta["split"] = split
-        return spec
+        return TaskSpec(**fields, h1=profile, meta={"split": split})
 
     def sample_many(self, rng: np.random.Generator, n: int, split: str = "train") -> list[TaskSpec]:
         return [self.sample(rng, split) for _ in range(n)]

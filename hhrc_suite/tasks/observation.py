@@ -71,3 +71,45 @@ def encode(game, need_colors: np.ndarray | None = None) -> np.ndarray:
     obs[TIME] = np.float32(game.t) / horizon
     obs[ELAPSED] = np.float32(game.t - game.k_start) / horizon
     return obs
+
+
+class ObservationTracker:
+    """Keeps a game's observation up to date from its events, in O(changed entries).
+
+    Equal to `encode(game)` after every step (a test checks it); it exists
+    because re-encoding from scratch costs more than the rules themselves.
+    """
+
+    def __init__(self, game):
+        self.game = game
+        self.need_colors = need_color_matrix(game.spec)
+        self._need_color_ids = [
+            [[COLOR_INDEX[c] for c in nd.colors] for nd in sg.needs] for sg in game.spec.subgoals
+        ]
+        self._sizes = [sg.size for sg in game.spec.subgoals]
+        self.obs = encode(game, self.need_colors)
+        self._horizon = np.float32(game.spec.horizon)
+
+    def update(self, event) -> np.ndarray:
+        game, obs = self.game, self.obs
+        obs[LAST_COLOR] = 0.0
+        obs[LAST_OUTCOME] = 0.0
+        if event.color >= 0 and event.outcome:  # an idle step leaves the last handover shown
+            obs[LAST_COLOR.start + event.color] = 1.0
+            obs[LAST_OUTCOME.start + event.outcome - 1] = 1.0
+        elif game.last_color >= 0:
+            obs[LAST_COLOR.start + game.last_color] = 1.0
+            obs[LAST_OUTCOME.start + game.last_outcome - 1] = 1.0
+        if event.subgoal >= 0:  # placed: one block left the pool and filled one need
+            s, k, c = event.subgoal, event.need, event.color
+            obs[POOL.start + c] = game.pool[c] / COUNT_SCALE
+            base = SLOTS.start + s * SLOT_FEATURES
+            open_total = sum(game.remaining[s])
+            obs[base + 1] = 1.0 if game.done[s] else 0.0
+            obs[base + 2] = np.float32(self._sizes[s] - open_total) / np.float32(self._sizes[s])
+            obs[base + 3] = open_total / COUNT_SCALE
+            for color in self._need_color_ids[s][k]:
+                obs[base + 4 + color] -= np.float32(1.0 / COUNT_SCALE)
+        obs[TIME] = np.float32(game.t) / self._horizon
+        obs[ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
+        return obs.copy()

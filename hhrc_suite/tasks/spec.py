@@ -79,7 +79,7 @@ class Subgoal:
     @property
     def size(self) -> int:
         """Number of blocks the sub-goal takes."""
-        return sum(need.count for need in self.needs)
+        return sum(need.count for need in self.needs)  # tiny: at most two needs
 
 
 @dataclass(frozen=True)
@@ -310,6 +310,8 @@ def unsatisfiable_needs(spec: TaskSpec) -> str:
     """
     needs = [(nd.colors, nd.count) for sg in spec.subgoals for nd in sg.needs]
     wanted = sum(count for _, count in needs)
+    if all(spec.blocks.get(c, 0) >= sum(n for cs, n in needs if c in cs) for cs, _ in needs for c in cs):
+        return ""  # every color covers all demand on it: trivially satisfiable, skip the flow
     got = max_assignable(dict(spec.blocks), needs)
     return "" if got == wanted else f"needs {wanted} blocks in all, at most {got} can be assigned"
 

@@ -1,0 +1,119 @@
+"""Command lines: `hhrc-train` (meta-train on the built-in default) and `hhrc-eval`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hhrc_suite.training.experiment import ExperimentConfig, quick_config
+
+SUMMARY_KEYS = ("heldout_return", "train_return", "theoretical_max", "oracle_return", "non_adaptive_return",
+                "random_return", "heldout_normalized_score", "train_normalized_score", "gap_closed")
+
+
+def _print_summary(summary: dict) -> None:
+    for key in SUMMARY_KEYS:
+        value = summary.get(key)
+        print(f"  {key:>26s}: {value:9.3f}" if isinstance(value, float) else f"  {key:>26s}: {value}")
+    curve = summary.get("adaptation", {}).get("heldout_return")
+    if curve:
+        print("  held-out return after 0,1,2,3 context episodes: " + ", ".join(f"{c:.2f}" for c in curve))
+
+
+def train_main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="hhrc-train",
+        description="Meta-train discrete PEARL on TaskDistribution.default() and meta-test it on held-out tasks.",
+    )
+    parser.add_argument("--config", type=Path, help="ExperimentConfig JSON (a run's config.json works)")
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config field, e.g. --set iterations=100 --set pearl.kl_lambda=1.0")
+    parser.add_argument("--out", type=Path, help="run folder (default runs/<date>-<time>-seed<seed>)")
+    parser.add_argument("--seed", type=int, help="seed of tasks, baselines and networks")
+    parser.add_argument("--device", help="torch device, e.g. cuda (default: the config's, cpu)")
+    parser.add_argument("--resume", type=Path, metavar="RUN", help="continue the run in RUN from its last checkpoint")
+    parser.add_argument("--quick", action="store_true", help="a tiny run (smoke test, well under a minute)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+
+    import torch
+
+    from hhrc_suite.training.loop import Interrupted, run_experiment
+    from hhrc_suite.training.pearl import CheckpointError
+
+    if args.device and args.device.startswith("cuda") and not torch.cuda.is_available():
+        parser.error(f"--device {args.device}: torch sees no CUDA device")
+    try:
+        if args.resume:
+            run_dir, cfg = args.resume, None
+        else:
+            if args.config:
+                try:
+                    cfg = ExperimentConfig.from_dict(json.loads(args.config.read_text()))
+                except (OSError, json.JSONDecodeError) as err:
+                    parser.error(f"--config {args.config}: {err}")
+            else:
+                cfg = quick_config() if args.quick else ExperimentConfig()
+            if args.seed is not None:
+                cfg.seed = args.seed
+                cfg.pearl.seed = args.seed
+            cfg = cfg.with_overrides(args.overrides)
+            run_dir = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{cfg.seed}"
+        print(f"run folder: {run_dir}")
+        summary = run_experiment(cfg, run_dir, resume=bool(args.resume), device=args.device,
+                                 progress=not args.no_progress)
+    except Interrupted as msg:
+        print(f"\n{msg}", file=sys.stderr)
+        return 130
+    except (ValueError, FileNotFoundError, FileExistsError, CheckpointError) as err:
+        print(f"hhrc-train: error: {err}", file=sys.stderr)
+        return 2
+    print(f"done in {summary['wall_time_s']:.0f} s ({summary['machine']})")
+    _print_summary(summary)
+    print(f"plots: {Path(run_dir) / 'fig3.png'}, {Path(run_dir) / 'adaptation.png'}")
+    return 0
+
+
+def eval_main(argv=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="hhrc-eval",
+        description="Meta-test a trained policy: return after 0..3 context episodes, per backend.",
+    )
+    parser.add_argument("target", type=Path, metavar="RUN_OR_CHECKPOINT")
+    parser.add_argument("--backend", choices=["symbolic", "physics"], default="symbolic")
+    parser.add_argument("--split", choices=["heldout", "train"], default="heldout")
+    parser.add_argument("--n-tasks", type=int, default=None, help="first N tasks of the split (default: all)")
+    parser.add_argument("--rollouts", type=int, default=1, help="rollouts per context step")
+    parser.add_argument("--seed", type=int, default=0, help="tasks' seed when the target is a bare checkpoint")
+    parser.add_argument("--out", type=Path, help="write the results as JSON here")
+    args = parser.parse_args(argv)
+    from hhrc_suite.training.evaluation import evaluate_checkpoint
+    from hhrc_suite.training.pearl import CheckpointError
+
+    try:
+        result = evaluate_checkpoint(args.target, args.backend, args.split, args.n_tasks, args.rollouts, args.seed)
+    except (ValueError, FileNotFoundError, CheckpointError) as err:
+        print(f"hhrc-eval: error: {err}", file=sys.stderr)
+        return 2
+    curve = ", ".join(f"{c:.2f}" for c in result["return_curve"])
+    print(f"{args.backend} backend, {result['n_tasks']} {args.split} tasks")
+    print(f"  return after 0,1,2,3 context episodes: {curve}")
+    print(f"  normalised score (final): {result['normalized_score']:.3f}")
+    for key in ("random_return", "oracle_return", "theoretical_max"):
+        print(f"  {key}: {result[key]:.2f}")
+    if "physical_failures" in result:
+        print(f"  physical failures: {result['physical_failures']}")
+    out = args.out or (args.target / f"eval_{args.backend}_{args.split}.json" if args.target.is_dir() else None)
+    if out:
+        Path(out).write_text(json.dumps(result, indent=1, default=float))
+        print(f"  written to {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(train_main())

@@ -1,0 +1,88 @@
+"""Meta-test a checkpoint in the symbolic or the physics body.
+
+Both backends run the trainer's own `meta_test`; only the environment factory
+differs: the batched numpy body for "symbolic", one `hhrc/Build-v0` (MuJoCo)
+environment per task behind `GymEnvsAsBatch` for "physics".
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hhrc_suite.tasks import TaskDistribution
+from hhrc_suite.tasks.scoring import mean_normalized_score
+from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
+from hhrc_suite.training.loop import EVAL_SEED, meta_test_scores
+from hhrc_suite.training.pearl import PearlTrainer
+
+
+def physics_env_factory(tasks, seed):
+    import gymnasium as gym
+
+    import hhrc_suite  # noqa: F401  (registers hhrc/Build-v0)
+    from hhrc_suite.environments.adapters import GymEnvsAsBatch
+
+    return GymEnvsAsBatch(lambda task: gym.make("hhrc/Build-v0", task=task), tasks, seed)
+
+
+def resolve_target(target: Path) -> tuple[Path, Path | None]:
+    """(checkpoint, run folder or None) for a run folder or a checkpoint file."""
+    target = Path(target)
+    if target.is_dir():
+        ckpt = target / "pearl.pt"
+        if not ckpt.exists():
+            raise FileNotFoundError(f"{target}: no pearl.pt in this folder (is it a run folder?)")
+        return ckpt, target
+    if not target.exists():
+        raise FileNotFoundError(f"{target}: no such run folder or checkpoint")
+    return target, None
+
+
+def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout", n_tasks: int | None = None,
+                        rollouts: int = 1, seed: int = 0) -> dict:
+    if backend not in ("symbolic", "physics"):
+        raise ValueError(f"backend: 'symbolic' or 'physics', got {backend!r}")
+    ckpt, run = resolve_target(target)
+    if run is not None and (run / "tasks.json").exists():
+        tasks = load_tasks(run / "tasks.json")[split]
+        baselines = None
+        if (run / "baselines.json").exists():
+            saved = __import__("json").loads((run / "baselines.json").read_text())
+            key = "heldout" if split == "heldout" else "train"
+            if len(saved[key]["oracle"]) >= min(len(tasks), n_tasks or len(tasks)):
+                baselines = saved[key]
+    else:
+        tasks = TaskDistribution.default().sample_many(np.random.default_rng(seed), n_tasks or 20, split)
+        baselines = None
+    if n_tasks is not None:
+        tasks = tasks[:n_tasks]
+    if baselines is None:
+        baselines = evaluate_baselines(tasks, episodes=10, seed=seed * 7919 + 50_000)
+    baselines = {k: v[: len(tasks)] for k, v in baselines.items()}
+    trainer = PearlTrainer.from_checkpoint(ckpt, tasks[:1])
+    if backend == "physics":
+        trainer.env_factory = physics_env_factory
+        trainer._envs = {}  # the symbolic env built for the spaces is not the one to test in
+    scores = meta_test_scores(trainer, tasks, baselines, rollouts)
+    result = {
+        "backend": backend,
+        "split": split,
+        "n_tasks": len(tasks),
+        "checkpoint": str(ckpt),
+        "seed": EVAL_SEED,
+        "return_curve": scores["curve"],
+        "score_curve": scores["score_curve"],
+        "final_return": scores["final_return"],
+        "normalized_score": scores["score"],
+        "per_task_final_return": scores["returns"][:, -1].tolist(),
+        "random_return": float(np.mean(baselines["random"])),
+        "oracle_return": float(np.mean(baselines["oracle"])),
+        "theoretical_max": float(np.mean(baselines["theoretical_max"])),
+    }
+    if backend == "physics":
+        env = trainer._envs.get(len(tasks))
+        failures = [info.get("physical_failure") for info in getattr(env, "infos", []) if info.get("physical_failure")]
+        result["physical_failures"] = failures
+    return result

@@ -1,0 +1,192 @@
+"""The paper's experiment, made real: meta-train PEARL, meta-test it, compare baselines.
+
+One `ExperimentConfig` says everything a run does. `run_experiment` writes a
+run folder::
+
+    RUN/config.json        the config it ran (feed it back with --config)
+    RUN/tasks.json         the training and held-out tasks (TaskSpec JSON)
+    RUN/baselines.json     per-task returns of random, heuristics, oracle, theoretical max
+    RUN/pearl.pt, sac.pt   checkpoints (torch.load(..., weights_only=True))
+    RUN/state.json         progress, for --resume
+    RUN/metrics.csv        one row per evaluation (and TensorBoard events in RUN/tb/)
+    RUN/summary.json       the final numbers
+    RUN/fig3.png           returns against training steps, with the baselines as lines
+    RUN/adaptation.png     return after 0, 1, 2, 3 context episodes
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import os
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hhrc_suite.tasks import TaskDistribution, TaskSpec, baseline_policies, theoretical_max
+from hhrc_suite.tasks.episode import mean_return
+from hhrc_suite.tasks.scoring import mean_normalized_score
+from hhrc_suite.training.config import PearlConfig
+
+CONTEXT_EPISODES = 3  # the adaptation curve: return after 0, 1, 2, 3 context episodes
+
+
+@dataclass
+class ExperimentConfig:
+    seed: int = 0  # tasks, baselines, networks: everything derives from it
+    n_train_tasks: int = 100  # meta-training tasks, from the "train" split of TaskDistribution.default()
+    n_heldout_tasks: int = 40  # meta-test tasks from the held-out region
+    n_eval_train_tasks: int = 40  # training tasks meta-tested at each evaluation
+    iterations: int = 60  # PEARL meta-training iterations
+    eval_every: int = 10  # iterations between evaluations (and checkpoints)
+    sac_iterations: int = 30  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
+    baseline_episodes: int = 10  # episodes per task for the random/heuristic/oracle baselines
+    eval_rollouts: int = 2  # rollouts per context step in the final meta-test
+    pearl: PearlConfig = field(default_factory=PearlConfig)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["pearl"] = self.pearl.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "ExperimentConfig":
+        if not isinstance(d, dict):
+            raise ValueError("config: expected a JSON object")
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"config: unknown field {unknown[0]!r} (known: {sorted(names)})")
+        kw = dict(d)
+        pearl = kw.pop("pearl", {})
+        cfg = cls(**kw, pearl=PearlConfig.from_dict(pearl) if isinstance(pearl, dict) else pearl)
+        cfg.validate()
+        return cfg
+
+    def validate(self) -> None:
+        for name in ("n_train_tasks", "n_heldout_tasks", "n_eval_train_tasks", "eval_every",
+                     "baseline_episodes", "eval_rollouts"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"config.{name}: must be an integer >= 1, got {value!r}")
+        for name in ("iterations", "sac_iterations"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"config.{name}: must be an integer >= 0, got {value!r}")
+
+    def with_overrides(self, overrides: list[str]) -> "ExperimentConfig":
+        """Apply `key=value` strings (`pearl.kl_lambda=1.0`); values are parsed as JSON."""
+        d = self.to_dict()
+        for item in overrides:
+            if "=" not in item:
+                raise ValueError(f"--set {item!r}: expected key=value")
+            key, raw = item.split("=", 1)
+            try:
+                value = json.loads(raw)
+            except json.JSONDecodeError:
+                value = raw
+            target, parts = d, key.split(".")
+            for part in parts[:-1]:
+                if not isinstance(target.get(part), dict):
+                    raise ValueError(f"--set {key}: {part!r} is not a section")
+                target = target[part]
+            if parts[-1] not in target:
+                raise ValueError(f"--set {key}: unknown field")
+            target[parts[-1]] = value
+        return ExperimentConfig.from_dict(d)
+
+
+def quick_config(seed: int = 0) -> ExperimentConfig:
+    """A tiny run for tests and smoke checks (well under a minute on two cores)."""
+    return ExperimentConfig(
+        seed=seed, n_train_tasks=8, n_heldout_tasks=6, n_eval_train_tasks=6, iterations=6, eval_every=3,
+        sac_iterations=3, baseline_episodes=4, eval_rollouts=1,
+        pearl=PearlConfig(seed=seed, num_grad_steps_per_iteration=40, meta_batch_size=4, batch_size=64,
+                          context_batch_size=32, num_tasks_per_collect=4, hidden_sizes=(64, 64),
+                          encoder_hidden_sizes=(64, 64)),
+    )
+
+
+# ---- tasks and baselines --------------------------------------------------------------------------
+def sample_tasks(cfg: ExperimentConfig) -> dict[str, list[TaskSpec]]:
+    dist = TaskDistribution.default()
+    rng = np.random.default_rng(cfg.seed)
+    return {
+        "train": dist.sample_many(rng, cfg.n_train_tasks, "train"),
+        "heldout": dist.sample_many(rng, cfg.n_heldout_tasks, "heldout"),
+    }
+
+
+def save_tasks(path: Path, tasks: dict[str, list[TaskSpec]]) -> None:
+    path.write_text(json.dumps({k: [t.to_dict() for t in v] for k, v in tasks.items()}, indent=1))
+
+
+def load_tasks(path: Path) -> dict[str, list[TaskSpec]]:
+    data = json.loads(path.read_text())
+    out = {}
+    for split, specs in data.items():
+        tasks = []
+        for d in specs:
+            spec = TaskSpec.from_dict(d)
+            spec.meta["split"] = split
+            tasks.append(spec)
+        out[split] = tasks
+    return out
+
+
+def evaluate_baselines(tasks: list[TaskSpec], episodes: int, seed: int) -> dict[str, list[float]]:
+    """Mean return per task of each baseline policy, plus the theoretical maximum."""
+    out: dict[str, list[float]] = {name: [] for name in baseline_policies()}
+    for i, spec in enumerate(tasks):
+        for name, policy in baseline_policies().items():
+            out[name].append(mean_return(spec, policy, episodes, seed=seed + i))
+    out["theoretical_max"] = [theoretical_max(t) for t in tasks]
+    return out
+
+
+# ---- the run folder -------------------------------------------------------------------------------
+class RunFolder:
+    """Files of one run; knows nothing of training."""
+
+    def __init__(self, path: str | os.PathLike):
+        self.path = Path(path)
+        self.path.mkdir(parents=True, exist_ok=True)
+
+    def file(self, name: str) -> Path:
+        return self.path / name
+
+    def write_json(self, name: str, data: Any) -> None:
+        tmp = self.file(name + ".tmp")
+        tmp.write_text(json.dumps(data, indent=1, default=_jsonable))
+        tmp.replace(self.file(name))  # atomic: a Ctrl-C never leaves half a file
+
+    def read_json(self, name: str) -> Any:
+        return json.loads(self.file(name).read_text())
+
+    def append_metrics(self, row: dict) -> None:
+        path = self.file("metrics.csv")
+        new = not path.exists()
+        with path.open("a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+
+
+def _jsonable(x):
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def machine_description() -> str:
+    import torch
+
+    return f"{platform.system()} {platform.machine()}, {os.cpu_count()} cores, torch {torch.__version__}"

@@ -1,0 +1,102 @@
+"""Per-task numpy ring buffers of transitions.
+
+One ``MultiTaskBuffer`` holds a separate ring buffer for each of ``n_tasks`` tasks in shared
+arrays of shape (n_tasks, capacity, ...), so that a meta-batch of tasks is sampled with one fancy
+index. PEARL keeps two of them: the replay buffer (the actor-critic's data, all history) and the
+context buffer (the encoder's data, cleared before each collection).
+
+Stored per transition: obs, action, reward, next_obs, done, mask, next_mask. ``done`` is the
+no-bootstrap flag (the collector decides whether truncation counts).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+FIELDS = ("obs", "action", "reward", "next_obs", "done", "mask", "next_mask")
+
+
+class MultiTaskBuffer:
+    def __init__(self, n_tasks: int, capacity: int, obs_dim: int, n_actions: int):
+        if n_tasks < 1 or capacity < 1:
+            raise ValueError(f"need n_tasks >= 1 and capacity >= 1, got {n_tasks}, {capacity}")
+        self.n_tasks, self.capacity = int(n_tasks), int(capacity)
+        self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
+        shape = (self.n_tasks, self.capacity)
+        self.data = {
+            "obs": np.zeros((*shape, obs_dim), np.float32),
+            "action": np.zeros(shape, np.int64),
+            "reward": np.zeros(shape, np.float32),
+            "next_obs": np.zeros((*shape, obs_dim), np.float32),
+            "done": np.zeros(shape, np.bool_),
+            "mask": np.zeros((*shape, n_actions), np.bool_),
+            "next_mask": np.zeros((*shape, n_actions), np.bool_),
+        }
+        self.size = np.zeros(self.n_tasks, np.int64)  # valid transitions per task
+        self.ptr = np.zeros(self.n_tasks, np.int64)  # next write position per task
+
+    def __len__(self) -> int:
+        return int(self.size.sum())
+
+    def add(self, task: int, **transitions: np.ndarray) -> None:
+        """Append N transitions (each field an array with leading dim N) to ``task``'s ring.
+
+        When full, the oldest transitions are overwritten; of more than ``capacity`` new ones
+        only the last ``capacity`` are kept.
+        """
+        missing = set(FIELDS) - set(transitions)
+        extra = set(transitions) - set(FIELDS)
+        if missing or extra:
+            raise ValueError(f"add() needs exactly the fields {FIELDS}; missing {sorted(missing)}, "
+                             f"unexpected {sorted(extra)}")
+        n = len(transitions["action"])
+        for k in FIELDS:
+            if len(transitions[k]) != n:
+                raise ValueError(f"field {k!r} has {len(transitions[k])} rows, action has {n}")
+        if n == 0:
+            return
+        start = 0
+        if n > self.capacity:
+            start, n = n - self.capacity, self.capacity
+        idx = (self.ptr[task] + np.arange(n)) % self.capacity
+        for k in FIELDS:
+            self.data[k][task, idx] = transitions[k][start:]
+        self.ptr[task] = (self.ptr[task] + n) % self.capacity
+        self.size[task] = min(self.size[task] + n, self.capacity)
+
+    def clear(self, task: int) -> None:
+        self.size[task] = 0
+        self.ptr[task] = 0
+
+    def sample(self, tasks: np.ndarray, batch_size: int, rng: np.random.Generator) -> dict[str, np.ndarray]:
+        """``batch_size`` transitions per task, uniformly with replacement: arrays (T, B, ...)."""
+        tasks = np.asarray(tasks, np.int64)
+        sizes = self.size[tasks]
+        if (sizes == 0).any():
+            raise ValueError(f"cannot sample from empty task buffers: {tasks[sizes == 0].tolist()}")
+        idx = (rng.random((len(tasks), batch_size)) * sizes[:, None]).astype(np.int64)
+        return {k: v[tasks[:, None], idx] for k, v in self.data.items()}
+
+    def sample_without_replacement(
+        self, tasks: np.ndarray, n: int, rng: np.random.Generator
+    ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Up to ``n`` distinct transitions per task: arrays (T, n, ...) and ``valid`` (T, n).
+
+        A task with fewer than ``n`` transitions gives all of them, the rest padding
+        (``valid`` False). For PEARL's context, whose posterior counts every transition.
+        """
+        tasks = np.asarray(tasks, np.int64)
+        sizes = self.size[tasks]
+        keys = rng.random((len(tasks), self.capacity))
+        keys[np.arange(self.capacity)[None, :] >= sizes[:, None]] = np.inf  # empty slots sort last
+        idx = np.argsort(keys, axis=1)[:, :n]
+        if idx.shape[1] < n:  # n > capacity: pad
+            idx = np.pad(idx, ((0, 0), (0, n - idx.shape[1])))
+        valid = np.arange(n)[None, :] < np.minimum(sizes, n)[:, None]
+        return {k: v[tasks[:, None], idx] for k, v in self.data.items()}, valid
+
+    def all(self, tasks: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Every stored transition of each task: arrays (T, capacity, ...) and ``valid`` (T, capacity)."""
+        tasks = np.asarray(tasks, np.int64)
+        valid = np.arange(self.capacity)[None, :] < self.size[tasks][:, None]
+        return {k: v[tasks] for k, v in self.data.items()}, valid

@@ -1,0 +1,97 @@
+"""Every hyperparameter of discrete SAC and PEARL, in one dataclass (CleanRL style).
+
+Defaults follow PEARL (Rakelly et al. 2019, katerakelly/oyster) and discrete SAC
+(Christodoulou 2019), scaled down for a 2-core CPU where the paper's values are
+expensive (network width, gradient steps per iteration).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+
+@dataclass
+class PearlConfig:
+    # --- run ---
+    seed: int = 0  # seeds numpy (task/batch sampling), torch (z, actions) and the environments
+    device: str = "cpu"  # torch device for all networks ("cuda" where torch sees a GPU)
+    # torch.set_num_threads at trainer start (0 leaves torch's default). 1: on the shared 2-core box a
+    # PEARL-size gradient step took 70 ms on 1 thread and 197 ms on 2 (oversubscribed under load).
+    torch_num_threads: int = 1
+
+    # --- networks ---
+    hidden_sizes: tuple[int, ...] = (128, 128)  # actor and each critic: ReLU MLP widths (PEARL: 300x3)
+    encoder_hidden_sizes: tuple[int, ...] = (128, 128)  # context encoder MLP widths (PEARL: 200x3)
+    latent_dim: int = 5  # task latent z (PEARL: 5); 0 = no encoder, z=None: the non-adaptive SAC baseline
+    use_next_obs_in_context: bool = True  # context transition is (s, one-hot a, r, s') rather than (s, a, r)
+
+    # --- discrete SAC ---
+    gamma: float = 0.99  # discount
+    tau: float = 0.005  # Polyak rate of the target critics, updated every gradient step
+    actor_lr: float = 3e-4  # Adam learning rate of the policy
+    critic_lr: float = 3e-4  # Adam learning rate of the twin Q networks
+    alpha_lr: float = 3e-4  # Adam learning rate of log(alpha)
+    encoder_lr: float = 3e-4  # Adam learning rate of the context encoder (PEARL's context_lr)
+    initial_alpha: float = 0.2  # starting temperature
+    # Per-state target entropy = ratio * log(n_legal(s)). 0.98 (Christodoulou) asks for a nearly uniform
+    # policy, which on 2-4 legal actions drives alpha up without bound; CleanRL's 0.89 is still ~uniform
+    # on 2 actions (p~0.3/0.7). 0.6 leaves room to commit (2 actions: p~0.14/0.86) while keeping
+    # exploration, and scaling log(n_legal) per state keeps the target reachable when the mask shrinks
+    # the choice (1 legal action: target 0, the state carries no temperature signal).
+    target_entropy_ratio: float = 0.6
+    reward_scale: float = 1.0  # rewards are multiplied by this in the critic target (PEARL: 5, tuned for fixed alpha)
+    # The observation holds the time fraction, so the end of the horizon is visible to the agent:
+    # treat truncation as terminal (no bootstrap) like termination.
+    terminal_on_truncation: bool = True
+
+    # --- PEARL ---
+    kl_lambda: float = 0.1  # weight of the per-task KL(q(z|c) || N(0,I)), meta-batch mean (oyster sums over tasks)
+    meta_batch_size: int = 8  # tasks per gradient step (PEARL: 16; 8 x 128 is ~3x cheaper on CPU)
+    batch_size: int = 128  # RL transitions per task per gradient step (PEARL: 256)
+    context_batch_size: int = 64  # context transitions per task per gradient step (PEARL: 64)
+    num_grad_steps_per_iteration: int = 250  # gradient steps per train_iteration (PEARL: 2000)
+    num_tasks_per_collect: int = 5  # training tasks collected from per iteration (PEARL: 5)
+    num_initial_episodes: int = 4  # episodes with z ~ prior for every training task before the first update
+    num_episodes_prior: int = 2  # per collection: episodes with z ~ prior (replay + context buffer)
+    num_episodes_posterior: int = 0  # per collection: episodes with z ~ q(z|c) (replay + context buffer)
+    num_extra_rl_episodes_posterior: int = 2  # per collection: episodes with z ~ q(z|c) (replay only)
+    replay_capacity_per_task: int = 10_000  # transitions kept per training task (ring buffer)
+
+    # --- meta-test ---
+    # argmax over legal actions at meta-test (as oyster evaluates); exploration across episodes then
+    # comes from sampling z from the prior/posterior, which is PEARL's posterior-sampling mechanism.
+    deterministic_eval: bool = True
+
+    def to_dict(self) -> dict:
+        """Plain dict (tuples kept) for checkpoints and logs."""
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PearlConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise ValueError(f"unknown PearlConfig fields: {unknown}")
+        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
+        return cls(**kw)
+
+    def __post_init__(self) -> None:
+        self.hidden_sizes = tuple(int(h) for h in self.hidden_sizes)
+        self.encoder_hidden_sizes = tuple(int(h) for h in self.encoder_hidden_sizes)
+        if not 0.0 <= self.target_entropy_ratio < 1.0:
+            raise ValueError(f"target_entropy_ratio must be in [0, 1), got {self.target_entropy_ratio}")
+        if self.latent_dim < 0:
+            raise ValueError(f"latent_dim must be >= 0, got {self.latent_dim}")
+        for name in ("meta_batch_size", "batch_size", "context_batch_size", "num_tasks_per_collect",
+                     "replay_capacity_per_task"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.initial_alpha <= 0:
+            raise ValueError(f"initial_alpha must be > 0, got {self.initial_alpha}")
+
+
+# Fields that may differ between a checkpoint and the config loading it: where and how fast it runs.
+RUNTIME_FIELDS = frozenset({"device", "torch_num_threads"})
+
+__all__ = ["PearlConfig", "RUNTIME_FIELDS"]

@@ -1,0 +1,424 @@
+"""PEARL (Rakelly et al. 2019) on discrete soft actor-critic, over a batched environment.
+
+One iteration of meta-training (``PearlTrainer.train_iteration``):
+
+1. (first iteration) every training task without data: ``num_initial_episodes`` episodes, z ~ prior.
+2. Sample ``num_tasks_per_collect`` training tasks; clear their context buffers; roll them out in
+   lockstep through one batched environment:
+   ``num_episodes_prior`` episodes with z ~ N(0, I)            -> replay + context buffer,
+   ``num_episodes_posterior`` with z ~ q(z | context so far)   -> replay + context buffer,
+   ``num_extra_rl_episodes_posterior`` with z ~ q(z | context) -> replay only.
+   z is drawn once per episode (PEARL's posterior sampling).
+3. ``num_grad_steps_per_iteration`` gradient steps, each on a meta-batch of tasks at once:
+   context c ~ context buffer, z ~ q(z | c) (reparameterised), RL batch ~ replay buffer;
+   critic loss(z) + kl_lambda * KL(q(z|c) || N(0, I)) trains critics and encoder; the actor and
+   the temperature see z detached.
+
+Meta-test (``PearlTrainer.meta_test``): empty context -> episode with z ~ prior -> add it to the
+context -> z ~ posterior -> episode ... returns the return after 0, 1, ..., k context episodes.
+
+``latent_dim = 0`` turns the encoder off (z = None): the same loop is then multi-task discrete
+SAC, the non-adaptive baseline.
+
+The environment is duck-typed (``hhrc_suite.environments.batched.BatchedBuildEnv``)::
+
+    env = factory(tasks, seed); env.n, env.obs_dim, env.n_actions, env.max_horizon
+    env.set_tasks(tasks); obs, mask = env.reset(seed=None)
+    obs, reward, terminated, truncated, mask = env.step(actions)   # no auto-reset
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+import torch
+
+from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer
+from hhrc_suite.training.config import RUNTIME_FIELDS, PearlConfig
+from hhrc_suite.training.encoder import (
+    ContextEncoder,
+    context_dim,
+    kl_to_standard_normal,
+    make_context,
+)
+from hhrc_suite.training.sac import DiscreteSAC
+
+CHECKPOINT_FORMAT = "hhrc_suite.pearl.v1"
+# Config fields that determine network shapes: these must match to load a checkpoint at all.
+ARCHITECTURE_FIELDS = frozenset({"hidden_sizes", "encoder_hidden_sizes", "latent_dim", "use_next_obs_in_context"})
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be read or does not fit the trainer loading it."""
+
+
+def default_env_factory(tasks: Sequence[Any], seed: int):
+    from hhrc_suite.environments.batched import BatchedBuildEnv  # imported late: training is a leaf
+
+    return BatchedBuildEnv(list(tasks), seed=seed)
+
+
+class PearlTrainer:
+    def __init__(
+        self,
+        cfg: PearlConfig,
+        train_tasks: Sequence[Any],
+        env_factory: Callable[[Sequence[Any], int], Any] | None = None,
+    ):
+        if len(train_tasks) == 0:
+            raise ValueError("PearlTrainer needs at least one training task")
+        self.cfg = cfg
+        self.train_tasks = list(train_tasks)
+        self.env_factory = env_factory or default_env_factory
+        if cfg.torch_num_threads > 0:
+            torch.set_num_threads(cfg.torch_num_threads)
+        if cfg.device.startswith("cuda") and not torch.cuda.is_available():
+            raise ValueError(f"device {cfg.device!r} requested but torch sees no CUDA device")
+        self.device = torch.device(cfg.device)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.gen = torch.Generator(device=self.device).manual_seed(cfg.seed)
+        self._envs: dict[int, Any] = {}  # one batched env per batch size, re-tasked with set_tasks
+        self.obs_dim: int | None = None
+        self.n_actions: int | None = None
+
+        n_collect = min(cfg.num_tasks_per_collect, len(self.train_tasks))
+        env = self._env(self.train_tasks[:n_collect])
+        self.obs_dim, self.n_actions = int(env.obs_dim), int(env.n_actions)
+        # The longest episode over all training tasks (env.max_horizon is per task set) sizes the
+        # context buffer.
+        self.max_horizon = 0
+        for start in range(0, len(self.train_tasks), n_collect):
+            chunk = self.train_tasks[start:start + n_collect]
+            self.max_horizon = max(self.max_horizon, int(self._env(chunk).max_horizon))
+
+        self.sac = DiscreteSAC(self.obs_dim, self.n_actions, cfg)
+        self.encoder: ContextEncoder | None = None
+        self.encoder_opt: torch.optim.Optimizer | None = None
+        if cfg.latent_dim > 0:
+            cdim = context_dim(self.obs_dim, self.n_actions, cfg.use_next_obs_in_context)
+            self.encoder = ContextEncoder(cdim, cfg.latent_dim, cfg.encoder_hidden_sizes).to(self.device)
+            self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.encoder_lr, foreach=True)
+
+        n_train = len(self.train_tasks)
+        self.replay = MultiTaskBuffer(n_train, cfg.replay_capacity_per_task, self.obs_dim, self.n_actions)
+        context_episodes = max(cfg.num_initial_episodes, cfg.num_episodes_prior + cfg.num_episodes_posterior, 1)
+        self.context = MultiTaskBuffer(n_train, context_episodes * self.max_horizon, self.obs_dim, self.n_actions)
+        self.iteration = 0
+        self.env_steps = 0
+
+    # ------------------------------------------------------------------------------------------
+    # environment and rollouts
+    # ------------------------------------------------------------------------------------------
+
+    def _env(self, tasks: Sequence[Any]):
+        n = len(tasks)
+        if n not in self._envs:
+            self._envs[n] = self.env_factory(list(tasks), int(self.rng.integers(2**31)))
+        else:
+            self._envs[n].set_tasks(list(tasks))
+        env = self._envs[n]
+        if env.n != n:
+            raise ValueError(f"environment has {env.n} slots for {n} tasks")
+        if self.obs_dim is not None and (env.obs_dim, env.n_actions) != (self.obs_dim, self.n_actions):
+            raise ValueError(f"environment spaces (obs_dim={env.obs_dim}, n_actions={env.n_actions}) differ "
+                             f"from the trainer's ({self.obs_dim}, {self.n_actions})")
+        return env
+
+    def _tensor(self, x: np.ndarray, dtype=None) -> torch.Tensor:
+        return torch.as_tensor(x, dtype=dtype, device=self.device)
+
+    @torch.no_grad()
+    def rollout(self, env, z: torch.Tensor | None, deterministic: bool = False, seed: int | None = None):
+        """One episode in every slot of ``env`` with a fixed z per slot (n, L) or None.
+
+        Returns ``(transitions, valid, returns)``: arrays (n, H, ...), bool (n, H) marking the
+        steps taken before each slot's episode ended, and the undiscounted return per slot.
+        """
+        cfg = self.cfg
+        n, H = env.n, env.max_horizon
+        tr = {
+            "obs": np.zeros((n, H, self.obs_dim), np.float32),
+            "action": np.zeros((n, H), np.int64),
+            "reward": np.zeros((n, H), np.float32),
+            "next_obs": np.zeros((n, H, self.obs_dim), np.float32),
+            "done": np.zeros((n, H), np.bool_),
+            "mask": np.zeros((n, H, self.n_actions), np.bool_),
+            "next_mask": np.zeros((n, H, self.n_actions), np.bool_),
+        }
+        valid = np.zeros((n, H), np.bool_)
+        returns = np.zeros(n, np.float64)
+        obs, mask = env.reset(seed=seed)
+        alive = np.ones(n, np.bool_)
+        for t in range(H):
+            act_mask = np.asarray(mask, np.bool_) | ~alive[:, None]  # ended slots: any action is ignored
+            actions = self.sac.act(self._tensor(obs, torch.float32), self._tensor(act_mask), z,
+                                   deterministic=deterministic, generator=self.gen).cpu().numpy()
+            next_obs, reward, terminated, truncated, next_mask = env.step(actions)
+            ended = np.asarray(terminated, np.bool_) | np.asarray(truncated, np.bool_)
+            no_bootstrap = ended if cfg.terminal_on_truncation else np.asarray(terminated, np.bool_)
+            tr["obs"][:, t], tr["action"][:, t], tr["reward"][:, t] = obs, actions, reward
+            tr["next_obs"][:, t], tr["done"][:, t] = next_obs, no_bootstrap
+            tr["mask"][:, t], tr["next_mask"][:, t] = mask, next_mask
+            valid[:, t] = alive
+            returns += np.where(alive, reward, 0.0)
+            alive &= ~ended
+            obs, mask = next_obs, next_mask
+            if not alive.any():
+                break
+        return tr, valid, returns
+
+    def _add(self, buffer: MultiTaskBuffer, task_ids: Sequence[int], tr: dict, valid: np.ndarray) -> None:
+        for slot, task in enumerate(task_ids):
+            buffer.add(int(task), **{k: tr[k][slot][valid[slot]] for k in FIELDS})
+
+    # ------------------------------------------------------------------------------------------
+    # task inference
+    # ------------------------------------------------------------------------------------------
+
+    def _context_tensor(self, data: dict[str, np.ndarray]) -> torch.Tensor:
+        return make_context(
+            self._tensor(data["obs"]), self._tensor(data["action"]), self._tensor(data["reward"]),
+            self._tensor(data["next_obs"]), self.n_actions, self.cfg.use_next_obs_in_context,
+        )
+
+    def posterior(self, data: dict[str, np.ndarray], valid: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+        """q(z | c) as (mu, var), each (T, L), for context arrays (T, N, ...) with ``valid`` (T, N)."""
+        assert self.encoder is not None
+        return self.encoder(self._context_tensor(data), self._tensor(valid))
+
+    def sample_z(self, n: int, data: dict | None = None, valid: np.ndarray | None = None):
+        """z (n, L) from the prior (``data`` None) or the posterior; None when latent_dim == 0."""
+        if self.encoder is None:
+            return None
+        if data is None:
+            mu = torch.zeros(n, self.cfg.latent_dim, device=self.device)
+            var = torch.ones_like(mu)
+        else:
+            with torch.no_grad():
+                mu, var = self.posterior(data, valid)
+        return ContextEncoder.sample(mu, var, self.gen)
+
+    # ------------------------------------------------------------------------------------------
+    # meta-training
+    # ------------------------------------------------------------------------------------------
+
+    def collect(self, task_ids: Sequence[int], n_prior: int, n_posterior: int, n_extra_posterior: int) -> np.ndarray:
+        """PEARL's data collection for ``task_ids`` in lockstep; returns the mean return per episode."""
+        task_ids = np.asarray(task_ids, np.int64)
+        for t in task_ids:
+            self.context.clear(int(t))
+        env = self._env([self.train_tasks[t] for t in task_ids])
+        returns = []
+        for kind, count in (("prior", n_prior), ("posterior", n_posterior), ("extra", n_extra_posterior)):
+            for _ in range(count):
+                if kind == "prior" or self.encoder is None or (self.context.size[task_ids] == 0).any():
+                    z = self.sample_z(len(task_ids))
+                else:
+                    z = self.sample_z(len(task_ids), *self.context.all(task_ids))
+                tr, valid, ret = self.rollout(env, z, deterministic=False)
+                self.env_steps += int(valid.sum())
+                self._add(self.replay, task_ids, tr, valid)
+                if kind != "extra":
+                    self._add(self.context, task_ids, tr, valid)
+                returns.append(ret.mean())
+        return np.asarray(returns)
+
+    def gradient_step(self) -> dict[str, torch.Tensor]:
+        """One update of encoder, critics, actor and temperature on a meta-batch of tasks."""
+        cfg = self.cfg
+        n_train = len(self.train_tasks)
+        tasks = self.rng.choice(n_train, cfg.meta_batch_size, replace=n_train < cfg.meta_batch_size)
+        batch_np = self.replay.sample(tasks, cfg.batch_size, self.rng)
+        batch = {k: self._tensor(v) for k, v in batch_np.items()}
+
+        if self.encoder is None:
+            return self.sac.update(batch)
+        ctx, ctx_valid = self.context.sample_without_replacement(tasks, cfg.context_batch_size, self.rng)
+        mu, var = self.posterior(ctx, ctx_valid)  # (T, L), with grad
+        z = ContextEncoder.sample(mu, var, self.gen)  # one z per task, shared by its RL batch
+        kl = kl_to_standard_normal(mu, var).mean()
+        stats = self.sac.update(batch, z, critic_extra_loss=cfg.kl_lambda * kl,
+                                extra_optimizers=(self.encoder_opt,))
+        stats["kl"] = kl.detach()
+        return stats
+
+    def train_iteration(self) -> dict[str, float]:
+        """Collect (PEARL schedule), then ``num_grad_steps_per_iteration`` updates; returns means."""
+        cfg = self.cfg
+        n_train = len(self.train_tasks)
+        n_collect = min(cfg.num_tasks_per_collect, n_train)
+        # Initial collection for every task without data (the first iteration, or after loading a
+        # checkpoint, which holds no buffers).
+        empty = np.flatnonzero(self.replay.size == 0)
+        if cfg.num_initial_episodes > 0:
+            for start in range(0, len(empty), n_collect):
+                self.collect(empty[start:start + n_collect], cfg.num_initial_episodes, 0, 0)
+        task_ids = self.rng.choice(n_train, n_collect, replace=False)
+        returns = self.collect(task_ids, cfg.num_episodes_prior, cfg.num_episodes_posterior,
+                               cfg.num_extra_rl_episodes_posterior)
+        if (self.replay.size == 0).any():
+            raise RuntimeError("some training tasks have no data: set num_initial_episodes >= 1")
+        logs: dict[str, list[torch.Tensor]] = {}
+        for _ in range(cfg.num_grad_steps_per_iteration):
+            for k, v in self.gradient_step().items():
+                logs.setdefault(k, []).append(v)
+        self.iteration += 1
+        out = {k: float(torch.stack(v).mean()) for k, v in logs.items()}
+        out.update(iteration=self.iteration, env_steps=self.env_steps,
+                   collect_return=float(returns.mean()) if len(returns) else float("nan"))
+        return out
+
+    # ------------------------------------------------------------------------------------------
+    # meta-test
+    # ------------------------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def meta_test(
+        self,
+        tasks: Sequence[Any],
+        n_context_episodes: int = 3,
+        n_eval_rollouts: int = 1,
+        deterministic: bool | None = None,
+        seed: int | None = None,
+    ) -> np.ndarray:
+        """Returns (n_tasks, n_context_episodes + 1): mean return after 0, 1, ... context episodes.
+
+        For each k, ``n_eval_rollouts`` episodes are run with fresh z ~ q(z | first k episodes)
+        (prior for k = 0); the first of them becomes the (k+1)-th context episode. Actions are
+        argmax over legal actions when ``deterministic`` (default ``cfg.deterministic_eval``).
+        """
+        if n_eval_rollouts < 1:
+            raise ValueError(f"n_eval_rollouts must be >= 1, got {n_eval_rollouts}")
+        det = self.cfg.deterministic_eval if deterministic is None else deterministic
+        n = len(tasks)
+        env = self._env(tasks)
+        context = MultiTaskBuffer(n, max(n_context_episodes, 1) * env.max_horizon, self.obs_dim, self.n_actions)
+        results = np.zeros((n, n_context_episodes + 1))
+        ids = np.arange(n)
+        first = True
+        for k in range(n_context_episodes + 1):
+            total = np.zeros(n)
+            for r in range(n_eval_rollouts):
+                z = self.sample_z(n) if k == 0 else self.sample_z(n, *context.all(ids))
+                tr, valid, ret = self.rollout(env, z, deterministic=det, seed=seed if first else None)
+                first = False
+                total += ret
+                if r == 0 and k < n_context_episodes:
+                    self._add(context, ids, tr, valid)
+            results[:, k] = total / n_eval_rollouts
+        return results
+
+    # ------------------------------------------------------------------------------------------
+    # checkpoints
+    # ------------------------------------------------------------------------------------------
+
+    def _modules(self) -> dict[str, torch.nn.Module]:
+        mods: dict[str, torch.nn.Module] = {"sac": self.sac}
+        if self.encoder is not None:
+            mods["encoder"] = self.encoder
+        return mods
+
+    def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        opts = dict(self.sac.optimizers())
+        if self.encoder_opt is not None:
+            opts["encoder"] = self.encoder_opt
+        return opts
+
+    def state_dict(self) -> dict:
+        return {
+            "format": CHECKPOINT_FORMAT,
+            "config": self.cfg.to_dict(),
+            "dims": {"obs_dim": self.obs_dim, "n_actions": self.n_actions},
+            "networks": {k: m.state_dict() for k, m in self._modules().items()},
+            "optimizers": {k: o.state_dict() for k, o in self._optimizers().items()},
+            "iteration": self.iteration,
+            "env_steps": self.env_steps,
+        }
+
+    def save_checkpoint(self, path: str | os.PathLike) -> None:
+        """Networks, optimizers, config and counters as plain tensors/dicts (replay buffers are not saved)."""
+        torch.save(self.state_dict(), path)
+
+    @staticmethod
+    def read_checkpoint(path: str | os.PathLike) -> dict:
+        """Load and validate the outer structure of a checkpoint (``weights_only=True``)."""
+        try:
+            ckpt = torch.load(path, map_location="cpu", weights_only=True)
+        except FileNotFoundError:
+            raise
+        except Exception as e:  # torch raises pickle/zip/Runtime errors on corrupt files
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} is corrupt or not a torch file: {e}") from e
+        if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
+            fmt = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} has format {fmt!r}, expected {CHECKPOINT_FORMAT!r}")
+        for key in ("config", "dims", "networks", "optimizers", "iteration"):
+            if key not in ckpt:
+                raise CheckpointError(f"checkpoint {os.fspath(path)!r} lacks {key!r}")
+        return ckpt
+
+    @staticmethod
+    def checkpoint_config(path: str | os.PathLike) -> PearlConfig:
+        """The config a checkpoint was trained with."""
+        ckpt = PearlTrainer.read_checkpoint(path)
+        try:
+            return PearlConfig.from_dict(ckpt["config"])
+        except (TypeError, ValueError) as e:
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} has an invalid config: {e}") from e
+
+    @classmethod
+    def from_checkpoint(
+        cls,
+        path: str | os.PathLike,
+        train_tasks: Sequence[Any],
+        env_factory: Callable[[Sequence[Any], int], Any] | None = None,
+        device: str | None = None,
+    ) -> "PearlTrainer":
+        """A trainer built with the checkpoint's own config (optionally on another device), restored."""
+        cfg = cls.checkpoint_config(path)
+        if device is not None:
+            cfg = dataclasses.replace(cfg, device=device)
+        trainer = cls(cfg, train_tasks, env_factory)
+        trainer.load_checkpoint(path)
+        return trainer
+
+    def load_checkpoint(self, path: str | os.PathLike, strict: bool = True) -> None:
+        """Restore a checkpoint into this trainer.
+
+        ``strict``: every config field must match except device/threads; otherwise only the
+        fields that shape the networks (``ARCHITECTURE_FIELDS``) must.
+        """
+        ckpt = self.read_checkpoint(path)
+        try:
+            saved = PearlConfig.from_dict(ckpt["config"])
+        except (TypeError, ValueError) as e:
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} has an invalid config: {e}") from e
+        checked = [f.name for f in dataclasses.fields(PearlConfig) if f.name not in RUNTIME_FIELDS]
+        if not strict:
+            checked = [n for n in checked if n in ARCHITECTURE_FIELDS]
+        diffs = [
+            f"{name}: checkpoint {getattr(saved, name)!r} != trainer {getattr(self.cfg, name)!r}"
+            for name in checked
+            if getattr(saved, name) != getattr(self.cfg, name)
+        ]
+        if diffs:
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} config mismatch: " + "; ".join(diffs))
+        dims = {"obs_dim": self.obs_dim, "n_actions": self.n_actions}
+        if ckpt["dims"] != dims:
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} is for spaces {ckpt['dims']}, trainer has {dims}")
+        mods, opts = self._modules(), self._optimizers()
+        if set(ckpt["networks"]) != set(mods) or set(ckpt["optimizers"]) != set(opts):
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} holds networks {sorted(ckpt['networks'])} and "
+                                  f"optimizers {sorted(ckpt['optimizers'])}, expected {sorted(mods)} / {sorted(opts)}")
+        try:
+            for k, m in mods.items():
+                m.load_state_dict(ckpt["networks"][k])
+            for k, o in opts.items():
+                o.load_state_dict(ckpt["optimizers"][k])
+        except (RuntimeError, KeyError, ValueError) as e:
+            raise CheckpointError(f"checkpoint {os.fspath(path)!r} does not fit the networks: {e}") from e
+        self.iteration = int(ckpt["iteration"])
+        self.env_steps = int(ckpt.get("env_steps", 0))

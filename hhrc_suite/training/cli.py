@@ -62,7 +62,10 @@ def train_main(argv=None) -> int:
             if args.seed is not None:
                 cfg.seed = args.seed
                 cfg.pearl.seed = args.seed
-            cfg = cfg.with_overrides(args.overrides)
+            try:
+                cfg = cfg.with_overrides(args.overrides)
+            except ValueError as err:
+                parser.error(str(err))
             run_dir = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{cfg.seed}"
         print(f"run folder: {run_dir}")
         summary = run_experiment(cfg, run_dir, resume=bool(args.resume), device=args.device,

@@ -1,0 +1,106 @@
+"""OSC primitives on robosuite's own environments (real physics, no mocks)."""
+
+import numpy as np
+import pytest
+import robosuite
+from robosuite.controllers import load_composite_controller_config
+
+import hhrc_suite.controllers.primitives as P
+from hhrc_suite.controllers import PrimitiveResult, fold_yaw, pick, place, reach, retreat
+
+
+def _make(name, **kw):
+    return robosuite.make(
+        name, robots="Panda", has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, **kw
+    )
+
+
+@pytest.fixture(scope="module")
+def lift_env():
+    env = _make("Lift", seed=3)
+    yield env
+    env.close()
+
+
+def test_fold_yaw():
+    assert fold_yaw(0.0, np.pi / 2) == pytest.approx(np.pi / 2)
+    assert fold_yaw(0.1, np.pi / 2) == pytest.approx(np.pi / 2 + 0.1)
+    assert fold_yaw(-0.7, np.pi / 2) == pytest.approx(np.pi / 2 - 0.7)
+    for y in np.linspace(-4, 4, 17):
+        f = fold_yaw(y, 1.0)
+        assert abs(f - 1.0) <= np.pi / 4 + 1e-9
+        assert np.isclose(np.cos(4 * (f - y)), 1.0)
+
+
+def test_pick_lift_cube(lift_env):
+    env = lift_env
+    env.reset()
+    steps_seen = []
+    cube_z0 = env.sim.data.body_xpos[env.cube_body_id][2]
+    res = pick(env, env.sim.data.body_xpos[env.cube_body_id], obj=env.cube, on_step=lambda obs: steps_seen.append(1))
+    assert isinstance(res, PrimitiveResult)
+    assert res.success and res.reason == "ok", res
+    assert res.steps == len(steps_seen) <= 70
+    assert env._check_grasp(gripper=env.robots[0].gripper, object_geoms=env.cube)
+    assert env.sim.data.body_xpos[env.cube_body_id][2] > cube_z0 + 0.04
+    assert env._check_success()
+    up = retreat(env, height=0.05, grip=1.0)
+    assert up.success and env._check_grasp(gripper=env.robots[0].gripper, object_geoms=env.cube)
+
+
+def test_reach_and_budget(lift_env):
+    env = lift_env
+    env.reset()
+    eef = env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]].copy()
+    res = reach(env, eef + np.array([0.05, 0.05, 0.05]), max_steps=40)
+    assert res.success, res
+    far = reach(env, eef + np.array([0.0, 0.0, 0.3]), max_steps=2)
+    assert not far.success and far.reason == "timeout" and far.steps == 2
+    with pytest.raises(ValueError):
+        reach(env, eef, max_steps=0)
+
+
+def test_pick_nothing_reports_grasp_failed(lift_env):
+    env = lift_env
+    env.reset()
+    cube = env.sim.data.body_xpos[env.cube_body_id]
+    res = pick(env, cube + np.array([0.0, 0.12, 0.0]), obj=env.cube, yaw=np.pi / 2)
+    assert not res.success and res.reason == "grasp_failed"
+
+
+def test_rejects_non_osc_controller():
+    cfg = load_composite_controller_config(robot="Panda")
+    cfg["body_parts"]["right"]["type"] = "JOINT_POSITION"
+    env = _make("Lift", controller_configs=cfg)
+    env.reset()
+    with pytest.raises(TypeError, match="OSC_POSE"):
+        reach(env, np.zeros(3))
+    env.close()
+
+
+def test_stack_cubeA_on_cubeB():
+    env = _make("Stack", seed=5)
+    env.reset()
+    a, b = env.cubeA_body_id, env.cubeB_body_id
+    res = pick(env, env.sim.data.body_xpos[a], obj=env.cubeA)
+    assert res.success, res
+    target = env.sim.data.body_xpos[b] + np.array([0.0, 0.0, 0.02 + 0.025])
+    res2 = place(env, target, obj=env.cubeA)
+    assert res2.success, res2
+    assert retreat(env).success
+    for _ in range(3):
+        env.step(np.zeros(env.action_dim))
+    assert env._check_success()
+    env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["IIWA"])  # Sawyer, UR5e, Kinova3, Jaco: not yet (see report)
+def test_pick_lift_cube_other_robots(robot):
+    env = robosuite.make(
+        "Lift", robots=robot, has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, seed=1
+    )
+    env.reset()
+    res = pick(env, env.sim.data.body_xpos[env.cube_body_id], obj=env.cube, max_steps=120, close_steps=15)
+    assert res.success and env._check_success(), res
+    env.close()

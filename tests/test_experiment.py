@@ -1,0 +1,94 @@
+"""The experiment runner end to end: run folder, summary contract, resume, Ctrl-C, hhrc-eval."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from hhrc_suite.training import cli
+from hhrc_suite.training.experiment import ExperimentConfig, quick_config
+from hhrc_suite.training.loop import Interrupted, run_experiment
+from hhrc_suite.training.pearl import PearlTrainer
+
+SUMMARY_CONTRACT = ("heldout_return", "train_return", "theoretical_max", "oracle_return", "non_adaptive_return",
+                    "random_return", "heldout_normalized_score")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("run") / "quick"
+    summary = run_experiment(quick_config(seed=0), run, progress=False)
+    return run, summary
+
+
+def test_run_folder_holds_everything(quick_run):
+    run, summary = quick_run
+    for name in ("config.json", "tasks.json", "baselines.json", "pearl.pt", "sac.pt", "metrics.csv",
+                 "summary.json", "fig3.png", "adaptation.png", "state.json"):
+        assert (run / name).exists(), name
+    assert any((run / "tb").iterdir())
+    on_disk = json.loads((run / "summary.json").read_text())
+    for key in SUMMARY_CONTRACT:
+        assert isinstance(on_disk[key], float) and np.isfinite(on_disk[key]), key
+    assert on_disk["theoretical_max"] >= on_disk["oracle_return"] > on_disk["random_return"]
+    assert len(on_disk["adaptation"]["heldout_return"]) == 4
+    # the config it ran reads back into the same config
+    assert ExperimentConfig.from_dict(json.loads((run / "config.json").read_text())) == quick_config(seed=0)
+    # checkpoints load with weights_only=True
+    torch.load(run / "pearl.pt", weights_only=True)
+
+
+def test_existing_run_is_not_overwritten(quick_run):
+    run, _ = quick_run
+    with pytest.raises(FileExistsError, match="--resume"):
+        run_experiment(quick_config(), run, progress=False)
+
+
+def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path, monkeypatch):
+    cfg = quick_config(seed=1)
+    cfg.iterations, cfg.sac_iterations = 4, 1
+    real = PearlTrainer.train_iteration
+    calls = {"n": 0}
+
+    def interrupt_at_third(self):
+        calls["n"] += 1
+        if calls["n"] == 3:  # 1 SAC iteration, 1 PEARL iteration, then Ctrl-C
+            raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(PearlTrainer, "train_iteration", interrupt_at_third)
+    run = tmp_path / "r"
+    with pytest.raises(Interrupted, match="--resume"):
+        run_experiment(cfg, run, progress=False)
+    state = json.loads((run / "state.json").read_text())
+    assert state["sac_iteration"] == 1 and state["pearl_iteration"] == 1
+    assert PearlTrainer.read_checkpoint(run / "pearl.pt")["iteration"] == 1
+    monkeypatch.setattr(PearlTrainer, "train_iteration", real)
+    summary = run_experiment(None, run, resume=True, progress=False)
+    assert summary["pearl_iterations"] == 4 and summary["sac_iterations"] == 1
+
+
+def test_cli_errors_are_clear(tmp_path, capsys):
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"iterations": -1}))
+    assert cli.train_main(["--config", str(bad), "--out", str(tmp_path / "x"), "--no-progress"]) == 2
+    assert "config.iterations" in capsys.readouterr().err
+    assert cli.train_main(["--resume", str(tmp_path / "nothing"), "--no-progress"]) == 2
+    assert "state.json" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.train_main(["--set", "pearl.nonsense=1", "--out", str(tmp_path / "y")])
+    corrupt = tmp_path / "corrupt.pt"
+    corrupt.write_bytes(b"not a checkpoint")
+    assert cli.eval_main([str(corrupt)]) == 2
+    assert "corrupt" in capsys.readouterr().err
+
+
+def test_eval_cli_on_the_run(quick_run, capsys):
+    run, summary = quick_run
+    assert cli.eval_main([str(run), "--backend", "symbolic"]) == 0
+    result = json.loads((run / "eval_symbolic_heldout.json").read_text())
+    assert result["n_tasks"] == summary["n_heldout_tasks"]
+    assert len(result["return_curve"]) == 4
+    # the same seed and checkpoint give the same meta-test as the run's own final evaluation (1 rollout)
+    assert "return after 0,1,2,3" in capsys.readouterr().out

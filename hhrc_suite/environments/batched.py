@@ -24,6 +24,7 @@ from hhrc_suite.tasks.game import DROPPED, PLACED, REFUSED, IllegalActionError, 
 from hhrc_suite.tasks.observation import (
     COUNT_SCALE,
     ELAPSED,
+    REFUSED as REFUSED_COLORS,
     LAST_COLOR,
     LAST_OUTCOME,
     OBS_DIM,
@@ -31,6 +32,7 @@ from hhrc_suite.tasks.observation import (
     SLOT_FEATURES,
     SLOTS,
     TIME,
+    color_summaries,
     need_color_matrix,
 )
 from hhrc_suite.tasks.rng import make_rngs
@@ -117,6 +119,7 @@ class BatchedBuildEnv:
         self.t = np.zeros(n, dtype=np.int64)
         self.last_color = np.full(n, humans.NO_COLOR, dtype=np.int64)
         self.last_outcome = np.zeros(n, dtype=np.int64)
+        self.refused = np.zeros((n, MAX_COLORS), dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.uniforms = np.ones((n, self.max_horizon), dtype=np.float64)
@@ -163,6 +166,8 @@ class BatchedBuildEnv:
         self.done[cr, cur[completed]] = True
         self.position += completed
         self.k_start = np.where(completed, self.t, self.k_start)
+        self.refused[rows[refuse], act[refuse]] = True
+        self.refused[completed] = False
         self.last_color = np.where(active, act, self.last_color)
         outcome = np.select([place, refuse, drop], [PLACED, REFUSED, DROPPED], 0)
         self.last_outcome = np.where(active, outcome, self.last_outcome)
@@ -191,4 +196,6 @@ class BatchedBuildEnv:
         h = self.horizon.astype(np.float32)
         obs[:, TIME] = self.t.astype(np.float32) / h
         obs[:, ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
+        color_summaries(obs)
+        obs[:, REFUSED_COLORS] = self.refused
         return obs

@@ -87,6 +87,8 @@ class Game:
         self.t = 0
         self.last_color = humans.NO_COLOR
         self.last_outcome = NONE
+        # Colors h2 refused since its current sub-goal began: the robot saw them come back.
+        self.refused = [False] * MAX_COLORS
         self.placed_blocks = 0
         self.events: list[Event] = []
 
@@ -174,6 +176,7 @@ class Game:
             need = self._place_target(color)
             if need < 0:
                 event = Event(self.t, color, REFUSED)
+                self.refused[color] = True
             else:
                 slot = self.current_slot
                 self.pool[color] -= 1
@@ -185,6 +188,7 @@ class Game:
                     self.done[slot] = True
                     self.position += 1
                     self.k_start = self.t
+                    self.refused = [False] * MAX_COLORS
         self.last_color = color
         self.last_outcome = event.outcome
         self.events.append(event)

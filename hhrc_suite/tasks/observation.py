@@ -11,6 +11,13 @@ order the spec lists them (never in h2's order, which stays hidden):
     [64:67)   what happened to it: placed, refused, dropped (one-hot)
     [67]      t / horizon
     [68]      steps since the current sub-goal started / horizon
+    [69:77)   per color: 1 if it fits the sub-goal h2 is visibly building (started, not done)
+    [77:85)   per color: number of open sub-goals that accept it / MAX_SUBGOALS
+    [85:93)   per color: 1 if h2 refused it since its current sub-goal began
+
+The last three blocks are functions of what is above plus what the robot saw
+(refusals); they save a small network from having to learn the relational
+reading of the sub-goal table.
 
 h1's profile and the order of the sub-goals not yet begun are not in it: what
 h2 works on shows only once a block lands on it (its progress rises).
@@ -29,7 +36,10 @@ LAST_COLOR = slice(SLOTS.stop, SLOTS.stop + MAX_COLORS)
 LAST_OUTCOME = slice(LAST_COLOR.stop, LAST_COLOR.stop + 3)
 TIME = LAST_OUTCOME.stop
 ELAPSED = TIME + 1
-OBS_DIM = ELAPSED + 1
+FITS_STARTED = slice(ELAPSED + 1, ELAPSED + 1 + MAX_COLORS)
+OPEN_ACCEPTING = slice(FITS_STARTED.stop, FITS_STARTED.stop + MAX_COLORS)
+REFUSED = slice(OPEN_ACCEPTING.stop, OPEN_ACCEPTING.stop + MAX_COLORS)
+OBS_DIM = REFUSED.stop
 COUNT_SCALE = float(MAX_BLOCKS_PER_COLOR)
 
 
@@ -70,7 +80,19 @@ def encode(game, need_colors: np.ndarray | None = None) -> np.ndarray:
     horizon = np.float32(spec.horizon)
     obs[TIME] = np.float32(game.t) / horizon
     obs[ELAPSED] = np.float32(game.t - game.k_start) / horizon
+    color_summaries(obs)
+    obs[REFUSED] = np.asarray(game.refused, dtype=np.float32)
     return obs
+
+
+def color_summaries(obs: np.ndarray) -> None:
+    """Fill FITS_STARTED and OPEN_ACCEPTING from the sub-goal table (in place; any leading batch dims)."""
+    slots = obs[..., SLOTS].reshape(obs.shape[:-1] + (MAX_SUBGOALS, SLOT_FEATURES))
+    open_ = (slots[..., 0] > 0) & (slots[..., 1] == 0)
+    started = open_ & (slots[..., 2] > 0)
+    accepts = slots[..., 4:] > 0
+    obs[..., FITS_STARTED] = (accepts & started[..., None]).any(axis=-2)
+    obs[..., OPEN_ACCEPTING] = (accepts & open_[..., None]).sum(axis=-2) / np.float32(MAX_SUBGOALS)
 
 
 class ObservationTracker:
@@ -100,6 +122,8 @@ class ObservationTracker:
         elif game.last_color >= 0:
             obs[LAST_COLOR.start + game.last_color] = 1.0
             obs[LAST_OUTCOME.start + game.last_outcome - 1] = 1.0
+        if event.outcome == 2:  # refused (game.REFUSED)
+            obs[REFUSED.start + event.color] = 1.0
         if event.subgoal >= 0:  # placed: one block left the pool and filled one need
             s, k, c = event.subgoal, event.need, event.color
             obs[POOL.start + c] = game.pool[c] / COUNT_SCALE
@@ -110,6 +134,9 @@ class ObservationTracker:
             obs[base + 3] = open_total / COUNT_SCALE
             for color in self._need_color_ids[s][k]:
                 obs[base + 4 + color] -= np.float32(1.0 / COUNT_SCALE)
+            if event.completed_subgoal:
+                obs[REFUSED] = 0.0
+            color_summaries(obs)
         obs[TIME] = np.float32(game.t) / self._horizon
         obs[ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
         return obs.copy()

@@ -58,7 +58,7 @@ def _one_torch_thread():
 
 def small_cfg(**kw) -> PearlConfig:
     base = dict(
-        seed=0, hidden_sizes=(32, 32), encoder_hidden_sizes=(32, 32), latent_dim=3, gamma=0.9,
+        seed=0, architecture="mlp", hidden_sizes=(32, 32), encoder_hidden_sizes=(32, 32), latent_dim=3, gamma=0.9,
         actor_lr=1e-3, critic_lr=1e-3, alpha_lr=1e-3, encoder_lr=1e-3, meta_batch_size=8, batch_size=64, context_batch_size=16,
         num_grad_steps_per_iteration=50, num_tasks_per_collect=4, num_initial_episodes=2,
         num_episodes_prior=2, num_episodes_posterior=0, num_extra_rl_episodes_posterior=2,

@@ -73,7 +73,7 @@ def test_all_masked_row_raises():
 
 
 def test_act_never_picks_an_illegal_action():
-    cfg = PearlConfig(hidden_sizes=(8,), latent_dim=0)
+    cfg = PearlConfig(architecture="mlp", hidden_sizes=(8,), latent_dim=0)
     sac = DiscreteSAC(obs_dim=3, n_actions=5, cfg=cfg)
     with torch.no_grad():  # make the illegal action by far the most attractive
         sac.actor[-1].bias.copy_(torch.tensor([0.0, 0.0, 50.0, 0.0, 0.0]))
@@ -132,7 +132,7 @@ def _constant_net(net: nn.Sequential, values) -> None:
 
 
 def test_discrete_sac_critic_loss_wiring_matches_hand_value():
-    cfg = PearlConfig(hidden_sizes=(4,), latent_dim=0, gamma=0.5, reward_scale=2.0, initial_alpha=0.5)
+    cfg = PearlConfig(architecture="mlp", hidden_sizes=(4,), latent_dim=0, gamma=0.5, reward_scale=2.0, initial_alpha=0.5)
     sac = DiscreteSAC(obs_dim=2, n_actions=2, cfg=cfg)
     _constant_net(sac.actor, [math.log(0.25), math.log(0.75)])
     _constant_net(sac.q1_target, [1.0, 2.0])
@@ -175,7 +175,7 @@ def test_actor_loss_ignores_illegal_q_and_pushes_towards_best_legal_action():
 
 @pytest.mark.parametrize("logits, expect_decrease", [([0.0, 0.0, 0.0, 0.0], True), ([10.0, 0.0, 0.0, 0.0], False)])
 def test_temperature_gradient_direction(logits, expect_decrease):
-    cfg = PearlConfig(hidden_sizes=(4,), latent_dim=0, target_entropy_ratio=0.6, alpha_lr=0.1, initial_alpha=1.0)
+    cfg = PearlConfig(architecture="mlp", hidden_sizes=(4,), latent_dim=0, target_entropy_ratio=0.6, alpha_lr=0.1, initial_alpha=1.0)
     sac = DiscreteSAC(obs_dim=2, n_actions=4, cfg=cfg)
     _constant_net(sac.actor, logits)
     batch = {"obs": torch.zeros(8, 2), "mask": torch.ones(8, 4, dtype=torch.bool)}
@@ -190,7 +190,7 @@ def test_temperature_gradient_direction(logits, expect_decrease):
 
 
 def test_single_legal_action_states_do_not_move_temperature():
-    cfg = PearlConfig(hidden_sizes=(4,), latent_dim=0)
+    cfg = PearlConfig(architecture="mlp", hidden_sizes=(4,), latent_dim=0)
     sac = DiscreteSAC(obs_dim=2, n_actions=3, cfg=cfg)
     mask = torch.tensor([[True, False, False]] * 4)
     _, t_loss, _ = sac.actor_and_temperature_loss({"obs": torch.zeros(4, 2), "mask": mask}, torch.zeros(4, 3))
@@ -212,7 +212,7 @@ def test_polyak_update_arithmetic():
 
 
 def test_update_moves_targets_by_tau_and_keeps_them_frozen():
-    cfg = PearlConfig(hidden_sizes=(8,), latent_dim=0, tau=0.5)
+    cfg = PearlConfig(architecture="mlp", hidden_sizes=(8,), latent_dim=0, tau=0.5)
     sac = DiscreteSAC(obs_dim=2, n_actions=2, cfg=cfg)
     old_t = [p.clone() for p in sac.q1_target.parameters()]
     batch = {"obs": torch.randn(16, 2), "next_obs": torch.randn(16, 2), "action": torch.randint(0, 2, (16,)),
@@ -270,7 +270,7 @@ class MaskedChainEnv:
 def test_discrete_sac_learns_masked_chain():
     torch.manual_seed(0)
     cfg = PearlConfig(
-        seed=0, latent_dim=0, hidden_sizes=(32, 32), gamma=0.9, actor_lr=3e-3, critic_lr=3e-3, alpha_lr=3e-3,
+        seed=0, architecture="mlp", latent_dim=0, hidden_sizes=(32, 32), gamma=0.9, actor_lr=3e-3, critic_lr=3e-3, alpha_lr=3e-3,
         meta_batch_size=2, batch_size=64, num_tasks_per_collect=2, num_initial_episodes=2,
         num_episodes_prior=2, num_extra_rl_episodes_posterior=0, num_grad_steps_per_iteration=50,
         replay_capacity_per_task=2000,

@@ -140,3 +140,26 @@ class ObservationTracker:
         obs[TIME] = np.float32(game.t) / self._horizon
         obs[ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
         return obs.copy()
+
+
+def color_feature_index() -> np.ndarray:
+    """(MAX_COLORS, 9) indices into the observation of the features that belong to each color.
+
+    Per color: blocks on the robot's side, handed over last, fits the visible
+    sub-goal, open sub-goals accepting it, refused, and each slot's open count
+    for it. Colors are exchangeable across tasks (the palette is shuffled), so
+    a network may share weights over colors by reading these rows.
+    """
+    rows = []
+    for c in range(MAX_COLORS):
+        row = [POOL.start + c, LAST_COLOR.start + c, FITS_STARTED.start + c, OPEN_ACCEPTING.start + c, REFUSED.start + c]
+        row += [SLOTS.start + s * SLOT_FEATURES + 4 + c for s in range(MAX_SUBGOALS)]
+        rows.append(row)
+    return np.asarray(rows, dtype=np.int64)
+
+
+def global_feature_index() -> np.ndarray:
+    """Indices of the features that belong to no color (sub-goal status, last outcome, time)."""
+    idx = [SLOTS.start + s * SLOT_FEATURES + f for s in range(MAX_SUBGOALS) for f in range(4)]
+    idx += list(range(LAST_OUTCOME.start, LAST_OUTCOME.stop)) + [TIME, ELAPSED]
+    return np.asarray(idx, dtype=np.int64)

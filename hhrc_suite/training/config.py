@@ -21,6 +21,9 @@ class PearlConfig:
     torch_num_threads: int = 1
 
     # --- networks ---
+    # "color_equivariant": actor and critics share weights over colors (networks.ColorEquivariantNet),
+    # since colors are exchangeable across tasks; "mlp": a plain MLP over the whole observation.
+    architecture: str = "color_equivariant"
     hidden_sizes: tuple[int, ...] = (128, 128)  # actor and each critic: ReLU MLP widths (PEARL: 300x3)
     encoder_hidden_sizes: tuple[int, ...] = (128, 128)  # context encoder MLP widths (PEARL: 200x3)
     latent_dim: int = 5  # task latent z (PEARL: 5); 0 = no encoder, z=None: the non-adaptive SAC baseline
@@ -79,6 +82,8 @@ class PearlConfig:
     def __post_init__(self) -> None:
         self.hidden_sizes = tuple(int(h) for h in self.hidden_sizes)
         self.encoder_hidden_sizes = tuple(int(h) for h in self.encoder_hidden_sizes)
+        if self.architecture not in ("color_equivariant", "mlp"):
+            raise ValueError(f"architecture must be 'color_equivariant' or 'mlp', got {self.architecture!r}")
         if not 0.0 <= self.target_entropy_ratio < 1.0:
             raise ValueError(f"target_entropy_ratio must be in [0, 1), got {self.target_entropy_ratio}")
         if self.latent_dim < 0:

@@ -49,7 +49,7 @@ from hhrc_suite.training.sac import DiscreteSAC
 
 CHECKPOINT_FORMAT = "hhrc_suite.pearl.v1"
 # Config fields that determine network shapes: these must match to load a checkpoint at all.
-ARCHITECTURE_FIELDS = frozenset({"hidden_sizes", "encoder_hidden_sizes", "latent_dim", "use_next_obs_in_context"})
+ARCHITECTURE_FIELDS = frozenset({"architecture", "hidden_sizes", "encoder_hidden_sizes", "latent_dim", "use_next_obs_in_context"})
 
 
 class CheckpointError(ValueError):

@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from hhrc_suite.training.config import PearlConfig
-from hhrc_suite.training.networks import mlp, polyak_update, with_latent
+from hhrc_suite.training.networks import ColorEquivariantNet, mlp, polyak_update, with_latent
 
 
 # ---------------------------------------------------------------------------------------------
@@ -109,10 +109,9 @@ class DiscreteSAC(nn.Module):
         self.cfg = cfg
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
         self.latent_dim = cfg.latent_dim if latent_dim is None else int(latent_dim)
-        in_dim = self.obs_dim + self.latent_dim
-        self.actor = mlp(in_dim, self.n_actions, cfg.hidden_sizes)
-        self.q1 = mlp(in_dim, self.n_actions, cfg.hidden_sizes)
-        self.q2 = mlp(in_dim, self.n_actions, cfg.hidden_sizes)
+        self.actor = self._network()
+        self.q1 = self._network()
+        self.q2 = self._network()
         self.q1_target = copy.deepcopy(self.q1).requires_grad_(False)
         self.q2_target = copy.deepcopy(self.q2).requires_grad_(False)
         self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.initial_alpha), dtype=torch.float32))
@@ -122,6 +121,18 @@ class DiscreteSAC(nn.Module):
         critic_params = [*self.q1.parameters(), *self.q2.parameters()]
         self.critic_opt = torch.optim.Adam(critic_params, lr=cfg.critic_lr, foreach=True)
         self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr, foreach=True)
+
+    def _network(self) -> nn.Module:
+        cfg = self.cfg
+        if cfg.architecture == "mlp":
+            return mlp(self.obs_dim + self.latent_dim, self.n_actions, cfg.hidden_sizes)
+        from hhrc_suite.tasks.observation import OBS_DIM, color_feature_index, global_feature_index
+
+        if self.obs_dim != OBS_DIM:
+            raise ValueError(f"architecture 'color_equivariant' reads the hhrc observation ({OBS_DIM} floats), "
+                             f"got obs_dim={self.obs_dim}; use architecture='mlp'")
+        return ColorEquivariantNet(self.obs_dim, self.latent_dim, color_feature_index(), global_feature_index(),
+                                   cfg.hidden_sizes)
 
     @property
     def alpha(self) -> torch.Tensor:

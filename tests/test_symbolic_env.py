@@ -108,3 +108,17 @@ def test_batched_rejects_bad_input():
         batch.step(np.array([0, COLOR_NAMES.index("purple")]))
     with pytest.raises(ValueError, match="slots"):
         batch.set_tasks([spec])
+
+
+def test_incremental_observation_equals_full_encoding():
+    from hhrc_suite.tasks.observation import encode
+
+    for seed in range(5):
+        env = BuildSymbolicEnv()
+        obs, info = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        done = False
+        while not done:
+            obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(info["action_mask"]))))
+            np.testing.assert_array_equal(obs, encode(env.game))
+            done = term or trunc

@@ -134,9 +134,13 @@ class ObservationTracker:
             obs[base + 3] = open_total / COUNT_SCALE
             for color in self._need_color_ids[s][k]:
                 obs[base + 4 + color] -= np.float32(1.0 / COUNT_SCALE)
+                if obs[base + 4 + color] <= 0:  # slot s no longer accepts this color
+                    obs[OPEN_ACCEPTING.start + color] -= np.float32(1.0 / MAX_SUBGOALS)
             if event.completed_subgoal:
                 obs[REFUSED] = 0.0
-            color_summaries(obs)
+                obs[FITS_STARTED] = 0.0
+            else:  # slot s is the one h2 visibly builds now
+                obs[FITS_STARTED] = obs[base + 4 : base + SLOT_FEATURES] > 0
         obs[TIME] = np.float32(game.t) / self._horizon
         obs[ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
         return obs.copy()

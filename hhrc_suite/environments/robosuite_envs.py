@@ -393,13 +393,26 @@ class HHRCHandover(ManipulationEnv):
     def _reset_internal(self):
         super()._reset_internal()
         if not self.deterministic_reset:
-            for obj_pos, obj_quat, obj in self.placement_initializer.sample().values():
-                self.sim.data.set_joint_qpos(obj.joints[0], np.concatenate([np.array(obj_pos), np.array(obj_quat)]))
-            noise = self.rng.uniform(-1.0, 1.0, size=3) * self.handover_noise
-            yaw = H1_YAW + self.rng.uniform(-1.0, 1.0) * self.handover_yaw_noise
-            self.handover_pose = (np.array(HANDOVER_POS, float) + noise, yaw_quat(yaw))
+            # resample layouts whose block lies under h1's fingers (the gripper's body would hit them)
+            for _ in range(50):
+                for obj_pos, obj_quat, obj in self.placement_initializer.sample().values():
+                    self.sim.data.set_joint_qpos(obj.joints[0], np.concatenate([np.array(obj_pos), np.array(obj_quat)]))
+                noise = self.rng.uniform(-1.0, 1.0, size=3) * self.handover_noise
+                yaw = H1_YAW + self.rng.uniform(-1.0, 1.0) * self.handover_yaw_noise
+                self.handover_pose = (np.array(HANDOVER_POS, float) + noise, yaw_quat(yaw))
+                self.scene.reset_hands({"h1": self.handover_pose})
+                self.sim.forward()
+                if self._block_clear_of_h1():
+                    break
         self.scene.reset_hands({"h1": self.handover_pose})
         self.sim.forward()
+
+    BLOCK_H1_CLEARANCE = 0.12  # m, least xy distance from the block to any of h1's collision geoms
+
+    def _block_clear_of_h1(self) -> bool:
+        ids = [self.sim.model.geom_name2id(g) for g in self.h1.hand_geoms]
+        d = np.linalg.norm(self.sim.data.geom_xpos[ids, :2] - self.scene.block_pos(0)[:2], axis=1)
+        return bool(d.min() >= self.BLOCK_H1_CLEARANCE)
 
     def _setup_observables(self):
         observables = super()._setup_observables()
@@ -458,3 +471,8 @@ class HHRCHandover(ManipulationEnv):
         super().visualize(vis_settings=vis_settings)
         if vis_settings["grippers"]:
             self._visualize_gripper_to_target(gripper=self.robots[0].gripper, target=self.block)
+
+
+# HHRCBuild lives in its own module; importing it here registers it with robosuite on
+# ``import hhrc_suite`` (it imports HHRCScene from this module, which is fully defined by now).
+from hhrc_suite.environments.build_physics import HHRCBuild  # noqa: E402,F401

@@ -44,15 +44,20 @@ def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
 
 
 class ColorEquivariantNet(nn.Module):
-    """One output per color from weights shared over colors (a Deep Sets head).
+    """One output per color from weights shared over colors (a Deep Sets layer pair).
 
     Colors are exchangeable in the task family (the palette is shuffled per
-    task), so a plain MLP would have to learn the same rule eight times.
-    Here each color's logit or Q-value is `rho(h_c, mean_c' h_c')` with
-    `h_c = phi(color features_c, global features, z)`: equivariant under any
-    permutation of the colors, and the pooled term lets colors interact.
-    `color_index` (n_colors, F) and `global_index` (G,) select features from
-    the observation; anything past `obs_dim` (the task latent) is global.
+    task), so a plain MLP would have to learn the same rule eight times. Here
+
+        h_c   = relu(A x_c + B g)                 x_c: color c's features, g: global features + z
+        h'_c  = relu(C h_c + D mean_c' h_c')
+        out_c = w . h'_c
+
+    which is equivariant under any permutation of the colors; the mean lets
+    colors interact. The global part (B g) and the pooled part (D mean) are
+    computed once per row, not once per color, which keeps the cost near a
+    plain MLP's. `color_index` (n_colors, F) and `global_index` (G,) select
+    features from the observation; inputs past `obs_dim` (the task latent) are global.
     """
 
     def __init__(self, obs_dim: int, latent_dim: int, color_index, global_index, hidden_sizes: Sequence[int]):
@@ -60,17 +65,18 @@ class ColorEquivariantNet(nn.Module):
         self.obs_dim = int(obs_dim)
         self.register_buffer("color_index", torch.as_tensor(color_index, dtype=torch.long), persistent=False)
         self.register_buffer("global_index", torch.as_tensor(global_index, dtype=torch.long), persistent=False)
-        n_color_feat = self.color_index.shape[1]
-        in_dim = n_color_feat + len(self.global_index) + int(latent_dim)
-        hidden = list(hidden_sizes)
-        self.phi = mlp(in_dim, hidden[-1], hidden[:-1])
-        self.rho = mlp(2 * hidden[-1], 1, hidden[-1:])
+        width = int(hidden_sizes[0])
+        self.color_in = nn.Linear(self.color_index.shape[1], width)
+        self.global_in = nn.Linear(len(self.global_index) + int(latent_dim), width, bias=False)
+        self.mix = nn.Linear(width, width)
+        self.pool = nn.Linear(width, width, bias=False)
+        self.out = nn.Linear(width, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        obs, latent = x[..., : self.obs_dim], x[..., self.obs_dim :]
-        per_color = obs[..., self.color_index]  # (..., C, F)
-        shared = torch.cat([obs[..., self.global_index], latent], dim=-1)  # (..., G + L)
-        shared = shared.unsqueeze(-2).expand(*per_color.shape[:-1], shared.shape[-1])
-        h = torch.relu(self.phi(torch.cat([per_color, shared], dim=-1)))
-        pooled = h.mean(dim=-2, keepdim=True).expand_as(h)
-        return self.rho(torch.cat([h, pooled], dim=-1)).squeeze(-1)
+        # Only the latent may carry a gradient (PEARL's encoder); cutting it from the observation
+        # spares the backward pass of the gathers below.
+        obs, latent = x[..., : self.obs_dim].detach(), x[..., self.obs_dim :]
+        shared = torch.cat([obs[..., self.global_index], latent], dim=-1)
+        h = torch.relu(self.color_in(obs[..., self.color_index]) + self.global_in(shared).unsqueeze(-2))
+        h = torch.relu(self.mix(h) + self.pool(h.mean(dim=-2)).unsqueeze(-2))
+        return self.out(h).squeeze(-1)

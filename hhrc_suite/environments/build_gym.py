@@ -1,0 +1,269 @@
+"""`hhrc/Build-v0`: the high-level game acted out in MuJoCo (``HHRCBuild``).
+
+Same action space, observation space, action mask, reward, terminated / truncated, ``set_task``,
+seeding and illegal-action semantics as ``hhrc/BuildSymbolic-v0`` (this class *is* a
+``BuildSymbolicEnv``: it keeps the core's ``Game`` and ``ObservationTracker`` and computes
+observation and reward exactly as the symbolic body does). The physics decides whether and where
+things physically happen:
+
+A step with a legal color picks a block of that color from where it lies (the nearest reachable
+one to the gripper, upright ones first), hands it to h1 with the OSC primitives, moves the arm out
+of the way while the humans act out what the core decided (``HHRCBuild`` calls ``game.step`` when
+the block physically arrives in h1's palm), and returns when the humans are done.
+
+Physical failures are reported in ``info["physical_failure"]`` (a reason string, None otherwise),
+never hidden and never a hang (every loop has a step budget):
+
+- pick or hand-over failed (``pick:grasp_failed``, ``hand_over:timeout``, ...): no block reached
+  h1, so the step is an idle step of the core (``Game.idle``: Eq. (1) still charges it); the
+  policy may retry. A block left in h1's palm without a counted hand-over is put back by h1.
+- a block knocked off the table or out of the robot's reach (``block_out_of_reach:block3``), or
+  the simulation went unstable (``unstable``): the episode ends, ``truncated=True``.
+
+``info["physics"]`` has the primitive results (reason, steps), control steps, sim time and the
+failures that HHRCBuild recorded (e.g. ``placed_off_slot``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from hhrc_suite.environments.symbolic import BuildSymbolicEnv
+from hhrc_suite.tasks.distribution import TaskDistribution
+from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
+
+HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to finish
+SETTLE_BUDGET = 30  # control steps to wait for blocks to come to rest
+
+
+class BuildEnv(BuildSymbolicEnv):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        task: TaskSpec | str | Path | None = None,
+        distribution: TaskDistribution | None = None,
+        split: str = "train",
+        render_mode: str | None = None,
+        strict: bool = False,
+        robot: str = "Panda",
+        camera: str = "hhrc_overview",
+        width: int = 320,
+        height: int = 240,
+        simulation_timestep: float | None = 0.004,
+        hard_reset: bool = False,
+        **robosuite_kwargs,
+    ):
+        super().__init__(task=task, distribution=distribution, split=split, render_mode=None, strict=strict)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.robot = robot
+        self.camera = camera
+        self.width, self.height = int(width), int(height)
+        self.simulation_timestep = simulation_timestep
+        self.hard_reset = hard_reset
+        self.robosuite_kwargs = robosuite_kwargs
+        self.sim_env = None
+        self.on_control_step = None  # callable(sim_env) after every control step (frames for videos)
+        self._truncate_reason: str | None = None
+
+    # ---- physics ---------------------------------------------------------------------------------
+    def _make_sim(self):
+        import robosuite
+
+        import hhrc_suite.environments.robosuite_envs  # noqa: F401  (registers HHRCBuild)
+
+        offscreen = self.render_mode == "rgb_array"
+        self.sim_env = robosuite.make(
+            "HHRCBuild",
+            robots=self.robot,
+            task=self._spec,
+            distribution=self.distribution,
+            split=self.split,
+            simulation_timestep=self.simulation_timestep,
+            hard_reset=self.hard_reset,
+            ignore_done=True,
+            has_renderer=False,
+            has_offscreen_renderer=offscreen,
+            use_camera_obs=False,
+            render_camera=self.camera,
+            **self.robosuite_kwargs,
+        )
+        self.sim_env.on_control_step = self._control_step_hook
+
+    def _control_step_hook(self, sim_env):
+        if self.on_control_step is not None:
+            self.on_control_step(sim_env)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        obs, info = super().reset(seed=seed, options=options)  # the game, exactly as the symbolic body
+        if self.sim_env is None:
+            self._make_sim()
+        self.sim_env.start_episode(self.game, self._rngs.layout)
+        self._truncate_reason = None
+        self._failures_seen = 0
+        from hhrc_suite.controllers import ArmHandle
+
+        self._arm = ArmHandle(self.sim_env)
+        self._home = self._arm.eef_pos.copy()
+        self._hold = self._arm.action(np.zeros(3), np.zeros(3), -1.0)
+        info["physical_failure"] = None
+        info["physics"] = self._physics_info({}, None)
+        return obs, info
+
+    def _physics_info(self, prims: dict, start_time) -> dict:
+        e = self.sim_env
+        return {
+            "primitives": prims,
+            "sim_time": float(e.cur_time),
+            "step_sim_time": float(e.cur_time - start_time) if start_time is not None else 0.0,
+            "control_steps": int(e.timestep),
+            "failures": list(e.physical_failures[self._failures_seen :]),
+            "block_state": e.block_state.copy(),
+        }
+
+    def _choose_block(self, color: int) -> int | None:
+        e = self.sim_env
+        pos = e.blocks_pos()
+        eef = self._arm.eef_pos
+        best, best_key = None, None
+        for i in np.flatnonzero((e.block_color_ids == color) & (e.block_state == 0)):
+            if not e.in_reach(pos[i]):
+                continue
+            upright = pos[i][2] < 0.8 + 0.03
+            key = (not upright, float(np.linalg.norm(pos[i][:2] - eef[:2])))
+            if best_key is None or key < best_key:
+                best, best_key = int(i), key
+        return best
+
+    def _wait_humans(self, budget=HUMAN_BUDGET) -> int:
+        e, n = self.sim_env, 0
+        while (e.humans_busy or not self._arm_home()) and n < budget:
+            if self._arm_home():
+                action = self._hold
+            else:
+                err = self._home - self._arm.eef_pos
+                action = self._arm.action(3.0 * err, np.zeros(3), -1.0)
+            e.step(action)
+            n += 1
+        return n
+
+    def _arm_home(self) -> bool:
+        return float(np.linalg.norm(self._home - self._arm.eef_pos)) < 0.03
+
+    def _settle(self, budget=SETTLE_BUDGET) -> int:
+        e, n = self.sim_env, 0
+        while e.blocks_speed() > 0.02 and n < budget:
+            e.step(self._hold)
+            n += 1
+        return n
+
+    def _act(self, color: int):
+        """Pick a block of ``color`` and hand it to h1; returns (reward, event) or None, the primitives, failure."""
+        from hhrc_suite.controllers import hand_over, pick, retreat
+
+        e = self.sim_env
+        prims: dict = {}
+        failure = None
+        n_log = len(e.game_log)
+        i = self._choose_block(color)
+        if i is None:
+            return None, prims, "no_reachable_block"
+        block = e.blocks[i]
+        r = pick(e, e.scene.block_pos(i), obj=block)
+        prims["pick"] = {"reason": r.reason, "steps": r.steps}
+        if r.success:
+            r = hand_over(
+                e, e.handover_target(), obj=block, yaw=e.handover_yaw(),
+                received=lambda: len(e.game_log) > n_log,
+            )
+            prims["hand_over"] = {"reason": r.reason, "steps": r.steps}
+            # the block may arrive in h1 a few steps after the primitive ends
+            n = 0
+            while len(e.game_log) == n_log and n < 6 and not e.h1.is_holding():
+                e.step(self._arm.action(np.zeros(3), np.zeros(3), -1.0))
+                n += 1
+            if len(e.game_log) == n_log:
+                failure = f"hand_over:{r.reason if not r.success else 'not_received'}"
+        else:
+            failure = f"pick:{r.reason}"
+        r = retreat(e, height=0.06, max_steps=15)
+        prims["retreat"] = {"reason": r.reason, "steps": r.steps}
+        if len(e.game_log) == n_log:
+            # nothing counted: a block left lying in h1's palm goes back to the robot's side
+            for j in np.flatnonzero(e.block_state == 0):
+                if e.check_contact(e.blocks[j], e.h1.hand_geoms) and not e.robot_grasps(j):
+                    e.start_return(int(j))
+                    break
+        prims["humans"] = {"steps": self._wait_humans()}
+        prims["settle"] = {"steps": self._settle()}
+        got = e.game_log[n_log:]
+        if len(got) > 1:
+            failure = failure or "extra_handover"
+        if not got:
+            return None, prims, failure or "hand_over:not_received"
+        reward, event, _ = got[0]
+        if failure is not None and failure.startswith("hand_over:"):
+            prims["hand_over"]["late_arrival"] = True  # it reached h1 after all: counted, no failure
+            failure = None
+        return (reward, event), prims, failure
+
+    # ---- gymnasium API -----------------------------------------------------------------------------
+    def step(self, action):
+        if self.game is None:
+            raise RuntimeError("step: call reset() first")
+        action = int(action)
+        illegal = not (0 <= action < MAX_COLORS and self.game.pool[action] > 0)
+        e = self.sim_env
+        t0 = e.cur_time
+        prims: dict = {}
+        failure = None
+        if illegal and not self.strict:
+            reward, event = self.game.idle(action)
+        elif illegal:
+            reward, event = self.game.step(action)  # raises IllegalActionError, as the symbolic body
+        else:
+            got, prims, failure = self._act(action)
+            if got is None:
+                reward, event = self.game.idle(action)
+            else:
+                reward, event = got
+        # end of episode on a lost block or a broken simulation
+        lost = e.blocks_out_of_reach()
+        if "unstable" in e.physical_failures[self._failures_seen :]:
+            self._truncate_reason = "unstable"
+        elif lost:
+            self._truncate_reason = "block_out_of_reach:" + ",".join(e.blocks[i].name for i in lost)
+        if self._truncate_reason:
+            failure = self._truncate_reason
+        self._return += reward
+        terminated = self.game.finished
+        truncated = not terminated and (self.game.t >= self._spec.horizon or self._truncate_reason is not None)
+        info = self._info(event)
+        info["illegal_action"] = illegal
+        info["physical_failure"] = failure
+        info["physics"] = self._physics_info(prims, t0)
+        if failure is None and info["physics"]["failures"]:
+            info["physical_failure"] = info["physics"]["failures"][0]
+        self._failures_seen = len(e.physical_failures)
+        return self._tracker.update(event), reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode != "rgb_array" or self.sim_env is None:
+            return None
+        return self.render_frame(self.camera, self.width, self.height)
+
+    def render_frame(self, camera: str | None = None, width: int | None = None, height: int | None = None):
+        """An RGB frame (H, W, 3) uint8 from ``camera`` (needs ``render_mode="rgb_array"``)."""
+        img = self.sim_env.sim.render(
+            camera_name=camera or self.camera, width=width or self.width, height=height or self.height
+        )
+        return np.ascontiguousarray(img[::-1])
+
+    def close(self):
+        if self.sim_env is not None:
+            self.sim_env.close()
+            self.sim_env = None

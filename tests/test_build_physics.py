@@ -1,0 +1,258 @@
+"""HHRCBuild (robosuite) and hhrc/Build-v0 (gymnasium): build, reset, primitives, parity with the
+symbolic body (same task, seed and actions -> same observations and rewards), failures reported.
+
+Parity through physical failures: a step whose pick or hand-over failed is an idle step of the
+core (``Game.idle``); the symbolic body plays the same idle step when given a color it lacks, so
+the comparison maps such a step to an illegal action in the symbolic env and goes on.
+"""
+
+import numpy as np
+import pytest
+import robosuite
+
+import gymnasium as gym
+import hhrc_suite  # noqa: F401  (registers the environments)
+from hhrc_suite.controllers import hand_over, pick
+from hhrc_suite.environments.build_physics import IN_H1, PLACED_STATE, ROBOT_SIDE, HHRCBuild
+from hhrc_suite.tasks.observation import OBS_DIM
+from hhrc_suite.tasks.policies import OraclePolicy, RandomPolicy
+from hhrc_suite.tasks.spec import COLOR_INDEX, H1Profile, Need, Subgoal, TaskSpec
+
+RED, BLUE = COLOR_INDEX["red"], COLOR_INDEX["blue"]
+
+
+def tiny_task(h1=H1Profile(0.0, 0.0)) -> TaskSpec:
+    """2 blocks; h2 wants blue first, so red first is refused."""
+    return TaskSpec(
+        "tiny", {"red": 1, "blue": 1},
+        (Subgoal("base", (Need(("red",), 1),)), Subgoal("top", (Need(("blue",), 1),))),
+        ("top", "base"), 6, h1,
+    )
+
+
+def switch_task(h1=H1Profile(0.0, 0.6)) -> TaskSpec:
+    """Every finished structure needs a color switch; h1 drops 60% of switched blocks."""
+    return TaskSpec(
+        "switchy", {"red": 2, "blue": 1},
+        (Subgoal("pair", (Need(("red",), 1), Need(("blue",), 1))), Subgoal("cap", (Need(("red",), 1),))),
+        ("pair", "cap"), 10, h1,
+    )
+
+
+def lacking_color(env) -> int:
+    return int(np.flatnonzero(~env.unwrapped.game.legal_mask())[0])
+
+
+def run_parity(task, seed, policy, max_steps=None, rng_seed=0):
+    """Play Build-v0 and BuildSymbolic-v0 side by side; return (compared steps, failures, physics env).
+
+    The physics env stays open for the caller to inspect (the `parity` fixture closes it).
+    """
+    phys = gym.make("hhrc/Build-v0", task=task)
+    sym = gym.make("hhrc/BuildSymbolic-v0", task=task)
+    try:
+        o, info = phys.reset(seed=seed)
+        o2, info2 = sym.reset(seed=seed)
+        assert np.array_equal(o, o2)
+        assert np.array_equal(info["action_mask"], info2["action_mask"])
+        rng = np.random.default_rng(rng_seed)
+        policy.reset()
+        n, failures = 0, []
+        while True:
+            a = policy.act(o, info["action_mask"], rng, game=phys.unwrapped.game)
+            o, r, term, trunc, info = phys.step(a)
+            failure = info["physical_failure"]
+            if info["physics"]["failures"] and failure is None:
+                failure = info["physics"]["failures"][0]
+            if failure is not None:
+                failures.append(failure)
+            if info["outcome"] == "none" and not info["illegal_action"]:
+                assert failure is not None, "an idle physics step must say why"
+                sym_a = lacking_color(sym)  # the same idle step in the symbolic body
+            else:
+                sym_a = a
+            if trunc and failure is not None and failure.startswith(("block_out_of_reach", "unstable")):
+                break  # the physics ended the episode: reported, nothing more to compare
+            o2, r2, term2, trunc2, info2 = sym.step(sym_a)
+            assert np.array_equal(o, o2), (n, a, info["outcome"], info2["outcome"])
+            assert r == r2 and term == term2 and trunc == trunc2
+            assert np.array_equal(info["action_mask"], info2["action_mask"])
+            n += 1
+            if term or trunc or (max_steps and n >= max_steps):
+                break
+        OPEN_ENVS.append(phys)
+        return n, failures, phys.unwrapped
+    except BaseException:
+        phys.close()
+        raise
+    finally:
+        sym.close()
+
+
+OPEN_ENVS: list = []
+
+
+@pytest.fixture(autouse=True)
+def _close_parity_envs():
+    yield
+    while OPEN_ENVS:
+        OPEN_ENVS.pop().close()
+
+
+# ---- fast subset ------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def build_env():
+    e = robosuite.make("HHRCBuild", robots="Panda", task=tiny_task(), seed=3)
+    yield e
+    e.close()
+
+
+def test_build_reset_observables(build_env):
+    env = build_env
+    assert isinstance(env, HHRCBuild)
+    obs = env.reset()
+    n = len(env.blocks)
+    assert n == 2 and env.block_colors == ["red", "blue"]
+    assert obs["blocks_pos"].shape == (3 * n,) and obs["blocks_quat"].shape == (4 * n,)
+    assert obs["blocks_color"].reshape(n, -1).argmax(1).tolist() == [RED, BLUE]
+    assert obs["blocks_state"].reshape(n, -1).argmax(1).tolist() == [ROBOT_SIDE, ROBOT_SIDE]
+    assert obs["game_state"].shape == (OBS_DIM,)
+    pos = obs["blocks_pos"].reshape(n, 3)
+    assert np.allclose(pos[:, 2], 0.8 + 0.0225, atol=0.005)
+    assert all(env.in_reach(p) for p in pos)
+    obs, reward, done, info = env.step(np.zeros(env.action_dim))
+    assert reward == 0.0 and not done and info["physical_failures"] == []
+    assert not env._check_success()
+
+
+def test_layout_is_seeded_by_the_layout_rng():
+    a = robosuite.make("HHRCBuild", robots="Panda", task=tiny_task(), seed=11)
+    b = robosuite.make("HHRCBuild", robots="Panda", task=tiny_task(), seed=11)
+    pa, pb = a.reset()["blocks_pos"], b.reset()["blocks_pos"]
+    assert np.allclose(pa, pb)
+    assert a.game._uniforms == b.game._uniforms
+    assert not np.allclose(a.reset()["blocks_pos"], pa)
+    a.close()
+    b.close()
+
+
+def test_task_from_name_and_rebuild():
+    env = robosuite.make("HHRCBuild", robots="Panda", task="two-towers", seed=0)
+    env.reset()
+    assert len(env.blocks) == 8 and env.n_slots == 5
+    env.set_task(tiny_task())
+    obs = env.reset()
+    assert len(env.blocks) == 2 and obs["blocks_pos"].shape == (6,)
+    env.close()
+
+
+def test_delivered_block_is_refused_and_put_back(build_env):
+    """Red first: h2 wants blue, so h1 puts the red block back on the robot's side."""
+    env = build_env
+    env.reset()
+    i = env.block_colors.index("red")
+    r1 = pick(env, env.scene.block_pos(i), obj=env.blocks[i])
+    assert r1.success, r1
+    r2 = hand_over(env, env.handover_target(), obj=env.blocks[i], yaw=env.handover_yaw(),
+                   received=lambda: len(env.game_log) > 0)
+    assert r2.success, r2
+    assert len(env.game_log) == 1 and env.game_log[0][1].outcome_name == "refused"
+    assert env.block_state[i] == IN_H1 and env.humans_busy
+    hold = np.zeros(env.action_dim)
+    hold[-1] = -1.0
+    for _ in range(200):  # budgeted: the script ends well before
+        env.step(hold)
+        if not env.humans_busy:
+            break
+    assert not env.humans_busy
+    assert env.block_state[i] == ROBOT_SIDE and env.in_reach(env.scene.block_pos(i))
+    assert env.physical_failures == []
+
+
+def test_parity_tiny_task_oracle():
+    n, failures, env = run_parity(tiny_task(), seed=0, policy=OraclePolicy())
+    assert n >= 2
+    if not failures:
+        assert env.game.finished and env.sim_env._check_success()
+        placed = env.sim_env.block_state == PLACED_STATE
+        assert placed.all()
+        # each block in its slot
+        for j, (_, event, blk) in enumerate(env.sim_env.game_log):
+            p = env.sim_env.scene.block_pos(blk)
+            assert np.linalg.norm(p[:2] - env.sim_env.slot_positions[event.build_slot][:2]) < 0.015
+
+
+def test_illegal_action_semantics_match():
+    task = tiny_task()
+    phys = gym.make("hhrc/Build-v0", task=task)
+    sym = gym.make("hhrc/BuildSymbolic-v0", task=task)
+    o, _ = phys.reset(seed=5)
+    sym.reset(seed=5)
+    bad = COLOR_INDEX["white"]
+    o, r, term, trunc, info = phys.step(bad)
+    o2, r2, term2, trunc2, info2 = sym.step(bad)
+    assert np.array_equal(o, o2) and r == r2 and info["illegal_action"] and info2["illegal_action"]
+    assert info["physical_failure"] is None and info["physics"]["primitives"] == {}
+    phys.close()
+    sym.close()
+    strict = gym.make("hhrc/Build-v0", task=task, strict=True)
+    strict.reset(seed=1)
+    with pytest.raises(ValueError, match="no white block"):
+        strict.step(bad)
+    strict.close()
+
+
+def test_spaces_match_symbolic():
+    phys = gym.make("hhrc/Build-v0", task="two-towers")
+    sym = gym.make("hhrc/BuildSymbolic-v0", task="two-towers")
+    assert phys.observation_space == sym.observation_space and phys.action_space == sym.action_space
+    phys.close()
+    sym.close()
+
+
+# ---- slow -------------------------------------------------------------------------------------------
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_parity_switch_task_with_drops(seed):
+    """h1 drops 60% of switched colors: dropped blocks fall and are picked again from where they lie."""
+    n, failures, env = run_parity(switch_task(), seed=seed, policy=RandomPolicy(), rng_seed=seed)
+    assert n >= 3
+    outcomes = [ev.outcome_name for ev in env.game.events]
+    assert outcomes, outcomes
+
+
+@pytest.mark.slow
+def test_parity_drops_happen_and_are_acted_out():
+    seen = set()
+    for seed in range(4):
+        n, failures, env = run_parity(switch_task(H1Profile(0.0, 0.9)), seed=seed, policy=RandomPolicy(), rng_seed=seed)
+        seen |= {ev.outcome_name for ev in env.game.events}
+        if "dropped" in seen:
+            break
+    assert "dropped" in seen
+
+
+@pytest.mark.slow
+def test_parity_two_towers_oracle():
+    n, failures, env = run_parity("two-towers", seed=0, policy=OraclePolicy())
+    assert n >= 5
+
+
+@pytest.mark.slow
+def test_default_distribution_task():
+    env = gym.make("hhrc/Build-v0")
+    o, info = env.reset(seed=4)
+    o, r, term, trunc, info = env.step(int(np.flatnonzero(info["action_mask"])[0]))
+    assert np.isfinite(o).all() and "physics" in info
+    env.close()
+
+
+def test_async_vector_env_two_processes():  # ~5 s
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make("hhrc/Build-v0", task=tiny_task())] * 2)
+    try:
+        obs, info = envs.reset(seed=[0, 1])
+        assert obs.shape == (2, OBS_DIM)
+        obs, r, term, trunc, info = envs.step(np.array([BLUE, BLUE]))
+        assert obs.shape == (2, OBS_DIM) and np.isfinite(r).all()
+    finally:
+        envs.close()

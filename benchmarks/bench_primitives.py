@@ -1,13 +1,15 @@
 """Pick-and-hand-over success over random layouts, failures by cause, steps per primitive, and
 HHRCHandover's env.step cost as a ratio to robosuite's Lift measured in the same process.
 
-    .venv/bin/python benchmarks/bench_primitives.py --n 200 --out /tmp/bench_primitives.json
+    .venv/bin/python benchmarks/bench_primitives.py --n 200 --out benchmarks/results/primitives_panda.json
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import logging
+import os
 import time
 from collections import Counter
 
@@ -16,6 +18,8 @@ import robosuite
 
 import hhrc_suite  # noqa: F401  (registers HHRCHandover)
 from hhrc_suite.controllers import hand_over, pick
+
+logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
 
 
 def step_cost(env, n_steps: int) -> float:
@@ -42,9 +46,11 @@ def main(argv=None):
     causes: Counter = Counter()
     steps = {"pick": [], "hand_over": [], "total": []}
     wall = []
-    for _ in range(args.n):
+    layouts = []  # per-layout outcome, for diagnosing failures
+    for i in range(args.n):
         env.reset()
         t = time.perf_counter()
+        r1_block = env.scene.block_pos(0).copy()
         r1 = pick(env, env.scene.block_pos(0), obj=env.block)
         steps["pick"].append(r1.steps)
         total = r1.steps
@@ -58,6 +64,9 @@ def main(argv=None):
         else:
             outcome = f"pick:{r1.reason}"
         causes[outcome] += 1
+        layouts.append({"i": i, "outcome": outcome, "pick_steps": r1.steps, "total_steps": total,
+                        "block_pos": [round(float(x), 4) for x in r1_block],
+                        "phase_steps": {**r1.info.get("phase_steps", {}), **(r2.info.get("phase_steps", {}) if r1.success else {})}})
         steps["total"].append(total)
         wall.append(time.perf_counter() - t)
 
@@ -83,6 +92,7 @@ def main(argv=None):
         "wall_s_per_episode": {"mean": float(np.mean(wall)), "max": float(np.max(wall))},
         "step_cost_s": {"HHRCHandover": c_hhrc, "Lift": c_lift},
         "step_cost_ratio_vs_lift": c_hhrc / c_lift,
+        "failed_layouts": [x for x in layouts if x["outcome"] != "ok"],
     }
     print(f"pick + hand over, {args.robot}, {args.n} random layouts, dt={res['simulation_timestep']}")
     print(f"  success            {n_ok}/{args.n}")
@@ -95,6 +105,7 @@ def main(argv=None):
     print(f"  wall per episode   {res['wall_s_per_episode']['mean']:.2f} s (max {res['wall_s_per_episode']['max']:.2f})")
     print(f"  env.step cost      HHRCHandover {c_hhrc * 1e3:.2f} ms, Lift {c_lift * 1e3:.2f} ms, ratio {res['step_cost_ratio_vs_lift']:.2f}")
     if args.out:
+        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
         with open(args.out, "w") as f:
             json.dump(res, f, indent=2)
     return res

@@ -92,3 +92,17 @@ def test_eval_cli_on_the_run(quick_run, capsys):
     assert len(result["return_curve"]) == 4
     # the same seed and checkpoint give the same meta-test as the run's own final evaluation (1 rollout)
     assert "return after 0,1,2,3" in capsys.readouterr().out
+
+
+def test_metrics_csv_has_one_schema(quick_run):
+    import csv
+
+    run, _ = quick_run
+    with (run / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert {r["phase"] for r in rows} == {"sac", "pearl"}
+    for r in rows:
+        assert None not in r  # no row longer than the header
+        float(r["heldout_score"]), float(r["alpha"])
+    assert all(r["kl"] == "" for r in rows if r["phase"] == "sac")
+    assert all(float(r["kl"]) >= 0 for r in rows if r["phase"] == "pearl")

@@ -150,6 +150,10 @@ def evaluate_baselines(tasks: list[TaskSpec], episodes: int, seed: int) -> dict[
 
 
 # ---- the run folder -------------------------------------------------------------------------------
+METRIC_FIELDS = ("phase", "iteration", "env_steps", "wall_s", "train_return", "heldout_return", "train_score",
+                 "heldout_score", "collect_return", "critic_loss", "actor_loss", "alpha", "entropy", "q_mean", "kl")
+
+
 class RunFolder:
     """Files of one run; knows nothing of training."""
 
@@ -172,7 +176,8 @@ class RunFolder:
         path = self.file("metrics.csv")
         new = not path.exists()
         with path.open("a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(row))
+            # one fixed schema: the SAC phase has no kl column of its own, PEARL rows must still line up
+            writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS, restval="", extrasaction="ignore")
             if new:
                 writer.writeheader()
             writer.writerow(row)

@@ -95,7 +95,7 @@ def test_stack_cubeA_on_cubeB():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("robot", ["IIWA"])  # Sawyer, UR5e, Kinova3, Jaco: not yet (see report)
+@pytest.mark.parametrize("robot", ["IIWA"])  # Sawyer: times out short of 6 mm; UR5e, Jaco, Kinova3: grasp_failed (open)
 def test_pick_lift_cube_other_robots(robot):
     env = robosuite.make(
         "Lift", robots=robot, has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, seed=1

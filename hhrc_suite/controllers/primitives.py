@@ -38,7 +38,11 @@ REASONS = (OK, TIMEOUT, GRASP_FAILED, GRASP_SLIPPED, BLOCK_DROPPED, NOT_UPRIGHT,
 OnStep = Optional[Callable[[dict], None]]
 
 GRASP_STREAK = 2  # consecutive steps of both finger pads in contact that make a grasp
-SERVO_GAIN = 3.0  # delta = gain * error (then clipped); >1 makes up for OSC tracking lag
+SERVO_GAIN = 3.0  # delta = gain * error - damping * (last step's motion), then clipped; gain > 1
+SERVO_DAMPING = 2.0  # makes up for the OSC's tracking lag, damping stops the overshoot it causes
+ROT_GAIN = 3.0
+ROT_DAMPING = 1.0
+SETTLE_SPEED = 0.004  # m a step: arrive slowly before closing / releasing
 
 
 @dataclass
@@ -239,20 +243,47 @@ class _Runner:
         budget: Optional[int] = None,
         check: Optional[Callable[[], Optional[str]]] = None,
         gain: Optional[float] = None,
+        damping: Optional[float] = None,
+        max_speed: Optional[float] = None,
+        settle_speed: Optional[float] = None,
+        done: Optional[Callable[[], bool]] = None,
     ) -> tuple[str, float]:
-        """Drive the grip site to (pos, mat); returns (reason, final position error)."""
+        """Drive the grip site to (pos, mat) with a PD law on the achieved pose; returns
+        (reason, final position error).
+
+        Delta = ``gain`` * error - ``damping`` * (motion over the last step), its translation
+        capped at ``max_speed`` m a step (None: the controller's limit). Done when within
+        ``pos_tol`` / ``ori_tol`` and (if ``settle_speed``) moving slower than that (m a step),
+        or as soon as ``done()`` (if given) holds.
+        """
         limit = self.left if budget is None else min(budget, self.left)
         gain = SERVO_GAIN if gain is None else gain
+        damping = SERVO_DAMPING if damping is None else damping
         pos = np.asarray(pos, float)
+        prev_p, prev_r = self.arm.eef_pos, self.arm.eef_mat
         for _ in range(limit + 1):
-            ep = pos - self.arm.eef_pos
-            er = _rot_error(mat, self.arm.eef_mat)
-            if np.linalg.norm(ep) <= pos_tol and np.linalg.norm(er) <= ori_tol:
+            p, r = self.arm.eef_pos, self.arm.eef_mat
+            ep = pos - p
+            er = _rot_error(mat, r)
+            vp = p - prev_p
+            vr = _rot_error(r, prev_r)
+            if done is not None and done():
+                return OK, float(np.linalg.norm(ep))
+            if np.linalg.norm(ep) <= pos_tol and np.linalg.norm(er) <= ori_tol and (
+                settle_speed is None or np.linalg.norm(vp) <= settle_speed
+            ):
                 return OK, float(np.linalg.norm(ep))
             if self.left <= 0 or limit <= 0:
                 break
             limit -= 1
-            if not self.step(self.arm.action(gain * ep, gain * er, grip), phase):
+            dpos = gain * ep - damping * vp
+            if max_speed is not None:
+                n = np.linalg.norm(dpos)
+                if n > max_speed:
+                    dpos *= max_speed / n
+            drot = ROT_GAIN * er - ROT_DAMPING * vr
+            prev_p, prev_r = p, r
+            if not self.step(self.arm.action(dpos, drot, grip), phase):
                 return UNSTABLE, float("nan")
             if check is not None:
                 bad = check()
@@ -308,12 +339,13 @@ def pick(
     geoms=None,
     body: Optional[str] = None,
     yaw: Optional[float] = None,
-    approach_height: float = 0.05,
+    approach_height: float = 0.035,
     lift_height: float = 0.08,
     pos_tol: float = 0.006,
     ori_tol: float = 0.08,
     via_tol: float = 0.02,
     close_steps: int = 8,
+    grasp_depth: float = 0.0,
     max_steps: int = 70,
     on_step: OnStep = None,
     robot_index: int = 0,
@@ -335,12 +367,15 @@ def pick(
     if yaw is None and tgt.known:
         yaw = fold_yaw(object_yaw(tgt.xmat), h.yaw())
     mat = h.top_down(yaw)
+    # grasp_depth: grip site this far below the grasp point (m; per-gripper tuning, default 0)
+    target_pos = target_pos - np.array([0.0, 0.0, float(grasp_depth)])
     above = target_pos + np.array([0.0, 0.0, approach_height])
     # approach: aim above the object; finish orientation before descending
-    reason, err = run.servo(above, mat, -1.0, via_tol, 2 * ori_tol, "approach")
+    # (turning the wrist while descending near the robot's base drags the grip site sideways)
+    reason, err = run.servo(above, mat, -1.0, via_tol, ori_tol, "approach")
     if reason != OK:
         return run.result(reason, err)
-    reason, err = run.servo(target_pos, mat, -1.0, pos_tol, ori_tol, "descend")
+    reason, err = run.servo(target_pos, mat, -1.0, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
     if reason != OK:
         return run.result(reason, err)
     # close
@@ -425,7 +460,13 @@ def _carry_and_release(
         up = np.array([h.eef_pos[0], h.eef_pos[1], z_safe])
         # blend: start moving toward the goal while rising
         up[:2] += 0.3 * (goal[:2] - up[:2])
-        reason, err = run.servo(up, mat, 1.0, 2 * via_tol, 3 * ori_tol, "rise", check=carried)
+        # keep the grasp orientation while rising: turning the wrist near the robot's base, with
+        # the elbow folded, couples into the position (the Panda's elbow then hits its limit)
+        # done only once high enough: the carried object must clear the receiver's fingers
+        reason, err = run.servo(
+            up, h.top_down(None), 1.0, 0.01, 3 * ori_tol, "rise", check=carried,
+            done=lambda: h.eef_pos[2] >= z_safe - 0.015,
+        )
         if reason != OK:
             return run.result(reason, err)
     # 2) over the goal at the safe height
@@ -496,7 +537,7 @@ def hand_over(
     geoms=None,
     body: Optional[str] = None,
     yaw: Optional[float] = None,
-    clearance: float = 0.07,
+    clearance: float = 0.05,
     release_height: float = 0.006,
     pos_tol: float = 0.006,
     ori_tol: float = 0.08,

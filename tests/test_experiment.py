@@ -106,3 +106,12 @@ def test_metrics_csv_has_one_schema(quick_run):
         float(r["heldout_score"]), float(r["alpha"])
     assert all(r["kl"] == "" for r in rows if r["phase"] == "sac")
     assert all(float(r["kl"]) >= 0 for r in rows if r["phase"] == "pearl")
+
+
+def test_time_budget_stops_training_and_still_summarises(tmp_path):
+    cfg = quick_config(seed=2)
+    cfg.iterations, cfg.sac_iterations, cfg.time_budget_s = 10_000, 10_000, 1.0
+    summary = run_experiment(cfg, tmp_path / "b", progress=False)
+    assert summary["stopped_by_budget"]
+    assert summary["pearl_iterations"] < 100 and summary["sac_iterations"] < 100
+    assert np.isfinite(summary["heldout_normalized_score"])

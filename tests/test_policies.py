@@ -49,3 +49,12 @@ def test_heuristic_needs_no_game_and_oracle_does():
         OraclePolicy().act(obs, mask, np.random.default_rng(0))
     with pytest.raises(ValueError, match="prefer"):
         HeuristicPolicy("sometimes")
+
+
+def test_interquartile_mean_ignores_the_tails():
+    from hhrc_suite.tasks.scoring import interquartile_mean, normalized_scores
+
+    assert interquartile_mean([0, 1, 1, 1, 1, 1, 1, 100]) == 1.0
+    assert interquartile_mean([np.nan, 2.0]) == 2.0
+    s = normalized_scores([5.0, 0.0, 3.0], [0.0, 0.0, 0.0], [10.0, 0.1, 3.0])
+    assert s[0] == 0.5 and np.isnan(s[1]) and s[2] == 1.0

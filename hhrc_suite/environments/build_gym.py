@@ -7,9 +7,13 @@ observation and reward exactly as the symbolic body does). The physics decides w
 things physically happen:
 
 A step with a legal color picks a block of that color from where it lies (the nearest reachable
-one to the gripper, upright ones first), hands it to h1 with the OSC primitives, moves the arm out
-of the way while the humans act out what the core decided (``HHRCBuild`` calls ``game.step`` when
-the block physically arrives in h1's palm), and returns when the humans are done.
+one to the gripper, upright ones first), hands it to h1 with the OSC primitives (grasp yaw chosen
+so that the open fingers keep clear of neighbouring blocks and of h1's hand), moves the arm back to
+its home joint configuration in joint space while the humans act out what the core decided
+(``HHRCBuild`` calls ``game.step`` when the block physically arrives in h1's palm), and returns
+when the humans are done. Returning home in joint space matters: the hand-over pose is at the edge
+of the Panda's reach (elbow straight), and a pose servo back home could leave the arm in a flipped,
+stretched configuration from which every later pick timed out.
 
 Physical failures are reported in ``info["physical_failure"]`` (a reason string, None otherwise),
 never hidden and never a hang (every loop has a step budget):
@@ -36,6 +40,8 @@ from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
 
 HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to finish
 SETTLE_BUDGET = 30  # control steps to wait for blocks to come to rest
+PICK_BUDGET = 100  # control steps for a pick (a 90 deg wrist turn before descending takes ~20 more)
+HOME_JOINT_SPEED = 0.08  # rad a control step: peak-ish speed of the arm's joint-space return home
 
 
 class BuildEnv(BuildSymbolicEnv):
@@ -109,6 +115,7 @@ class BuildEnv(BuildSymbolicEnv):
 
         self._arm = ArmHandle(self.sim_env)
         self._home = self._arm.eef_pos.copy()
+        self._home_q = self.sim_env.arm_qpos()
         self._hold = self._arm.action(np.zeros(3), np.zeros(3), -1.0)
         info["physical_failure"] = None
         info["physics"] = self._physics_info({}, None)
@@ -139,20 +146,72 @@ class BuildEnv(BuildSymbolicEnv):
                 best, best_key = int(i), key
         return best
 
+    def _grasp_yaw(self, i: int) -> tuple[float, float]:
+        """Grasp yaw for block ``i``: of the cube's face-aligned yaws within 90 deg of the gripper's
+        (the wrist starts from home every step), the one whose open fingers and hand keep the most
+        room to the other blocks and to h1's fingers (the hand is long along its closing axis:
+        sideways it would knock a neighbour or catch on h1's hand while lifting)."""
+        from hhrc_suite.controllers import fold_yaw, object_yaw
+
+        e, h = self.sim_env, self._arm
+        base = fold_yaw(object_yaw(e.scene.block_xmat(i)), h.yaw())
+        # closing axis of the gripper, as an angle relative to h.yaw()
+        g = h.gripper.important_geoms
+        m, d = e.sim.model, e.sim.data
+        pl = d.geom_xpos[m.geom_name2id(g["left_fingerpad"][0])]
+        pr = d.geom_xpos[m.geom_name2id(g["right_fingerpad"][0])]
+        off = float(np.arctan2(pl[1] - pr[1], pl[0] - pr[0])) - h.yaw()
+        pos = e.blocks_pos()
+        c = pos[i][:2]
+        obstacles = [pos[j][:2] for j in range(len(pos)) if j != i and e.block_state[j] == 0 and pos[j][2] < 0.9]
+        obstacles += [np.array(d.geom_xpos[m.geom_name2id(n)][:2]) for n in e.h1.hand_geoms]
+        best, best_key, best_clear = base, None, 0.0
+        for k in (0, -1, 1):
+            yaw = base + k * np.pi / 2
+            a = np.array([np.cos(yaw + off), np.sin(yaw + off)])
+            pts = [c + t * a for t in (-0.10, -0.06, 0.06, 0.10)]
+            clear = min((np.linalg.norm(p - o) for p in pts for o in obstacles), default=1.0)
+            key = min(clear, 0.05) - 0.001 * abs(k)  # beyond 5 cm room is enough: prefer less wrist turn
+            if best_key is None or key > best_key:
+                best, best_key, best_clear = yaw, key, clear
+        return float(best), float(best_clear)
+
+    def _block_info(self, i: int) -> dict:
+        """Where block ``i`` lies when the robot goes for it (for failure diagnosis)."""
+        e = self.sim_env
+        pos = e.blocks_pos()
+        xmat = e.scene.block_xmat(i)
+        others = [np.linalg.norm(pos[j][:2] - pos[i][:2]) for j in range(len(pos)) if j != i and e.block_state[j] == 0]
+        return {
+            "index": int(i),
+            "pos": [round(float(x), 4) for x in pos[i]],
+            "tilt_deg": float(np.degrees(np.arccos(min(1.0, float(np.max(np.abs(xmat[2, :]))))))),
+            "nearest_m": float(min(others)) if others else None,
+        }
+
     def _wait_humans(self, budget=HUMAN_BUDGET) -> int:
+        """Move the arm back to its home joint configuration (joint space, smooth ramp) and hold it
+        there while the humans act. Joint space, not the OSC: a pose servo keeps whatever arm
+        configuration it finds, and a stretched arm (after a hand-over at the edge of the reach)
+        would stay stretched, so that later picks time out."""
         e, n = self.sim_env, 0
-        while (e.humans_busy or not self._arm_home()) and n < budget:
-            if self._arm_home():
-                action = self._hold
-            else:
-                err = self._home - self._arm.eef_pos
-                action = self._arm.action(3.0 * err, np.zeros(3), -1.0)
-            e.step(action)
-            n += 1
+        q0 = e.arm_qpos()
+        dq = self._home_q - q0
+        ramp = max(1, int(np.ceil(np.max(np.abs(dq)) / HOME_JOINT_SPEED)))
+        try:
+            while (e.humans_busy or not self._arm_home()) and n < budget:
+                s = min(1.0, (n + 1) / ramp)
+                e.arm_joint_target = q0 + (s * s * (3.0 - 2.0 * s)) * dq
+                e.step(self._hold)
+                n += 1
+        finally:
+            e.arm_joint_target = None
         return n
 
     def _arm_home(self) -> bool:
-        return float(np.linalg.norm(self._home - self._arm.eef_pos)) < 0.03
+        e = self.sim_env
+        return (float(np.linalg.norm(self._home - self._arm.eef_pos)) < 0.03
+                and float(np.max(np.abs(e.arm_qpos() - self._home_q))) < 0.05)
 
     def _settle(self, budget=SETTLE_BUDGET) -> int:
         e, n = self.sim_env, 0
@@ -173,8 +232,11 @@ class BuildEnv(BuildSymbolicEnv):
         if i is None:
             return None, prims, "no_reachable_block"
         block = e.blocks[i]
-        r = pick(e, e.scene.block_pos(i), obj=block)
-        prims["pick"] = {"reason": r.reason, "steps": r.steps}
+        prims["block"] = self._block_info(i)
+        yaw, clear = self._grasp_yaw(i)
+        prims["block"]["clearance_m"] = clear
+        r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET)
+        prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error}
         if r.success:
             r = hand_over(
                 e, e.handover_target(), obj=block, yaw=e.handover_yaw(),

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
+import mujoco
 import numpy as np
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 from robosuite.utils.observables import Observable, sensor
@@ -69,11 +70,13 @@ PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the 
 DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropped block
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
 MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
+HAND_CLEARANCE = 0.045  # m, distance h1's hand geoms keep from other blocks' centers when it puts one down
 MAX_SPEED = 50.0  # m/s or rad/s: any dof faster than this means the simulation blew up
 # where the robot can still pick a block: (x range, y range) in world m, z below top + this
 REACH_X = (-0.40, 0.06)
 REACH_Y = (-0.36, 0.36)
 REACH_Z_ABOVE = 0.12
+JOINT_KP = 150.0  # 1/s^2: joint-space homing stiffness (critically damped)
 
 
 def palm_down(yaw: float) -> np.ndarray:
@@ -263,6 +266,9 @@ class HHRCBuild(ManipulationEnv):
         self.script: HumanScript | None = None
         self.block_state = np.zeros(len(self.block_colors), dtype=int)
         self.physical_failures: list[str] = []
+        # when set (an array of the arm's joint positions), the arm is driven in joint space toward it
+        # (PD + gravity compensation, overriding the arm controller's torques; the gripper keeps its action)
+        self.arm_joint_target: np.ndarray | None = None
         self.game_log: list = []  # (reward, event) of every game step resolved physically
         self._step_reward = 0.0
         with override_simulation_timestep(simulation_timestep):
@@ -374,20 +380,36 @@ class HHRCBuild(ManipulationEnv):
         return float(max(v, default=0.0))
 
     def free_spot(self, exclude: int) -> np.ndarray:
-        """A spot (x, y) of the robot's block area clear of every other block (layout rng, budgeted)."""
+        """A spot (x, y) of the robot's block area clear of every other block (layout rng, budgeted).
+
+        Clear of the block and of h1's palm-down hand above it (its fingers reach ~12 cm beyond
+        the block: lowered onto the table they would push a neighbour into a cramped spot the
+        robot's open fingers cannot get into); the best spot seen wins when the budget runs out.
+        """
         pos = self.blocks_pos()
         others = [pos[j][:2] for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
         center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
         half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE
-        best, best_d = center, -1.0
+        foot = self._h1_footprint()
+        best, best_d = center, -np.inf
         for _ in range(300):
             xy = center + self._layout_rng.uniform(-1.0, 1.0, 2) * half
-            d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
+            d = min((np.linalg.norm(xy - p) for p in others), default=np.inf) - MIN_SPACING
+            if others:
+                d = min(d, min(np.linalg.norm(xy + f - p) for f in foot for p in others) - HAND_CLEARANCE)
             if d > best_d:
                 best, best_d = xy, d
-            if d >= MIN_SPACING:
+            if d >= 0.0:
                 break
         return best
+
+    def _h1_footprint(self) -> list:
+        """xy offsets of h1's hand geoms from a block it holds palm down (block under the palm center)."""
+        r_now = self.h1.hand_xmat
+        r_down = quat2mat(convert_quat(palm_down(H1_YAW), to="xyzw"))
+        palm = self.h1.palm_pos
+        m, d = self.sim.model, self.sim.data
+        return [(r_down @ (r_now.T @ (d.geom_xpos[m.geom_name2id(g)] - palm)))[:2] for g in self.h1.hand_geoms]
 
     # ---- human scripts -----------------------------------------------------------------------------
     def _hand_origin_for(self, hand: str, block: int, block_center, quat) -> np.ndarray:
@@ -531,6 +553,7 @@ class HHRCBuild(ManipulationEnv):
     def _reset_internal(self):
         self.rng = self._layout_rng  # robot initialization noise also from the layout generator
         super()._reset_internal()
+        self.arm_joint_target = None
         self.game = self._external_game if self._external_game is not None else self._new_game()
         self.script = None
         self.block_state = np.zeros(len(self.block_colors), dtype=int)
@@ -587,8 +610,29 @@ class HHRCBuild(ManipulationEnv):
             observables[s.__name__] = Observable(name=s.__name__, sensor=s, sampling_rate=self.control_freq)
         return observables
 
+    # ---- joint-space arm motion -------------------------------------------------------------------
+    def arm_qpos(self) -> np.ndarray:
+        return np.array(self.sim.data.qpos[self.robots[0]._ref_joint_pos_indexes])
+
+    def _joint_space_control(self) -> None:
+        """Overwrite the arm's torques with a joint PD (mass-matrix scaled) plus gravity compensation."""
+        robot = self.robots[0]
+        qi, vi = robot._ref_joint_pos_indexes, robot._ref_joint_vel_indexes
+        act = robot._ref_arm_joint_actuator_indexes
+        d = self.sim.data
+        err = np.asarray(self.arm_joint_target, float) - d.qpos[qi]
+        m = np.zeros((self.sim.model.nv, self.sim.model.nv))
+        mujoco.mj_fullM(self.sim.model._model, m, d._data.qM)
+        mass = m[np.ix_(vi, vi)]
+        kp, kd = JOINT_KP, 2.0 * np.sqrt(JOINT_KP)
+        torque = mass @ (kp * err - kd * d.qvel[vi]) + d.qfrc_bias[vi]
+        lo, hi = self.sim.model.actuator_ctrlrange[act].T
+        d.ctrl[act] = np.clip(torque, lo, hi)
+
     def _pre_action(self, action, policy_step=False):
         super()._pre_action(action, policy_step)
+        if self.arm_joint_target is not None:
+            self._joint_space_control()
         if policy_step:
             self._step_reward = 0.0
             if self.script is not None:

@@ -22,3 +22,17 @@ def normalized_scores(returns, random_returns, oracle_returns, min_range: float 
 def mean_normalized_score(returns, random_returns, oracle_returns) -> float:
     scores = normalized_scores(returns, random_returns, oracle_returns)
     return float(np.nanmean(scores)) if np.isfinite(scores).any() else float("nan")
+
+
+def interquartile_mean(values) -> float:
+    """Mean of the middle 50% (NaNs dropped): robust to a few tasks with tiny ranges (Agarwal et al. 2021)."""
+    v = np.sort(np.asarray(values, dtype=float)[np.isfinite(values)])
+    if len(v) == 0:
+        return float("nan")
+    lo, hi = int(np.floor(0.25 * len(v))), int(np.ceil(0.75 * len(v)))
+    return float(v[lo:hi].mean()) if hi > lo else float(v.mean())
+
+
+def iqm_normalized_score(returns, random_returns, oracle_returns) -> float:
+    """The headline aggregate: interquartile mean of per-task normalised scores."""
+    return interquartile_mean(normalized_scores(returns, random_returns, oracle_returns))

@@ -62,9 +62,11 @@ class PearlConfig:
     replay_capacity_per_task: int = 10_000  # transitions kept per training task (ring buffer)
 
     # --- meta-test ---
-    # argmax over legal actions at meta-test (as oyster evaluates); exploration across episodes then
-    # comes from sampling z from the prior/posterior, which is PEARL's posterior-sampling mechanism.
-    deterministic_eval: bool = True
+    # Sample actions at meta-test (oyster takes the argmax). The policy is trained stochastic (see the
+    # entropy target), and an argmax locks into loops on states that repeat: a dropped block leaves the
+    # state almost unchanged, so the same choice comes back every step. Measured on a 40-iteration run:
+    # argmax lost 0.03-0.7 of normalised score against sampling, from a few such looping tasks.
+    deterministic_eval: bool = False
 
     def to_dict(self) -> dict:
         """Plain dict (tuples kept) for checkpoints and logs."""

@@ -39,15 +39,19 @@ CONTEXT_EPISODES = 3  # the adaptation curve: return after 0, 1, 2, 3 context ep
 @dataclass
 class ExperimentConfig:
     seed: int = 0  # tasks, baselines, networks: everything derives from it
-    n_train_tasks: int = 100  # meta-training tasks, from the "train" split of TaskDistribution.default()
+    n_train_tasks: int = 150  # meta-training tasks, from the "train" split of TaskDistribution.default()
     n_heldout_tasks: int = 40  # meta-test tasks from the held-out region
     n_eval_train_tasks: int = 40  # training tasks meta-tested at each evaluation
-    iterations: int = 60  # PEARL meta-training iterations
+    iterations: int = 150  # PEARL meta-training iterations (at most: see time_budget_s)
     eval_every: int = 10  # iterations between evaluations (and checkpoints)
-    sac_iterations: int = 30  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
+    sac_iterations: int = 40  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
     baseline_episodes: int = 10  # episodes per task for the random/heuristic/oracle baselines
     eval_rollouts: int = 2  # rollouts per context step in the final meta-test
-    pearl: PearlConfig = field(default_factory=PearlConfig)
+    # Wall-clock budget of the whole run in seconds (0: none). Training stops early when it is
+    # spent, keeping time for the final meta-test; the non-adaptive SAC may use sac_time_fraction.
+    time_budget_s: float = 840.0
+    sac_time_fraction: float = 0.2
+    pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="mlp"))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -74,6 +78,10 @@ class ExperimentConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"config.{name}: must be an integer >= 1, got {value!r}")
+        if not 0.0 < self.sac_time_fraction < 1.0:
+            raise ValueError(f"config.sac_time_fraction: must lie in (0, 1), got {self.sac_time_fraction!r}")
+        if self.time_budget_s < 0:
+            raise ValueError(f"config.time_budget_s: must be >= 0, got {self.time_budget_s!r}")
         for name in ("iterations", "sac_iterations"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -106,7 +114,8 @@ def quick_config(seed: int = 0) -> ExperimentConfig:
     return ExperimentConfig(
         seed=seed, n_train_tasks=8, n_heldout_tasks=6, n_eval_train_tasks=6, iterations=6, eval_every=3,
         sac_iterations=3, baseline_episodes=4, eval_rollouts=1,
-        pearl=PearlConfig(seed=seed, num_grad_steps_per_iteration=40, meta_batch_size=4, batch_size=64,
+        time_budget_s=0.0,
+        pearl=PearlConfig(seed=seed, architecture="mlp", num_grad_steps_per_iteration=40, meta_batch_size=4, batch_size=64,
                           context_batch_size=32, num_tasks_per_collect=4, hidden_sizes=(64, 64),
                           encoder_hidden_sizes=(64, 64)),
     )

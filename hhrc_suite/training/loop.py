@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from tqdm.auto import tqdm
 
-from hhrc_suite.tasks.scoring import mean_normalized_score
+from hhrc_suite.tasks.scoring import iqm_normalized_score, mean_normalized_score
 from hhrc_suite.training.experiment import (
     CONTEXT_EPISODES,
     ExperimentConfig,
@@ -51,9 +51,10 @@ def meta_test_scores(trainer: PearlTrainer, tasks, baselines: dict, rollouts: in
     return {
         "returns": returns,
         "final_return": float(final.mean()),
-        "score": mean_normalized_score(final, baselines["random"], baselines["oracle"]),
+        "score": iqm_normalized_score(final, baselines["random"], baselines["oracle"]),
+        "score_mean": mean_normalized_score(final, baselines["random"], baselines["oracle"]),
         "curve": returns.mean(axis=0).tolist(),
-        "score_curve": [mean_normalized_score(returns[:, k], baselines["random"], baselines["oracle"])
+        "score_curve": [iqm_normalized_score(returns[:, k], baselines["random"], baselines["oracle"])
                         for k in range(returns.shape[1])],
     }
 
@@ -101,10 +102,17 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
         state["wall_s"] = time.perf_counter() - started
         folder.write_json("state.json", state)
 
-    def train_phase(name: str, trainer: PearlTrainer, total: int, key: str, ckpt: Path, evaluate_at) -> None:
+    def train_phase(name: str, trainer: PearlTrainer, total: int, key: str, ckpt: Path, evaluate_at,
+                    deadline: float) -> None:
         bar = tqdm(total=total, initial=state[key], desc=name, unit="it", disable=not progress, dynamic_ncols=True)
+        stats: dict = {}
         try:
             while state[key] < total:
+                if time.perf_counter() > deadline:
+                    state[f"{name}_stopped_by_budget"] = True
+                    if not state["rows"] or state["rows"][-1]["iteration"] != trainer.iteration:
+                        evaluate(name, trainer, stats)
+                    break
                 stats = trainer.train_iteration()
                 state[key] = trainer.iteration
                 bar.update(1)
@@ -150,18 +158,23 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
             trainer.load_checkpoint(ckpt)
         return trainer
 
+    # The budget: SAC may use its fraction, PEARL the rest less a reserve for the final meta-test.
+    budget = cfg.time_budget_s if cfg.time_budget_s > 0 else float("inf")
+    sac_deadline = started + cfg.sac_time_fraction * budget
+    pearl_deadline = started + 0.93 * budget
+
     # 1. the non-adaptive discrete SAC: the same trainer without the encoder (z = None)
     sac_cfg = dataclasses.replace(cfg.pearl, latent_dim=0, seed=cfg.pearl.seed + 1)
     sac = make_trainer(sac_cfg, folder.file("sac.pt"), "sac_iteration")
     train_phase("sac", sac, cfg.sac_iterations, "sac_iteration", folder.file("sac.pt"),
-                lambda it, total: it == total)
+                lambda it, total: it == total, sac_deadline)
     # 2. PEARL
     pearl = make_trainer(cfg.pearl, folder.file("pearl.pt"), "pearl_iteration")
     train_phase("pearl", pearl, cfg.iterations, "pearl_iteration", folder.file("pearl.pt"),
-                lambda it, total: it % cfg.eval_every == 0 or it == total)
+                lambda it, total: it % cfg.eval_every == 0 or it == total, pearl_deadline)
 
     # 3. the final meta-test, with more rollouts per context step
-    summary = final_summary(cfg, pearl, sac, tasks, baselines, eval_train)
+    summary = final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state)
     summary["wall_time_s"] = round(time.perf_counter() - started, 1)
     summary["machine"] = machine_description()
     summary["run_dir"] = str(folder.path)
@@ -174,7 +187,7 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
     return summary
 
 
-def final_summary(cfg, pearl, sac, tasks, baselines, eval_train) -> dict:
+def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: dict) -> dict:
     held = meta_test_scores(pearl, tasks["heldout"], baselines["heldout"], cfg.eval_rollouts)
     train = meta_test_scores(pearl, eval_train, baselines["train"], cfg.eval_rollouts)
     sac_held = meta_test_scores(sac, tasks["heldout"], baselines["heldout"], cfg.eval_rollouts)
@@ -195,11 +208,13 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train) -> dict:
         "heldout_normalized_score": held["score"],
         # more
         "train_normalized_score": train["score"],
+        "heldout_normalized_score_mean": held["score_mean"],
+        "train_normalized_score_mean": train["score_mean"],
         "non_adaptive_normalized_score": sac_held["score"],
         "non_adaptive_train_return": sac_train["final_return"],
         "heuristic_return": float(np.mean(b_held[best_heuristic])),
         "heuristic_name": best_heuristic,
-        "heuristic_normalized_score": mean_normalized_score(b_held[best_heuristic], b_held["random"], b_held["oracle"]),
+        "heuristic_normalized_score": iqm_normalized_score(b_held[best_heuristic], b_held["random"], b_held["oracle"]),
         "gap_closed": (held["final_return"] - sac_ret) / gap if abs(gap) > 1e-9 else float("nan"),
         "train_minus_heldout_score": train["score"] - held["score"],
         "adaptation": {
@@ -210,4 +225,6 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train) -> dict:
         "n_train_tasks": len(tasks["train"]), "n_heldout_tasks": len(tasks["heldout"]),
         "pearl_iterations": pearl.iteration, "pearl_env_steps": pearl.env_steps,
         "sac_iterations": sac.iteration, "seed": cfg.seed,
+        "stopped_by_budget": bool(state_flags.get("pearl_stopped_by_budget") or state_flags.get("sac_stopped_by_budget")),
+        "score_aggregate": "interquartile mean of per-task scores (rliable); *_mean keys hold plain means",
     }

@@ -70,7 +70,6 @@ PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the 
 DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropped block
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
 MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
-HAND_CLEARANCE = 0.045  # m, distance h1's hand geoms keep from other blocks' centers when it puts one down
 MAX_SPEED = 50.0  # m/s or rad/s: any dof faster than this means the simulation blew up
 # where the robot can still pick a block: (x range, y range) in world m, z below top + this
 REACH_X = (-0.40, 0.06)
@@ -380,36 +379,20 @@ class HHRCBuild(ManipulationEnv):
         return float(max(v, default=0.0))
 
     def free_spot(self, exclude: int) -> np.ndarray:
-        """A spot (x, y) of the robot's block area clear of every other block (layout rng, budgeted).
-
-        Clear of the block and of h1's palm-down hand above it (its fingers reach ~12 cm beyond
-        the block: lowered onto the table they would push a neighbour into a cramped spot the
-        robot's open fingers cannot get into); the best spot seen wins when the budget runs out.
-        """
+        """A spot (x, y) of the robot's block area clear of every other block (layout rng, budgeted)."""
         pos = self.blocks_pos()
         others = [pos[j][:2] for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
         center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
         half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE
-        foot = self._h1_footprint()
-        best, best_d = center, -np.inf
+        best, best_d = center, -1.0
         for _ in range(300):
             xy = center + self._layout_rng.uniform(-1.0, 1.0, 2) * half
-            d = min((np.linalg.norm(xy - p) for p in others), default=np.inf) - MIN_SPACING
-            if others:
-                d = min(d, min(np.linalg.norm(xy + f - p) for f in foot for p in others) - HAND_CLEARANCE)
+            d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
             if d > best_d:
                 best, best_d = xy, d
-            if d >= 0.0:
+            if d >= MIN_SPACING:
                 break
         return best
-
-    def _h1_footprint(self) -> list:
-        """xy offsets of h1's hand geoms from a block it holds palm down (block under the palm center)."""
-        r_now = self.h1.hand_xmat
-        r_down = quat2mat(convert_quat(palm_down(H1_YAW), to="xyzw"))
-        palm = self.h1.palm_pos
-        m, d = self.sim.model, self.sim.data
-        return [(r_down @ (r_now.T @ (d.geom_xpos[m.geom_name2id(g)] - palm)))[:2] for g in self.h1.hand_geoms]
 
     # ---- human scripts -----------------------------------------------------------------------------
     def _hand_origin_for(self, hand: str, block: int, block_center, quat) -> np.ndarray:

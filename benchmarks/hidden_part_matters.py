@@ -19,7 +19,7 @@ import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution, baseline_policies, theoretical_max
 from hhrc_suite.tasks.episode import mean_return
-from hhrc_suite.tasks.scoring import MIN_RANGE, mean_normalized_score
+from hhrc_suite.tasks.scoring import MIN_RANGE, iqm_normalized_score, mean_normalized_score
 
 
 def measure(n_tasks: int, episodes: int, split: str, seed: int = 0) -> dict:
@@ -33,6 +33,7 @@ def measure(n_tasks: int, episodes: int, split: str, seed: int = 0) -> dict:
             returns[name][i] = mean_return(spec, policy, episodes, seed=1000 + i)
     rand, oracle = returns["random"], returns["oracle"]
     scores = {name: mean_normalized_score(r, rand, oracle) for name, r in returns.items()}
+    iqm = {name: iqm_normalized_score(r, rand, oracle) for name, r in returns.items()}
     heuristics = {k: v for k, v in scores.items() if k.startswith("heuristic")}
     best = max(heuristics, key=heuristics.get)
     return {
@@ -45,6 +46,9 @@ def measure(n_tasks: int, episodes: int, split: str, seed: int = 0) -> dict:
         "tasks_left_out": int(np.sum(oracle - rand < MIN_RANGE)),
         "best_heuristic": best,
         "best_heuristic_loss": round(1.0 - heuristics[best], 3),
+        # the interquartile mean, the aggregate training reports (robust to tiny-range tasks)
+        "normalized_score_iqm": {k: round(v, 3) for k, v in iqm.items()},
+        "best_heuristic_loss_iqm": round(1.0 - max(v for k, v in iqm.items() if k.startswith("heuristic")), 3),
     }
 
 

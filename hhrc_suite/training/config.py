@@ -67,6 +67,8 @@ class PearlConfig:
     # state almost unchanged, so the same choice comes back every step. Measured on a 40-iteration run:
     # argmax lost 0.03-0.7 of normalised score against sampling, from a few such looping tasks.
     deterministic_eval: bool = False
+    # After the first context episode, act on the posterior mean of z rather than a sample of it.
+    eval_posterior_mean: bool = False
 
     def to_dict(self) -> dict:
         """Plain dict (tuples kept) for checkpoints and logs."""

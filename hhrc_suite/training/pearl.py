@@ -190,8 +190,11 @@ class PearlTrainer:
         assert self.encoder is not None
         return self.encoder(self._context_tensor(data), self._tensor(valid))
 
-    def sample_z(self, n: int, data: dict | None = None, valid: np.ndarray | None = None):
-        """z (n, L) from the prior (``data`` None) or the posterior; None when latent_dim == 0."""
+    def sample_z(self, n: int, data: dict | None = None, valid: np.ndarray | None = None, mean: bool = False):
+        """z (n, L) from the prior (``data`` None) or the posterior; None when latent_dim == 0.
+
+        ``mean``: return the posterior mean instead of a sample (the prior is always sampled).
+        """
         if self.encoder is None:
             return None
         if data is None:
@@ -200,6 +203,8 @@ class PearlTrainer:
         else:
             with torch.no_grad():
                 mu, var = self.posterior(data, valid)
+            if mean:
+                return mu
         return ContextEncoder.sample(mu, var, self.gen)
 
     # ------------------------------------------------------------------------------------------
@@ -303,7 +308,7 @@ class PearlTrainer:
         for k in range(n_context_episodes + 1):
             total = np.zeros(n)
             for r in range(n_eval_rollouts):
-                z = self.sample_z(n) if k == 0 else self.sample_z(n, *context.all(ids))
+                z = self.sample_z(n) if k == 0 else self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean)
                 tr, valid, ret = self.rollout(env, z, deterministic=det, seed=seed if first else None)
                 first = False
                 total += ret

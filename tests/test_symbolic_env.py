@@ -87,6 +87,7 @@ def test_batched_equals_single_for_same_seeds_and_actions(seed):
         while not ended.all():
             actions = random_actions(mask, rng)
             obs, reward, term, trunc, mask = batch.step(actions)
+            assert np.array_equal(obs, batch.observe())  # the incremental update equals a full encoding
             for b, env in enumerate(singles):
                 if ended[b]:
                     assert reward[b] == 0 and (term[b] or trunc[b]) and mask[b].all()

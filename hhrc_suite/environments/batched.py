@@ -24,6 +24,8 @@ from hhrc_suite.tasks.game import DROPPED, PLACED, REFUSED, IllegalActionError, 
 from hhrc_suite.tasks.observation import (
     COUNT_SCALE,
     ELAPSED,
+    FITS_STARTED,
+    OPEN_ACCEPTING,
     REFUSED as REFUSED_COLORS,
     LAST_COLOR,
     LAST_OUTCOME,
@@ -127,7 +129,8 @@ class BatchedBuildEnv:
             h = int(self.horizon[b])
             self.uniforms[b, :h] = humans.draw_episode_uniforms(self._rngs[b].humans, h)
         self._started = True
-        return self.observe(), self.action_mask()
+        self._obs = self.observe()
+        return self._obs.copy(), self.action_mask()
 
     def action_mask(self) -> np.ndarray:
         """Legal colors; a slot whose episode ended ignores actions, so all are allowed there."""
@@ -174,7 +177,39 @@ class BatchedBuildEnv:
         self.terminated |= active & (self.position >= self.n_sub)
         self.truncated |= active & ~self.terminated & (self.t >= self.horizon)
         self.last_step_outcome = np.where(active, outcome, 0)
-        return self.observe(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
+        self._update_observation(active, act, outcome, rows[place], act[place], cur[place], completed[place], refuse)
+        return self._obs.copy(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
+
+    def _update_observation(self, active, act, outcome, pr, pa, pslot, pcompleted, refuse) -> None:
+        """Bring `self._obs` up to date by touching only what this step changed (== `observe()`)."""
+        obs, rows = self._obs, self._rows
+        ar = rows[active]
+        obs[ar, LAST_COLOR.start : LAST_OUTCOME.stop] = 0.0
+        obs[ar, LAST_COLOR.start + act[active]] = 1.0
+        obs[ar, LAST_OUTCOME.start + outcome[active] - 1] = 1.0
+        h = self.horizon.astype(np.float32)
+        obs[:, TIME] = self.t.astype(np.float32) / h
+        obs[:, ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
+        obs[rows[refuse], REFUSED_COLORS.start + act[refuse]] = 1.0
+        if len(pr) == 0:
+            return
+        scale = np.float32(COUNT_SCALE)
+        obs[pr, POOL.start + pa] = self.pool[pr, pa] / scale
+        base = SLOTS.start + pslot * SLOT_FEATURES
+        open_total = self.remaining[pr, pslot].sum(axis=1)
+        size = self.size[pr, pslot]
+        obs[pr, base + 1] = self.done[pr, pslot]
+        obs[pr, base + 2] = (size - open_total.astype(np.float32)) / size
+        obs[pr, base + 3] = open_total / scale
+        cols = base[:, None] + 4 + np.arange(MAX_COLORS)
+        old_accepts = obs[pr[:, None], cols] > 0
+        accept = np.einsum("pk,pkc->pc", self.remaining[pr, pslot].astype(np.float32), self.need_colors[pr, pslot])
+        obs[pr[:, None], cols] = accept / scale
+        closed = old_accepts & ~(accept > 0)  # colors this slot stopped accepting
+        obs[pr, OPEN_ACCEPTING.start:OPEN_ACCEPTING.stop] -= closed / np.float32(MAX_SUBGOALS)
+        obs[pr, FITS_STARTED.start:FITS_STARTED.stop] = (accept > 0) & ~pcompleted[:, None]
+        done_rows = pr[pcompleted]
+        obs[done_rows, REFUSED_COLORS.start:REFUSED_COLORS.stop] = 0.0
 
     def observe(self) -> np.ndarray:
         n = self.n

@@ -340,6 +340,7 @@ def pick(
     body: Optional[str] = None,
     yaw: Optional[float] = None,
     approach_height: float = 0.035,
+    clear_height: float = 0.06,
     lift_height: float = 0.08,
     pos_tol: float = 0.006,
     ori_tol: float = 0.08,
@@ -356,8 +357,11 @@ def pick(
     Which object: ``obj`` (a robosuite ``MujocoObject``: grasp checked with its contact geoms,
     yaw read from its body) or ``geoms`` (names) and ``body`` (name). ``yaw``: the grasp yaw
     (default: the object's yaw folded around the gripper's current yaw; without an object, the
-    current yaw). Phases: above the object (``approach_height``), down, close (until robosuite's
-    ``_check_grasp`` holds, at most ``close_steps``), lift by ``lift_height``.
+    current yaw). Phases: over the object at ``clear_height`` above the grasp point (the wrist turns
+    there, fingers clear of the object and its neighbours), straight down to ``approach_height``,
+    down to the grasp point, close (until robosuite's ``_check_grasp`` holds, at most
+    ``close_steps``), lift by ``lift_height``. With an object given, the descent follows it if it
+    was nudged meanwhile (xy; a grasp at its old spot would close on air).
     Reasons: ok, timeout, grasp_failed, grasp_slipped, unstable.
     """
     h = ArmHandle(env, robot_index, arm)
@@ -369,12 +373,35 @@ def pick(
     mat = h.top_down(yaw)
     # grasp_depth: grip site this far below the grasp point (m; per-gripper tuning, default 0)
     target_pos = target_pos - np.array([0.0, 0.0, float(grasp_depth)])
+    obj_start = tgt.pos if tgt.known else None
+
+    def follow(p: np.ndarray) -> np.ndarray:
+        # shift a target by the object's xy displacement since the start (bounded: a knocked-away
+        # object is not chased across the table)
+        if obj_start is None:
+            return p
+        d = tgt.pos[:2] - obj_start[:2]
+        n = float(np.linalg.norm(d))
+        if n > 0.04:
+            d *= 0.04 / n
+        return p + np.array([d[0], d[1], 0.0])
+
     above = target_pos + np.array([0.0, 0.0, approach_height])
-    # approach: aim above the object; finish orientation before descending
-    # (turning the wrist while descending near the robot's base drags the grip site sideways)
-    reason, err = run.servo(above, mat, -1.0, via_tol, ori_tol, "approach")
+    high = target_pos + np.array([0.0, 0.0, max(approach_height, clear_height)])
+    # approach: over the object, high enough that the fingers clear it and its neighbours while the
+    # wrist turns and the servo overshoots (at approach_height they can knock the object away);
+    # finish orientation before descending (turning the wrist while descending near the robot's
+    # base drags the grip site sideways)
+    if clear_height > approach_height and h.eef_pos[2] > above[2] + via_tol:
+        reason, err = run.servo(high, mat, -1.0, via_tol, ori_tol, "approach")
+        if reason != OK:
+            return run.result(reason, err)
+        reason, err = run.servo(follow(above), mat, -1.0, via_tol, ori_tol, "lower")
+    else:
+        reason, err = run.servo(above, mat, -1.0, via_tol, ori_tol, "approach")
     if reason != OK:
         return run.result(reason, err)
+    target_pos = follow(target_pos)
     reason, err = run.servo(target_pos, mat, -1.0, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
     if reason != OK:
         return run.result(reason, err)

@@ -147,10 +147,11 @@ class BuildEnv(BuildSymbolicEnv):
         return best
 
     def _grasp_yaw(self, i: int) -> tuple[float, float]:
-        """Grasp yaw for block ``i``: of the cube's face-aligned yaws within 90 deg of the gripper's
-        (the wrist starts from home every step), the one whose open fingers and hand keep the most
-        room to the other blocks and to h1's fingers (the hand is long along its closing axis:
-        sideways it would knock a neighbour or catch on h1's hand while lifting)."""
+        """Grasp yaw for block ``i``: of the cube's two distinct face-aligned grasps, each taken with
+        the smaller wrist turn from the gripper's yaw (the wrist starts from home every step), the
+        one whose open fingers and hand keep the most room to the other blocks and to h1's fingers
+        (the hand is long along its closing axis: sideways it would knock a neighbour or catch on
+        h1's hand while lifting)."""
         from hhrc_suite.controllers import fold_yaw, object_yaw
 
         e, h = self.sim_env, self._arm
@@ -166,12 +167,17 @@ class BuildEnv(BuildSymbolicEnv):
         obstacles = [pos[j][:2] for j in range(len(pos)) if j != i and e.block_state[j] == 0 and pos[j][2] < 0.9]
         obstacles += [np.array(d.geom_xpos[m.geom_name2id(n)][:2]) for n in e.h1.hand_geoms]
         best, best_key, best_clear = base, None, 0.0
-        for k in (0, -1, 1):
-            yaw = base + k * np.pi / 2
+        # the two-finger grasp is symmetric under a half turn: base + 90 deg and base - 90 deg are the
+        # same grasp, so of those only the smaller wrist turn counts (<= 90 deg; the larger one, up
+        # to 135 deg, drove the Panda's joint 7 into its limit, the OSC then swung the whole arm
+        # sideways and the fingers knocked the block away before the descent)
+        turn0 = base - h.yaw()
+        alt = base + (np.pi / 2 if turn0 <= 0 else -np.pi / 2)
+        for yaw in (base, alt):
             a = np.array([np.cos(yaw + off), np.sin(yaw + off)])
             pts = [c + t * a for t in (-0.10, -0.06, 0.06, 0.10)]
             clear = min((np.linalg.norm(p - o) for p in pts for o in obstacles), default=1.0)
-            key = min(clear, 0.05) - 0.001 * abs(k)  # beyond 5 cm room is enough: prefer less wrist turn
+            key = min(clear, 0.05) - 0.001 * (yaw != base)  # beyond 5 cm room is enough: prefer less wrist turn
             if best_key is None or key > best_key:
                 best, best_key, best_clear = yaw, key, clear
         return float(best), float(best_clear)

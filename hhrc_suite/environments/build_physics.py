@@ -69,6 +69,7 @@ FLIP = np.array([0.0, 1.0, 0.0, 0.0])  # 180 deg about the hand's own x axis: pa
 PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the block
 DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropped block
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
+FLIP_Z = TABLE_TOP_Z + 0.20  # m, h1's hand origin at least this high while it turns palm up over the blocks
 MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
 MAX_SPEED = 50.0  # m/s or rad/s: any dof faster than this means the simulation blew up
 # where the robot can still pick a block: (x range, y range) in world m, z below top + this
@@ -431,10 +432,18 @@ class HHRCBuild(ManipulationEnv):
         ]
         if not drop:
             stages.append(Stage("lower", {"h1": lambda: (self._hand_origin_for("h1", i, at, q_down), q_down, 10)}))
+
+        def high_over():
+            p = self.h1.target_pos
+            return np.array([p[0], p[1], max(p[2] + 0.07, FLIP_Z)])
+
         stages += [
             Stage("let_go", then=let_go, min_wait=1),
-            Stage("rise", {"h1": lambda: (self.h1.target_pos + np.array([0, 0, 0.07]), q_down, 8)}),
-            Stage("return", {"h1": lambda: (home, q_up, 18)},
+            # up high before turning palm up: mid-turn the thumb and fingers reach ~8 cm below the
+            # hand's origin, and turning while moving home swept blocks out of the block area
+            Stage("rise", {"h1": lambda: (high_over(), q_down, 10)}),
+            Stage("turn_up", {"h1": lambda: (self.h1.target_pos.copy(), q_up, 10)}),
+            Stage("return", {"h1": lambda: (home, q_up, 14)},
                   until=lambda: self.blocks_speed() < 0.02, max_wait=30, then=settled_check),
         ]
         return HumanScript(name, stages, block=i)

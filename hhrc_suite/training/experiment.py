@@ -42,9 +42,9 @@ class ExperimentConfig:
     n_train_tasks: int = 150  # meta-training tasks, from the "train" split of TaskDistribution.default()
     n_heldout_tasks: int = 40  # meta-test tasks from the held-out region
     n_eval_train_tasks: int = 40  # training tasks meta-tested at each evaluation
-    iterations: int = 150  # PEARL meta-training iterations (at most: see time_budget_s)
+    iterations: int = 100  # PEARL meta-training iterations (fewer if time_budget_s runs out first)
     eval_every: int = 10  # iterations between evaluations (and checkpoints)
-    sac_iterations: int = 40  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
+    sac_iterations: int = 25  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
     baseline_episodes: int = 10  # episodes per task for the random/heuristic/oracle baselines
     eval_rollouts: int = 2  # rollouts per context step in the final meta-test
     # Wall-clock budget of the whole run in seconds (0: none). Training stops early when it is

@@ -123,3 +123,22 @@ def test_incremental_observation_equals_full_encoding():
             obs, _, term, trunc, info = env.step(int(rng.choice(np.flatnonzero(info["action_mask"]))))
             np.testing.assert_array_equal(obs, encode(env.game))
             done = term or trunc
+
+
+def test_gym_adapter_replays_the_batched_body():
+    """GymEnvsAsBatch over BuildSymbolicEnv gives exactly what BatchedBuildEnv gives."""
+    from hhrc_suite.environments.adapters import GymEnvsAsBatch
+
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(9), 6)
+    batch = BatchedBuildEnv(tasks, seed=0)
+    adapter = GymEnvsAsBatch(lambda t: BuildSymbolicEnv(task=t), tasks, seed=0)
+    obs_b, mask_b = batch.reset(seed=4)
+    obs_a, mask_a = adapter.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for _ in range(max(t.horizon for t in tasks)):
+        assert np.array_equal(obs_a, obs_b) and np.array_equal(mask_a, mask_b)
+        actions = random_actions(mask_b, rng)
+        obs_b, r_b, te_b, tr_b, mask_b = batch.step(actions)
+        obs_a, r_a, te_a, tr_a, mask_a = adapter.step(actions)
+        assert np.array_equal(r_a, r_b) and np.array_equal(te_a, te_b) and np.array_equal(tr_a, tr_b)
+    assert adapter.physical_failures == [] and adapter.steps_taken > 0

@@ -27,6 +27,9 @@ class GymEnvsAsBatch:
         self._seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(self.n)]
         self._seeded = False
         self.infos: list[dict] = [{} for _ in range(self.n)]
+        # Every non-empty info["physical_failure"] seen, as (env index, step count, reason).
+        self.physical_failures: list[tuple[int, int, str]] = []
+        self.steps_taken = 0
 
     def set_tasks(self, tasks: Sequence[object]) -> None:
         if len(tasks) != self.n:
@@ -61,6 +64,9 @@ class GymEnvsAsBatch:
                 continue
             o, r, term, trunc, info = env.step(int(actions[b]))
             self._obs[b], reward[b], self.infos[b] = o, r, info
+            self.steps_taken += 1
+            if info.get("physical_failure"):
+                self.physical_failures.append((b, self.steps_taken, str(info["physical_failure"])))
             self._terminated[b], self._truncated[b] = term, trunc
             self._mask[b] = info["action_mask"]
             if term or trunc:

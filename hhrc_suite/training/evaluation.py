@@ -83,6 +83,8 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
     }
     if backend == "physics":
         env = trainer._envs.get(len(tasks))
-        failures = [info.get("physical_failure") for info in getattr(env, "infos", []) if info.get("physical_failure")]
-        result["physical_failures"] = failures
+        reasons = [reason for _, _, reason in env.physical_failures]
+        result["physical_failures"] = {r: reasons.count(r) for r in sorted(set(reasons))}
+        result["high_level_steps"] = env.steps_taken
+        result["physical_failures_per_step"] = len(reasons) / max(env.steps_taken, 1)
     return result

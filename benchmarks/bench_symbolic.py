@@ -50,9 +50,17 @@ def hhrc_action(env, rng, info):
     return int(rng.choice(np.flatnonzero(mask)))
 
 
+_BATCHED = {}
+
+
+def _batched_env(batch: int) -> BatchedBuildEnv:
+    if batch not in _BATCHED:  # built once: sampling 8192 tasks is not what is measured
+        _BATCHED[batch] = BatchedBuildEnv(TaskDistribution.default().sample_many(np.random.default_rng(0), batch), seed=0)
+    return _BATCHED[batch]
+
+
 def batched_task_steps_per_second(batch: int, seconds: float) -> float:
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), batch)
-    env = BatchedBuildEnv(tasks, seed=0)
+    env = _batched_env(batch)
     _, mask = env.reset()
     rng = np.random.default_rng(0)
     steps, start = 0, time.perf_counter()
@@ -68,18 +76,29 @@ def batched_task_steps_per_second(batch: int, seconds: float) -> float:
 
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seconds", type=float, default=3.0)
+    parser.add_argument("--seconds", type=float, default=10.0, help="total per body, split over the rounds")
+    parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--batch", type=int, default=8192)
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
-    cart = steps_per_second(gym.make("CartPole-v1"), args.seconds, cartpole_action)
-    hhrc = steps_per_second(gym.make("hhrc/BuildSymbolic-v0"), args.seconds, hhrc_action)
-    batched = batched_task_steps_per_second(args.batch, args.seconds)
+    # Interleaved rounds: the machine's speed drifts (other jobs, frequency), so each ratio compares
+    # measurements taken back to back, and the median over rounds is reported.
+    carts, hhrcs, batches = [], [], []
+    cart_env, hhrc_env = gym.make("CartPole-v1"), gym.make("hhrc/BuildSymbolic-v0")
+    per_round = args.seconds / args.rounds
+    for _ in range(args.rounds):
+        carts.append(steps_per_second(cart_env, per_round, cartpole_action))
+        hhrcs.append(steps_per_second(hhrc_env, per_round, hhrc_action))
+        batches.append(batched_task_steps_per_second(args.batch, per_round))
+    costs = np.array(carts) / np.array(hhrcs)
+    cart, hhrc, batched = float(np.median(carts)), float(np.median(hhrcs)), float(np.median(batches))
     result = {
         "machine": f"{platform.machine()} {platform.processor() or ''} cores={__import__('os').cpu_count()}".strip(),
         "cartpole_steps_per_s": round(cart),
         "symbolic_steps_per_s": round(hhrc),
-        "symbolic_cost_in_cartpole_steps": round(cart / hhrc, 2),
+        "symbolic_cost_in_cartpole_steps": round(float(np.median(costs)), 2),
+        "symbolic_cost_range": [round(float(costs.min()), 2), round(float(costs.max()), 2)],
+        "rounds": args.rounds,
         "batched_task_steps_per_s": round(batched),
         "batched_vs_cartpole": round(batched / cart, 1),
         "batch": args.batch,

@@ -80,6 +80,7 @@ class Game:
         self.pool = [0] * MAX_COLORS
         for color, n in spec.blocks.items():
             self.pool[COLOR_INDEX[color]] = n
+        self._mask = np.array([n > 0 for n in self.pool], dtype=bool)  # kept in step with pool
         self.remaining = [[nd.count for nd in sg.needs] for sg in spec.subgoals]
         self.done = [False] * len(spec.subgoals)
         self.position = 0  # how many sub-goals of h2's order are done
@@ -108,7 +109,7 @@ class Game:
 
     def legal_mask(self) -> np.ndarray:
         """Colors the robot may hand over: those with a block on its side of the table."""
-        return np.array([n > 0 for n in self.pool], dtype=bool)
+        return self._mask.copy()
 
     def fits(self, color: int) -> bool:
         """Would h2 place a block of `color` now (ignoring h1 dropping it)?"""
@@ -180,6 +181,7 @@ class Game:
             else:
                 slot = self.current_slot
                 self.pool[color] -= 1
+                self._mask[color] = self.pool[color] > 0
                 self.remaining[slot][need] -= 1
                 completed = not any(self.remaining[slot])
                 event = Event(self.t, color, PLACED, slot, need, self.placed_blocks, completed)

@@ -111,17 +111,20 @@ class ObservationTracker:
         self._sizes = [sg.size for sg in game.spec.subgoals]
         self.obs = encode(game, self.need_colors)
         self._horizon = np.float32(game.spec.horizon)
+        # indices of the one-hot entries of the last handover now set in obs
+        self._shown = None
+        if game.last_color >= 0:
+            self._shown = (LAST_COLOR.start + game.last_color, LAST_OUTCOME.start + game.last_outcome - 1)
 
     def update(self, event) -> np.ndarray:
         game, obs = self.game, self.obs
-        obs[LAST_COLOR] = 0.0
-        obs[LAST_OUTCOME] = 0.0
-        if event.color >= 0 and event.outcome:  # an idle step leaves the last handover shown
-            obs[LAST_COLOR.start + event.color] = 1.0
-            obs[LAST_OUTCOME.start + event.outcome - 1] = 1.0
-        elif game.last_color >= 0:
-            obs[LAST_COLOR.start + game.last_color] = 1.0
-            obs[LAST_OUTCOME.start + game.last_outcome - 1] = 1.0
+        if event.outcome:  # a handover happened (an idle step leaves the last one shown)
+            if self._shown is not None:
+                obs[self._shown[0]] = 0.0
+                obs[self._shown[1]] = 0.0
+            self._shown = (LAST_COLOR.start + event.color, LAST_OUTCOME.start + event.outcome - 1)
+            obs[self._shown[0]] = 1.0
+            obs[self._shown[1]] = 1.0
         if event.outcome == 2:  # refused (game.REFUSED)
             obs[REFUSED.start + event.color] = 1.0
         if event.subgoal >= 0:  # placed: one block left the pool and filled one need

@@ -1,6 +1,6 @@
 """The fixed-size observation of block and sub-goal state, shared by every body.
 
-Layout (float32, `OBS_DIM` = 69), padded to `MAX_SUBGOALS` sub-goal slots in the
+Layout (float32, `OBS_DIM` = 93), padded to `MAX_SUBGOALS` sub-goal slots in the
 order the spec lists them (never in h2's order, which stays hidden):
 
     [0:8)     blocks of each color on the robot's side / MAX_BLOCKS_PER_COLOR

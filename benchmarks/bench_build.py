@@ -19,6 +19,7 @@ from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
+from common import step_cost  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 import robosuite
 
 import hhrc_suite  # noqa: F401  (registers the environments)
@@ -26,14 +27,6 @@ from hhrc_suite.tasks.policies import HeuristicPolicy, OraclePolicy, RandomPolic
 
 POLICIES = {"oracle": OraclePolicy, "random": RandomPolicy, "heuristic": HeuristicPolicy}
 
-
-def step_cost(env, n_steps: int) -> float:
-    env.reset()
-    a = np.zeros(env.action_dim)
-    t = time.perf_counter()
-    for _ in range(n_steps):
-        env.step(a)
-    return (time.perf_counter() - t) / n_steps
 
 
 def failure_cause(reason: str) -> str:

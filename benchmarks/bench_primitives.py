@@ -14,6 +14,7 @@ import time
 from collections import Counter
 
 import numpy as np
+from common import step_cost  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 import robosuite
 
 import hhrc_suite  # noqa: F401  (registers HHRCHandover)
@@ -21,15 +22,6 @@ from hhrc_suite.controllers import hand_over, pick
 
 logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
 
-
-def step_cost(env, n_steps: int) -> float:
-    """Mean seconds per env.step with zero actions (after a reset)."""
-    env.reset()
-    a = np.zeros(env.action_dim)
-    t = time.perf_counter()
-    for _ in range(n_steps):
-        env.step(a)
-    return (time.perf_counter() - t) / n_steps
 
 
 def main(argv=None):

@@ -115,3 +115,13 @@ def test_time_budget_stops_training_and_still_summarises(tmp_path):
     assert summary["stopped_by_budget"]
     assert summary["pearl_iterations"] < 100 and summary["sac_iterations"] < 100
     assert np.isfinite(summary["heldout_normalized_score"])
+
+
+def test_partial_config_files_keep_the_experiment_defaults():
+    cfg = ExperimentConfig.from_dict({"iterations": 5, "pearl": {"kl_lambda": 1.0}})
+    default = ExperimentConfig()
+    assert cfg.iterations == 5 and cfg.pearl.kl_lambda == 1.0
+    assert cfg.pearl.architecture == default.pearl.architecture
+    assert cfg.pearl.hidden_sizes == default.pearl.hidden_sizes
+    with pytest.raises(ValueError, match="config.pearl"):
+        ExperimentConfig.from_dict({"pearl": [1]})

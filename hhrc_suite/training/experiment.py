@@ -68,7 +68,11 @@ class ExperimentConfig:
             raise ValueError(f"config: unknown field {unknown[0]!r} (known: {sorted(names)})")
         kw = dict(d)
         pearl = kw.pop("pearl", {})
-        cfg = cls(**kw, pearl=PearlConfig.from_dict(pearl) if isinstance(pearl, dict) else pearl)
+        if not isinstance(pearl, dict):
+            raise ValueError("config.pearl: expected an object of PearlConfig fields")
+        # fields not given keep the experiment's defaults (which differ from PearlConfig's own)
+        defaults = cls().pearl.to_dict()
+        cfg = cls(**kw, pearl=PearlConfig.from_dict({**defaults, **pearl}))
         cfg.validate()
         return cfg
 

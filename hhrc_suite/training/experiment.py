@@ -51,7 +51,9 @@ class ExperimentConfig:
     # spent, keeping time for the final meta-test; the non-adaptive SAC may use sac_time_fraction.
     time_budget_s: float = 840.0
     sac_time_fraction: float = 0.2
-    pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="mlp"))
+    # Colors are exchangeable: the color-equivariant head learned faster than an MLP on 3 seeds each
+    # (benchmarks/results/seeds_color_equivariant.json against seeds.json).
+    pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="color_equivariant", hidden_sizes=(64,)))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

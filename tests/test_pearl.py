@@ -47,13 +47,7 @@ class HiddenIdEnv:
         return self._obs(), reward, np.zeros(self.n, bool), self.ended.copy(), np.ones((self.n, self.n_actions), bool)
 
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """Tiny networks run fastest on one thread (and the CI box is shared); restore afterwards."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # fixture in conftest.py
 
 
 def small_cfg(**kw) -> PearlConfig:

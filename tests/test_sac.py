@@ -21,13 +21,7 @@ from hhrc_suite.training.sac import (
     target_entropy,
 )
 
-@pytest.fixture(autouse=True)
-def _one_torch_thread():
-    """Tiny networks run fastest on one thread (and the CI box is shared); restore afterwards."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # fixture in conftest.py
 
 
 # ----------------------------------------------------------------------------------------------

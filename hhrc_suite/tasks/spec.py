@@ -175,14 +175,20 @@ def _expect(value: Any, kind: type | tuple[type, ...], where: str, what: str) ->
     return value
 
 
+def _check_keys(obj: dict, required: tuple[str, ...], allowed: set[str], where: str) -> None:
+    """Every required key present, no key outside `allowed`; `where` prefixes the field in messages."""
+    prefix = f"{where}." if where else ""
+    for key in required:
+        if key not in obj:
+            raise TaskSpecError(f"{prefix}{key}: missing field")
+    unknown = set(obj) - allowed
+    if unknown:
+        raise TaskSpecError(f"{prefix}{sorted(unknown)[0]}: unknown field (allowed: {sorted(allowed)})")
+
+
 def _parse(data: Any) -> TaskSpec:
     _expect(data, dict, "spec", "a JSON object")
-    for key in ("name", "blocks", "subgoals", "order", "horizon"):
-        if key not in data:
-            raise TaskSpecError(f"{key}: missing field")
-    unknown = set(data) - _TOP_FIELDS
-    if unknown:
-        raise TaskSpecError(f"{sorted(unknown)[0]}: unknown field (allowed: {sorted(_TOP_FIELDS)})")
+    _check_keys(data, ("name", "blocks", "subgoals", "order", "horizon"), _TOP_FIELDS, "")
     name = _expect(data["name"], str, "name", "a string")
     blocks_raw = _expect(data["blocks"], dict, "blocks", "an object of color: count")
     blocks = {}
@@ -192,23 +198,13 @@ def _parse(data: Any) -> TaskSpec:
     for i, sg in enumerate(_expect(data["subgoals"], list, "subgoals", "a list")):
         where = f"subgoals[{i}]"
         _expect(sg, dict, where, "an object with 'name' and 'needs'")
-        for key in ("name", "needs"):
-            if key not in sg:
-                raise TaskSpecError(f"{where}.{key}: missing field")
-        extra = set(sg) - {"name", "needs"}
-        if extra:
-            raise TaskSpecError(f"{where}.{sorted(extra)[0]}: unknown field")
+        _check_keys(sg, ("name", "needs"), {"name", "needs"}, where)
         sg_name = _expect(sg["name"], str, f"{where}.name", "a string")
         needs = []
         for j, nd in enumerate(_expect(sg["needs"], list, f"{where}.needs", "a list")):
             nwhere = f"{where}.needs[{j}]"
             _expect(nd, dict, nwhere, "an object with 'colors' and 'count'")
-            for key in ("colors", "count"):
-                if key not in nd:
-                    raise TaskSpecError(f"{nwhere}.{key}: missing field")
-            extra = set(nd) - {"colors", "count"}
-            if extra:
-                raise TaskSpecError(f"{nwhere}.{sorted(extra)[0]}: unknown field")
+            _check_keys(nd, ("colors", "count"), {"colors", "count"}, nwhere)
             colors = _expect(nd["colors"], list, f"{nwhere}.colors", "a list of color names")
             for k, c in enumerate(colors):
                 _expect(c, str, f"{nwhere}.colors[{k}]", "a color name")
@@ -222,12 +218,7 @@ def _parse(data: Any) -> TaskSpec:
     h1 = None
     if data.get("h1") is not None:
         h1_raw = _expect(data["h1"], dict, "h1", "an object with drop_repeat and drop_switch")
-        for key in ("drop_repeat", "drop_switch"):
-            if key not in h1_raw:
-                raise TaskSpecError(f"h1.{key}: missing field")
-        extra = set(h1_raw) - {"drop_repeat", "drop_switch"}
-        if extra:
-            raise TaskSpecError(f"h1.{sorted(extra)[0]}: unknown field")
+        _check_keys(h1_raw, ("drop_repeat", "drop_switch"), {"drop_repeat", "drop_switch"}, "h1")
         h1 = H1Profile(h1_raw["drop_repeat"], h1_raw["drop_switch"])
     return TaskSpec(name, blocks, tuple(subgoals), tuple(order), horizon, h1)
 

@@ -176,7 +176,6 @@ class BatchedBuildEnv:
         self.last_outcome = np.where(active, outcome, self.last_outcome)
         self.terminated |= active & (self.position >= self.n_sub)
         self.truncated |= active & ~self.terminated & (self.t >= self.horizon)
-        self.last_step_outcome = np.where(active, outcome, 0)
         self._update_observation(active, act, outcome, rows[place], act[place], cur[place], completed[place], refuse)
         return self._obs.copy(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
 

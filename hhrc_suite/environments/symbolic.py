@@ -91,7 +91,7 @@ class BuildSymbolicEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self._rngs = make_rngs(seed)
-            self._profile = None if not (self._spec and self._spec.h1) else self._profile
+            self._profile = None  # a spec without h1 draws its profile anew from the reseeded generator
         if options and "task" in options:
             self.set_task(options["task"])
         self._ensure_task()

@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution
-from hhrc_suite.tasks.scoring import mean_normalized_score
 from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
 from hhrc_suite.training.loop import EVAL_SEED, meta_test_scores
 from hhrc_suite.training.pearl import PearlTrainer

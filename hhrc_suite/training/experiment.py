@@ -30,7 +30,6 @@ import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution, TaskSpec, baseline_policies, theoretical_max
 from hhrc_suite.tasks.episode import mean_return
-from hhrc_suite.tasks.scoring import mean_normalized_score
 from hhrc_suite.training.config import PearlConfig
 
 CONTEXT_EPISODES = 3  # the adaptation curve: return after 0, 1, 2, 3 context episodes

@@ -59,10 +59,6 @@ def meta_test_scores(trainer: PearlTrainer, tasks, baselines: dict, rollouts: in
     }
 
 
-def _subset(baselines: dict, n: int) -> dict:
-    return {k: v[:n] for k, v in baselines.items()}
-
-
 def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = False,
                    device: str | None = None, progress: bool = True) -> dict:
     folder = RunFolder(run_dir)

@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from hhrc_suite.training import cli
+from hhrc_suite.training.config import PearlConfig
 from hhrc_suite.training.experiment import ExperimentConfig, quick_config
 from hhrc_suite.training.loop import Interrupted, run_experiment
 from hhrc_suite.training.pearl import PearlTrainer
@@ -125,3 +126,10 @@ def test_partial_config_files_keep_the_experiment_defaults():
     assert cfg.pearl.hidden_sizes == default.pearl.hidden_sizes
     with pytest.raises(ValueError, match="config.pearl"):
         ExperimentConfig.from_dict({"pearl": [1]})
+
+
+def test_configs_from_before_eval_temperature_map_deterministic_eval():
+    assert PearlConfig.from_dict({"deterministic_eval": True}).eval_temperature == 0.0
+    assert PearlConfig.from_dict({"deterministic_eval": False}).eval_temperature == 1.0
+    with pytest.raises(ValueError, match="eval_temperature"):
+        PearlConfig(eval_temperature=-1.0)

@@ -115,3 +115,34 @@ def test_horizon_truncates():
     game, rewards, _ = play(spec, H1Profile(0, 0), ["blue", "blue", "red"])
     assert game.over and not game.finished
     assert rewards == pytest.approx([-1, -2, -3])
+
+
+def test_candidate_fit_follows_refusals_placements_and_completion():
+    from hhrc_suite.tasks.observation import CANDIDATE_FIT, ObservationTracker, encode
+
+    spec = TaskSpec(
+        "three-goals", {"red": 1, "blue": 1, "green": 1, "yellow": 2},
+        (Subgoal("a", (Need(("red",), 1),)), Subgoal("b", (Need(("blue",), 1), Need(("green",), 1))),
+         Subgoal("c", (Need(("yellow",), 2),))),
+        ("b", "a", "c"), 12,
+    )
+    game = Game(spec, H1Profile(0.0, 0.0), np.full(spec.horizon, 0.5))
+    tracker = ObservationTracker(game)
+
+    def fit():
+        obs = encode(game)
+        np.testing.assert_array_equal(tracker.obs, obs)  # incremental == full encoding
+        return {name: round(float(obs[CANDIDATE_FIT][C[name]]), 3) for name in ("red", "blue", "green", "yellow")}
+
+    # nothing known: h2 may be on any of the three
+    assert fit() == {"red": 0.333, "blue": 0.333, "green": 0.333, "yellow": 0.333}
+    for color, outcome, expected in (
+        ("red", REFUSED, {"red": 0.0, "blue": 0.5, "green": 0.5, "yellow": 0.5}),  # not on a
+        ("yellow", REFUSED, {"red": 0.0, "blue": 1.0, "green": 1.0, "yellow": 0.0}),  # not on c: on b
+        ("blue", PLACED, {"red": 0.0, "blue": 0.0, "green": 1.0, "yellow": 0.0}),  # b visibly started
+        ("green", PLACED, {"red": 0.5, "blue": 0.0, "green": 0.0, "yellow": 0.5}),  # b done: refusals forgotten
+    ):
+        _, event = game.step(C[color])
+        assert event.outcome == outcome
+        tracker.update(event)
+        assert fit() == expected, color

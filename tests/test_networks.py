@@ -1,6 +1,7 @@
 """The color-equivariant head: permuting the colors of an observation permutes its outputs."""
 
 import numpy as np
+import pytest
 import torch
 
 from hhrc_suite.tasks import observation as ob
@@ -16,9 +17,12 @@ def permute_colors(obs: np.ndarray, perm: np.ndarray) -> np.ndarray:
     return out
 
 
-def test_equivariant_under_color_permutations():
+@pytest.mark.parametrize("film", [False, True])
+def test_equivariant_under_color_permutations(film):
     torch.manual_seed(0)
-    net = ColorEquivariantNet(ob.OBS_DIM, 3, ob.color_feature_index(), ob.global_feature_index(), (16, 16))
+    net = ColorEquivariantNet(ob.OBS_DIM, 3, ob.color_feature_index(), ob.global_feature_index(), (16, 16), film=film)
+    if film:  # zero-initialised gains would make this the additive net
+        torch.nn.init.normal_(net.gain.weight)
     rng = np.random.default_rng(0)
     obs = rng.random((5, ob.OBS_DIM)).astype(np.float32)
     z = rng.standard_normal((5, 3)).astype(np.float32)

@@ -253,6 +253,8 @@ def test_mismatched_checkpoint_raises_checkpoint_error(tmp_path):
     make_trainer(small_cfg(kl_lambda=1.0)).load_checkpoint(path, strict=False)  # schedule may differ
     with pytest.raises(CheckpointError, match="n_actions"):
         make_trainer(small_cfg(), n_actions=3).load_checkpoint(path)
+    # how a checkpoint acts at meta-test is not part of what it learned: any temperature may load it
+    make_trainer(small_cfg(eval_temperature=0.0, eval_posterior_mean=True)).load_checkpoint(path)
     ckpt = torch.load(path, weights_only=True)
     ckpt["networks"]["encoder"]["net.0.weight"] = torch.zeros(1, 1)
     torch.save(ckpt, path)

@@ -81,6 +81,25 @@ def test_act_never_picks_an_illegal_action():
         assert mask[torch.arange(2000), a].all()
 
 
+def test_act_temperature_sharpens_the_policy_as_softmax_of_scaled_logits():
+    cfg = PearlConfig(architecture="mlp", hidden_sizes=(8,), latent_dim=0)
+    sac = DiscreteSAC(obs_dim=3, n_actions=3, cfg=cfg)
+    with torch.no_grad():  # logits (0, log 2, 0) whatever the observation; action 2 illegal
+        sac.actor[-1].weight.zero_()
+        sac.actor[-1].bias.copy_(torch.tensor([0.0, math.log(2.0), 0.0]))
+    n = 20_000
+    obs, mask = torch.zeros(n, 3), torch.tensor([[True, True, False]]).expand(n, 3)
+    g = torch.Generator().manual_seed(0)
+    # softmax over the legal pair: T=1 -> p(1) = 2/3; T=0.5 -> logits doubled -> 4/5; T=0 -> argmax
+    for temperature, p1 in ((1.0, 2 / 3), (0.5, 4 / 5)):
+        a = sac.act(obs, mask, generator=g, temperature=temperature)
+        assert not (a == 2).any()
+        assert abs((a == 1).float().mean().item() - p1) < 0.015
+    assert (sac.act(obs, mask, temperature=0.0) == 1).all()
+    with pytest.raises(ValueError, match="temperature"):
+        sac.act(obs, mask, temperature=-0.1)
+
+
 def test_with_latent_broadcasts_one_z_per_task():
     obs = torch.zeros(3, 4, 2)
     z = torch.arange(6.0).reshape(3, 2)
@@ -274,8 +293,8 @@ def test_discrete_sac_learns_masked_chain():
     for _ in range(20):
         stats = trainer.train_iteration()
     assert math.isfinite(stats["critic_loss"]) and stats["alpha"] > 0
-    greedy = trainer.meta_test(["a", "b"], n_context_episodes=0, n_eval_rollouts=2, deterministic=True)
-    sampled = trainer.meta_test(["a", "b"], n_context_episodes=0, n_eval_rollouts=5, deterministic=False)
+    greedy = trainer.meta_test(["a", "b"], n_context_episodes=0, n_eval_rollouts=2, temperature=0.0)
+    sampled = trainer.meta_test(["a", "b"], n_context_episodes=0, n_eval_rollouts=5, temperature=1.0)
     assert greedy.shape == (2, 1)
     assert greedy.mean() >= 4.0, greedy  # optimum 4.5
     assert sampled.mean() > random_return + 1.0, sampled

@@ -22,6 +22,7 @@ from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import DROPPED, PLACED, REFUSED, IllegalActionError, is_generous
 from hhrc_suite.tasks.observation import (
+    CANDIDATE_FIT,
     COUNT_SCALE,
     ELAPSED,
     FITS_STARTED,
@@ -34,6 +35,7 @@ from hhrc_suite.tasks.observation import (
     SLOT_FEATURES,
     SLOTS,
     TIME,
+    candidate_fit,
     color_summaries,
     need_color_matrix,
 )
@@ -190,8 +192,16 @@ class BatchedBuildEnv:
         obs[:, TIME] = self.t.astype(np.float32) / h
         obs[:, ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
         obs[rows[refuse], REFUSED_COLORS.start + act[refuse]] = 1.0
-        if len(pr) == 0:
-            return
+        if len(pr):
+            self._update_placed(pr, pa, pslot, pcompleted)
+        changed = refuse.copy()  # rows whose refusal flags or sub-goal table changed
+        changed[pr] = True
+        if changed.any():
+            obs[changed, CANDIDATE_FIT] = candidate_fit(obs[changed])
+
+    def _update_placed(self, pr, pa, pslot, pcompleted) -> None:
+        """The entries a placement changes: pool, the slot's table row, the color summaries."""
+        obs = self._obs
         scale = np.float32(COUNT_SCALE)
         obs[pr, POOL.start + pa] = self.pool[pr, pa] / scale
         base = SLOTS.start + pslot * SLOT_FEATURES
@@ -232,4 +242,5 @@ class BatchedBuildEnv:
         obs[:, ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
         color_summaries(obs)
         obs[:, REFUSED_COLORS] = self.refused
+        obs[:, CANDIDATE_FIT] = candidate_fit(obs)
         return obs

@@ -45,7 +45,7 @@ def _policy_fn(args, env):
         with torch.no_grad():
             o = torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0)
             m = torch.as_tensor(mask, dtype=torch.bool).unsqueeze(0)
-            a = trainer.sac.act(o, m, z, deterministic=True)
+            a = trainer.sac.act(o, m, z, temperature=trainer.cfg.eval_temperature)
         return int(np.asarray(a.cpu() if hasattr(a, "cpu") else a).reshape(-1)[0])
 
     return act

@@ -1,6 +1,6 @@
 """The fixed-size observation of block and sub-goal state, shared by every body.
 
-Layout (float32, `OBS_DIM` = 93), padded to `MAX_SUBGOALS` sub-goal slots in the
+Layout (float32, `OBS_DIM` = 101), padded to `MAX_SUBGOALS` sub-goal slots in the
 order the spec lists them (never in h2's order, which stays hidden):
 
     [0:8)     blocks of each color on the robot's side / MAX_BLOCKS_PER_COLOR
@@ -14,10 +14,14 @@ order the spec lists them (never in h2's order, which stays hidden):
     [69:77)   per color: 1 if it fits the sub-goal h2 is visibly building (started, not done)
     [77:85)   per color: number of open sub-goals that accept it / MAX_SUBGOALS
     [85:93)   per color: 1 if h2 refused it since its current sub-goal began
+    [93:101)  per color: fraction of the candidate sub-goals that accept it, where the
+              candidates are the one h2 visibly builds, else the open sub-goals that no
+              refusal ruled out (h2 refused a color they accept, so h2 is not on them)
 
-The last three blocks are functions of what is above plus what the robot saw
+The last four blocks are functions of what is above plus what the robot saw
 (refusals); they save a small network from having to learn the relational
-reading of the sub-goal table.
+reading of the sub-goal table. Without [93:101) the learned policies handed
+over a second color of a sub-goal right after h2 refused the first.
 
 h1's profile and the order of the sub-goals not yet begun are not in it: what
 h2 works on shows only once a block lands on it (its progress rises).
@@ -39,7 +43,8 @@ ELAPSED = TIME + 1
 FITS_STARTED = slice(ELAPSED + 1, ELAPSED + 1 + MAX_COLORS)
 OPEN_ACCEPTING = slice(FITS_STARTED.stop, FITS_STARTED.stop + MAX_COLORS)
 REFUSED = slice(OPEN_ACCEPTING.stop, OPEN_ACCEPTING.stop + MAX_COLORS)
-OBS_DIM = REFUSED.stop
+CANDIDATE_FIT = slice(REFUSED.stop, REFUSED.stop + MAX_COLORS)
+OBS_DIM = CANDIDATE_FIT.stop
 COUNT_SCALE = float(MAX_BLOCKS_PER_COLOR)
 
 
@@ -82,6 +87,7 @@ def encode(game, need_colors: np.ndarray | None = None) -> np.ndarray:
     obs[ELAPSED] = np.float32(game.t - game.k_start) / horizon
     color_summaries(obs)
     obs[REFUSED] = np.asarray(game.refused, dtype=np.float32)
+    obs[CANDIDATE_FIT] = candidate_fit(obs)
     return obs
 
 
@@ -93,6 +99,27 @@ def color_summaries(obs: np.ndarray) -> None:
     accepts = slots[..., 4:] > 0
     obs[..., FITS_STARTED] = (accepts & started[..., None]).any(axis=-2)
     obs[..., OPEN_ACCEPTING] = (accepts & open_[..., None]).sum(axis=-2) / np.float32(MAX_SUBGOALS)
+
+
+def candidate_fit(obs: np.ndarray) -> np.ndarray:
+    """CANDIDATE_FIT computed from the sub-goal table and the refusal flags (any leading batch dims).
+
+    While no open sub-goal is started, h2 may be on any open one that accepts none of the colors
+    it refused since its last sub-goal was finished; each color gets the fraction of those
+    candidates that accept it (the chance it fits, with no other knowledge of h2's order).
+    """
+    slots = obs[..., SLOTS].reshape(obs.shape[:-1] + (MAX_SUBGOALS, SLOT_FEATURES))
+    open_ = (slots[..., 0] > 0) & (slots[..., 1] == 0)
+    accepts = slots[..., 4:] > 0  # (..., S, C)
+    started = open_ & (slots[..., 2] > 0)
+    refused = obs[..., None, REFUSED] > 0  # (..., 1, C)
+    ruled_out = (accepts & refused).any(axis=-1)
+    candidates = np.where(started.any(axis=-1, keepdims=True), started, open_ & ~ruled_out)
+    # refusals cannot rule out every open sub-goal in a consistent game; fall back to the open ones
+    candidates = np.where(candidates.any(axis=-1, keepdims=True), candidates, open_)
+    count = candidates.sum(axis=-1, keepdims=True).astype(np.float32)
+    fitting = (accepts & candidates[..., None]).sum(axis=-2).astype(np.float32)
+    return fitting / np.maximum(count, np.float32(1.0))
 
 
 class ObservationTracker:
@@ -144,22 +171,25 @@ class ObservationTracker:
                 obs[FITS_STARTED] = 0.0
             else:  # slot s is the one h2 visibly builds now
                 obs[FITS_STARTED] = obs[base + 4 : base + SLOT_FEATURES] > 0
+        if event.outcome == 2 or event.subgoal >= 0:  # refusal flags or sub-goal table changed
+            obs[CANDIDATE_FIT] = candidate_fit(obs)
         obs[TIME] = np.float32(game.t) / self._horizon
         obs[ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
         return obs.copy()
 
 
 def color_feature_index() -> np.ndarray:
-    """(MAX_COLORS, 9) indices into the observation of the features that belong to each color.
+    """(MAX_COLORS, 10) indices into the observation of the features that belong to each color.
 
     Per color: blocks on the robot's side, handed over last, fits the visible
-    sub-goal, open sub-goals accepting it, refused, and each slot's open count
+    sub-goal, open sub-goals accepting it, refused, candidate fit, and each slot's open count
     for it. Colors are exchangeable across tasks (the palette is shuffled), so
     a network may share weights over colors by reading these rows.
     """
     rows = []
     for c in range(MAX_COLORS):
-        row = [POOL.start + c, LAST_COLOR.start + c, FITS_STARTED.start + c, OPEN_ACCEPTING.start + c, REFUSED.start + c]
+        row = [POOL.start + c, LAST_COLOR.start + c, FITS_STARTED.start + c, OPEN_ACCEPTING.start + c, REFUSED.start + c,
+               CANDIDATE_FIT.start + c]
         row += [SLOTS.start + s * SLOT_FEATURES + 4 + c for s in range(MAX_SUBGOALS)]
         rows.append(row)
     return np.asarray(rows, dtype=np.int64)

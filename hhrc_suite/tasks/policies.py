@@ -26,18 +26,15 @@ class RandomPolicy:
         return int(rng.choice(np.flatnonzero(mask)))
 
 
-def _slots(obs: np.ndarray) -> np.ndarray:
-    return obs[ob.SLOTS].reshape(MAX_SUBGOALS, ob.SLOT_FEATURES)
-
-
 class HeuristicPolicy:
     """Hand over what most probably fits, remembering refusals.
 
     While h2's current sub-goal is unknown (no not-done sub-goal is partly
     built), every open sub-goal is a candidate except those that accept a color
     h2 refused since the last sub-goal was finished. The policy hands over the
-    color that fits the most candidates; ties go to repeating the last color
-    (`prefer="repeat"`) or to a change of color (`prefer="switch"`).
+    color that fits the most candidates (the observation's CANDIDATE_FIT); ties
+    go to repeating the last color (`prefer="repeat"`) or to a change of color
+    (`prefer="switch"`).
     """
 
     def __init__(self, prefer: str = "repeat"):
@@ -45,44 +42,23 @@ class HeuristicPolicy:
             raise ValueError(f"prefer: 'repeat' or 'switch', got {prefer!r}")
         self.prefer = prefer
         self.name = f"heuristic-{prefer}"
-        self.reset()
 
     def reset(self) -> None:
-        self._excluded: set[int] = set()
-        self._done_count = 0
+        pass
 
     def act(self, obs, mask, rng, game=None) -> int:
-        slots = _slots(obs)
-        present, done, progress = slots[:, 0] > 0, slots[:, 1] > 0, slots[:, 2]
-        accept = slots[:, 4:]
-        open_slots = present & ~done
-        if int(done.sum()) != self._done_count:  # a sub-goal finished: a new one began
-            self._done_count = int(done.sum())
-            self._excluded = set()
+        score = obs[ob.CANDIDATE_FIT].astype(float)
         last = obs[ob.LAST_COLOR]
-        if last.any() and obs[ob.LAST_OUTCOME][1] > 0:  # refused: current one does not take it
-            refused = int(np.argmax(last))
-            self._excluded |= {s for s in np.flatnonzero(open_slots) if accept[s, refused] > 0}
-        started = open_slots & (progress > 0)
-        if started.any():
-            candidates = started
-        else:
-            candidates = open_slots.copy()
-            for s in self._excluded:
-                candidates[s] = False
-            if not candidates.any():
-                candidates = open_slots
-        score = (accept[candidates] > 0).sum(axis=0).astype(float)
         last_color = int(np.argmax(last)) if last.any() else -1
         bonus = np.zeros(MAX_COLORS)
         if last_color >= 0:
             if self.prefer == "repeat":
-                bonus[last_color] = 0.5
+                bonus[last_color] = 0.5 / MAX_SUBGOALS  # below any difference in the fraction of candidates
             else:
-                bonus += 0.5
+                bonus += 0.5 / MAX_SUBGOALS
                 bonus[last_color] = 0.0
         value = np.where(mask, score + bonus * (score > 0), -np.inf)
-        best = np.flatnonzero(value == value.max())
+        best = np.flatnonzero(np.isclose(value, value.max(), rtol=0.0, atol=1e-6))
         return int(rng.choice(best))
 
 

@@ -24,6 +24,8 @@ class PearlConfig:
     # "color_equivariant": actor and critics share weights over colors (networks.ColorEquivariantNet),
     # since colors are exchangeable across tasks; "mlp": a plain MLP over the whole observation.
     architecture: str = "color_equivariant"
+    # color_equivariant only: FiLM gains from the global features and z on the per-color features
+    film: bool = False
     hidden_sizes: tuple[int, ...] = (128, 128)  # actor and each critic: ReLU MLP widths (PEARL: 300x3)
     encoder_hidden_sizes: tuple[int, ...] = (128, 128)  # context encoder MLP widths (PEARL: 200x3)
     latent_dim: int = 5  # task latent z (PEARL: 5); 0 = no encoder, z=None: the non-adaptive SAC baseline
@@ -62,11 +64,13 @@ class PearlConfig:
     replay_capacity_per_task: int = 10_000  # transitions kept per training task (ring buffer)
 
     # --- meta-test ---
-    # Sample actions at meta-test (oyster takes the argmax). The policy is trained stochastic (see the
-    # entropy target), and an argmax locks into loops on states that repeat: a dropped block leaves the
-    # state almost unchanged, so the same choice comes back every step. Measured on a 40-iteration run:
-    # argmax lost 0.03-0.7 of normalised score against sampling, from a few such looping tasks.
-    deterministic_eval: bool = False
+    # Actions at meta-test are drawn from softmax(logits / eval_temperature) over the legal actions:
+    # 1 is the trained (stochastic) policy, 0 the argmax (oyster's choice). The policy is trained to keep
+    # entropy ~0.6 log(n_legal), so sampling it as trained hands over a wrong color often; on the three
+    # 14-minute default runs, T=1 scored 0.74-0.80 held-out, T=0 0.88-0.91, T=0.1 0.89-0.90
+    # (benchmarks/eval_temperature.py). A small T > 0 rather than 0 breaks the loops an argmax
+    # can fall into where a step leaves the state unchanged (a physical failure in hhrc/Build-v0).
+    eval_temperature: float = 0.1
     # After the first context episode, act on the posterior mean of z rather than a sample of it.
     eval_posterior_mean: bool = False
 
@@ -77,6 +81,9 @@ class PearlConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "PearlConfig":
         names = {f.name for f in dataclasses.fields(cls)}
+        d = dict(d)
+        if "deterministic_eval" in d and "eval_temperature" not in d:  # configs written before eval_temperature
+            d["eval_temperature"] = 0.0 if d.pop("deterministic_eval") else 1.0
         unknown = sorted(set(d) - names)
         if unknown:
             raise ValueError(f"unknown PearlConfig fields: {unknown}")
@@ -96,11 +103,14 @@ class PearlConfig:
                      "replay_capacity_per_task"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.eval_temperature >= 0:
+            raise ValueError(f"eval_temperature must be >= 0 (0 = argmax), got {self.eval_temperature}")
         if self.initial_alpha <= 0:
             raise ValueError(f"initial_alpha must be > 0, got {self.initial_alpha}")
 
 
-# Fields that may differ between a checkpoint and the config loading it: where and how fast it runs.
-RUNTIME_FIELDS = frozenset({"device", "torch_num_threads"})
+# Fields that may differ between a checkpoint and the config loading it: where and how fast it runs,
+# and how it acts at meta-test (neither changes what was trained).
+RUNTIME_FIELDS = frozenset({"device", "torch_num_threads", "eval_temperature", "eval_posterior_mean"})
 
 __all__ = ["PearlConfig", "RUNTIME_FIELDS"]

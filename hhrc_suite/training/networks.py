@@ -50,6 +50,8 @@ class ColorEquivariantNet(nn.Module):
     task), so a plain MLP would have to learn the same rule eight times. Here
 
         h_c   = relu(A x_c + B g)                 x_c: color c's features, g: global features + z
+              (film: relu((1 + G g) * (A x_c) + B g), FiLM-style gains from g, so that a
+              conjunction of a color feature and the task latent is one unit, not two layers)
         h'_c  = relu(C h_c + D mean_c' h_c')
         out_c = w . h'_c
 
@@ -60,7 +62,8 @@ class ColorEquivariantNet(nn.Module):
     features from the observation; inputs past `obs_dim` (the task latent) are global.
     """
 
-    def __init__(self, obs_dim: int, latent_dim: int, color_index, global_index, hidden_sizes: Sequence[int]):
+    def __init__(self, obs_dim: int, latent_dim: int, color_index, global_index, hidden_sizes: Sequence[int],
+                 film: bool = False):
         super().__init__()
         self.obs_dim = int(obs_dim)
         self.register_buffer("color_index", torch.as_tensor(color_index, dtype=torch.long), persistent=False)
@@ -68,6 +71,10 @@ class ColorEquivariantNet(nn.Module):
         width = int(hidden_sizes[0])
         self.color_in = nn.Linear(self.color_index.shape[1], width)
         self.global_in = nn.Linear(len(self.global_index) + int(latent_dim), width, bias=False)
+        self.gain = None
+        if film:  # zero-initialised: the net starts as the additive one
+            self.gain = nn.Linear(len(self.global_index) + int(latent_dim), width, bias=False)
+            nn.init.zeros_(self.gain.weight)
         self.mix = nn.Linear(width, width)
         self.pool = nn.Linear(width, width, bias=False)
         self.out = nn.Linear(width, 1)
@@ -77,6 +84,9 @@ class ColorEquivariantNet(nn.Module):
         # spares the backward pass of the gathers below.
         obs, latent = x[..., : self.obs_dim].detach(), x[..., self.obs_dim :]
         shared = torch.cat([obs[..., self.global_index], latent], dim=-1)
-        h = torch.relu(self.color_in(obs[..., self.color_index]) + self.global_in(shared).unsqueeze(-2))
+        per_color = self.color_in(obs[..., self.color_index])
+        if self.gain is not None:
+            per_color = per_color * (1.0 + self.gain(shared).unsqueeze(-2))
+        h = torch.relu(per_color + self.global_in(shared).unsqueeze(-2))
         h = torch.relu(self.mix(h) + self.pool(h.mean(dim=-2)).unsqueeze(-2))
         return self.out(h).squeeze(-1)

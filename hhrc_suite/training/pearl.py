@@ -49,7 +49,7 @@ from hhrc_suite.training.sac import DiscreteSAC
 
 CHECKPOINT_FORMAT = "hhrc_suite.pearl.v1"
 # Config fields that determine network shapes: these must match to load a checkpoint at all.
-ARCHITECTURE_FIELDS = frozenset({"architecture", "hidden_sizes", "encoder_hidden_sizes", "latent_dim", "use_next_obs_in_context"})
+ARCHITECTURE_FIELDS = frozenset({"architecture", "film", "hidden_sizes", "encoder_hidden_sizes", "latent_dim", "use_next_obs_in_context"})
 
 
 class CheckpointError(ValueError):
@@ -132,8 +132,10 @@ class PearlTrainer:
         return torch.as_tensor(x, dtype=dtype, device=self.device)
 
     @torch.no_grad()
-    def rollout(self, env, z: torch.Tensor | None, deterministic: bool = False, seed: int | None = None):
+    def rollout(self, env, z: torch.Tensor | None, temperature: float = 1.0, seed: int | None = None):
         """One episode in every slot of ``env`` with a fixed z per slot (n, L) or None.
+
+        Actions are sampled at ``temperature`` (see ``DiscreteSAC.act``; 0 = argmax).
 
         Returns ``(transitions, valid, returns)``: arrays (n, H, ...), bool (n, H) marking the
         steps taken before each slot's episode ended, and the undiscounted return per slot.
@@ -156,7 +158,7 @@ class PearlTrainer:
         for t in range(H):
             act_mask = np.asarray(mask, np.bool_) | ~alive[:, None]  # ended slots: any action is ignored
             actions = self.sac.act(self._tensor(obs, torch.float32), self._tensor(act_mask), z,
-                                   deterministic=deterministic, generator=self.gen).cpu().numpy()
+                                   generator=self.gen, temperature=temperature).cpu().numpy()
             next_obs, reward, terminated, truncated, next_mask = env.step(actions)
             ended = np.asarray(terminated, np.bool_) | np.asarray(truncated, np.bool_)
             no_bootstrap = ended if cfg.terminal_on_truncation else np.asarray(terminated, np.bool_)
@@ -224,7 +226,7 @@ class PearlTrainer:
                     z = self.sample_z(len(task_ids))
                 else:
                     z = self.sample_z(len(task_ids), *self.context.all(task_ids))
-                tr, valid, ret = self.rollout(env, z, deterministic=False)
+                tr, valid, ret = self.rollout(env, z)  # the policy as trained: it explores
                 self.env_steps += int(valid.sum())
                 self._add(self.replay, task_ids, tr, valid)
                 if kind != "extra":
@@ -287,18 +289,18 @@ class PearlTrainer:
         tasks: Sequence[Any],
         n_context_episodes: int = 3,
         n_eval_rollouts: int = 1,
-        deterministic: bool | None = None,
+        temperature: float | None = None,
         seed: int | None = None,
     ) -> np.ndarray:
         """Returns (n_tasks, n_context_episodes + 1): mean return after 0, 1, ... context episodes.
 
         For each k, ``n_eval_rollouts`` episodes are run with fresh z ~ q(z | first k episodes)
         (prior for k = 0); the first of them becomes the (k+1)-th context episode. Actions are
-        argmax over legal actions when ``deterministic`` (default ``cfg.deterministic_eval``).
+        sampled at ``temperature`` (default ``cfg.eval_temperature``; 0 = argmax over legal actions).
         """
         if n_eval_rollouts < 1:
             raise ValueError(f"n_eval_rollouts must be >= 1, got {n_eval_rollouts}")
-        det = self.cfg.deterministic_eval if deterministic is None else deterministic
+        temp = self.cfg.eval_temperature if temperature is None else float(temperature)
         n = len(tasks)
         env = self._env(tasks)
         context = MultiTaskBuffer(n, max(n_context_episodes, 1) * env.max_horizon, self.obs_dim, self.n_actions)
@@ -309,7 +311,7 @@ class PearlTrainer:
             total = np.zeros(n)
             for r in range(n_eval_rollouts):
                 z = self.sample_z(n) if k == 0 else self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean)
-                tr, valid, ret = self.rollout(env, z, deterministic=det, seed=seed if first else None)
+                tr, valid, ret = self.rollout(env, z, temperature=temp, seed=seed if first else None)
                 first = False
                 total += ret
                 if r == 0 and k < n_context_episodes:

@@ -132,7 +132,7 @@ class DiscreteSAC(nn.Module):
             raise ValueError(f"architecture 'color_equivariant' reads the hhrc observation ({OBS_DIM} floats), "
                              f"got obs_dim={self.obs_dim}; use architecture='mlp'")
         return ColorEquivariantNet(self.obs_dim, self.latent_dim, color_feature_index(), global_feature_index(),
-                                   cfg.hidden_sizes)
+                                   cfg.hidden_sizes, film=cfg.film)
 
     @property
     def alpha(self) -> torch.Tensor:
@@ -155,11 +155,20 @@ class DiscreteSAC(nn.Module):
         z: torch.Tensor | None = None,
         deterministic: bool = False,
         generator: torch.Generator | None = None,
+        temperature: float = 1.0,
     ) -> torch.Tensor:
-        """Sample (or argmax) a legal action per row; returns int64 of shape obs.shape[:-1]."""
-        probs, _ = self.policy(obs, mask, z)
-        if deterministic:
+        """A legal action per row; returns int64 of shape obs.shape[:-1].
+
+        Sampled from softmax(logits / temperature) over the legal actions (1: the policy itself);
+        the argmax when ``deterministic`` or ``temperature == 0``.
+        """
+        if temperature < 0:
+            raise ValueError(f"temperature must be >= 0, got {temperature}")
+        logits = self.actor(with_latent(obs, z))
+        if deterministic or temperature == 0:
+            probs, _ = masked_log_softmax(logits, mask)
             return probs.argmax(dim=-1)  # illegal actions have probability 0 < any legal one
+        probs, _ = masked_log_softmax(logits / temperature, mask)
         flat = probs.reshape(-1, self.n_actions)
         return torch.multinomial(flat, 1, generator=generator).reshape(probs.shape[:-1])
 

@@ -1,0 +1,68 @@
+"""How the meta-test action temperature changes the held-out score of trained policies.
+
+    python benchmarks/eval_temperature.py RUN [RUN ...] [--temperatures 1 0.3 0.1 0]
+                                          [--out benchmarks/results/eval_temperature.json]
+
+For each run folder, meta-tests its PEARL checkpoint (pearl.pt) and its
+non-adaptive SAC (sac.pt) on the run's held-out tasks at each temperature
+(actions ~ softmax(logits / T) over legal actions; T = 0 is the argmax), with
+the run's own baselines and the same humans' seed as the main job. This is the
+measurement behind `PearlConfig.eval_temperature`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hhrc_suite.training.experiment import load_tasks
+from hhrc_suite.training.loop import meta_test_scores
+from hhrc_suite.training.pearl import PearlTrainer
+
+
+def scores_at(run: Path, checkpoint: str, temperatures, rollouts: int, posterior_mean: bool = False) -> dict:
+    tasks = load_tasks(run / "tasks.json")["heldout"]
+    baselines = json.loads((run / "baselines.json").read_text())["heldout"]
+    trainer = PearlTrainer.from_checkpoint(run / checkpoint, tasks[:1])
+    out = {}
+    for temperature in temperatures:
+        trainer.cfg = dataclasses.replace(trainer.cfg, eval_temperature=float(temperature),
+                                          eval_posterior_mean=posterior_mean)
+        s = meta_test_scores(trainer, tasks, baselines, rollouts)
+        out[str(temperature)] = {"heldout_score": s["score"], "heldout_score_mean": s["score_mean"],
+                                 "heldout_return": s["final_return"], "return_curve": s["curve"]}
+    return out
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", type=Path, nargs="+")
+    parser.add_argument("--temperatures", type=float, nargs="+", default=[1.0, 0.3, 0.1, 0.0])
+    parser.add_argument("--rollouts", type=int, default=2, help="rollouts per context step (the main job's: 2)")
+    parser.add_argument("--posterior-mean", action="store_true", help="act on the posterior mean of z")
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/eval_temperature.json"))
+    args = parser.parse_args(argv)
+    result: dict = {"temperatures": args.temperatures, "posterior_mean": args.posterior_mean, "runs": {}}
+    for run in args.runs:
+        if not (run / "pearl.pt").exists() or not (run / "sac.pt").exists():
+            raise SystemExit(f"{run}: needs pearl.pt and sac.pt (a finished hhrc-train run folder)")
+        result["runs"][str(run)] = {ckpt: scores_at(run, ckpt, args.temperatures, args.rollouts, args.posterior_mean)
+                                    for ckpt in ("pearl.pt", "sac.pt")}
+    for ckpt in ("pearl.pt", "sac.pt"):
+        result[ckpt] = {}
+        for temperature in args.temperatures:
+            s = [r[ckpt][str(temperature)]["heldout_score"] for r in result["runs"].values()]
+            result[ckpt][str(temperature)] = {"mean": float(np.mean(s)), "std": float(np.std(s)), "per_run": s}
+            print(f"{ckpt:9s} T={temperature:<4} held-out IQM score {np.mean(s):.3f} +- {np.std(s):.3f}  "
+                  f"({', '.join(f'{x:.3f}' for x in s)})")
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(result, indent=1))
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,6 +1,7 @@
 """The experiment runner end to end: run folder, summary contract, resume, Ctrl-C, hhrc-eval."""
 
 import json
+import threading
 
 import numpy as np
 import pytest
@@ -48,7 +49,7 @@ def test_existing_run_is_not_overwritten(quick_run):
 
 def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path, monkeypatch):
     cfg = quick_config(seed=1)
-    cfg.iterations, cfg.sac_iterations = 4, 1
+    cfg.iterations, cfg.sac_iterations, cfg.parallel_baseline = 4, 1, False
     real = PearlTrainer.train_iteration
     calls = {"n": 0}
 
@@ -68,6 +69,50 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path, monkeypatch):
     monkeypatch.setattr(PearlTrainer, "train_iteration", real)
     summary = run_experiment(None, run, resume=True, progress=False)
     assert summary["pearl_iterations"] == 4 and summary["sac_iterations"] == 1
+
+
+def test_ctrl_c_with_the_baseline_in_a_thread_saves_both_phases(tmp_path, monkeypatch):
+    cfg = quick_config(seed=3)
+    cfg.iterations, cfg.sac_iterations = 4, 6
+    assert cfg.parallel_baseline
+    real = PearlTrainer.train_iteration
+    pearl_calls = {"n": 0}
+
+    def interrupt_pearl_at_second(self):
+        # Ctrl-C reaches the main thread only, which trains PEARL (latent_dim > 0)
+        if threading.current_thread() is threading.main_thread() and self.cfg.latent_dim > 0:
+            pearl_calls["n"] += 1
+            if pearl_calls["n"] == 2:
+                raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(PearlTrainer, "train_iteration", interrupt_pearl_at_second)
+    run = tmp_path / "p"
+    with pytest.raises(Interrupted, match="--resume"):
+        run_experiment(cfg, run, progress=False)
+    state = json.loads((run / "state.json").read_text())
+    assert state["pearl_iteration"] == 1
+    assert PearlTrainer.read_checkpoint(run / "pearl.pt")["iteration"] == 1
+    # the SAC thread stopped too, with a checkpoint that matches the state it left
+    assert PearlTrainer.read_checkpoint(run / "sac.pt")["iteration"] == state["sac_iteration"] >= 1
+    monkeypatch.setattr(PearlTrainer, "train_iteration", real)
+    summary = run_experiment(None, run, resume=True, progress=False)
+    assert summary["pearl_iterations"] == 4 and summary["sac_iterations"] == 6
+
+
+def test_a_failing_baseline_thread_stops_the_run_with_its_error(tmp_path, monkeypatch):
+    cfg = quick_config(seed=4)
+    cfg.iterations = 10_000  # PEARL would train for long if the failure did not stop it
+    real = PearlTrainer.train_iteration
+
+    def sac_fails(self):
+        if self.cfg.latent_dim == 0:
+            raise RuntimeError("sac broke")
+        return real(self)
+
+    monkeypatch.setattr(PearlTrainer, "train_iteration", sac_fails)
+    with pytest.raises(RuntimeError, match="sac broke"):
+        run_experiment(cfg, tmp_path / "f", progress=False)
 
 
 def test_cli_errors_are_clear(tmp_path, capsys):

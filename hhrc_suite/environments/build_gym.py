@@ -42,6 +42,14 @@ HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to fini
 SETTLE_BUDGET = 30  # control steps to wait for blocks to come to rest
 PICK_BUDGET = 100  # control steps for a pick (a 90 deg wrist turn before descending takes ~20 more)
 HOME_JOINT_SPEED = 0.08  # rad a control step: peak-ish speed of the arm's joint-space return home
+# footprint of the Panda hand + link 7 (the parts at h1's finger height while the gripper is over a
+# block) around the grip site, in m along the fingers' closing axis and across it (to its left)
+HAND_ALONG = np.linspace(-0.10, 0.10, 9)
+HAND_ACROSS = np.array([-0.065, -0.04, -0.015, 0.01])
+CRAMPED = 0.01  # m: grasp clearance below which a pick mostly fails (the fingers or hand hit something)
+MOVED = 0.015  # m: a block whose pick failed counts as a new try once it lies this far from where it was
+NEAR_H1 = 0.12  # m: blocks this close to h1's fingertips are approached from above h1's hand ...
+HIGH_CLEAR = 0.16  # m: ... this high over the block (at the usual 6 cm the hand swept into h1's fingers)
 
 
 class BuildEnv(BuildSymbolicEnv):
@@ -111,6 +119,7 @@ class BuildEnv(BuildSymbolicEnv):
         self.sim_env.start_episode(self.game, self._rngs.layout)
         self._truncate_reason = None
         self._failures_seen = 0
+        self._failed_picks: dict[int, tuple[int, np.ndarray]] = {}  # block -> (failed tries, xy then)
         from hhrc_suite.controllers import ArmHandle
 
         self._arm = ArmHandle(self.sim_env)
@@ -132,7 +141,18 @@ class BuildEnv(BuildSymbolicEnv):
             "block_state": e.block_state.copy(),
         }
 
+    def _failed_tries(self, i: int, pos) -> int:
+        """How often the robot failed to hand block ``i`` over from where it lies now (0 once it moved)."""
+        n, xy = self._failed_picks.get(i, (0, None))
+        if n and np.linalg.norm(np.asarray(pos)[:2] - xy) > MOVED:
+            del self._failed_picks[i]
+            return 0
+        return n
+
     def _choose_block(self, color: int) -> int | None:
+        """The block of ``color`` to pick: fewest failed tries from where it lies (a greedy policy asks
+        for the same color again after a failure, and the same badly placed block failed again and
+        again), then not cramped (grasp clearance), upright, nearest to the gripper."""
         e = self.sim_env
         pos = e.blocks_pos()
         eef = self._arm.eef_pos
@@ -141,7 +161,8 @@ class BuildEnv(BuildSymbolicEnv):
             if not e.in_reach(pos[i]):
                 continue
             upright = pos[i][2] < 0.8 + 0.03
-            key = (not upright, float(np.linalg.norm(pos[i][:2] - eef[:2])))
+            cramped = self._grasp_yaw(int(i))[1] < CRAMPED
+            key = (self._failed_tries(int(i), pos[i]), cramped, not upright, float(np.linalg.norm(pos[i][:2] - eef[:2])))
             if best_key is None or key < best_key:
                 best, best_key = int(i), key
         return best
@@ -165,7 +186,8 @@ class BuildEnv(BuildSymbolicEnv):
         pos = e.blocks_pos()
         c = pos[i][:2]
         obstacles = [pos[j][:2] for j in range(len(pos)) if j != i and e.block_state[j] == 0 and pos[j][2] < 0.9]
-        obstacles += [np.array(d.geom_xpos[m.geom_name2id(n)][:2]) for n in e.h1.hand_geoms]
+        h1_geoms = np.array([d.geom_xpos[m.geom_name2id(n)][:2] for n in e.h1.hand_geoms])
+        obstacles += list(h1_geoms)
         best, best_key, best_clear = base, None, 0.0
         # the two-finger grasp is symmetric under a half turn: base + 90 deg and base - 90 deg are the
         # same grasp, so of those only the smaller wrist turn counts (<= 90 deg; the larger one, up
@@ -177,6 +199,12 @@ class BuildEnv(BuildSymbolicEnv):
             a = np.array([np.cos(yaw + off), np.sin(yaw + off)])
             pts = [c + t * a for t in (-0.10, -0.06, 0.06, 0.10)]
             clear = min((np.linalg.norm(p - o) for p in pts for o in obstacles), default=1.0)
+            # the hand and the last link over the block at h1's finger height: a rectangle off-center
+            # to one side of the closing axis (h1's fingers next to it stop the approach: pick:timeout)
+            b = np.array([-a[1], a[0]])
+            foot = c + HAND_ALONG[:, None, None] * a + HAND_ACROSS[None, :, None] * b
+            h1_clear = float(np.min(np.linalg.norm(foot.reshape(-1, 1, 2) - h1_geoms[None], axis=2))) if len(h1_geoms) else 1.0
+            clear = min(clear, h1_clear)
             key = min(clear, 0.05) - 0.001 * (yaw != base)  # beyond 5 cm room is enough: prefer less wrist turn
             if best_key is None or key > best_key:
                 best, best_key, best_clear = yaw, key, clear
@@ -229,6 +257,7 @@ class BuildEnv(BuildSymbolicEnv):
     def _act(self, color: int):
         """Pick a block of ``color`` and hand it to h1; returns (reward, event) or None, the primitives, failure."""
         from hhrc_suite.controllers import hand_over, pick, retreat
+        from hhrc_suite.environments.build_physics import h1_fingertip_distance
 
         e = self.sim_env
         prims: dict = {}
@@ -239,9 +268,12 @@ class BuildEnv(BuildSymbolicEnv):
             return None, prims, "no_reachable_block"
         block = e.blocks[i]
         prims["block"] = self._block_info(i)
+        xy0 = e.scene.block_pos(i)[:2].copy()
         yaw, clear = self._grasp_yaw(i)
         prims["block"]["clearance_m"] = clear
-        r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET)
+        high = h1_fingertip_distance(xy0) < NEAR_H1
+        r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET,
+                 **({"clear_height": HIGH_CLEAR} if high else {}))
         prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error}
         if r.success:
             r = hand_over(
@@ -269,6 +301,10 @@ class BuildEnv(BuildSymbolicEnv):
         prims["humans"] = {"steps": self._wait_humans()}
         prims["settle"] = {"steps": self._settle()}
         got = e.game_log[n_log:]
+        if any(blk == i for _, _, blk in got):
+            self._failed_picks.pop(i, None)
+        else:  # remembered until it moves (or reaches h1): the next pick of this color tries another block
+            self._failed_picks[i] = (self._failed_tries(i, xy0) + 1, xy0)
         if len(got) > 1:
             failure = failure or "extra_handover"
         if not got:

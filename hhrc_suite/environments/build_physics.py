@@ -77,6 +77,27 @@ REACH_X = (-0.40, 0.06)
 REACH_Y = (-0.36, 0.36)
 REACH_Z_ABOVE = 0.12
 JOINT_KP = 150.0  # 1/s^2: joint-space homing stiffness (critically damped)
+# h1's fingertips while it waits at the handover pose: a segment across the tips (world xy), 11 cm
+# in front of its palm center (the tips curl back a little). The robot cannot pick a block lying
+# closer to it than H1_KEEP_OUT (its hand, coming down over the block, catches on h1's fingers:
+# pick:timeout, again and again), so no block is laid out or put back there.
+_H1_FWD = np.array([np.cos(H1_YAW), np.sin(H1_YAW)])
+_H1_LEFT = np.array([-np.sin(H1_YAW), np.cos(H1_YAW)])
+H1_FINGERTIPS = tuple(np.array(HANDOVER_POS[:2]) + 0.11 * _H1_FWD + s * 0.03 * _H1_LEFT for s in (-1.0, 1.0))
+H1_KEEP_OUT = 0.075  # m, block center to h1's fingertip segment
+
+
+def h1_fingertip_distance(xy) -> float:
+    """Distance (m, in xy) from ``xy`` to h1's fingertips at the handover pose."""
+    a, b = H1_FINGERTIPS
+    p = np.asarray(xy, float)[:2]
+    t = float(np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def near_h1_hand(xy) -> bool:
+    """True where a block would lie too close to h1's waiting hand for the robot to pick it."""
+    return h1_fingertip_distance(xy) < H1_KEEP_OUT
 
 
 def palm_down(yaw: float) -> np.ndarray:
@@ -88,15 +109,17 @@ class BlockLayoutSampler(ObjectPositionSampler):
 
     Rejection sampling with a budget (``tries`` draws per block); when the budget runs out the
     block goes to the best spot seen (largest clearance), so sampling never hangs or fails on a
-    crowded task. Uses the generator given as ``rng`` (the layout generator).
+    crowded task. Draws for which ``keep_out(xy)`` holds are never used (spots the robot cannot
+    pick from). Uses the generator given as ``rng`` (the layout generator).
     """
 
-    def __init__(self, name, mujoco_objects, center, half, z, spacing=0.07, tries=300, rng=None):
+    def __init__(self, name, mujoco_objects, center, half, z, spacing=0.07, tries=300, rng=None, keep_out=None):
         self.center = np.asarray(center, float)
         self.half = np.asarray(half, float)
         self.z = float(z)
         self.spacing = float(spacing)
         self.tries = int(tries)
+        self.keep_out = keep_out
         super().__init__(name, mujoco_objects=mujoco_objects, ensure_object_boundary_in_range=False,
                          ensure_valid_placement=True, rng=rng)
 
@@ -104,9 +127,11 @@ class BlockLayoutSampler(ObjectPositionSampler):
         placed = OrderedDict()
         points = [np.asarray(p[0][:2]) for p in (fixtures or {}).values()]
         for obj in self.mujoco_objects:
-            best, best_d = None, -1.0
+            best, best_d = self.center, -1.0
             for _ in range(self.tries):
                 xy = self.center + self.rng.uniform(-1.0, 1.0, 2) * self.half
+                if self.keep_out is not None and self.keep_out(xy):
+                    continue
                 d = min((np.linalg.norm(xy - p) for p in points), default=np.inf)
                 if d > best_d:
                     best, best_d = xy, d
@@ -380,7 +405,8 @@ class HHRCBuild(ManipulationEnv):
         return float(max(v, default=0.0))
 
     def free_spot(self, exclude: int) -> np.ndarray:
-        """A spot (x, y) of the robot's block area clear of every other block (layout rng, budgeted)."""
+        """A spot (x, y) of the robot's block area clear of every other block and of h1's hand
+        (layout rng, budgeted)."""
         pos = self.blocks_pos()
         others = [pos[j][:2] for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
         center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
@@ -388,6 +414,8 @@ class HHRCBuild(ManipulationEnv):
         best, best_d = center, -1.0
         for _ in range(300):
             xy = center + self._layout_rng.uniform(-1.0, 1.0, 2) * half
+            if near_h1_hand(xy):
+                continue
             d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
             if d > best_d:
                 best, best_d = xy, d
@@ -536,6 +564,7 @@ class HHRCBuild(ManipulationEnv):
         self.placement_initializer = BlockLayoutSampler(
             "BlockLayout", self.scene.blocks, ROBOT_BLOCK_AREA_CENTER, half,
             z=TABLE_TOP_Z + BLOCK_HALF_SIZE + 0.001, spacing=self.layout_spacing, rng=self._layout_rng,
+            keep_out=near_h1_hand,
         )
 
     def _setup_references(self):

@@ -25,7 +25,8 @@ class PearlConfig:
     # since colors are exchangeable across tasks; "mlp": a plain MLP over the whole observation.
     architecture: str = "color_equivariant"
     # color_equivariant only: FiLM gains from the global features and z on the per-color features
-    film: bool = False
+    # (one seed each: held-out 0.928 with, 0.922 without; gap to the oracle closed 0.35 vs 0.25)
+    film: bool = True
     hidden_sizes: tuple[int, ...] = (128, 128)  # actor and each critic: ReLU MLP widths (PEARL: 300x3)
     encoder_hidden_sizes: tuple[int, ...] = (128, 128)  # context encoder MLP widths (PEARL: 200x3)
     latent_dim: int = 5  # task latent z (PEARL: 5); 0 = no encoder, z=None: the non-adaptive SAC baseline

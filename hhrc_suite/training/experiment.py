@@ -43,16 +43,21 @@ class ExperimentConfig:
     n_eval_train_tasks: int = 40  # training tasks meta-tested at each evaluation
     iterations: int = 100  # PEARL meta-training iterations (fewer if time_budget_s runs out first)
     eval_every: int = 10  # iterations between evaluations (and checkpoints)
-    sac_iterations: int = 25  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
+    sac_iterations: int = 100  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
     baseline_episodes: int = 10  # episodes per task for the random/heuristic/oracle baselines
     eval_rollouts: int = 2  # rollouts per context step in the final meta-test
     # Wall-clock budget of the whole run in seconds (0: none). Training stops early when it is
-    # spent, keeping time for the final meta-test; the non-adaptive SAC may use sac_time_fraction.
+    # spent, keeping time for the final meta-test.
     time_budget_s: float = 840.0
+    # Train the non-adaptive SAC in a second thread while PEARL trains: each uses one torch thread and
+    # torch releases the GIL inside its ops, so on two cores both get the whole budget (measured: 1.74x
+    # the throughput of running them one after the other). False: SAC first, in sac_time_fraction of it.
+    parallel_baseline: bool = True
     sac_time_fraction: float = 0.2
     # Colors are exchangeable: the color-equivariant head learned faster than an MLP on 3 seeds each
     # (benchmarks/results/seeds_color_equivariant.json against seeds.json).
-    pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="color_equivariant", hidden_sizes=(64,)))
+    pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="color_equivariant", hidden_sizes=(64,),
+                                                                   film=True))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -1,14 +1,18 @@
 """Run an experiment: baselines, the non-adaptive SAC, PEARL meta-training, meta-test.
 
+The non-adaptive SAC baseline trains in a second thread alongside PEARL
+(`ExperimentConfig.parallel_baseline`), or before it.
+
 Resumable: the run folder's state.json says which phase and iteration were
 reached; checkpoints hold networks and optimizers (replay buffers are refilled
 by a fresh initial collection on resume, as PEARL's first iteration does).
-Ctrl-C saves a checkpoint of the phase it interrupts, then exits.
+Ctrl-C saves a checkpoint of every phase it interrupts, then exits.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import threading
 import time
 from pathlib import Path
 
@@ -34,6 +38,29 @@ EVAL_SEED = 12345  # humans' seed of every meta-test: all evaluations see the sa
 
 class Interrupted(Exception):
     """Raised after Ctrl-C once the checkpoint is safe on disk."""
+
+
+class _Stopped(Exception):
+    """A phase running in a thread was asked to stop (Ctrl-C in the main thread)."""
+
+
+class PhaseThread(threading.Thread):
+    """Runs one training phase; keeps its exception for the main thread to re-raise."""
+
+    def __init__(self, target, name: str, stop: threading.Event):
+        super().__init__(name=name, daemon=True)
+        self._target_fn = target
+        self._stop_all = stop
+        self.error: BaseException | None = None
+
+    def run(self) -> None:
+        try:
+            self._target_fn()
+        except _Stopped:
+            pass
+        except BaseException as e:  # noqa: BLE001 - handed to the main thread
+            self.error = e
+            self._stop_all.set()  # no point training PEARL on: the run cannot be summarised
 
 
 def _tb_writer(folder: RunFolder):
@@ -93,20 +120,27 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
         folder.write_json("state.json", state)
 
     writer = _tb_writer(folder)
+    lock = threading.Lock()  # state, metrics.csv and TensorBoard are shared by the two phases
+    stop = threading.Event()  # set by the main thread on Ctrl-C or when a phase fails
 
     def save_state():
-        state["wall_s"] = time.perf_counter() - started
-        folder.write_json("state.json", state)
+        with lock:
+            state["wall_s"] = time.perf_counter() - started
+            folder.write_json("state.json", state)
 
     def train_phase(name: str, trainer: PearlTrainer, total: int, key: str, ckpt: Path, evaluate_at,
-                    deadline: float) -> None:
-        bar = tqdm(total=total, initial=state[key], desc=name, unit="it", disable=not progress, dynamic_ncols=True)
+                    deadline: float, position: int = 0) -> None:
+        bar = tqdm(total=total, initial=state[key], desc=name, unit="it", disable=not progress, dynamic_ncols=True,
+                   position=position)
         stats: dict = {}
         try:
             while state[key] < total:
+                if stop.is_set():
+                    raise _Stopped
                 if time.perf_counter() > deadline:
                     state[f"{name}_stopped_by_budget"] = True
-                    if not state["rows"] or state["rows"][-1]["iteration"] != trainer.iteration:
+                    if not state["rows"] or not any(r["phase"] == name and r["iteration"] == trainer.iteration
+                                                    for r in state["rows"]):
                         evaluate(name, trainer, stats)
                     break
                 stats = trainer.train_iteration()
@@ -115,18 +149,19 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
                 bar.set_postfix(ret=f"{stats.get('collect_return', float('nan')):.1f}",
                                 alpha=f"{stats.get('alpha', float('nan')):.3f}")
                 if writer is not None:
-                    for k, v in stats.items():
-                        writer.add_scalar(f"{name}/{k}", v, trainer.env_steps)
+                    with lock:
+                        for k, v in stats.items():
+                            writer.add_scalar(f"{name}/{k}", v, trainer.env_steps)
                 if evaluate_at(state[key], total):
                     row = evaluate(name, trainer, stats)
                     bar.set_postfix(heldout=f"{row['heldout_score']:.2f}", train=f"{row['train_score']:.2f}")
                     trainer.save_checkpoint(ckpt)
                     save_state()
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, _Stopped):
             trainer.save_checkpoint(ckpt)
             save_state()
             bar.close()
-            raise Interrupted(f"interrupted: checkpoint saved to {ckpt}; continue with --resume {folder.path}")
+            raise
         bar.close()
         trainer.save_checkpoint(ckpt)
         save_state()
@@ -141,33 +176,59 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
             "train_score": train["score"], "heldout_score": held["score"],
             **{k: float(v) for k, v in stats.items() if k not in ("iteration", "env_steps")},
         }
-        state["rows"].append(row)
-        folder.append_metrics(row)
-        if writer is not None:
-            for k in ("train_return", "heldout_return", "train_score", "heldout_score"):
-                writer.add_scalar(f"{name}/eval_{k}", row[k], trainer.env_steps)
+        with lock:
+            state["rows"].append(row)
+            folder.append_metrics(row)
+            if writer is not None:
+                for k in ("train_return", "heldout_return", "train_score", "heldout_score"):
+                    writer.add_scalar(f"{name}/eval_{k}", row[k], trainer.env_steps)
         return row
 
     def make_trainer(pearl_cfg, ckpt: Path, key: str) -> PearlTrainer:
         trainer = PearlTrainer(pearl_cfg, tasks["train"])
         if state[key] > 0 and ckpt.exists():
             trainer.load_checkpoint(ckpt)
+            state[key] = trainer.iteration  # the checkpoint is the truth if state.json ran ahead of it
         return trainer
 
-    # The budget: SAC may use its fraction, PEARL the rest less a reserve for the final meta-test.
+    # The budget: PEARL (and the SAC running beside it) get all of it less a reserve for the final
+    # meta-test; a SAC trained first gets its fraction.
     budget = cfg.time_budget_s if cfg.time_budget_s > 0 else float("inf")
-    sac_deadline = started + cfg.sac_time_fraction * budget
     pearl_deadline = started + 0.93 * budget
+    sac_deadline = pearl_deadline if cfg.parallel_baseline else started + cfg.sac_time_fraction * budget
 
     # 1. the non-adaptive discrete SAC: the same trainer without the encoder (z = None)
     sac_cfg = dataclasses.replace(cfg.pearl, latent_dim=0, seed=cfg.pearl.seed + 1)
     sac = make_trainer(sac_cfg, folder.file("sac.pt"), "sac_iteration")
-    train_phase("sac", sac, cfg.sac_iterations, "sac_iteration", folder.file("sac.pt"),
-                lambda it, total: it == total, sac_deadline)
-    # 2. PEARL
     pearl = make_trainer(cfg.pearl, folder.file("pearl.pt"), "pearl_iteration")
-    train_phase("pearl", pearl, cfg.iterations, "pearl_iteration", folder.file("pearl.pt"),
-                lambda it, total: it % cfg.eval_every == 0 or it == total, pearl_deadline)
+
+    def sac_phase():
+        train_phase("sac", sac, cfg.sac_iterations, "sac_iteration", folder.file("sac.pt"),
+                    lambda it, total: it == total, sac_deadline, position=1 if cfg.parallel_baseline else 0)
+
+    def pearl_phase():
+        train_phase("pearl", pearl, cfg.iterations, "pearl_iteration", folder.file("pearl.pt"),
+                    lambda it, total: it % cfg.eval_every == 0 or it == total, pearl_deadline)
+
+    # 2. PEARL (in the main thread, which receives Ctrl-C), with the SAC beside it or after it
+    sac_thread = PhaseThread(sac_phase, "sac", stop) if cfg.parallel_baseline else None
+    try:
+        if sac_thread is None:
+            sac_phase()
+        else:
+            sac_thread.start()
+        pearl_phase()
+    except KeyboardInterrupt:
+        stop.set()
+        if sac_thread is not None:
+            sac_thread.join()
+        raise Interrupted(f"interrupted: checkpoints saved in {folder.path}; continue with --resume {folder.path}")
+    except _Stopped:  # the SAC thread failed and stopped PEARL; its error is raised below
+        pass
+    if sac_thread is not None:
+        sac_thread.join()
+        if sac_thread.error is not None:
+            raise sac_thread.error
 
     # 3. the final meta-test, with more rollouts per context step
     summary = final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state)

@@ -210,6 +210,83 @@ def test_spaces_match_symbolic():
     sym.close()
 
 
+def test_layout_sampler_spreads_crowded_blocks_and_keeps_clear_of_h1():
+    """Crowded tasks: best-of-N sampling alone left half the blocks < 6.5 cm from a neighbour (picks
+    then often failed); h1's waiting fingers make a spot unpickable."""
+    from types import SimpleNamespace
+
+    from hhrc_suite.environments.build_physics import (
+        H1_KEEP_OUT, BlockLayoutSampler, away_from_h1_hand, h1_fingertip_distance, near_h1_hand,
+    )
+    from hhrc_suite.models.arenas import ROBOT_BLOCK_AREA_CENTER
+
+    assert near_h1_hand((-0.063, -0.181))  # where picks failed 11 times in a row
+    assert h1_fingertip_distance(away_from_h1_hand((-0.063, -0.181))) > H1_KEEP_OUT - 1e-9
+    objs = [SimpleNamespace(name=f"b{k}") for k in range(19)]
+    half = np.array([0.093, 0.209])  # the widened area of a 19-block task
+    sampler = BlockLayoutSampler("t", objs, ROBOT_BLOCK_AREA_CENTER, half, z=0.823, spacing=0.075,
+                                 rng=np.random.default_rng(0), keep_out=away_from_h1_hand)
+    xy = np.array([p[:2] for p, _, _ in sampler.sample().values()])
+    d = np.linalg.norm(xy[:, None] - xy[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    assert d.min() > 0.07
+    assert not any(near_h1_hand(p) for p in xy)
+    assert np.all(np.abs(xy - ROBOT_BLOCK_AREA_CENTER) <= half + 0.01)
+
+
+def test_failed_block_is_not_picked_again_while_another_of_its_color_lies_ready(monkeypatch):
+    """A greedy policy asks for the same color after a failed pick: the env then takes another block
+    of that color (the failed one, left where it was, would most likely fail again)."""
+    import hhrc_suite.controllers as controllers
+    from hhrc_suite.controllers import PrimitiveResult
+
+    env = gym.make("hhrc/Build-v0", task=switch_task(H1Profile(0.0, 0.0)))
+    try:
+        env.reset(seed=0)
+        u = env.unwrapped
+        reds = np.flatnonzero(u.sim_env.block_color_ids == RED)
+        assert len(reds) == 2
+        first = u._choose_block(RED)
+        real_pick = controllers.pick
+        monkeypatch.setattr(controllers, "pick", lambda *a, **k: PrimitiveResult(False, 1, "grasp_failed"))
+        o, r, term, trunc, info = env.step(RED)
+        assert info["physical_failure"] == "pick:grasp_failed" and info["outcome"] == "none"
+        assert info["physics"]["primitives"]["block"]["index"] == first
+        monkeypatch.setattr(controllers, "pick", real_pick)
+        other = u._choose_block(RED)
+        assert other != first and other in reds
+        # forgotten once the block moved (e.g. h1 put another block down and pushed it)
+        e = u.sim_env
+        qpos = e.sim.data.get_joint_qpos(e.blocks[first].joints[0]).copy()
+        qpos[0] += 0.03
+        e.sim.data.set_joint_qpos(e.blocks[first].joints[0], qpos)
+        e.sim.forward()
+        assert u._failed_tries(first, e.blocks_pos()[first]) == 0
+    finally:
+        env.close()
+
+
+def test_block_pushed_next_to_h1s_hand_is_still_picked():
+    """At the usual 6 cm approach height the gripper swept into h1's waiting fingers (pick:timeout
+    every try) for blocks near them; near h1 it now comes from above h1's hand, with a grasp yaw that
+    keeps the hand clear of h1's fingers."""
+    env = gym.make("hhrc/Build-v0", task=tiny_task())
+    try:
+        env.reset(seed=0)
+        e = env.unwrapped.sim_env
+        i, j = e.block_colors.index("red"), e.block_colors.index("blue")
+        yaw = np.pi / 4
+        e.sim.data.set_joint_qpos(e.blocks[i].joints[0], np.r_[-0.10, -0.18, 0.8226, np.cos(yaw / 2), 0, 0, np.sin(yaw / 2)])
+        e.sim.data.set_joint_qpos(e.blocks[j].joints[0], np.r_[-0.20, 0.15, 0.8226, 1.0, 0, 0, 0])
+        e.sim.forward()
+        o, r, term, trunc, info = env.step(RED)
+        assert info["physics"]["primitives"]["block"]["index"] == i
+        assert info["physics"]["primitives"]["pick"]["reason"] == "ok", info["physics"]["primitives"]
+        assert info["outcome"] != "none" and info["physical_failure"] is None
+    finally:
+        env.close()
+
+
 # ---- slow -------------------------------------------------------------------------------------------
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])

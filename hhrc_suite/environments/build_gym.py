@@ -7,9 +7,12 @@ observation and reward exactly as the symbolic body does). The physics decides w
 things physically happen:
 
 A step with a legal color picks a block of that color from where it lies (the nearest reachable
-one to the gripper, upright ones first), hands it to h1 with the OSC primitives (grasp yaw chosen
-so that the open fingers keep clear of neighbouring blocks and of h1's hand), moves the arm back to
-its home joint configuration in joint space while the humans act out what the core decided
+one to the gripper, upright ones with room for the fingers first; a block the robot just failed to
+hand over from where it still lies comes last, so a policy that asks for the same color again gets
+another block of it when there is one), hands it to h1 with the OSC primitives (grasp yaw chosen
+so that the open fingers and the hand keep clear of neighbouring blocks and of h1's hand; near h1's
+fingers the gripper comes from above them), moves the arm back to its home joint configuration
+in joint space while the humans act out what the core decided
 (``HHRCBuild`` calls ``game.step`` when the block physically arrives in h1's palm), and returns
 when the humans are done. Returning home in joint space matters: the hand-over pose is at the edge
 of the Panda's reach (elbow straight), and a pose servo back home could leave the arm in a flipped,

@@ -100,6 +100,18 @@ def near_h1_hand(xy) -> bool:
     return h1_fingertip_distance(xy) < H1_KEEP_OUT
 
 
+def away_from_h1_hand(xy) -> np.ndarray:
+    """``xy`` (one point or an (n, 2) array) moved straight away from h1's fingertips to
+    ``H1_KEEP_OUT`` where it lies closer (elsewhere as is)."""
+    p = np.array(xy, float)[..., :2]
+    a, b = H1_FINGERTIPS
+    t = np.clip((p - a) @ (b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    q = a + t[..., None] * (b - a)
+    d = np.linalg.norm(p - q, axis=-1, keepdims=True)
+    u = np.where(d > 1e-9, (p - q) / np.maximum(d, 1e-9), _H1_FWD)  # on the tips: toward the robot
+    return np.where(d < H1_KEEP_OUT, q + H1_KEEP_OUT * u, p)
+
+
 def palm_down(yaw: float) -> np.ndarray:
     return _quat_mul(yaw_quat(yaw), FLIP)
 
@@ -109,8 +121,12 @@ class BlockLayoutSampler(ObjectPositionSampler):
 
     Rejection sampling with a budget (``tries`` draws per block); when the budget runs out the
     block goes to the best spot seen (largest clearance), so sampling never hangs or fails on a
-    crowded task. Draws for which ``keep_out(xy)`` holds are never used (spots the robot cannot
-    pick from). Uses the generator given as ``rng`` (the layout generator).
+    crowded task. Blocks closer than ``spacing`` are then pushed apart (deterministic relaxation
+    steps, no random numbers): on crowded tasks the best spots left about half the blocks closer
+    than 6.5 cm to a neighbour, where the robot's fingers often failed to get around them.
+    ``keep_out`` (optional): xy (a point or an (n, 2) array) -> xy moved out of a zone no block may
+    lie in (identity outside it; draws inside are never used). Uses the generator given as ``rng``
+    (the layout generator).
     """
 
     def __init__(self, name, mujoco_objects, center, half, z, spacing=0.07, tries=300, rng=None, keep_out=None):
@@ -130,7 +146,7 @@ class BlockLayoutSampler(ObjectPositionSampler):
             best, best_d = self.center, -1.0
             for _ in range(self.tries):
                 xy = self.center + self.rng.uniform(-1.0, 1.0, 2) * self.half
-                if self.keep_out is not None and self.keep_out(xy):
+                if self.keep_out is not None and np.any(self.keep_out(xy) != xy):
                     continue
                 d = min((np.linalg.norm(xy - p) for p in points), default=np.inf)
                 if d > best_d:
@@ -139,10 +155,32 @@ class BlockLayoutSampler(ObjectPositionSampler):
                     break
             yaw = self.rng.uniform(0.0, 2 * np.pi)
             quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-            pos = (float(best[0]), float(best[1]), self.z)
-            placed[obj.name] = (pos, quat, obj)
+            placed[obj.name] = (None, quat, obj)
             points.append(best)
+        n_fixed = len(points) - len(placed)
+        xy = self._spread(np.array(points, float).reshape(-1, 2), n_fixed)[n_fixed:]
+        for (name, (_, quat, obj)), p in zip(list(placed.items()), xy):
+            placed[name] = ((float(p[0]), float(p[1]), self.z), quat, obj)
         return placed
+
+    def _spread(self, p: np.ndarray, n_fixed: int, iters: int = 300) -> np.ndarray:
+        """Push points closer than ``spacing`` apart (the first ``n_fixed`` stay), within the
+        rectangle and out of ``keep_out``."""
+        lo, hi = self.center - self.half, self.center + self.half
+        for _ in range(iters):
+            d = p[:, None, :] - p[None, :, :]
+            r = np.linalg.norm(d, axis=2)
+            np.fill_diagonal(r, np.inf)
+            over = np.clip(self.spacing - r, 0.0, None)
+            if over.max(initial=0.0) < 5e-4:
+                break
+            push = (d / np.maximum(r, 1e-9)[..., None] * (0.5 * over)[..., None]).sum(axis=1)
+            push[:n_fixed] = 0.0
+            p = p.copy()
+            p[n_fixed:] = np.clip(p[n_fixed:] + push[n_fixed:], lo, hi)
+            if self.keep_out is not None:
+                p[n_fixed:] = self.keep_out(p[n_fixed:])
+        return p
 
 
 class Stage:
@@ -564,7 +602,7 @@ class HHRCBuild(ManipulationEnv):
         self.placement_initializer = BlockLayoutSampler(
             "BlockLayout", self.scene.blocks, ROBOT_BLOCK_AREA_CENTER, half,
             z=TABLE_TOP_Z + BLOCK_HALF_SIZE + 0.001, spacing=self.layout_spacing, rng=self._layout_rng,
-            keep_out=near_h1_hand,
+            keep_out=away_from_h1_hand,
         )
 
     def _setup_references(self):

@@ -236,7 +236,7 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
     summary["machine"] = machine_description()
     summary["run_dir"] = str(folder.path)
     folder.write_json("summary.json", summary)
-    plot_fig3(state["rows"], summary, folder.file("fig3.png"))
+    plot_fig3(state["rows"], summary, folder.file("fig3.png"), baselines)
     plot_adaptation(summary, folder.file("adaptation.png"))
     save_state()
     if writer is not None:

@@ -10,28 +10,53 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def plot_fig3(rows: list[dict], summary: dict, path: Path) -> None:
-    """Training and held-out return against environment steps, baselines as lines."""
+def _split_lines(summary: dict, baselines: dict | None, split: str) -> list[tuple[str, float, str, str]]:
+    """(label, value, color, linestyle) of the baseline lines of one split of tasks."""
+    import numpy as np
+
+    lines = []
+    b = (baselines or {}).get(split)
+    if b:
+        heuristics = {k: v for k, v in b.items() if k.startswith("heuristic")}
+        best = max(heuristics, key=lambda k: np.mean(heuristics[k])) if heuristics else None
+        for key, label, color, style in (("theoretical_max", "theoretical maximum", "k", "--"),
+                                         ("oracle", "oracle (told h1 and h2's order)", "g", "-.")):
+            lines.append((label, float(np.mean(b[key])), color, style))
+        if best:
+            lines.append((f"best heuristic ({best})", float(np.mean(b[best])), "m", ":"))
+    elif split == "heldout":
+        for key, label, color, style in (("theoretical_max", "theoretical maximum", "k", "--"),
+                                         ("oracle_return", "oracle (told h1 and h2's order)", "g", "-."),
+                                         ("heuristic_return", "best heuristic", "m", ":")):
+            if summary.get(key) is not None:
+                lines.append((label, summary[key], color, style))
+    sac = summary.get("non_adaptive_return" if split == "heldout" else "non_adaptive_train_return")
+    if sac is not None:
+        lines.append(("non-adaptive SAC (end of training)", sac, "r", ":"))
+    return lines
+
+
+def plot_fig3(rows: list[dict], summary: dict, path: Path, baselines: dict | None = None) -> None:
+    """Training- and held-out-task return against environment steps, each with its baselines as lines.
+
+    ``baselines`` is the run's baselines.json ({"train": ..., "heldout": ...}); without it the
+    held-out lines come from ``summary`` and the training panel shows the SAC line only.
+    """
     pearl = [r for r in rows if r["phase"] == "pearl"]
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    if pearl:
-        steps = [r["env_steps"] for r in pearl]
-        ax.plot(steps, [r["train_return"] for r in pearl], "o-", label="PEARL, training tasks")
-        ax.plot(steps, [r["heldout_return"] for r in pearl], "s-", label="PEARL, held-out tasks")
-    for key, label, style in (
-        ("theoretical_max", "theoretical maximum", "k--"),
-        ("oracle_return", "oracle (told h1 and h2's order)", "g-."),
-        ("non_adaptive_return", "non-adaptive SAC", "r:"),
-        ("heuristic_return", "best heuristic", "m:"),
-    ):
-        if summary.get(key) is not None:
-            ax.axhline(summary[key], linestyle=style[1:], color=style[0], label=label)
-    ax.set_xlabel("environment steps (meta-training)")
-    ax.set_ylabel("return after 3 context episodes")
-    ax.set_title("Meta-test return (held-out baselines as lines)")
-    ax.legend(fontsize=8, loc="lower right")
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), sharey=True)
+    for ax, split, title in ((axes[0], "train", "training tasks"), (axes[1], "heldout", "held-out tasks")):
+        if pearl:
+            ax.plot([r["env_steps"] for r in pearl], [r[f"{split}_return"] for r in pearl], "o-", color="C0",
+                    label="PEARL")
+        for label, value, color, style in _split_lines(summary, baselines, split):
+            ax.axhline(value, color=color, linestyle=style, label=label)
+        ax.set_title(f"meta-test on {title}")
+        ax.set_xlabel("environment steps (meta-training)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("return after 3 context episodes")
+    handles, labels = axes[1].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 

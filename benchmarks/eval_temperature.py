@@ -56,8 +56,9 @@ def main(argv=None) -> dict:
         result[ckpt] = {}
         for temperature in args.temperatures:
             s = [r[ckpt][str(temperature)]["heldout_score"] for r in result["runs"].values()]
-            result[ckpt][str(temperature)] = {"mean": float(np.mean(s)), "std": float(np.std(s)), "per_run": s}
-            print(f"{ckpt:9s} T={temperature:<4} held-out IQM score {np.mean(s):.3f} +- {np.std(s):.3f}  "
+            agg = {"mean": float(np.mean(s)), "std": float(np.std(s, ddof=1)) if len(s) > 1 else 0.0, "per_run": s}
+            result[ckpt][str(temperature)] = agg
+            print(f"{ckpt:9s} T={temperature:<4} held-out IQM score {agg['mean']:.3f} +- {agg['std']:.3f}  "
                   f"({', '.join(f'{x:.3f}' for x in s)})")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))

@@ -143,6 +143,28 @@ class ObservationTracker:
         if game.last_color >= 0:
             self._shown = (LAST_COLOR.start + game.last_color, LAST_OUTCOME.start + game.last_outcome - 1)
 
+    def _candidate_fit(self) -> list[float]:
+        """`candidate_fit` from the game's own lists: a few dozen Python operations, which on one
+        observation cost less than numpy's per-call overhead (this runs on most steps)."""
+        game = self.game
+        accepts = [
+            {c for k, left in enumerate(game.remaining[s]) if left > 0 for c in self._need_color_ids[s][k]}
+            for s in range(len(self._sizes))
+        ]
+        open_ = [s for s in range(len(self._sizes)) if not game.done[s]]
+        started = [s for s in open_ if sum(game.remaining[s]) < self._sizes[s]]
+        if started:
+            candidates = started
+        else:
+            refused = {c for c in range(MAX_COLORS) if game.refused[c]}
+            candidates = [s for s in open_ if not accepts[s] & refused] or open_
+        fit = [0.0] * MAX_COLORS
+        for s in candidates:
+            for c in accepts[s]:
+                fit[c] += 1.0
+        n = max(len(candidates), 1)
+        return [f / n for f in fit]
+
     def update(self, event) -> np.ndarray:
         game, obs = self.game, self.obs
         if event.outcome:  # a handover happened (an idle step leaves the last one shown)
@@ -152,7 +174,9 @@ class ObservationTracker:
             self._shown = (LAST_COLOR.start + event.color, LAST_OUTCOME.start + event.outcome - 1)
             obs[self._shown[0]] = 1.0
             obs[self._shown[1]] = 1.0
-        if event.outcome == 2:  # refused (game.REFUSED)
+        # a refusal changes the candidates only the first time a color is refused (per sub-goal)
+        newly_refused = event.outcome == 2 and obs[REFUSED.start + event.color] == 0.0
+        if newly_refused:  # refused (game.REFUSED)
             obs[REFUSED.start + event.color] = 1.0
         if event.subgoal >= 0:  # placed: one block left the pool and filled one need
             s, k, c = event.subgoal, event.need, event.color
@@ -171,8 +195,8 @@ class ObservationTracker:
                 obs[FITS_STARTED] = 0.0
             else:  # slot s is the one h2 visibly builds now
                 obs[FITS_STARTED] = obs[base + 4 : base + SLOT_FEATURES] > 0
-        if event.outcome == 2 or event.subgoal >= 0:  # refusal flags or sub-goal table changed
-            obs[CANDIDATE_FIT] = candidate_fit(obs)
+        if newly_refused or event.subgoal >= 0:  # refusal flags or sub-goal table changed
+            obs[CANDIDATE_FIT] = self._candidate_fit()
         obs[TIME] = np.float32(game.t) / self._horizon
         obs[ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
         return obs.copy()

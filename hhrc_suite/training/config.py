@@ -67,10 +67,11 @@ class PearlConfig:
     # --- meta-test ---
     # Actions at meta-test are drawn from softmax(logits / eval_temperature) over the legal actions:
     # 1 is the trained (stochastic) policy, 0 the argmax (oyster's choice). The policy is trained to keep
-    # entropy ~0.6 log(n_legal), so sampling it as trained hands over a wrong color often; on the three
-    # 14-minute default runs, T=1 scored 0.74-0.80 held-out, T=0 0.88-0.91, T=0.1 0.89-0.90
-    # (benchmarks/eval_temperature.py). A small T > 0 rather than 0 breaks the loops an argmax
-    # can fall into where a step leaves the state unchanged (a physical failure in hhrc/Build-v0).
+    # entropy ~0.6 log(n_legal), so sampling it as trained hands over a wrong color often. Held-out score
+    # of the three default runs at T = 1 / 0.3 / 0.1 / 0: PEARL 0.82 / 0.90 / 0.91 / 0.92, the
+    # non-adaptive SAC 0.80 / 0.87 / 0.89 / 0.89 (benchmarks/eval_temperature.py). A small T > 0 rather
+    # than 0 breaks the loops an argmax can fall into where a step leaves the state unchanged (a failed
+    # pick in hhrc/Build-v0).
     eval_temperature: float = 0.1
     # After the first context episode, act on the posterior mean of z rather than a sample of it.
     eval_posterior_mean: bool = False

@@ -287,6 +287,43 @@ def test_block_pushed_next_to_h1s_hand_is_still_picked():
         env.close()
 
 
+def test_gripper_gets_time_to_close_on_an_off_center_block(monkeypatch):
+    """From fully open, the fingers reach a centered block only at the 7th-8th control step; a block
+    lying 1.6 cm off-center along the closing axis (the descent overshot, or a finger nudged it) is
+    pushed by the first pad toward the other and needs a step or two more. With the primitive's
+    default budget of 8 close steps that was a pick:grasp_failed; Build-v0 gives the gripper more."""
+    import hhrc_suite.controllers as controllers
+    from hhrc_suite.controllers import ArmHandle
+
+    env = gym.make("hhrc/Build-v0", task=tiny_task())
+    try:
+        env.reset(seed=0)
+        u = env.unwrapped
+        e = u.sim_env
+        i = e.block_colors.index("red")
+        e.sim.data.set_joint_qpos(e.blocks[i].joints[0], np.r_[-0.20, 0.0, 0.8226, 1.0, 0, 0, 0])
+        e.sim.forward()
+        h = ArmHandle(e)
+        g, m, d = h.gripper.important_geoms, e.sim.model, e.sim.data
+        pl, pr = (d.geom_xpos[m.geom_name2id(g[k][0])] for k in ("left_fingerpad", "right_fingerpad"))
+        off = float(np.arctan2(pl[1] - pr[1], pl[0] - pr[0])) - h.yaw()  # closing axis vs the grip yaw
+        real_pick, seen = controllers.pick, {}
+
+        def off_center_pick(env_, target_pos, yaw=None, **kw):
+            a = yaw + off
+            seen.update(kw)
+            return real_pick(env_, np.asarray(target_pos) + 0.016 * np.array([np.cos(a), np.sin(a), 0.0]), yaw=yaw, **kw)
+
+        monkeypatch.setattr(controllers, "pick", off_center_pick)
+        o, r, term, trunc, info = env.step(RED)
+        prims = info["physics"]["primitives"]
+        assert prims["block"]["index"] == i
+        assert prims["pick"]["reason"] == "ok", prims
+        assert seen["close_steps"] > 8
+    finally:
+        env.close()
+
+
 # ---- slow -------------------------------------------------------------------------------------------
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])

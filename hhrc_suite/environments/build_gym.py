@@ -44,6 +44,11 @@ from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
 HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to finish
 SETTLE_BUDGET = 30  # control steps to wait for blocks to come to rest
 PICK_BUDGET = 100  # control steps for a pick (a 90 deg wrist turn before descending takes ~20 more)
+# control steps the gripper may take to close on the block: from fully open, both pads reach a
+# centered block only at the 7th-8th step (the primitive's default of 8 left no margin, so a
+# block 1.5-2 cm off-center along the closing axis (the descent overshot, or a finger nudged it),
+# pushed by the first pad toward the other, was a pick:grasp_failed)
+CLOSE_STEPS = 16
 HOME_JOINT_SPEED = 0.08  # rad a control step: peak-ish speed of the arm's joint-space return home
 # footprint of the Panda hand + link 7 (the parts at h1's finger height while the gripper is over a
 # block) around the grip site, in m along the fingers' closing axis and across it (to its left)
@@ -275,7 +280,7 @@ class BuildEnv(BuildSymbolicEnv):
         yaw, clear = self._grasp_yaw(i)
         prims["block"]["clearance_m"] = clear
         high = h1_fingertip_distance(xy0) < NEAR_H1
-        r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET,
+        r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET, close_steps=CLOSE_STEPS,
                  **({"clear_height": HIGH_CLEAR} if high else {}))
         prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error}
         if r.success:

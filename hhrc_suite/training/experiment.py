@@ -50,8 +50,8 @@ class ExperimentConfig:
     # spent, keeping time for the final meta-test.
     time_budget_s: float = 840.0
     # Train the non-adaptive SAC in a second thread while PEARL trains: each uses one torch thread and
-    # torch releases the GIL inside its ops, so on two cores both get the whole budget (measured: 1.74x
-    # the throughput of running them one after the other). False: SAC first, in sac_time_fraction of it.
+    # torch releases the GIL inside its ops, so on two cores both get the whole budget (measured: 1.67x
+    # the throughput of running them one after the other, benchmarks/bench_parallel_baseline.py). False: SAC first, in sac_time_fraction of it.
     parallel_baseline: bool = True
     sac_time_fraction: float = 0.2
     # Colors are exchangeable: the color-equivariant head learned faster than an MLP on 3 seeds each

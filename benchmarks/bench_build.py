@@ -15,11 +15,10 @@ import argparse
 import json
 import time
 from collections import Counter
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
-from common import step_cost  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from common import report, step_cost  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 import robosuite
 
 import hhrc_suite  # noqa: F401  (registers the environments)
@@ -137,9 +136,7 @@ def main(argv=None):
         },
         "failure_causes_per_attempt_kind": {k: dict(v) for k, v in step_causes.items()},
     })
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(res, indent=1) + "\n")
-    print(json.dumps({k: v for k, v in res.items() if k != "episodes"}, indent=1))
+    report(res, args.out, leave_out=("episodes",))
 
 
 if __name__ == "__main__":

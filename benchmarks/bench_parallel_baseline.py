@@ -12,12 +12,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import threading
 import time
 
 import torch
 
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from hhrc_suite.training.experiment import ExperimentConfig, machine_description, sample_tasks
 from hhrc_suite.training.pearl import PearlTrainer
 
@@ -56,10 +56,7 @@ def main(argv=None) -> dict:
     t_both = timed(both)
     result = {"machine": machine_description(), "pearl_s": t_pearl, "sac_s": t_sac, "sequential_s": t_pearl + t_sac,
               "threaded_s": t_both, "speedup": (t_pearl + t_sac) / t_both, "args": vars(args)}
-    print(json.dumps(result, indent=1))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=1)
+    report(result, args.out)
     return result
 
 

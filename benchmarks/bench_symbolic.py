@@ -12,7 +12,6 @@ batch). Goal: at least 1,000,000 on two cores.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 
@@ -20,6 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import hhrc_suite  # noqa: F401
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from hhrc_suite.environments.batched import BatchedBuildEnv
 from hhrc_suite.tasks import TaskDistribution
 
@@ -103,10 +103,7 @@ def main(argv=None) -> dict:
         "batched_vs_cartpole": round(batched / cart, 1),
         "batch": args.batch,
     }
-    print(json.dumps(result, indent=1))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=1)
+    report(result, args.out)
     return result
 
 

@@ -15,7 +15,6 @@ had already failed from where it lay.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections import Counter
 from pathlib import Path
@@ -24,6 +23,7 @@ import gymnasium as gym
 import numpy as np
 
 import hhrc_suite  # noqa: F401  (registers hhrc/Build-v0)
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from hhrc_suite.tasks import TaskDistribution
 from hhrc_suite.tasks.policies import HeuristicPolicy
 
@@ -79,9 +79,7 @@ def main(argv=None) -> dict:
         "args": vars(args) | {"out": str(args.out)},
         "rows": rows,
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1))
-    print(json.dumps({k: v for k, v in result.items() if k != "rows"}, indent=1))
+    report(result, args.out, leave_out=("rows",))
     return result
 
 

@@ -13,10 +13,10 @@ Goal (issue #2): at least 0.15.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from hhrc_suite.tasks import TaskDistribution, baseline_policies, theoretical_max
 from hhrc_suite.tasks.episode import mean_return
 from hhrc_suite.tasks.scoring import MIN_RANGE, iqm_normalized_score, mean_normalized_score
@@ -60,10 +60,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     result = measure(args.tasks, args.episodes, args.split)
-    print(json.dumps(result, indent=1))
-    if args.out:
-        with open(args.out, "w") as f:
-            json.dump(result, f, indent=1)
+    report(result, args.out)
     return result
 
 

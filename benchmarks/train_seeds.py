@@ -18,6 +18,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 import numpy as np
 
 KEYS = ("heldout_normalized_score", "train_normalized_score", "gap_closed", "heldout_return", "train_return",
@@ -65,9 +66,7 @@ def main(argv=None) -> dict:
             "|train - heldout score| <= 0.05": abs(gap) <= 0.05,
         },
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=1))
-    print(json.dumps(result, indent=1))
+    report(result, args.out)
     return result
 
 

@@ -21,7 +21,6 @@ import dataclasses
 import json
 import os
 import platform
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -51,7 +50,8 @@ class ExperimentConfig:
     time_budget_s: float = 840.0
     # Train the non-adaptive SAC in a second thread while PEARL trains: each uses one torch thread and
     # torch releases the GIL inside its ops, so on two cores both get the whole budget (measured: 1.67x
-    # the throughput of running them one after the other, benchmarks/bench_parallel_baseline.py). False: SAC first, in sac_time_fraction of it.
+    # the throughput of running them one after the other, benchmarks/bench_parallel_baseline.py).
+    # False: SAC first, in sac_time_fraction of the budget.
     parallel_baseline: bool = True
     sac_time_fraction: float = 0.2
     # Colors are exchangeable: the color-equivariant head learned faster than an MLP on 3 seeds each
@@ -156,6 +156,12 @@ def load_tasks(path: Path) -> dict[str, list[TaskSpec]]:
             tasks.append(spec)
         out[split] = tasks
     return out
+
+
+def best_heuristic(baselines: dict[str, list[float]]) -> str:
+    """Name of the heuristic with the highest mean return in one split's baselines."""
+    heuristics = [k for k in baselines if k.startswith("heuristic")]
+    return max(heuristics, key=lambda k: np.mean(baselines[k]))
 
 
 def evaluate_baselines(tasks: list[TaskSpec], episodes: int, seed: int) -> dict[str, list[float]]:

@@ -24,6 +24,7 @@ from hhrc_suite.training.experiment import (
     CONTEXT_EPISODES,
     ExperimentConfig,
     RunFolder,
+    best_heuristic,
     evaluate_baselines,
     load_tasks,
     machine_description,
@@ -139,8 +140,7 @@ def run_experiment(cfg: ExperimentConfig, run_dir: str | Path, resume: bool = Fa
                     raise _Stopped
                 if time.perf_counter() > deadline:
                     state[f"{name}_stopped_by_budget"] = True
-                    if not state["rows"] or not any(r["phase"] == name and r["iteration"] == trainer.iteration
-                                                    for r in state["rows"]):
+                    if not any(r["phase"] == name and r["iteration"] == trainer.iteration for r in state["rows"]):
                         evaluate(name, trainer, stats)
                     break
                 stats = trainer.train_iteration()
@@ -250,8 +250,7 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: di
     sac_held = meta_test_scores(sac, tasks["heldout"], baselines["heldout"], cfg.eval_rollouts)
     sac_train = meta_test_scores(sac, eval_train, baselines["train"], cfg.eval_rollouts)
     b_held = baselines["heldout"]
-    heuristics = {k: v for k, v in b_held.items() if k.startswith("heuristic")}
-    best_heuristic = max(heuristics, key=lambda k: np.mean(heuristics[k]))
+    heuristic = best_heuristic(b_held)
     oracle, rand, sac_ret = float(np.mean(b_held["oracle"])), float(np.mean(b_held["random"])), sac_held["final_return"]
     gap = oracle - sac_ret
     return {
@@ -269,9 +268,9 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: di
         "train_normalized_score_mean": train["score_mean"],
         "non_adaptive_normalized_score": sac_held["score"],
         "non_adaptive_train_return": sac_train["final_return"],
-        "heuristic_return": float(np.mean(b_held[best_heuristic])),
-        "heuristic_name": best_heuristic,
-        "heuristic_normalized_score": iqm_normalized_score(b_held[best_heuristic], b_held["random"], b_held["oracle"]),
+        "heuristic_return": float(np.mean(b_held[heuristic])),
+        "heuristic_name": heuristic,
+        "heuristic_normalized_score": iqm_normalized_score(b_held[heuristic], b_held["random"], b_held["oracle"]),
         "gap_closed": (held["final_return"] - sac_ret) / gap if abs(gap) > 1e-9 else float("nan"),
         "train_minus_heldout_score": train["score"] - held["score"],
         "adaptation": {

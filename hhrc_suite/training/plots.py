@@ -8,39 +8,28 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from hhrc_suite.training.experiment import best_heuristic  # noqa: E402
 
 
-def _split_lines(summary: dict, baselines: dict | None, split: str) -> list[tuple[str, float, str, str]]:
+def _split_lines(summary: dict, baselines: dict, split: str) -> list[tuple[str, float, str, str]]:
     """(label, value, color, linestyle) of the baseline lines of one split of tasks."""
-    import numpy as np
-
-    lines = []
-    b = (baselines or {}).get(split)
-    if b:
-        heuristics = {k: v for k, v in b.items() if k.startswith("heuristic")}
-        best = max(heuristics, key=lambda k: np.mean(heuristics[k])) if heuristics else None
-        for key, label, color, style in (("theoretical_max", "theoretical maximum", "k", "--"),
-                                         ("oracle", "oracle (told h1 and h2's order)", "g", "-.")):
-            lines.append((label, float(np.mean(b[key])), color, style))
-        if best:
-            lines.append((f"best heuristic ({best})", float(np.mean(b[best])), "m", ":"))
-    elif split == "heldout":
-        for key, label, color, style in (("theoretical_max", "theoretical maximum", "k", "--"),
-                                         ("oracle_return", "oracle (told h1 and h2's order)", "g", "-."),
-                                         ("heuristic_return", "best heuristic", "m", ":")):
-            if summary.get(key) is not None:
-                lines.append((label, summary[key], color, style))
-    sac = summary.get("non_adaptive_return" if split == "heldout" else "non_adaptive_train_return")
-    if sac is not None:
-        lines.append(("non-adaptive SAC (end of training)", sac, "r", ":"))
-    return lines
+    b = baselines[split]
+    best = best_heuristic(b)
+    return [
+        ("theoretical maximum", float(np.mean(b["theoretical_max"])), "k", "--"),
+        ("oracle (told h1 and h2's order)", float(np.mean(b["oracle"])), "g", "-."),
+        (f"best heuristic ({best})", float(np.mean(b[best])), "m", ":"),
+        ("non-adaptive SAC (end of training)",
+         summary["non_adaptive_return" if split == "heldout" else "non_adaptive_train_return"], "r", ":"),
+    ]
 
 
-def plot_fig3(rows: list[dict], summary: dict, path: Path, baselines: dict | None = None) -> None:
+def plot_fig3(rows: list[dict], summary: dict, path: Path, baselines: dict) -> None:
     """Training- and held-out-task return against environment steps, each with its baselines as lines.
 
-    ``baselines`` is the run's baselines.json ({"train": ..., "heldout": ...}); without it the
-    held-out lines come from ``summary`` and the training panel shows the SAC line only.
+    ``baselines`` is the run's baselines.json ({"train": ..., "heldout": ...}).
     """
     pearl = [r for r in rows if r["phase"] == "pearl"]
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), sharey=True)

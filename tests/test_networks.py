@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from hhrc_suite.tasks import observation as ob
-from hhrc_suite.training.networks import ColorEquivariantNet
+from hhrc_suite.training.networks import ColorEquivariantNet, SlotAttention
 
 
 def permute_colors(obs: np.ndarray, perm: np.ndarray) -> np.ndarray:
@@ -40,3 +40,81 @@ def test_index_sets_cover_the_observation_once():
     used = np.concatenate([ob.color_feature_index().ravel(), ob.global_feature_index()])
     assert len(used) == len(set(used.tolist()))
     assert set(used.tolist()) == set(range(ob.OBS_DIM))
+
+
+# ---- slot attention (the slot-structured latent's reader) ----------------------------------------
+def slot_attention(k=2, seed=0):
+    torch.manual_seed(seed)
+    return SlotAttention(ob.slot_status_index(), ob.slot_accept_index(), list(range(ob.REFUSED.start, ob.REFUSED.stop)), k)
+
+
+def permute_slots(obs: np.ndarray, perm: np.ndarray) -> np.ndarray:
+    """The observation with sub-goal slot s moved to slot perm[s]."""
+    out = obs.copy()
+    for s in range(ob.MAX_SUBGOALS):
+        src = slice(ob.SLOTS.start + s * ob.SLOT_FEATURES, ob.SLOTS.start + (s + 1) * ob.SLOT_FEATURES)
+        dst = slice(ob.SLOTS.start + perm[s] * ob.SLOT_FEATURES, ob.SLOTS.start + (perm[s] + 1) * ob.SLOT_FEATURES)
+        out[..., dst] = obs[..., src]
+    return out
+
+
+def random_slot_obs(rng, n):
+    obs = rng.random((n, ob.OBS_DIM)).astype(np.float32)
+    status = ob.slot_status_index()
+    obs[:, status[:, 0]] = 1.0  # present
+    obs[:, status[:, 1]] = (rng.random((n, ob.MAX_SUBGOALS)) < 0.3).astype(np.float32)  # done
+    obs[:, ob.slot_accept_index()] *= rng.random((n, ob.MAX_SUBGOALS, ob.MAX_COLORS)) < 0.4
+    obs[:, ob.REFUSED] = (rng.random((n, ob.MAX_COLORS)) < 0.2).astype(np.float32)
+    return obs
+
+
+def test_slot_attention_is_invariant_under_slot_permutations():
+    k = 2
+    net = slot_attention(k)
+    rng = np.random.default_rng(1)
+    obs = random_slot_obs(rng, 6)
+    z = rng.standard_normal((6, ob.MAX_SUBGOALS, k)).astype(np.float32)
+    perm = np.array([2, 0, 3, 1])
+    zp = np.empty_like(z)
+    zp[:, perm] = z
+    fit, pooled = net(torch.as_tensor(obs), torch.as_tensor(z.reshape(6, -1)))
+    fit_p, pooled_p = net(torch.as_tensor(permute_slots(obs, perm)), torch.as_tensor(zp.reshape(6, -1)))
+    torch.testing.assert_close(fit_p, fit)
+    torch.testing.assert_close(pooled_p, pooled)
+    # the slot latents matter: another z moves the prediction
+    fit_other, _ = net(torch.as_tensor(obs), torch.as_tensor(rng.standard_normal((6, ob.MAX_SUBGOALS * k)).astype(np.float32)))
+    assert not torch.allclose(fit_other, fit)
+
+
+def test_slot_attention_weighs_open_slots_only():
+    """Weights sum to one over the open slots: with one open slot, each color's predicted fit is
+    whether that slot accepts it; with none open, nothing fits."""
+    net = slot_attention()
+    rng = np.random.default_rng(2)
+    obs = random_slot_obs(rng, 4)
+    status = ob.slot_status_index()
+    obs[:, status[:, 1]] = 1.0
+    obs[:3, status[2, 1]] = 0.0  # rows 0-2: only slot 2 open; row 3: all done
+    z = torch.as_tensor(rng.standard_normal((4, ob.MAX_SUBGOALS * 2)).astype(np.float32))
+    fit, _ = net(torch.as_tensor(obs), z)
+    accepts = torch.as_tensor(obs[:3][:, ob.slot_accept_index()[2]] > 0).float()
+    for head in range(net.heads):
+        torch.testing.assert_close(fit[:3, :, head], accepts)
+    assert fit[3].abs().max() == 0
+
+
+def test_color_equivariant_net_with_slots_stays_color_equivariant():
+    torch.manual_seed(0)
+    k = 2
+    slots = slot_attention(k)
+    latent = 3 + slots.latent_size
+    net = ColorEquivariantNet(ob.OBS_DIM, latent, ob.color_feature_index(), ob.global_feature_index(), (16,),
+                              film=True, slots=slots)
+    torch.nn.init.normal_(net.gain.weight)
+    rng = np.random.default_rng(3)
+    obs = random_slot_obs(rng, 5)
+    z = rng.standard_normal((5, latent)).astype(np.float32)
+    perm = rng.permutation(ob.MAX_COLORS)
+    out = net(torch.as_tensor(np.concatenate([obs, z], 1)))
+    out_p = net(torch.as_tensor(np.concatenate([permute_colors(obs, perm), z], 1)))
+    torch.testing.assert_close(out_p[:, perm], out)

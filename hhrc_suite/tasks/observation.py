@@ -224,3 +224,15 @@ def global_feature_index() -> np.ndarray:
     idx = [SLOTS.start + s * SLOT_FEATURES + f for s in range(MAX_SUBGOALS) for f in range(4)]
     idx += list(range(LAST_OUTCOME.start, LAST_OUTCOME.stop)) + [TIME, ELAPSED]
     return np.asarray(idx, dtype=np.int64)
+
+
+def slot_status_index() -> np.ndarray:
+    """(MAX_SUBGOALS, 4) indices of each sub-goal slot's status: present, done, progress, open count."""
+    return np.asarray([[SLOTS.start + s * SLOT_FEATURES + f for f in range(4)] for s in range(MAX_SUBGOALS)],
+                      dtype=np.int64)
+
+
+def slot_accept_index() -> np.ndarray:
+    """(MAX_SUBGOALS, MAX_COLORS) indices of each slot's open count of needs accepting each color."""
+    return np.asarray([[SLOTS.start + s * SLOT_FEATURES + 4 + c for c in range(MAX_COLORS)]
+                       for s in range(MAX_SUBGOALS)], dtype=np.int64)

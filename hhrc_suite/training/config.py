@@ -30,6 +30,12 @@ class PearlConfig:
     hidden_sizes: tuple[int, ...] = (128, 128)  # actor and each critic: ReLU MLP widths (PEARL: 300x3)
     encoder_hidden_sizes: tuple[int, ...] = (128, 128)  # context encoder MLP widths (PEARL: 200x3)
     latent_dim: int = 5  # task latent z (PEARL: 5); 0 = no encoder, z=None: the non-adaptive SAC baseline
+    # Slot-structured latent (needs latent_dim > 0): slot_latent_dim more dimensions of z per sub-goal slot,
+    # each slot's Gaussian factors read from that slot's part of a transition by one network shared over
+    # slots (encoder.SlotFactors). h2's order is a permutation of the slots: the policy attends over the
+    # open slots with their latents to predict which one h2 works on next (networks.SlotAttention).
+    # 0: PEARL's flat latent only.
+    slot_latent_dim: int = 0
     use_next_obs_in_context: bool = True  # context transition is (s, one-hot a, r, s') rather than (s, a, r)
 
     # --- discrete SAC ---
@@ -42,10 +48,12 @@ class PearlConfig:
     initial_alpha: float = 0.2  # starting temperature
     # Per-state target entropy = ratio * log(n_legal(s)). 0.98 (Christodoulou) asks for a nearly uniform
     # policy, which on 2-4 legal actions drives alpha up without bound; CleanRL's 0.89 is still ~uniform
-    # on 2 actions (p~0.3/0.7). 0.6 leaves room to commit (2 actions: p~0.14/0.86) while keeping
-    # exploration, and scaling log(n_legal) per state keeps the target reachable when the mask shrinks
-    # the choice (1 legal action: target 0, the state carries no temperature signal).
-    target_entropy_ratio: float = 0.6
+    # on 2 actions (p~0.3/0.7). Scaling log(n_legal) per state keeps the target reachable when the mask
+    # shrinks the choice (1 legal action: target 0, the state carries no temperature signal). 0.6 (2
+    # actions: p~0.14/0.86) was the default until the slot latent made the right color knowable: then
+    # alpha climbed from 0.4 to 1.5 while the held-out return fell from -11.8 to -15.3 (seed 0); at 0.3
+    # (p~0.05/0.95) alpha stayed below 0.5 and the run ended at -12.4, the oracle -11.7.
+    target_entropy_ratio: float = 0.3
     reward_scale: float = 1.0  # rewards are multiplied by this in the critic target (PEARL: 5, tuned for fixed alpha)
     # The observation holds the time fraction, so the end of the horizon is visible to the agent:
     # treat truncation as terminal (no bootstrap) like termination.
@@ -76,6 +84,15 @@ class PearlConfig:
     # After the first context episode, act on the posterior mean of z rather than a sample of it.
     eval_posterior_mean: bool = False
 
+    @property
+    def z_dim(self) -> int:
+        """Size of the task latent z: the flat part, then MAX_SUBGOALS slot parts (0 without an encoder)."""
+        if self.latent_dim == 0:
+            return 0
+        from hhrc_suite.tasks.spec import MAX_SUBGOALS
+
+        return self.latent_dim + MAX_SUBGOALS * self.slot_latent_dim
+
     def to_dict(self) -> dict:
         """Plain dict (tuples kept) for checkpoints and logs."""
         return dataclasses.asdict(self)
@@ -101,6 +118,11 @@ class PearlConfig:
             raise ValueError(f"target_entropy_ratio must be in [0, 1), got {self.target_entropy_ratio}")
         if self.latent_dim < 0:
             raise ValueError(f"latent_dim must be >= 0, got {self.latent_dim}")
+        if self.slot_latent_dim < 0:
+            raise ValueError(f"slot_latent_dim must be >= 0, got {self.slot_latent_dim}")
+        if self.slot_latent_dim > 0 and not self.use_next_obs_in_context:
+            raise ValueError("slot_latent_dim > 0 reads each slot's change from s to s': "
+                             "it needs use_next_obs_in_context=True")
         for name in ("meta_batch_size", "batch_size", "context_batch_size", "num_tasks_per_collect",
                      "replay_capacity_per_task"):
             if getattr(self, name) < 1:

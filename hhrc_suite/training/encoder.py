@@ -6,6 +6,12 @@ Psi(z | c_n) = N(mu_n, var_n) (softplus variances); the posterior is their produ
     var = 1 / sum_n (1 / var_n),    mu = var * sum_n (mu_n / var_n)
 
 which does not depend on the order of the transitions. An empty context gives the prior N(0, I).
+
+With ``SlotFactors`` the latent has a structured part: slot_latent_dim dimensions per sub-goal
+slot, whose factors one network shared over slots reads from each slot's view of a transition
+(its status before and after, whether it accepts the color handed over, how many sub-goals were
+done, what happened). A placement into slot s while m sub-goals are done says "s is h2's
+(m+1)-th sub-goal" about slot s alone; the product of Gaussians then adds such evidence up per slot.
 """
 
 from __future__ import annotations
@@ -16,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from hhrc_suite.training.networks import mlp
+from hhrc_suite.training.networks import mlp, slot_status
 
 MIN_VAR = 1e-7  # floor on each factor's variance (as oyster) so that 1/var stays finite
 
@@ -65,19 +71,73 @@ def kl_to_standard_normal(mu: torch.Tensor, var: torch.Tensor) -> torch.Tensor:
     return 0.5 * (var + mu**2 - 1.0 - torch.log(var)).sum(dim=-1)
 
 
-class ContextEncoder(nn.Module):
-    """MLP over each context transition -> Gaussian factor; product of Gaussians over the context."""
+class SlotFactors(nn.Module):
+    """Gaussian factors for the slot part of z: (..., N, context_dim) -> (..., N, S * k) twice.
 
-    def __init__(self, context_dim: int, latent_dim: int, hidden_sizes: Sequence[int]):
+    Reads the hhrc observation layout (`hhrc_suite.tasks.observation`) out of the context vector
+    [s, one-hot a, r, s'].
+    """
+
+    N_INPUTS = 15  # per slot: status 4 + started + ruled out, next status 4, accepts a, done share, outcome 3
+
+    def __init__(self, obs_dim: int, n_actions: int, slot_latent_dim: int, hidden_sizes: Sequence[int]):
         super().__init__()
-        self.latent_dim = int(latent_dim)
-        self.net = mlp(context_dim, 2 * self.latent_dim, hidden_sizes)
+        from hhrc_suite.tasks import observation as ob
+
+        if obs_dim != ob.OBS_DIM:
+            raise ValueError(f"slot latent reads the hhrc observation ({ob.OBS_DIM} floats), got obs_dim={obs_dim}")
+        self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
+        self.register_buffer("status_index", torch.as_tensor(ob.slot_status_index()), persistent=False)
+        self.register_buffer("accept_index", torch.as_tensor(ob.slot_accept_index()), persistent=False)
+        self.register_buffer("refused_index", torch.arange(ob.REFUSED.start, ob.REFUSED.stop), persistent=False)
+        self.outcome = slice(ob.LAST_OUTCOME.start, ob.LAST_OUTCOME.stop)
+        self.n_slots = int(self.status_index.shape[0])
+        self.slot_latent_dim = int(slot_latent_dim)
+        self.latent_size = self.n_slots * self.slot_latent_dim
+        self.net = mlp(self.N_INPUTS, 2 * self.slot_latent_dim, hidden_sizes)
+
+    def inputs(self, context: torch.Tensor) -> torch.Tensor:
+        """(..., N, S, N_INPUTS): each slot's view of each transition."""
+        d, a = self.obs_dim, self.n_actions
+        obs, action = context[..., :d], context[..., d:d + a]
+        next_obs = context[..., d + a + 1:d + a + 1 + d]
+        status, accepts, _, started, ruled_out = slot_status(obs, self.status_index, self.accept_index,
+                                                             self.refused_index)
+        next_status = next_obs[..., self.status_index]
+        accepts_action = (accepts * action.unsqueeze(-2)).sum(dim=-1, keepdim=True)
+        done_share = status[..., 1].mean(dim=-1, keepdim=True).unsqueeze(-2).expand_as(started)
+        outcome = next_obs[..., self.outcome].unsqueeze(-2).expand(*started.shape[:-1], 3)
+        return torch.cat([status, started, ruled_out, next_status, accepts_action, done_share, outcome], dim=-1)
+
+    def forward(self, context: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        out = self.net(self.inputs(context))  # (..., N, S, 2k)
+        k = self.slot_latent_dim
+        mu, var = out[..., :k], F.softplus(out[..., k:])
+        return mu.flatten(-2), var.flatten(-2)
+
+
+class ContextEncoder(nn.Module):
+    """MLP over each context transition -> Gaussian factor; product of Gaussians over the context.
+
+    ``slots``: a `SlotFactors` for the slot part of z, which follows the flat part (z = [flat, slots]).
+    """
+
+    def __init__(self, context_dim: int, latent_dim: int, hidden_sizes: Sequence[int],
+                 slots: SlotFactors | None = None):
+        super().__init__()
+        self.flat_dim = int(latent_dim)
+        self.slots = slots
+        self.latent_dim = self.flat_dim + (slots.latent_size if slots is not None else 0)
+        self.net = mlp(context_dim, 2 * self.flat_dim, hidden_sizes)
 
     def factors(self, context: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-transition (mu_n, var_n) for context (..., N, context_dim)."""
         out = self.net(context)
-        mu, pre_var = out[..., : self.latent_dim], out[..., self.latent_dim :]
-        return mu, F.softplus(pre_var)
+        mu, var = out[..., : self.flat_dim], F.softplus(out[..., self.flat_dim :])
+        if self.slots is not None:
+            slot_mu, slot_var = self.slots(context)
+            mu, var = torch.cat([mu, slot_mu], dim=-1), torch.cat([var, slot_var], dim=-1)
+        return mu, var
 
     def forward(
         self, context: torch.Tensor, valid: torch.Tensor | None = None

@@ -56,8 +56,9 @@ class ExperimentConfig:
     sac_time_fraction: float = 0.2
     # Colors are exchangeable: the color-equivariant head learned faster than an MLP on 3 seeds each
     # (benchmarks/results/seeds_color_equivariant.json against seeds.json).
+    # The slot-structured latent (PearlConfig.slot_latent_dim) lets the policy read h2's order from context.
     pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="color_equivariant", hidden_sizes=(64,),
-                                                                   film=True))
+                                                                   film=True, slot_latent_dim=2))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -60,20 +60,27 @@ class ColorEquivariantNet(nn.Module):
     computed once per row, not once per color, which keeps the cost near a
     plain MLP's. `color_index` (n_colors, F) and `global_index` (G,) select
     features from the observation; inputs past `obs_dim` (the task latent) are global.
+    With `slots` (a `SlotAttention`), the last `slots.latent_size` inputs are the slot latents:
+    its per-color prediction joins the color features and its pooled slot embedding the global ones.
     """
 
     def __init__(self, obs_dim: int, latent_dim: int, color_index, global_index, hidden_sizes: Sequence[int],
-                 film: bool = False):
+                 film: bool = False, slots: "SlotAttention | None" = None):
         super().__init__()
         self.obs_dim = int(obs_dim)
         self.register_buffer("color_index", torch.as_tensor(color_index, dtype=torch.long), persistent=False)
         self.register_buffer("global_index", torch.as_tensor(global_index, dtype=torch.long), persistent=False)
         width = int(hidden_sizes[0])
-        self.color_in = nn.Linear(self.color_index.shape[1], width)
-        self.global_in = nn.Linear(len(self.global_index) + int(latent_dim), width, bias=False)
+        # With slot attention, z's slot part is read by `slots`; the rest of z (the flat part) is global.
+        self.slots = slots
+        self.flat_latent = int(latent_dim) - (slots.latent_size if slots is not None else 0)
+        n_color = self.color_index.shape[1] + (slots.heads if slots is not None else 0)
+        n_shared = len(self.global_index) + self.flat_latent + (slots.width if slots is not None else 0)
+        self.color_in = nn.Linear(n_color, width)
+        self.global_in = nn.Linear(n_shared, width, bias=False)
         self.gain = None
         if film:  # zero-initialised: the net starts as the additive one
-            self.gain = nn.Linear(len(self.global_index) + int(latent_dim), width, bias=False)
+            self.gain = nn.Linear(n_shared, width, bias=False)
             nn.init.zeros_(self.gain.weight)
         self.mix = nn.Linear(width, width)
         self.pool = nn.Linear(width, width, bias=False)
@@ -83,10 +90,67 @@ class ColorEquivariantNet(nn.Module):
         # Only the latent may carry a gradient (PEARL's encoder); cutting it from the observation
         # spares the backward pass of the gathers below.
         obs, latent = x[..., : self.obs_dim].detach(), x[..., self.obs_dim :]
-        shared = torch.cat([obs[..., self.global_index], latent], dim=-1)
-        per_color = self.color_in(obs[..., self.color_index])
+        color_x = obs[..., self.color_index]
+        shared = [obs[..., self.global_index], latent[..., : self.flat_latent]]
+        if self.slots is not None:
+            fit, pooled = self.slots(obs, latent[..., self.flat_latent :])
+            color_x = torch.cat([color_x, fit], dim=-1)
+            shared.append(pooled)
+        shared = torch.cat(shared, dim=-1)
+        per_color = self.color_in(color_x)
         if self.gain is not None:
             per_color = per_color * (1.0 + self.gain(shared).unsqueeze(-2))
         h = torch.relu(per_color + self.global_in(shared).unsqueeze(-2))
         h = torch.relu(self.mix(h) + self.pool(h.mean(dim=-2)).unsqueeze(-2))
         return self.out(h).squeeze(-1)
+
+
+class SlotAttention(nn.Module):
+    """Which sub-goal slot is h2 on? Attention over the open slots, with each slot's task latent.
+
+    h2's order is a permutation of the sub-goal slots, so the question has the same form for
+    every slot: one small network, shared over slots, scores each open slot from its status
+    (present, done, progress, open count, visibly started, ruled out by a refusal) and its part
+    of z; a softmax over the open slots (one per head) weighs them. Returned per color: the
+    weighted share of slots that accept it (a predicted "fits h2's current sub-goal"), and the
+    weighted slot embedding as a global feature. With z holding each slot's place in the order,
+    one linear score (minus the rank) picks the next slot; the net is equivariant over slots.
+    """
+
+    def __init__(self, status_index, accept_index, refused_index, slot_latent_dim: int, width: int = 32,
+                 heads: int = 2):
+        super().__init__()
+        self.register_buffer("status_index", torch.as_tensor(status_index, dtype=torch.long), persistent=False)
+        self.register_buffer("accept_index", torch.as_tensor(accept_index, dtype=torch.long), persistent=False)
+        self.register_buffer("refused_index", torch.as_tensor(refused_index, dtype=torch.long), persistent=False)
+        self.n_slots = self.status_index.shape[0]
+        self.slot_latent_dim = int(slot_latent_dim)
+        self.latent_size = self.n_slots * self.slot_latent_dim
+        self.width, self.heads = int(width), int(heads)
+        self.embed = nn.Linear(self.status_index.shape[1] + 2 + self.slot_latent_dim, self.width)
+        self.score = nn.Linear(self.width, self.heads)
+
+    def forward(self, obs: torch.Tensor, slot_z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """obs (..., D), slot_z (..., S * k) -> fit (..., C, heads), pooled (..., width)."""
+        status, accepts, open_, started, ruled_out = slot_status(obs, self.status_index, self.accept_index,
+                                                                 self.refused_index)
+        z = slot_z.reshape(*slot_z.shape[:-1], self.n_slots, self.slot_latent_dim)
+        e = torch.relu(self.embed(torch.cat([status, started, ruled_out, z], dim=-1)))  # (..., S, W)
+        logits = self.score(e).masked_fill(open_ == 0, -1e9)  # (..., S, H)
+        w = torch.softmax(logits, dim=-2) * open_  # no open slot: all weights 0
+        fit = (accepts.unsqueeze(-1) * w.unsqueeze(-2)).sum(dim=-3)  # (..., C, H)
+        pooled = (w.mean(dim=-1, keepdim=True) * e).sum(dim=-2)
+        return fit, pooled
+
+
+def slot_status(obs: torch.Tensor, status_index, accept_index, refused_index):
+    """Per sub-goal slot, from the observation: status (..., S, 4), accepts (..., S, C) 0/1, and
+    (..., S, 1) flags open (present, not done), started (open, partly built), ruled out (accepts
+    a color h2 refused since its last sub-goal was finished)."""
+    status = obs[..., status_index]
+    accepts = (obs[..., accept_index] > 0).to(obs.dtype)
+    open_ = status[..., 0:1] * (1.0 - status[..., 1:2])
+    started = open_ * (status[..., 2:3] > 0).to(obs.dtype)
+    refused = obs[..., refused_index].unsqueeze(-2)  # (..., 1, C)
+    ruled_out = (accepts * refused).amax(dim=-1, keepdim=True)
+    return status, accepts, open_, started, ruled_out

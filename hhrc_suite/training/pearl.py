@@ -17,6 +17,10 @@ One iteration of meta-training (``PearlTrainer.train_iteration``):
 Meta-test (``PearlTrainer.meta_test``): empty context -> episode with z ~ prior -> add it to the
 context -> z ~ posterior -> episode ... returns the return after 0, 1, ..., k context episodes.
 
+``slot_latent_dim > 0`` adds a slot-structured part to z (``encoder.SlotFactors``: per sub-goal slot,
+factors from that slot's view of each transition; ``networks.SlotAttention`` reads it in the actor
+and critics). z stays one flat vector [flat part, slot 0, ..., slot S-1] everywhere in this file.
+
 ``latent_dim = 0`` turns the encoder off (z = None): the same loop is then multi-task discrete
 SAC, the non-adaptive baseline.
 
@@ -41,6 +45,7 @@ from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer
 from hhrc_suite.training.config import RUNTIME_FIELDS, PearlConfig
 from hhrc_suite.training.encoder import (
     ContextEncoder,
+    SlotFactors,
     context_dim,
     kl_to_standard_normal,
     make_context,
@@ -49,7 +54,8 @@ from hhrc_suite.training.sac import DiscreteSAC
 
 CHECKPOINT_FORMAT = "hhrc_suite.pearl.v1"
 # Config fields that determine network shapes: these must match to load a checkpoint at all.
-ARCHITECTURE_FIELDS = frozenset({"architecture", "film", "hidden_sizes", "encoder_hidden_sizes", "latent_dim", "use_next_obs_in_context"})
+ARCHITECTURE_FIELDS = frozenset({"architecture", "film", "hidden_sizes", "encoder_hidden_sizes", "latent_dim", "slot_latent_dim",
+                                 "use_next_obs_in_context"})
 
 
 class CheckpointError(ValueError):
@@ -100,7 +106,11 @@ class PearlTrainer:
         self.encoder_opt: torch.optim.Optimizer | None = None
         if cfg.latent_dim > 0:
             cdim = context_dim(self.obs_dim, self.n_actions, cfg.use_next_obs_in_context)
-            self.encoder = ContextEncoder(cdim, cfg.latent_dim, cfg.encoder_hidden_sizes).to(self.device)
+            slots = None
+            if cfg.slot_latent_dim > 0:
+                # one small net applied per slot (4x the rows of the flat encoder): 64 wide is plenty for 15 inputs
+                slots = SlotFactors(self.obs_dim, self.n_actions, cfg.slot_latent_dim, (64, 64))
+            self.encoder = ContextEncoder(cdim, cfg.latent_dim, cfg.encoder_hidden_sizes, slots).to(self.device)
             self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.encoder_lr, foreach=True)
 
         n_train = len(self.train_tasks)
@@ -200,7 +210,7 @@ class PearlTrainer:
         if self.encoder is None:
             return None
         if data is None:
-            mu = torch.zeros(n, self.cfg.latent_dim, device=self.device)
+            mu = torch.zeros(n, self.cfg.z_dim, device=self.device)
             var = torch.ones_like(mu)
         else:
             with torch.no_grad():

@@ -22,7 +22,7 @@ import torch
 from torch import nn
 
 from hhrc_suite.training.config import PearlConfig
-from hhrc_suite.training.networks import ColorEquivariantNet, mlp, polyak_update, with_latent
+from hhrc_suite.training.networks import ColorEquivariantNet, SlotAttention, mlp, polyak_update, with_latent
 
 
 # ---------------------------------------------------------------------------------------------
@@ -108,7 +108,7 @@ class DiscreteSAC(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.obs_dim, self.n_actions = int(obs_dim), int(n_actions)
-        self.latent_dim = cfg.latent_dim if latent_dim is None else int(latent_dim)
+        self.latent_dim = cfg.z_dim if latent_dim is None else int(latent_dim)
         self.actor = self._network()
         self.q1 = self._network()
         self.q2 = self._network()
@@ -126,13 +126,17 @@ class DiscreteSAC(nn.Module):
         cfg = self.cfg
         if cfg.architecture == "mlp":
             return mlp(self.obs_dim + self.latent_dim, self.n_actions, cfg.hidden_sizes)
-        from hhrc_suite.tasks.observation import OBS_DIM, color_feature_index, global_feature_index
+        from hhrc_suite.tasks import observation as ob
 
-        if self.obs_dim != OBS_DIM:
-            raise ValueError(f"architecture 'color_equivariant' reads the hhrc observation ({OBS_DIM} floats), "
+        if self.obs_dim != ob.OBS_DIM:
+            raise ValueError(f"architecture 'color_equivariant' reads the hhrc observation ({ob.OBS_DIM} floats), "
                              f"got obs_dim={self.obs_dim}; use architecture='mlp'")
-        return ColorEquivariantNet(self.obs_dim, self.latent_dim, color_feature_index(), global_feature_index(),
-                                   cfg.hidden_sizes, film=cfg.film)
+        slots = None
+        if cfg.slot_latent_dim > 0 and self.latent_dim > 0:
+            slots = SlotAttention(ob.slot_status_index(), ob.slot_accept_index(),
+                                  list(range(ob.REFUSED.start, ob.REFUSED.stop)), cfg.slot_latent_dim)
+        return ColorEquivariantNet(self.obs_dim, self.latent_dim, ob.color_feature_index(), ob.global_feature_index(),
+                                   cfg.hidden_sizes, film=cfg.film, slots=slots)
 
     @property
     def alpha(self) -> torch.Tensor:

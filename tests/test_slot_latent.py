@@ -1,0 +1,116 @@
+"""The slot-structured latent: per-slot factors read from real game transitions, equivariance over
+slots, and a PEARL trainer that carries it through training, meta-test and checkpoints."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from hhrc_suite.tasks import TaskDistribution
+from hhrc_suite.tasks import observation as ob
+from hhrc_suite.tasks.episode import new_game
+from hhrc_suite.tasks.game import PLACED
+from hhrc_suite.training.config import PearlConfig
+from hhrc_suite.training.encoder import SlotFactors, make_context
+from hhrc_suite.training.pearl import CheckpointError, PearlTrainer
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # fixture in conftest.py
+
+N_ACTIONS = ob.MAX_COLORS
+
+
+def played_transitions(spec, seed=0):
+    """(obs, action, reward, next_obs, events) of one episode that always hands over a fitting color."""
+    game = new_game(spec, np.random.default_rng(seed))
+    obs, actions, rewards, next_obs, events = [], [], [], [], []
+    while not game.over:
+        legal = np.flatnonzero(game.legal_mask())
+        fitting = [c for c in legal if game.fits(int(c))]
+        color = int(fitting[0] if fitting else legal[0])
+        obs.append(ob.encode(game))
+        reward, event = game.step(color)
+        actions.append(color), rewards.append(reward), next_obs.append(ob.encode(game)), events.append(event)
+    return (torch.as_tensor(np.stack(obs)), torch.as_tensor(actions), torch.as_tensor(rewards, dtype=torch.float32),
+            torch.as_tensor(np.stack(next_obs)), events)
+
+
+@pytest.fixture(scope="module")
+def spec():
+    dist = TaskDistribution.default()
+    rng = np.random.default_rng(5)
+    return next(t for t in dist.sample_many(rng, 30, "train") if len(t.subgoals) >= 3)
+
+
+def test_slot_inputs_show_where_a_block_went_and_how_far_h2_is(spec):
+    """The known answer: a placement into slot s while m sub-goals are done shows, in slot s's view
+    only, a rise in progress, 'accepts the color handed over' and done share m / MAX_SUBGOALS."""
+    obs, action, reward, next_obs, events = played_transitions(spec)
+    ctx = make_context(obs, action, reward, next_obs, N_ACTIONS)
+    inputs = SlotFactors(ob.OBS_DIM, N_ACTIONS, 2, (8,)).inputs(ctx)  # (N, S, 15)
+    assert inputs.shape == (len(events), ob.MAX_SUBGOALS, SlotFactors.N_INPUTS)
+    done_before = 0
+    for n, event in enumerate(events):
+        if event.outcome != PLACED:
+            continue
+        progress_before, progress_after = inputs[n, :, 2], inputs[n, :, 6 + 2]
+        rose = (progress_after > progress_before).nonzero().flatten().tolist()
+        assert rose == [event.subgoal]
+        assert inputs[n, event.subgoal, 10] == 1.0  # the slot accepted the color handed over
+        assert inputs[n, event.subgoal, 11] == pytest.approx(done_before / ob.MAX_SUBGOALS)
+        assert inputs[n, event.subgoal, 12] == 1.0  # outcome one-hot: placed
+        done_before += int(event.completed_subgoal)
+    assert done_before == len(spec.subgoals)
+
+
+def test_slot_factors_are_equivariant_under_slot_permutations(spec):
+    from test_networks import permute_slots  # tests/ is on sys.path (pytest prepend mode)
+
+    torch.manual_seed(0)
+    factors = SlotFactors(ob.OBS_DIM, N_ACTIONS, 2, (16,))
+    obs, action, reward, next_obs, _ = played_transitions(spec)
+    perm = np.array([3, 1, 0, 2])
+    mu, var = factors(make_context(obs, action, reward, next_obs, N_ACTIONS))
+    obs_p = torch.as_tensor(permute_slots(obs.numpy(), perm))
+    next_p = torch.as_tensor(permute_slots(next_obs.numpy(), perm))
+    mu_p, var_p = factors(make_context(obs_p, action, reward, next_p, N_ACTIONS))
+    k = 2
+    torch.testing.assert_close(mu_p.reshape(-1, 4, k)[:, perm], mu.reshape(-1, 4, k))
+    torch.testing.assert_close(var_p.reshape(-1, 4, k)[:, perm], var.reshape(-1, 4, k))
+
+
+def test_slot_latent_needs_next_obs_and_sizes_z():
+    with pytest.raises(ValueError, match="use_next_obs_in_context"):
+        PearlConfig(slot_latent_dim=2, use_next_obs_in_context=False)
+    with pytest.raises(ValueError, match="slot_latent_dim"):
+        PearlConfig(slot_latent_dim=-1)
+    assert PearlConfig(latent_dim=5, slot_latent_dim=2).z_dim == 5 + ob.MAX_SUBGOALS * 2
+    assert PearlConfig(latent_dim=0, slot_latent_dim=2).z_dim == 0  # the non-adaptive baseline: no z at all
+
+
+def tiny_cfg(**kw):
+    base = dict(seed=0, architecture="color_equivariant", hidden_sizes=(16,), encoder_hidden_sizes=(16,),
+                latent_dim=3, slot_latent_dim=2, meta_batch_size=2, batch_size=16, context_batch_size=8,
+                num_grad_steps_per_iteration=3, num_tasks_per_collect=2, num_initial_episodes=1)
+    base.update(kw)
+    return PearlConfig(**base)
+
+
+def test_trainer_with_slot_latent_trains_meta_tests_and_round_trips(tmp_path):
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    trainer = PearlTrainer(tiny_cfg(), tasks)
+    assert trainer.encoder.latent_dim == 3 + ob.MAX_SUBGOALS * 2
+    before = [p.detach().clone() for p in trainer.encoder.slots.parameters()]
+    stats = trainer.train_iteration()
+    assert np.isfinite(stats["critic_loss"]) and stats["kl"] > 0
+    # the slot factors are trained (by the critic's loss and the KL)
+    assert any(not torch.equal(b, p) for b, p in zip(before, trainer.encoder.slots.parameters()))
+    curve = trainer.meta_test(tasks[:2], n_context_episodes=1)
+    assert curve.shape == (2, 2) and np.all(curve < 0)
+    path = tmp_path / "pearl.pt"
+    trainer.save_checkpoint(path)
+    other = PearlTrainer.from_checkpoint(path, tasks)
+    for k, v in trainer.encoder.state_dict().items():
+        assert torch.equal(v, other.encoder.state_dict()[k])
+    with pytest.raises(CheckpointError, match="slot_latent_dim"):
+        PearlTrainer(tiny_cfg(slot_latent_dim=1), tasks).load_checkpoint(path)

@@ -74,10 +74,10 @@ class PearlConfig:
 
     # --- meta-test ---
     # Actions at meta-test are drawn from softmax(logits / eval_temperature) over the legal actions:
-    # 1 is the trained (stochastic) policy, 0 the argmax (oyster's choice). The policy is trained to keep
-    # entropy ~0.6 log(n_legal), so sampling it as trained hands over a wrong color often. Held-out score
-    # of the three default runs at T = 1 / 0.3 / 0.1 / 0: PEARL 0.82 / 0.90 / 0.91 / 0.92, the
-    # non-adaptive SAC 0.80 / 0.87 / 0.89 / 0.89 (benchmarks/eval_temperature.py). A small T > 0 rather
+    # 1 is the trained (stochastic) policy, 0 the argmax (oyster's choice). Held-out score of the three
+    # default runs at T = 1 / 0.3 / 0.1 / 0: PEARL 0.976 / 0.986 / 0.987 / 0.985, the non-adaptive SAC
+    # 0.892 / 0.895 / 0.902 / 0.902 (benchmarks/eval_temperature.py); at target entropy 0.6 (flat latent)
+    # PEARL scored 0.82 / 0.90 / 0.91 / 0.92: a policy trained to keep more entropy needs a low T. A small T > 0 rather
     # than 0 breaks the loops an argmax can fall into where a step leaves the state unchanged (a failed
     # pick in hhrc/Build-v0).
     eval_temperature: float = 0.1

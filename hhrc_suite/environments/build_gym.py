@@ -43,7 +43,10 @@ from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
 
 HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to finish
 SETTLE_BUDGET = 30  # control steps to wait for blocks to come to rest
-PICK_BUDGET = 100  # control steps for a pick (a 90 deg wrist turn before descending takes ~20 more)
+# control steps for a pick. A 90 deg wrist turn before descending takes ~20 more than a straight pick
+# (~37), and a descent between close neighbours creeps the last millimetres: at 100, 6 of 311 steps of
+# the seed-0 policy on 6 held-out tasks were pick:timeout (final error 0.6-4 cm); at 160, 1.
+PICK_BUDGET = 160
 # control steps the gripper may take to close on the block: from fully open, both pads reach a
 # centered block only at the 7th-8th step (the primitive's default of 8 left no margin, so a
 # block 1.5-2 cm off-center along the closing axis (the descent overshot, or a finger nudged it),

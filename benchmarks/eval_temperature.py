@@ -1,13 +1,14 @@
 """How the meta-test action temperature changes the held-out score of trained policies.
 
-    python benchmarks/eval_temperature.py RUN [RUN ...] [--temperatures 1 0.3 0.1 0]
+    python benchmarks/eval_temperature.py RUN [RUN ...] [--temperatures 1 0.3 0.1 0] [--prior-mean] [--posterior-mean]
                                           [--out benchmarks/results/eval_temperature.json]
 
 For each run folder, meta-tests its PEARL checkpoint (pearl.pt) and its
 non-adaptive SAC (sac.pt) on the run's held-out tasks at each temperature
 (actions ~ softmax(logits / T) over legal actions; T = 0 is the argmax), with
 the run's own baselines and the same humans' seed as the main job. This is the
-measurement behind `PearlConfig.eval_temperature`.
+measurement behind `PearlConfig.eval_temperature` (and, with the flags, `eval_prior_mean`
+and `eval_posterior_mean`).
 """
 
 from __future__ import annotations
@@ -24,14 +25,15 @@ from hhrc_suite.training.loop import meta_test_scores
 from hhrc_suite.training.pearl import PearlTrainer
 
 
-def scores_at(run: Path, checkpoint: str, temperatures, rollouts: int, posterior_mean: bool = False) -> dict:
+def scores_at(run: Path, checkpoint: str, temperatures, rollouts: int, posterior_mean: bool = False,
+              prior_mean: bool = False) -> dict:
     tasks = load_tasks(run / "tasks.json")["heldout"]
     baselines = json.loads((run / "baselines.json").read_text())["heldout"]
     trainer = PearlTrainer.from_checkpoint(run / checkpoint, tasks[:1])
     out = {}
     for temperature in temperatures:
         trainer.cfg = dataclasses.replace(trainer.cfg, eval_temperature=float(temperature),
-                                          eval_posterior_mean=posterior_mean)
+                                          eval_posterior_mean=posterior_mean, eval_prior_mean=prior_mean)
         s = meta_test_scores(trainer, tasks, baselines, rollouts)
         out[str(temperature)] = {"heldout_score": s["score"], "heldout_score_mean": s["score_mean"],
                                  "heldout_return": s["final_return"], "return_curve": s["curve"]}
@@ -44,13 +46,16 @@ def main(argv=None) -> dict:
     parser.add_argument("--temperatures", type=float, nargs="+", default=[1.0, 0.3, 0.1, 0.0])
     parser.add_argument("--rollouts", type=int, default=2, help="rollouts per context step (the main job's: 2)")
     parser.add_argument("--posterior-mean", action="store_true", help="act on the posterior mean of z")
+    parser.add_argument("--prior-mean", action="store_true", help="first episode: act on z = 0, not a prior sample")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/eval_temperature.json"))
     args = parser.parse_args(argv)
-    result: dict = {"temperatures": args.temperatures, "posterior_mean": args.posterior_mean, "runs": {}}
+    result: dict = {"temperatures": args.temperatures, "posterior_mean": args.posterior_mean,
+                    "prior_mean": args.prior_mean, "runs": {}}
     for run in args.runs:
         if not (run / "pearl.pt").exists() or not (run / "sac.pt").exists():
             raise SystemExit(f"{run}: needs pearl.pt and sac.pt (a finished hhrc-train run folder)")
-        result["runs"][str(run)] = {ckpt: scores_at(run, ckpt, args.temperatures, args.rollouts, args.posterior_mean)
+        result["runs"][str(run)] = {ckpt: scores_at(run, ckpt, args.temperatures, args.rollouts, args.posterior_mean,
+                                                          args.prior_mean)
                                     for ckpt in ("pearl.pt", "sac.pt")}
     for ckpt in ("pearl.pt", "sac.pt"):
         result[ckpt] = {}

@@ -114,3 +114,20 @@ def test_trainer_with_slot_latent_trains_meta_tests_and_round_trips(tmp_path):
         assert torch.equal(v, other.encoder.state_dict()[k])
     with pytest.raises(CheckpointError, match="slot_latent_dim"):
         PearlTrainer(tiny_cfg(slot_latent_dim=1), tasks).load_checkpoint(path)
+
+
+def test_eval_prior_mean_acts_on_z_zero_in_the_first_episode():
+    import dataclasses
+
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 2, "train")
+    trainer = PearlTrainer(tiny_cfg(), tasks)
+    seen = []
+    rollout = trainer.rollout
+    trainer.rollout = lambda env, z, **kw: (seen.append(z.clone()), rollout(env, z, **kw))[1]
+    trainer.meta_test(tasks, 1)  # default: PEARL's prior sample, then the posterior
+    assert seen[0].abs().sum() > 0 and seen[1].abs().sum() > 0
+    seen.clear()
+    trainer.cfg = dataclasses.replace(trainer.cfg, eval_prior_mean=True)
+    trainer.meta_test(tasks, 1)
+    assert torch.equal(seen[0], torch.zeros(2, trainer.cfg.z_dim))  # the prior mean
+    assert seen[1].abs().sum() > 0  # after context: a posterior sample, as before

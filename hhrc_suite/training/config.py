@@ -83,6 +83,13 @@ class PearlConfig:
     eval_temperature: float = 0.1
     # After the first context episode, act on the posterior mean of z rather than a sample of it.
     eval_posterior_mean: bool = False
+    # In the first meta-test episode (empty context), act on the prior mean z = 0 rather than a prior
+    # sample (PEARL's protocol, kept as the default so that the adaptation curve is PEARL's). With the
+    # slot latent a prior sample is a random guess of h2's order: on the three default runs the first
+    # episode returned -32.5 sampled and -20.6 at z = 0 (the non-adaptive SAC: -20.9), the return after
+    # 3 context episodes -14.1 and -14.3 (benchmarks/eval_temperature.py --temperatures 0.1
+    # [--prior-mean]).
+    eval_prior_mean: bool = False
 
     @property
     def z_dim(self) -> int:
@@ -135,6 +142,7 @@ class PearlConfig:
 
 # Fields that may differ between a checkpoint and the config loading it: where and how fast it runs,
 # and how it acts at meta-test (neither changes what was trained).
-RUNTIME_FIELDS = frozenset({"device", "torch_num_threads", "eval_temperature", "eval_posterior_mean"})
+RUNTIME_FIELDS = frozenset({"device", "torch_num_threads", "eval_temperature", "eval_posterior_mean",
+                            "eval_prior_mean"})
 
 __all__ = ["PearlConfig", "RUNTIME_FIELDS"]

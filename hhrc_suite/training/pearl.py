@@ -205,12 +205,14 @@ class PearlTrainer:
     def sample_z(self, n: int, data: dict | None = None, valid: np.ndarray | None = None, mean: bool = False):
         """z (n, L) from the prior (``data`` None) or the posterior; None when latent_dim == 0.
 
-        ``mean``: return the posterior mean instead of a sample (the prior is always sampled).
+        ``mean``: return the mean (of the prior: zeros) instead of a sample.
         """
         if self.encoder is None:
             return None
         if data is None:
             mu = torch.zeros(n, self.cfg.z_dim, device=self.device)
+            if mean:
+                return mu
             var = torch.ones_like(mu)
         else:
             with torch.no_grad():
@@ -320,7 +322,10 @@ class PearlTrainer:
         for k in range(n_context_episodes + 1):
             total = np.zeros(n)
             for r in range(n_eval_rollouts):
-                z = self.sample_z(n) if k == 0 else self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean)
+                if k == 0:
+                    z = self.sample_z(n, mean=self.cfg.eval_prior_mean)
+                else:
+                    z = self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean)
                 tr, valid, ret = self.rollout(env, z, temperature=temp, seed=seed if first else None)
                 first = False
                 total += ret

@@ -140,6 +140,16 @@ def test_eval_cli_on_the_run(quick_run, capsys):
     assert "return after 0,1,2,3" in capsys.readouterr().out
 
 
+def test_eval_cli_meta_test_settings(quick_run, tmp_path, capsys):
+    run, _ = quick_run
+    out = tmp_path / "e.json"
+    assert cli.eval_main([str(run), "--temperature", "0", "--prior-mean", "--posterior-mean", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["meta_test"] == {"eval_posterior_mean": True, "eval_prior_mean": True,
+                                                        "eval_temperature": 0.0}
+    assert cli.eval_main([str(run), "--temperature", "-1", "--out", str(out)]) == 2
+    assert "eval_temperature must be >= 0" in capsys.readouterr().err
+
+
 def test_metrics_csv_has_one_schema(quick_run):
     import csv
 

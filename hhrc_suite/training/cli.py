@@ -94,12 +94,22 @@ def eval_main(argv=None) -> int:
     parser.add_argument("--rollouts", type=int, default=1, help="rollouts per context step")
     parser.add_argument("--seed", type=int, default=0, help="tasks' seed when the target is a bare checkpoint")
     parser.add_argument("--out", type=Path, help="write the results as JSON here")
+    parser.add_argument("--temperature", type=float, default=None,
+                        help="meta-test action temperature (default: the checkpoint's eval_temperature)")
+    parser.add_argument("--prior-mean", action="store_true",
+                        help="first episode on the prior mean z = 0 rather than a prior sample")
+    parser.add_argument("--posterior-mean", action="store_true",
+                        help="after the first episode, act on the posterior mean of z rather than a sample")
     args = parser.parse_args(argv)
     from hhrc_suite.training.evaluation import evaluate_checkpoint
     from hhrc_suite.training.pearl import CheckpointError
 
     try:
-        result = evaluate_checkpoint(args.target, args.backend, args.split, args.n_tasks, args.rollouts, args.seed)
+        settings = {"eval_prior_mean": args.prior_mean, "eval_posterior_mean": args.posterior_mean}
+        if args.temperature is not None:
+            settings["eval_temperature"] = args.temperature
+        result = evaluate_checkpoint(args.target, args.backend, args.split, args.n_tasks, args.rollouts, args.seed,
+                                     meta_test_settings=settings)
     except (ValueError, FileNotFoundError, CheckpointError) as err:
         print(f"hhrc-eval: error: {err}", file=sys.stderr)
         return 2

@@ -7,6 +7,7 @@ environment per task behind `GymEnvsAsBatch` for "physics".
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -40,9 +41,15 @@ def resolve_target(target: Path) -> tuple[Path, Path | None]:
 
 
 def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout", n_tasks: int | None = None,
-                        rollouts: int = 1, seed: int = 0) -> dict:
+                        rollouts: int = 1, seed: int = 0, meta_test_settings: dict | None = None) -> dict:
+    """Meta-test a checkpoint. ``meta_test_settings``: PearlConfig fields that change how it acts at
+    meta-test and not what was trained (eval_temperature, eval_prior_mean, eval_posterior_mean)."""
     if backend not in ("symbolic", "physics"):
         raise ValueError(f"backend: 'symbolic' or 'physics', got {backend!r}")
+    settings = dict(meta_test_settings or {})
+    allowed = {"eval_temperature", "eval_prior_mean", "eval_posterior_mean"}
+    if set(settings) - allowed:
+        raise ValueError(f"meta_test_settings: unknown {sorted(set(settings) - allowed)} (allowed: {sorted(allowed)})")
     ckpt, run = resolve_target(target)
     if run is not None and (run / "tasks.json").exists():
         tasks = load_tasks(run / "tasks.json")[split]
@@ -61,6 +68,8 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         baselines = evaluate_baselines(tasks, episodes=10, seed=seed * 7919 + 50_000)
     baselines = {k: v[: len(tasks)] for k, v in baselines.items()}
     trainer = PearlTrainer.from_checkpoint(ckpt, tasks[:1])
+    if settings:
+        trainer.cfg = dataclasses.replace(trainer.cfg, **settings)  # validated by PearlConfig.__post_init__
     if backend == "physics":
         trainer.env_factory = physics_env_factory
         trainer._envs = {}  # the symbolic env built for the spaces is not the one to test in
@@ -71,6 +80,7 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         "n_tasks": len(tasks),
         "checkpoint": str(ckpt),
         "seed": EVAL_SEED,
+        "meta_test": {k: getattr(trainer.cfg, k) for k in sorted(allowed)},
         "return_curve": scores["curve"],
         "score_curve": scores["score_curve"],
         "final_return": scores["final_return"],

@@ -1,11 +1,14 @@
 """The same trained policy in the physics body and in the symbolic one, on the same held-out tasks.
 
-    python benchmarks/physics_eval.py RUN [--n-tasks 6] [--out benchmarks/results/physics_eval.json]
+    python benchmarks/physics_eval.py RUN [--n-tasks 6] [--temperature T] [--out benchmarks/results/physics_eval.json]
 
 Runs `hhrc-eval RUN --backend symbolic` and `--backend physics` on the first
 N held-out tasks of the run (the same seeds: the humans' draws are shared) and
 reports the ratio of the returns after 3 context episodes. Goal (issue #4):
-within 5%.
+within 5%. Actions are sampled at the checkpoint's eval_temperature unless
+`--temperature` is given; at T > 0 one task's longer episode in one body shifts the
+shared action-sampling stream for every task after it, so the two bodies' rollouts
+also differ by sampling noise. `--temperature 0` (argmax) leaves only the physics.
 """
 
 from __future__ import annotations
@@ -22,12 +25,15 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
     parser.add_argument("--n-tasks", type=int, default=6)
+    parser.add_argument("--temperature", type=float, default=None, help="meta-test action temperature")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/physics_eval.json"))
     args = parser.parse_args(argv)
+    settings = {} if args.temperature is None else {"eval_temperature": args.temperature}
     out = {}
     for backend in ("symbolic", "physics"):
         start = time.perf_counter()
-        out[backend] = evaluate_checkpoint(args.run, backend, "heldout", args.n_tasks, rollouts=1)
+        out[backend] = evaluate_checkpoint(args.run, backend, "heldout", args.n_tasks, rollouts=1,
+                                           meta_test_settings=settings)
         out[backend]["wall_s"] = time.perf_counter() - start
     sym, phys = out["symbolic"]["final_return"], out["physics"]["final_return"]
     out["physics_over_symbolic_return"] = phys / sym if sym else float("nan")

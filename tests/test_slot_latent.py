@@ -96,9 +96,10 @@ def tiny_cfg(**kw):
     return PearlConfig(**base)
 
 
-def test_trainer_with_slot_latent_trains_meta_tests_and_round_trips(tmp_path):
+@pytest.mark.parametrize("architecture", ["color_equivariant", "mlp"])  # the MLP reads z as plain inputs
+def test_trainer_with_slot_latent_trains_meta_tests_and_round_trips(tmp_path, architecture):
     tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
-    trainer = PearlTrainer(tiny_cfg(), tasks)
+    trainer = PearlTrainer(tiny_cfg(architecture=architecture), tasks)
     assert trainer.encoder.latent_dim == 3 + ob.MAX_SUBGOALS * 2
     before = [p.detach().clone() for p in trainer.encoder.slots.parameters()]
     stats = trainer.train_iteration()
@@ -113,7 +114,7 @@ def test_trainer_with_slot_latent_trains_meta_tests_and_round_trips(tmp_path):
     for k, v in trainer.encoder.state_dict().items():
         assert torch.equal(v, other.encoder.state_dict()[k])
     with pytest.raises(CheckpointError, match="slot_latent_dim"):
-        PearlTrainer(tiny_cfg(slot_latent_dim=1), tasks).load_checkpoint(path)
+        PearlTrainer(tiny_cfg(architecture=architecture, slot_latent_dim=1), tasks).load_checkpoint(path)
 
 
 def test_eval_prior_mean_acts_on_z_zero_in_the_first_episode():

@@ -140,9 +140,10 @@ class PearlConfig:
             raise ValueError(f"initial_alpha must be > 0, got {self.initial_alpha}")
 
 
+# How a trained policy acts at meta-test (hhrc-eval may override these without retraining).
+META_TEST_FIELDS = frozenset({"eval_temperature", "eval_posterior_mean", "eval_prior_mean"})
 # Fields that may differ between a checkpoint and the config loading it: where and how fast it runs,
 # and how it acts at meta-test (neither changes what was trained).
-RUNTIME_FIELDS = frozenset({"device", "torch_num_threads", "eval_temperature", "eval_posterior_mean",
-                            "eval_prior_mean"})
+RUNTIME_FIELDS = frozenset({"device", "torch_num_threads"}) | META_TEST_FIELDS
 
-__all__ = ["PearlConfig", "RUNTIME_FIELDS"]
+__all__ = ["PearlConfig", "META_TEST_FIELDS", "RUNTIME_FIELDS"]

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution
+from hhrc_suite.training.config import META_TEST_FIELDS
 from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
 from hhrc_suite.training.loop import EVAL_SEED, meta_test_scores
 from hhrc_suite.training.pearl import PearlTrainer
@@ -43,13 +44,13 @@ def resolve_target(target: Path) -> tuple[Path, Path | None]:
 def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout", n_tasks: int | None = None,
                         rollouts: int = 1, seed: int = 0, meta_test_settings: dict | None = None) -> dict:
     """Meta-test a checkpoint. ``meta_test_settings``: PearlConfig fields that change how it acts at
-    meta-test and not what was trained (eval_temperature, eval_prior_mean, eval_posterior_mean)."""
+    meta-test and not what was trained (``config.META_TEST_FIELDS``); the others keep the checkpoint's."""
     if backend not in ("symbolic", "physics"):
         raise ValueError(f"backend: 'symbolic' or 'physics', got {backend!r}")
     settings = dict(meta_test_settings or {})
-    allowed = {"eval_temperature", "eval_prior_mean", "eval_posterior_mean"}
-    if set(settings) - allowed:
-        raise ValueError(f"meta_test_settings: unknown {sorted(set(settings) - allowed)} (allowed: {sorted(allowed)})")
+    if set(settings) - META_TEST_FIELDS:
+        raise ValueError(f"meta_test_settings: unknown {sorted(set(settings) - META_TEST_FIELDS)} "
+                         f"(allowed: {sorted(META_TEST_FIELDS)})")
     ckpt, run = resolve_target(target)
     if run is not None and (run / "tasks.json").exists():
         tasks = load_tasks(run / "tasks.json")[split]
@@ -80,7 +81,7 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         "n_tasks": len(tasks),
         "checkpoint": str(ckpt),
         "seed": EVAL_SEED,
-        "meta_test": {k: getattr(trainer.cfg, k) for k in sorted(allowed)},
+        "meta_test": {k: getattr(trainer.cfg, k) for k in sorted(META_TEST_FIELDS)},
         "return_curve": scores["curve"],
         "score_curve": scores["score_curve"],
         "final_return": scores["final_return"],

@@ -146,6 +146,13 @@ def test_eval_cli_meta_test_settings(quick_run, tmp_path, capsys):
     assert cli.eval_main([str(run), "--temperature", "0", "--prior-mean", "--posterior-mean", "--out", str(out)]) == 0
     assert json.loads(out.read_text())["meta_test"] == {"eval_posterior_mean": True, "eval_prior_mean": True,
                                                         "eval_temperature": 0.0}
+    # without flags the checkpoint's own meta-test settings hold (here: ones that differ from the defaults)
+    ckpt = torch.load(run / "pearl.pt", weights_only=True)
+    ckpt["config"].update(eval_posterior_mean=True, eval_prior_mean=True, eval_temperature=0.5)
+    torch.save(ckpt, tmp_path / "own.pt")
+    assert cli.eval_main([str(tmp_path / "own.pt"), "--n-tasks", "2", "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["meta_test"] == {"eval_posterior_mean": True, "eval_prior_mean": True,
+                                                        "eval_temperature": 0.5}
     assert cli.eval_main([str(run), "--temperature", "-1", "--out", str(out)]) == 2
     assert "eval_temperature must be >= 0" in capsys.readouterr().err
 

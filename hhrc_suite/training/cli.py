@@ -97,17 +97,20 @@ def eval_main(argv=None) -> int:
     parser.add_argument("--temperature", type=float, default=None,
                         help="meta-test action temperature (default: the checkpoint's eval_temperature)")
     parser.add_argument("--prior-mean", action="store_true",
-                        help="first episode on the prior mean z = 0 rather than a prior sample")
+                        help="first episode on the prior mean z = 0 rather than a prior sample "
+                             "(default: the checkpoint's eval_prior_mean)")
     parser.add_argument("--posterior-mean", action="store_true",
-                        help="after the first episode, act on the posterior mean of z rather than a sample")
+                        help="after the first episode, act on the posterior mean of z rather than a sample "
+                             "(default: the checkpoint's eval_posterior_mean)")
     args = parser.parse_args(argv)
     from hhrc_suite.training.evaluation import evaluate_checkpoint
     from hhrc_suite.training.pearl import CheckpointError
 
     try:
-        settings = {"eval_prior_mean": args.prior_mean, "eval_posterior_mean": args.posterior_mean}
-        if args.temperature is not None:
-            settings["eval_temperature"] = args.temperature
+        # only what was asked for: the rest stays as the checkpoint's config has it
+        settings = {k: v for k, v in (("eval_prior_mean", args.prior_mean or None),
+                                      ("eval_posterior_mean", args.posterior_mean or None),
+                                      ("eval_temperature", args.temperature)) if v is not None}
         result = evaluate_checkpoint(args.target, args.backend, args.split, args.n_tasks, args.rollouts, args.seed,
                                      meta_test_settings=settings)
     except (ValueError, FileNotFoundError, CheckpointError) as err:

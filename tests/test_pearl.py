@@ -279,3 +279,27 @@ def test_pearl_adapts_to_hidden_task_from_rewards():
     # H = 5, two actions: knowing the task gives 5, not knowing it gives 2.5 in expectation
     assert after >= 4.0, res.mean(0)
     assert after > before + 1.0, res.mean(0)
+
+
+def test_losses_match_golden():
+    """A tiny PEARL trainer with every generator seeded reproduces the recorded losses (refactor guard).
+
+    tests/data/make_pearl_losses_golden.py wrote the file; its "commit" is the code that produced it.
+    """
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).parent / "data" / "make_pearl_losses_golden.py"
+    spec = importlib.util.spec_from_file_location("make_pearl_losses_golden", path)
+    maker = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(maker)
+    golden = json.loads(maker.GOLDEN.read_text())["iterations"]
+    n = torch.get_num_threads()
+    try:
+        got = maker.record(len(golden))
+    finally:
+        torch.set_num_threads(n)
+    for i, (want, have) in enumerate(zip(golden, got, strict=True)):
+        for key, value in want.items():
+            assert have[key] == pytest.approx(value, rel=1e-5, abs=1e-6), f"iteration {i + 1}: {key}"

@@ -6,6 +6,9 @@ core (``Game.idle``); the symbolic body plays the same idle step when given a co
 the comparison maps such a step to an illegal action in the symbolic env and goes on.
 """
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 import robosuite
@@ -370,3 +373,87 @@ def test_async_vector_env_two_processes():  # ~5 s
         assert obs.shape == (2, OBS_DIM) and np.isfinite(r).all()
     finally:
         envs.close()
+
+
+# ---- golden physics trace: the same seeds and actions give the same episodes across refactors ----------
+GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
+
+
+def golden_cases() -> list[dict]:
+    """Tasks with legacy h1 profiles (drop_repeat / drop_switch only) and the seeds the trace was made with."""
+    from hhrc_suite.tasks.distribution import TaskDistribution
+    from hhrc_suite.environments.symbolic import as_spec
+
+    sampled = TaskDistribution.default().sample(np.random.default_rng(3)).with_h1(H1Profile(0.1, 0.3))
+    towers = as_spec("two-towers").with_h1(H1Profile(0.2, 0.4))
+    return [
+        {"name": "tiny-fast", "task": tiny_task(), "seed": 0, "policy": "oracle", "max_steps": 6, "fast": True},
+        {"name": "two-towers-s0", "task": towers, "seed": 0, "policy": "oracle", "max_steps": 14},
+        {"name": "two-towers-s1", "task": towers, "seed": 1, "policy": "oracle", "max_steps": 14},
+        {"name": "switch-drops-s0", "task": switch_task(), "seed": 0, "policy": "random", "max_steps": 10},
+        {"name": "sampled-s2", "task": sampled, "seed": 2, "policy": "oracle", "max_steps": 10},
+    ]
+
+
+def play_golden(task, seed, actions=None, policy=None, max_steps=10) -> list[dict]:
+    """Play hhrc/Build-v0: the given actions, or a policy's (recorded); one dict per step."""
+    env = gym.make("hhrc/Build-v0", task=task)
+    try:
+        o, info = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        if policy is not None:
+            policy.reset()
+        steps = []
+        for n in range(len(actions) if actions is not None else max_steps):
+            a = int(actions[n]) if actions is not None else int(policy.act(o, info["action_mask"], rng, game=env.unwrapped.game))
+            o, r, term, trunc, info = env.step(a)
+            phys = info["physics"]
+            steps.append({
+                "action": a, "reward": float(r), "outcome": info["outcome"],
+                "physical_failure": info["physical_failure"], "terminated": bool(term), "truncated": bool(trunc),
+                "control_steps": phys["control_steps"], "failures": list(phys["failures"]),
+                "obs_sum": float(np.asarray(o, np.float64).sum()),
+                "blocks_pos": [round(float(x), 9) for x in env.unwrapped.sim_env.blocks_pos().ravel()],
+            })
+            if term or trunc:
+                break
+        return steps
+    finally:
+        env.close()
+
+
+def record_golden() -> None:
+    out = {}
+    for case in golden_cases():
+        policy = OraclePolicy() if case["policy"] == "oracle" else RandomPolicy()
+        steps = play_golden(case["task"], case["seed"], policy=policy, max_steps=case["max_steps"])
+        out[case["name"]] = {"task": case["task"].to_dict(), "seed": case["seed"], "steps": steps}
+        print(case["name"], [(s["action"], s["outcome"], s["reward"], s["physical_failure"]) for s in steps], flush=True)
+    GOLDEN.parent.mkdir(parents=True, exist_ok=True)
+    GOLDEN.write_text(json.dumps(out, indent=1) + "\n")
+
+
+def _check_golden(name):
+    want = json.loads(GOLDEN.read_text())[name]
+    task = TaskSpec.from_dict(want["task"])
+    got = play_golden(task, want["seed"], actions=[s["action"] for s in want["steps"]])
+    for k, (g, w) in enumerate(zip(got, want["steps"])):
+        assert g == w, (name, k, {key: (g[key], w[key]) for key in w if g[key] != w[key]})
+    assert len(got) == len(want["steps"])
+
+
+def test_golden_physics_trace_fast():
+    _check_golden("tiny-fast")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["two-towers-s0", "two-towers-s1", "switch-drops-s0", "sampled-s2"])
+def test_golden_physics_trace(name):
+    _check_golden(name)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if "--record" in sys.argv:
+        record_golden()

@@ -8,23 +8,32 @@ Prints each baseline's mean return beside the task's theoretical maximum.
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 
-from hhrc_suite.tasks import TaskDistribution, baseline_policies, theoretical_max
+from hhrc_suite.tasks import TaskDistribution, TaskSpec, baseline_policies, theoretical_max
 from hhrc_suite.tasks.episode import mean_return
+
+LIBRARY = Path(__file__).resolve().parent / "library"
+
+
+def load_task(task: str) -> TaskSpec:
+    """A TaskSpec from a JSON path or a built-in task name (the core only: no environment import)."""
+    path = Path(task)
+    if not path.exists() and (LIBRARY / f"{task}.json").exists():
+        path = LIBRARY / f"{task}.json"
+    return TaskSpec.from_file(path)
 
 
 def main(argv=None) -> None:
-    from hhrc_suite.environments.symbolic import as_spec
-
     parser = argparse.ArgumentParser(prog="hhrc-demo", description=__doc__.split("\n")[0])
     parser.add_argument("--task", default="two-towers", help="a built-in task name or a TaskSpec JSON file")
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     try:
-        spec = as_spec(args.task)
+        spec = load_task(args.task)
     except ValueError as err:
         parser.error(str(err))
     if spec.h1 is None:

@@ -213,15 +213,33 @@ def test_checkpoint_round_trip(tmp_path):
 
     other = PearlTrainer.from_checkpoint(path, list((0, 1) * 4), env_factory=lambda t, s: HiddenIdEnv(t, s))
     assert other.cfg == trainer.cfg
-    for name, mod in trainer._modules().items():
-        theirs = other._modules()[name].state_dict()
-        for k, v in mod.state_dict().items():
+    for name in ("sac", "encoder"):
+        theirs = getattr(other, name).state_dict()
+        for k, v in getattr(trainer, name).state_dict().items():
             assert torch.equal(v, theirs[k]), f"{name}.{k}"
     a_state = trainer.sac.critic_opt.state_dict()["state"]
     b_state = other.sac.critic_opt.state_dict()["state"]
     assert all(torch.equal(a_state[i]["exp_avg"], b_state[i]["exp_avg"]) for i in a_state)
     assert other.iteration == 1
     other.train_iteration()  # optimizers usable after load
+
+
+def test_resume_checkpoint_continues_bit_for_bit(tmp_path):
+    """Buffers and generator states travel in a resume checkpoint: iteration 3 after a reload equals
+    iteration 3 of the trainer that never stopped (both rebuild environments at each boundary)."""
+    torch.manual_seed(0)
+    straight = make_trainer(small_cfg(num_grad_steps_per_iteration=4))
+    for _ in range(2):
+        straight.train_iteration()
+        straight.reset_envs()
+    straight.save_checkpoint(tmp_path / "r.pt", resume=True)
+    sizes = straight.replay.size.copy()
+    want = straight.train_iteration()
+    torch.manual_seed(1)  # other initial weights: the checkpoint must overwrite all of them
+    resumed = make_trainer(small_cfg(num_grad_steps_per_iteration=4))
+    resumed.load_checkpoint(tmp_path / "r.pt")
+    assert resumed.iteration == 2 and (resumed.replay.size == sizes).all()
+    assert resumed.train_iteration() == want
 
 
 def test_corrupt_checkpoint_raises_checkpoint_error(tmp_path):
@@ -240,6 +258,10 @@ def test_corrupt_checkpoint_raises_checkpoint_error(tmp_path):
     torch.save({"weights": torch.zeros(2)}, other)
     with pytest.raises(CheckpointError, match="format"):
         trainer.load_checkpoint(other)
+    empty = tmp_path / "empty.pt"
+    empty.write_bytes(b"")
+    with pytest.raises(CheckpointError, match="empty"):
+        trainer.load_checkpoint(empty)
     assert issubclass(CheckpointError, ValueError)
 
 

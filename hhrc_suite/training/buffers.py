@@ -100,3 +100,32 @@ class MultiTaskBuffer:
         tasks = np.asarray(tasks, np.int64)
         valid = np.arange(self.capacity)[None, :] < self.size[tasks][:, None]
         return {k: v[tasks] for k, v in self.data.items()}, valid
+
+    def state_dict(self, all_rows: bool = False) -> dict:
+        """Sizes, write positions and the stored rows (rows 0..size-1 of each task: a ring wraps only
+        when full). ``all_rows``: every row, stale ones included, for a bit-exact copy of what ``all``
+        returns (the context buffer's padding)."""
+        import torch
+
+        rows = np.full(self.n_tasks, self.capacity) if all_rows else self.size
+        state = {"n_tasks": self.n_tasks, "capacity": self.capacity, "all_rows": bool(all_rows),
+                 "size": torch.from_numpy(self.size.copy()), "ptr": torch.from_numpy(self.ptr.copy())}
+        for k in FIELDS:
+            state[k] = torch.from_numpy(np.concatenate([self.data[k][t, :rows[t]] for t in range(self.n_tasks)]))
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        if (state["n_tasks"], state["capacity"]) != (self.n_tasks, self.capacity):
+            raise ValueError(f"buffer state for {state['n_tasks']} tasks x {state['capacity']} rows, "
+                             f"this buffer has {self.n_tasks} x {self.capacity}")
+        size, ptr = state["size"].numpy().astype(np.int64), state["ptr"].numpy().astype(np.int64)
+        rows = np.full(self.n_tasks, self.capacity) if state["all_rows"] else size
+        offsets = np.concatenate([[0], np.cumsum(rows)])
+        for k in FIELDS:
+            flat = state[k].numpy()
+            if len(flat) != offsets[-1] or flat.shape[1:] != self.data[k].shape[2:]:
+                raise ValueError(f"buffer state field {k!r} has shape {tuple(flat.shape)}, expected "
+                                 f"({offsets[-1]}, ...{self.data[k].shape[2:]})")
+            for t in range(self.n_tasks):
+                self.data[k][t, :rows[t]] = flat[offsets[t]:offsets[t + 1]]
+        self.size[:], self.ptr[:] = size, ptr

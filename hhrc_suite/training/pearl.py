@@ -42,7 +42,9 @@ import numpy as np
 import torch
 
 from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer
-from hhrc_suite.training.config import RUNTIME_FIELDS, PearlConfig
+from hhrc_suite.training import checkpoint
+from hhrc_suite.training.checkpoint import ARCHITECTURE_FIELDS, CHECKPOINT_FORMAT, CheckpointError
+from hhrc_suite.training.config import PearlConfig
 from hhrc_suite.training.encoder import (
     ContextEncoder,
     SlotFactors,
@@ -52,14 +54,9 @@ from hhrc_suite.training.encoder import (
 )
 from hhrc_suite.training.sac import DiscreteSAC
 
-CHECKPOINT_FORMAT = "hhrc_suite.pearl.v1"
-# Config fields that determine network shapes: these must match to load a checkpoint at all.
-ARCHITECTURE_FIELDS = frozenset({"architecture", "film", "hidden_sizes", "encoder_hidden_sizes", "latent_dim", "slot_latent_dim",
-                                 "use_next_obs_in_context"})
 
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be read or does not fit the trainer loading it."""
+class IterationAborted(Exception):
+    """``train_iteration(stop=...)`` was told to stop; the trainer is mid-iteration and must be discarded."""
 
 
 def default_env_factory(tasks: Sequence[Any], seed: int):
@@ -123,6 +120,21 @@ class PearlTrainer:
     # ------------------------------------------------------------------------------------------
     # environment and rollouts
     # ------------------------------------------------------------------------------------------
+
+    def set_env_factory(self, env_factory: Callable[[Sequence[Any], int], Any]) -> None:
+        """Roll out in environments from ``env_factory(tasks, seed)`` from now on (e.g. the physics body)."""
+        self.env_factory = env_factory
+        self.reset_envs()
+
+    def reset_envs(self) -> None:
+        """Drop the cached environments: the next rollout builds fresh ones, seeded from ``self.rng``.
+        The experiment does this after every iteration so that a resumed run, which cannot restore an
+        environment's generators, follows the same draws as an uninterrupted one."""
+        self._envs.clear()
+
+    def env_for(self, tasks: Sequence[Any]):
+        """The (cached) batched environment set to ``tasks``: what ``meta_test(tasks)`` rolls out in."""
+        return self._env(tasks)
 
     def _env(self, tasks: Sequence[Any]):
         n = len(tasks)
@@ -265,8 +277,10 @@ class PearlTrainer:
         stats["kl"] = kl.detach()
         return stats
 
-    def train_iteration(self) -> dict[str, float]:
-        """Collect (PEARL schedule), then ``num_grad_steps_per_iteration`` updates; returns means."""
+    def train_iteration(self, stop: Callable[[], bool] | None = None) -> dict[str, float]:
+        """Collect (PEARL schedule), then ``num_grad_steps_per_iteration`` updates; returns means.
+
+        ``stop``: polled between gradient steps; when it returns True, raises ``IterationAborted``."""
         cfg = self.cfg
         n_train = len(self.train_tasks)
         n_collect = min(cfg.num_tasks_per_collect, n_train)
@@ -283,6 +297,8 @@ class PearlTrainer:
             raise RuntimeError("some training tasks have no data: set num_initial_episodes >= 1")
         logs: dict[str, list[torch.Tensor]] = {}
         for _ in range(cfg.num_grad_steps_per_iteration):
+            if stop is not None and stop():
+                raise IterationAborted
             for k, v in self.gradient_step().items():
                 logs.setdefault(k, []).append(v)
         self.iteration += 1
@@ -335,61 +351,26 @@ class PearlTrainer:
         return results
 
     # ------------------------------------------------------------------------------------------
-    # checkpoints
+    # checkpoints (hhrc_suite.training.checkpoint)
     # ------------------------------------------------------------------------------------------
 
-    def _modules(self) -> dict[str, torch.nn.Module]:
-        mods: dict[str, torch.nn.Module] = {"sac": self.sac}
-        if self.encoder is not None:
-            mods["encoder"] = self.encoder
-        return mods
+    def state_dict(self, resume: bool = False) -> dict:
+        return checkpoint.trainer_state(self, resume)
 
-    def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
-        opts = dict(self.sac.optimizers())
-        if self.encoder_opt is not None:
-            opts["encoder"] = self.encoder_opt
-        return opts
-
-    def state_dict(self) -> dict:
-        return {
-            "format": CHECKPOINT_FORMAT,
-            "config": self.cfg.to_dict(),
-            "dims": {"obs_dim": self.obs_dim, "n_actions": self.n_actions},
-            "networks": {k: m.state_dict() for k, m in self._modules().items()},
-            "optimizers": {k: o.state_dict() for k, o in self._optimizers().items()},
-            "iteration": self.iteration,
-            "env_steps": self.env_steps,
-        }
-
-    def save_checkpoint(self, path: str | os.PathLike) -> None:
-        """Networks, optimizers, config and counters as plain tensors/dicts (replay buffers are not saved)."""
-        torch.save(self.state_dict(), path)
+    def save_checkpoint(self, path: str | os.PathLike, resume: bool = False) -> None:
+        """Networks, optimizers, config and counters, written atomically; ``resume`` adds the buffers and
+        generator states that let training continue exactly."""
+        checkpoint.save(self, path, resume)
 
     @staticmethod
     def read_checkpoint(path: str | os.PathLike) -> dict:
         """Load and validate the outer structure of a checkpoint (``weights_only=True``)."""
-        try:
-            ckpt = torch.load(path, map_location="cpu", weights_only=True)
-        except FileNotFoundError:
-            raise
-        except Exception as e:  # torch raises pickle/zip/Runtime errors on corrupt files
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} is corrupt or not a torch file: {e}") from e
-        if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:
-            fmt = ckpt.get("format") if isinstance(ckpt, dict) else type(ckpt).__name__
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} has format {fmt!r}, expected {CHECKPOINT_FORMAT!r}")
-        for key in ("config", "dims", "networks", "optimizers", "iteration"):
-            if key not in ckpt:
-                raise CheckpointError(f"checkpoint {os.fspath(path)!r} lacks {key!r}")
-        return ckpt
+        return checkpoint.read(path)
 
     @staticmethod
     def checkpoint_config(path: str | os.PathLike) -> PearlConfig:
         """The config a checkpoint was trained with."""
-        ckpt = PearlTrainer.read_checkpoint(path)
-        try:
-            return PearlConfig.from_dict(ckpt["config"])
-        except (TypeError, ValueError) as e:
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} has an invalid config: {e}") from e
+        return checkpoint.config_of(checkpoint.read(path), path)
 
     @classmethod
     def from_checkpoint(
@@ -399,48 +380,20 @@ class PearlTrainer:
         env_factory: Callable[[Sequence[Any], int], Any] | None = None,
         device: str | None = None,
     ) -> "PearlTrainer":
-        """A trainer built with the checkpoint's own config (optionally on another device), restored."""
-        cfg = cls.checkpoint_config(path)
+        """A trainer built with the checkpoint's own config (optionally on another device), restored.
+        The file is read once."""
+        ckpt = checkpoint.read(path)
+        cfg = checkpoint.config_of(ckpt, path)
         if device is not None:
             cfg = dataclasses.replace(cfg, device=device)
         trainer = cls(cfg, train_tasks, env_factory)
-        trainer.load_checkpoint(path)
+        checkpoint.restore(trainer, ckpt, path)
         return trainer
 
     def load_checkpoint(self, path: str | os.PathLike, strict: bool = True) -> None:
-        """Restore a checkpoint into this trainer.
+        """Restore a checkpoint file into this trainer (read once).
 
-        ``strict``: every config field must match except device/threads; otherwise only the
+        ``strict``: every config field must match except the runtime ones; otherwise only the
         fields that shape the networks (``ARCHITECTURE_FIELDS``) must.
         """
-        ckpt = self.read_checkpoint(path)
-        try:
-            saved = PearlConfig.from_dict(ckpt["config"])
-        except (TypeError, ValueError) as e:
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} has an invalid config: {e}") from e
-        checked = [f.name for f in dataclasses.fields(PearlConfig) if f.name not in RUNTIME_FIELDS]
-        if not strict:
-            checked = [n for n in checked if n in ARCHITECTURE_FIELDS]
-        diffs = [
-            f"{name}: checkpoint {getattr(saved, name)!r} != trainer {getattr(self.cfg, name)!r}"
-            for name in checked
-            if getattr(saved, name) != getattr(self.cfg, name)
-        ]
-        if diffs:
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} config mismatch: " + "; ".join(diffs))
-        dims = {"obs_dim": self.obs_dim, "n_actions": self.n_actions}
-        if ckpt["dims"] != dims:
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} is for spaces {ckpt['dims']}, trainer has {dims}")
-        mods, opts = self._modules(), self._optimizers()
-        if set(ckpt["networks"]) != set(mods) or set(ckpt["optimizers"]) != set(opts):
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} holds networks {sorted(ckpt['networks'])} and "
-                                  f"optimizers {sorted(ckpt['optimizers'])}, expected {sorted(mods)} / {sorted(opts)}")
-        try:
-            for k, m in mods.items():
-                m.load_state_dict(ckpt["networks"][k])
-            for k, o in opts.items():
-                o.load_state_dict(ckpt["optimizers"][k])
-        except (RuntimeError, KeyError, ValueError) as e:
-            raise CheckpointError(f"checkpoint {os.fspath(path)!r} does not fit the networks: {e}") from e
-        self.iteration = int(ckpt["iteration"])
-        self.env_steps = int(ckpt.get("env_steps", 0))
+        checkpoint.restore(self, checkpoint.read(path), path, strict)

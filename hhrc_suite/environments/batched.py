@@ -7,6 +7,9 @@ reset with seed `seeds[b]`. It needs generous tasks (`is_generous`), for which
 h2's feasibility check never refuses a fitting block; every task of
 `TaskDistribution` is generous.
 
+It plays every human of `tasks/humans.py` (drops, mis-passes, hesitations with fatigue and
+the WAIT action, h2's order coin and dislikes), drawing exactly the numbers the Game draws.
+
 There is no auto-reset: a slot whose episode ended ignores further actions,
 returns reward 0, keeps its done flags and has an all-True action mask until
 the next `reset()` (so every row of the mask has a legal action).
@@ -20,27 +23,24 @@ import numpy as np
 
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
-from hhrc_suite.tasks.game import DROPPED, PLACED, REFUSED, IllegalActionError, is_generous
-from hhrc_suite.tasks.observation import (
-    CANDIDATE_FIT,
-    COUNT_SCALE,
-    ELAPSED,
-    FITS_STARTED,
-    OPEN_ACCEPTING,
-    REFUSED as REFUSED_COLORS,
-    LAST_COLOR,
-    LAST_OUTCOME,
-    OBS_DIM,
-    POOL,
-    SLOT_FEATURES,
-    SLOTS,
-    TIME,
-    candidate_fit,
-    color_summaries,
-    need_color_matrix,
-)
+from hhrc_suite.tasks.game import DROPPED, MISPASSED, N_ACTIONS, PLACED, REFUSED, WAIT, IllegalActionError, is_generous
+from hhrc_suite.tasks.observation import COUNT_SCALE, SLOT_FEATURES, ObsLayout, candidate_fit, color_summaries, need_color_matrix
 from hhrc_suite.tasks.rng import make_rngs
-from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, MAX_NEEDS_PER_SUBGOAL, MAX_SUBGOALS, TaskSpec
+from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, MAX_NEEDS_PER_SUBGOAL, TaskSpec
+
+_BITS = 1 << np.arange(MAX_COLORS)
+_POPCOUNT = np.array([bin(m).count("1") for m in range(1 << MAX_COLORS)], dtype=np.float64)
+
+
+def _logits(p: np.ndarray) -> np.ndarray:
+    """logit(p), with -inf where p == 0 (so sigmoid(-inf + x) = 0: the mistake is off)."""
+    with np.errstate(divide="ignore"):
+        return np.log(p) - np.log1p(-p)
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        return 1.0 / (1.0 + np.exp(-x))
 
 
 class BatchedBuildEnv:
@@ -50,12 +50,14 @@ class BatchedBuildEnv:
         seed: int = 0,
         seeds: Sequence[int] | None = None,
         distribution: TaskDistribution | None = None,
+        max_subgoals: int | None = None,
     ):
         if len(tasks) == 0:
             raise ValueError("tasks: need at least one task")
         self.n = len(tasks)
-        self.obs_dim = OBS_DIM
-        self.n_actions = MAX_COLORS
+        self.layout = ObsLayout(max_subgoals or max(4, max(len(t.subgoals) for t in tasks)))
+        self.obs_dim = self.layout.OBS_DIM
+        self.n_actions = N_ACTIONS
         self.distribution = distribution or TaskDistribution.default()
         self._rows = np.arange(self.n)
         self._seed_slots(seed, seeds)
@@ -72,7 +74,10 @@ class BatchedBuildEnv:
         """Switch every slot to a new task (same batch size); takes effect at reset."""
         if len(tasks) != self.n:
             raise ValueError(f"tasks: the batch has {self.n} slots, got {len(tasks)} tasks")
-        n, S, K, C = self.n, MAX_SUBGOALS, MAX_NEEDS_PER_SUBGOAL, MAX_COLORS
+        n, S, K, C = self.n, self.layout.MAX_SUBGOALS, MAX_NEEDS_PER_SUBGOAL, MAX_COLORS
+        for b, spec in enumerate(tasks):
+            if len(spec.subgoals) > S:
+                raise ValueError(f"tasks[{b}] ({spec.name}): {len(spec.subgoals)} sub-goals; the batch holds {S}")
         self.tasks = list(tasks)
         self.need_colors = np.zeros((n, S, K, C), dtype=np.float32)
         self.need_count = np.zeros((n, S, K), dtype=np.int64)
@@ -80,10 +85,15 @@ class BatchedBuildEnv:
         self.start_pool = np.zeros((n, C), dtype=np.int64)
         self.present = np.zeros((n, S), dtype=bool)
         self.size = np.ones((n, S), dtype=np.float32)  # 1 in empty slots avoids 0/0
-        self.order = np.zeros((n, S), dtype=np.int64)
+        self.orders = np.zeros((n, 2, S), dtype=np.int64)  # h2's order and alternative order
+        self.loyalty = np.ones(n)
+        self.dislike = np.zeros((n, C))
+        self.legacy = np.ones(n, dtype=bool)
         self.n_sub = np.zeros(n, dtype=np.int64)
         self.horizon = np.zeros(n, dtype=np.int64)
-        self.profile = np.zeros((n, 2), dtype=np.float64)
+        self.profile = np.zeros((n, 2), dtype=np.float64)  # drop_repeat, drop_switch
+        self.mis_logit, self.hes_logit = np.zeros(n), np.zeros(n)
+        self.confusion, self.fatigue_rate = np.zeros(n), np.zeros(n)
         for b, spec in enumerate(self.tasks):
             if not is_generous(spec):
                 raise ValueError(
@@ -91,7 +101,7 @@ class BatchedBuildEnv:
                     "(each color at least as many blocks as the needs accepting it ask for); "
                     "play this one in BuildSymbolicEnv"
                 )
-            self.need_colors[b] = need_color_matrix(spec)
+            self.need_colors[b] = need_color_matrix(spec, self.layout)
             for s, sg in enumerate(spec.subgoals):
                 self.present[b, s] = True
                 self.size[b, s] = sg.size
@@ -101,14 +111,27 @@ class BatchedBuildEnv:
             for color, count in spec.blocks.items():
                 self.start_pool[b, COLOR_INDEX[color]] = count
             order = spec.order_indices
-            self.order[b, : len(order)] = order
+            self.orders[b, :, : len(order)] = order
             self.n_sub[b] = len(order)
             self.horizon[b] = spec.horizon
             profile = spec.h1 or self.distribution.sample_profile(self._rngs[b].task, spec.meta.get("split", "train"))
-            self.profile[b] = (profile.drop_repeat, profile.drop_switch)
+            self._set_humans(b, spec, profile)
+        self.mis_logit, self.hes_logit = _logits(self.mis_logit), _logits(self.hes_logit)
         self.max_horizon = int(self.horizon.max())
         self._need_colors_bool = self.need_colors > 0
         self._started = False
+
+    def _set_humans(self, b: int, spec: TaskSpec, profile) -> None:
+        self.profile[b] = (profile.drop_repeat, profile.drop_switch)
+        self.mis_logit[b], self.hes_logit[b] = profile.mispass, profile.hesitate  # logits taken after the loop
+        self.confusion[b], self.fatigue_rate[b] = profile.confusion, profile.fatigue
+        self.legacy[b] = profile.is_legacy and spec.h2 is None
+        if spec.h2 is not None:
+            index = spec.subgoal_index
+            self.orders[b, 1, : len(spec.order)] = [index[name] for name in spec.h2.alt_order]
+            self.loyalty[b] = spec.h2.loyalty
+            for c in spec.h2.disliked:
+                self.dislike[b, COLOR_INDEX[c]] = spec.h2.pickiness
 
     # ---- episodes -----------------------------------------------------------------------------
     def reset(self, seed: int | None = None):
@@ -117,26 +140,36 @@ class BatchedBuildEnv:
         n = self.n
         self.pool = self.start_pool.copy()
         self.remaining = self.need_count.copy()
-        self.done = np.zeros((n, MAX_SUBGOALS), dtype=bool)
+        self.done = np.zeros((n, self.layout.MAX_SUBGOALS), dtype=bool)
         self.position = np.zeros(n, dtype=np.int64)
         self.k_start = np.zeros(n, dtype=np.int64)
         self.t = np.zeros(n, dtype=np.int64)
         self.last_color = np.full(n, humans.NO_COLOR, dtype=np.int64)
         self.last_outcome = np.zeros(n, dtype=np.int64)
+        self.last_hesitated = np.zeros(n, dtype=bool)
+        self.fatigue = np.zeros(n, dtype=np.int64)
+        self.handled = np.zeros(n, dtype=np.int64)
         self.refused = np.zeros((n, MAX_COLORS), dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.uniforms = np.ones((n, self.max_horizon), dtype=np.float64)
+        self.extra = np.ones((n, 4, self.max_horizon), dtype=np.float64)  # humans.extra_uniforms rows
         for b in range(n):
             h = int(self.horizon[b])
             self.uniforms[b, :h] = humans.draw_episode_uniforms(self._rngs[b].humans, h)
+            if not self.legacy[b]:
+                self.extra[b, :, :h] = humans.extra_uniforms(self.uniforms[b, :h])
+        alt = self.extra[:, humans.ORDER_COIN, 0] >= self.loyalty
+        self.order = self.orders[self._rows, alt.astype(np.int64)]
         self._started = True
         self._obs = self.observe()
         return self._obs.copy(), self.action_mask()
 
     def action_mask(self) -> np.ndarray:
         """Legal colors; a slot whose episode ended ignores actions, so all are allowed there."""
-        return (self.pool > 0) | (self.terminated | self.truncated)[:, None]
+        mask = np.ones((self.n, N_ACTIONS), dtype=bool)
+        mask[:, :MAX_COLORS] = (self.pool > 0) | (self.terminated | self.truncated)[:, None]
+        return mask
 
     def step(self, actions: np.ndarray):
         if not self._started:
@@ -144,25 +177,30 @@ class BatchedBuildEnv:
         act = np.asarray(actions, dtype=np.int64).reshape(self.n)
         rows = self._rows
         active = ~(self.terminated | self.truncated)
+        wait = active & (act == WAIT)
         safe_act = np.clip(act, 0, MAX_COLORS - 1)
-        illegal = active & ((act < 0) | (act >= MAX_COLORS) | (self.pool[rows, safe_act] <= 0))
+        illegal = active & ~wait & ((act < 0) | (act >= MAX_COLORS) | (self.pool[rows, safe_act] <= 0))
         if illegal.any():
             b = int(np.flatnonzero(illegal)[0])
-            legal = [COLOR_NAMES[c] for c in np.flatnonzero(self.pool[b] > 0)]
+            legal = [COLOR_NAMES[c] for c in np.flatnonzero(self.pool[b] > 0)] + ["wait"]
             raise IllegalActionError(f"actions[{b}]: color {int(act[b])} is not on the robot's side (legal: {legal})")
         act = safe_act
-        self.t += active
-        reward = np.where(active, -(self.t - self.k_start) / (self.position + 1.0), 0.0)
-        u = self.uniforms[rows, np.maximum(self.t - 1, 0)]
-        switched = (self.last_color >= 0) & (act != self.last_color)
-        p_drop = np.where(switched, self.profile[:, 1], self.profile[:, 0])
-        drop = active & (u < p_drop)
-        cur = self.order[rows, np.minimum(self.position, MAX_SUBGOALS - 1)]
+        hand = active & ~wait
+        t0 = self.t
+        col = np.minimum(t0, self.max_horizon - 1)
+        drop, mis, hes, dislike_u = self._h1_decisions(act, hand, col)
+        steps = np.minimum(np.where(mis | hes, 2, 1), self.horizon - t0) * active
+        # Eq. (1) summed over the handover's steps: -(n (t0 - k) + n (n + 1) / 2) / i
+        reward = np.where(active, -(steps * (t0 - self.k_start) + steps * (steps + 1) // 2) / (self.position + 1.0), 0.0)
+        self.t = t0 + steps
+        cur = self.order[rows, np.minimum(self.position, self.layout.MAX_SUBGOALS - 1)]
         rem_cur = self.remaining[rows, cur]  # (n, K)
         ok = (rem_cur > 0) & self._need_colors_bool[rows, cur, :, act]
         need = np.argmin(np.where(ok, self.need_width[rows, cur], 99), axis=1)  # most constrained, first
-        place = active & ~drop & ok.any(axis=1)
-        refuse = active & ~drop & ~place
+        to_h2 = hand & ~drop & ~mis
+        fits = ok.any(axis=1)
+        place = to_h2 & fits & ~(dislike_u < self.dislike[rows, act])
+        refuse = to_h2 & ~place
         pr = rows[place]
         self.pool[pr, act[place]] -= 1
         self.remaining[pr, cur[place], need[place]] -= 1
@@ -173,38 +211,65 @@ class BatchedBuildEnv:
         self.k_start = np.where(completed, self.t, self.k_start)
         self.refused[rows[refuse], act[refuse]] = True
         self.refused[completed] = False
-        self.last_color = np.where(active, act, self.last_color)
-        outcome = np.select([place, refuse, drop], [PLACED, REFUSED, DROPPED], 0)
-        self.last_outcome = np.where(active, outcome, self.last_outcome)
+        self.fatigue = np.where(wait, 0, np.where(hand, np.minimum(self.fatigue + 1, humans.FATIGUE_CAP), self.fatigue))
+        self.handled = np.where(completed, 0, np.where(hand, self.handled | (1 << act), self.handled))
+        self.last_color = np.where(hand, act, self.last_color)
+        outcome = np.select([place, refuse, drop, mis], [PLACED, REFUSED, DROPPED, MISPASSED], 0)
+        self.last_outcome = np.where(hand, outcome, self.last_outcome)
+        self.last_hesitated = np.where(hand, hes, self.last_hesitated)
         self.terminated |= active & (self.position >= self.n_sub)
         self.truncated |= active & ~self.terminated & (self.t >= self.horizon)
-        self._update_observation(active, act, outcome, rows[place], act[place], cur[place], completed[place], refuse)
+        self._update_observation(hand, act, outcome, rows[place], act[place], cur[place], completed[place], refuse)
         return self._obs.copy(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
 
-    def _update_observation(self, active, act, outcome, pr, pa, pslot, pcompleted, refuse) -> None:
+    def _h1_decisions(self, act, hand, col):
+        """h1's drop, mis-pass and hesitation tests (humans.py) and the dislike numbers, per slot."""
+        rows = self._rows
+        u = self.uniforms[rows, col]
+        switched = (self.last_color >= 0) & (act != self.last_color)
+        p_drop = np.where(switched, self.profile[:, 1], self.profile[:, 0])
+        drop = hand & (u < p_drop)
+        if self.legacy.all():  # no new mistakes anywhere: skip their numbers
+            never = np.zeros(self.n, dtype=bool)
+            return drop, never, never, np.ones(self.n)
+        x = self.extra[rows, :, col]  # (n, 4)
+        n_handled = _POPCOUNT[self.handled | (1 << act)]
+        p_mis = _sigmoid(self.mis_logit + self.confusion * (n_handled - 1.0))
+        mis = hand & ~drop & (x[:, humans.MISPASS_U] < p_mis)
+        p_hes = _sigmoid(self.hes_logit + self.fatigue_rate * np.minimum(self.fatigue, humans.FATIGUE_CAP))
+        hes = hand & ~drop & ~mis & (x[:, humans.HESITATE_U] < p_hes)
+        return drop, mis, hes, x[:, humans.DISLIKE_U]
+
+    def _update_observation(self, hand, act, outcome, pr, pa, pslot, pcompleted, refuse) -> None:
         """Bring `self._obs` up to date by touching only what this step changed (== `observe()`)."""
-        obs, rows = self._obs, self._rows
-        ar = rows[active]
-        obs[ar, LAST_COLOR.start : LAST_OUTCOME.stop] = 0.0
-        obs[ar, LAST_COLOR.start + act[active]] = 1.0
-        obs[ar, LAST_OUTCOME.start + outcome[active] - 1] = 1.0
+        obs, rows, L = self._obs, self._rows, self.layout
+        ar = rows[hand]
+        if len(ar):
+            obs[ar, L.LAST_COLOR.start : L.LAST_OUTCOME.stop] = 0.0
+            obs[ar, L.LAST_COLOR.start + act[hand]] = 1.0
+            shown = ar[outcome[hand] <= DROPPED]
+            obs[shown, L.LAST_OUTCOME.start + self.last_outcome[shown] - 1] = 1.0
+            obs[ar, L.LAST_MISHAP.start] = outcome[hand] == MISPASSED
+            obs[ar, L.LAST_MISHAP.start + 1] = self.last_hesitated[ar]
+            obs[ar, L.HANDLED.start + act[hand]] = 1.0
         h = self.horizon.astype(np.float32)
-        obs[:, TIME] = self.t.astype(np.float32) / h
-        obs[:, ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
-        obs[rows[refuse], REFUSED_COLORS.start + act[refuse]] = 1.0
+        obs[:, L.TIME] = self.t.astype(np.float32) / h
+        obs[:, L.ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
+        obs[:, L.FATIGUE] = self.fatigue / np.float32(humans.FATIGUE_CAP)
+        obs[rows[refuse], L.REFUSED.start + act[refuse]] = 1.0
         if len(pr):
             self._update_placed(pr, pa, pslot, pcompleted)
         changed = refuse.copy()  # rows whose refusal flags or sub-goal table changed
         changed[pr] = True
         if changed.any():
-            obs[changed, CANDIDATE_FIT] = candidate_fit(obs[changed])
+            obs[changed, L.CANDIDATE_FIT] = candidate_fit(obs[changed], L)
 
     def _update_placed(self, pr, pa, pslot, pcompleted) -> None:
         """The entries a placement changes: pool, the slot's table row, the color summaries."""
-        obs = self._obs
+        obs, L = self._obs, self.layout
         scale = np.float32(COUNT_SCALE)
-        obs[pr, POOL.start + pa] = self.pool[pr, pa] / scale
-        base = SLOTS.start + pslot * SLOT_FEATURES
+        obs[pr, L.POOL.start + pa] = self.pool[pr, pa] / scale
+        base = L.SLOTS.start + pslot * SLOT_FEATURES
         open_total = self.remaining[pr, pslot].sum(axis=1)
         size = self.size[pr, pslot]
         obs[pr, base + 1] = self.done[pr, pslot]
@@ -215,16 +280,17 @@ class BatchedBuildEnv:
         accept = np.einsum("pk,pkc->pc", self.remaining[pr, pslot].astype(np.float32), self.need_colors[pr, pslot])
         obs[pr[:, None], cols] = accept / scale
         closed = old_accepts & ~(accept > 0)  # colors this slot stopped accepting
-        obs[pr, OPEN_ACCEPTING.start:OPEN_ACCEPTING.stop] -= closed / np.float32(MAX_SUBGOALS)
-        obs[pr, FITS_STARTED.start:FITS_STARTED.stop] = (accept > 0) & ~pcompleted[:, None]
+        obs[pr, L.OPEN_ACCEPTING.start:L.OPEN_ACCEPTING.stop] -= closed / np.float32(L.MAX_SUBGOALS)
+        obs[pr, L.FITS_STARTED.start:L.FITS_STARTED.stop] = (accept > 0) & ~pcompleted[:, None]
         done_rows = pr[pcompleted]
-        obs[done_rows, REFUSED_COLORS.start:REFUSED_COLORS.stop] = 0.0
+        obs[done_rows, L.REFUSED.start:L.REFUSED.stop] = 0.0
+        obs[done_rows, L.HANDLED.start:L.HANDLED.stop] = 0.0
 
     def observe(self) -> np.ndarray:
-        n = self.n
-        obs = np.zeros((n, OBS_DIM), dtype=np.float32)
-        obs[:, POOL] = self.pool / np.float32(COUNT_SCALE)
-        slots = obs[:, SLOTS].reshape(n, MAX_SUBGOALS, SLOT_FEATURES)
+        n, L = self.n, self.layout
+        obs = np.zeros((n, L.OBS_DIM), dtype=np.float32)
+        obs[:, L.POOL] = self.pool / np.float32(COUNT_SCALE)
+        slots = obs[:, L.SLOTS].reshape(n, L.MAX_SUBGOALS, SLOT_FEATURES)
         open_total = self.remaining.sum(axis=2)
         slots[:, :, 0] = self.present
         slots[:, :, 1] = self.done
@@ -232,15 +298,20 @@ class BatchedBuildEnv:
         slots[:, :, 3] = open_total / np.float32(COUNT_SCALE)
         accept = np.einsum("nsk,nskc->nsc", self.remaining.astype(np.float32), self.need_colors)
         slots[:, :, 4:] = accept / np.float32(COUNT_SCALE)
-        obs[:, SLOTS] = slots.reshape(n, -1)
+        obs[:, L.SLOTS] = slots.reshape(n, -1)
         seen = self.last_color >= 0
         rows = self._rows[seen]
-        obs[rows, LAST_COLOR.start + self.last_color[seen]] = 1.0
-        obs[rows, LAST_OUTCOME.start + self.last_outcome[seen] - 1] = 1.0
+        obs[rows, L.LAST_COLOR.start + self.last_color[seen]] = 1.0
+        shown = rows[self.last_outcome[seen] <= DROPPED]
+        obs[shown, L.LAST_OUTCOME.start + self.last_outcome[shown] - 1] = 1.0
+        obs[rows, L.LAST_MISHAP.start] = self.last_outcome[seen] == MISPASSED
+        obs[rows, L.LAST_MISHAP.start + 1] = self.last_hesitated[seen]
         h = self.horizon.astype(np.float32)
-        obs[:, TIME] = self.t.astype(np.float32) / h
-        obs[:, ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
-        color_summaries(obs)
-        obs[:, REFUSED_COLORS] = self.refused
-        obs[:, CANDIDATE_FIT] = candidate_fit(obs)
+        obs[:, L.TIME] = self.t.astype(np.float32) / h
+        obs[:, L.ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
+        color_summaries(obs, L)
+        obs[:, L.REFUSED] = self.refused
+        obs[:, L.CANDIDATE_FIT] = candidate_fit(obs, L)
+        obs[:, L.FATIGUE] = self.fatigue / np.float32(humans.FATIGUE_CAP)
+        obs[:, L.HANDLED] = (self.handled[:, None] & _BITS) > 0
         return obs

@@ -1,13 +1,15 @@
 """`hhrc/BuildSymbolic-v0`: the rules alone, as a gymnasium environment.
 
 Action: a color index (`hhrc_suite.tasks.COLOR_NAMES`), "hand over a block of
-this color". `info["action_mask"]` marks the colors with a block on the robot's
-side. An action outside the mask is refused: with `strict=True` it raises
+this color", or `WAIT` (id 8, after the colors): hand nothing over for a step, so h1
+rests (see `tasks/humans.py`). `info["action_mask"]` marks the colors with a block on
+the robot's side, and WAIT (always legal). An action outside the mask is refused: with `strict=True` it raises
 `IllegalActionError` (a ValueError) naming the color and the legal ones; by
 default (`strict=False`, what gymnasium's checker and random exploration
 expect) no block moves, the step still costs time under Eq. (1), and
 `info["illegal_action"]` is True. The action is never silently replaced.
-Observation: `hhrc_suite.tasks.observation` (fixed size, hidden part left out).
+Observation: `hhrc_suite.tasks.observation` (fixed size, hidden part left out),
+padded to `max_subgoals` sub-goal slots (default 4; up to 8 for larger tasks).
 Reward: the paper's Eq. (1). `terminated` when h2 finished every sub-goal,
 `truncated` at the task's horizon.
 """
@@ -21,8 +23,8 @@ import numpy as np
 
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
-from hhrc_suite.tasks.game import OUTCOME_NAMES, Game
-from hhrc_suite.tasks.observation import OBS_DIM, ObservationTracker
+from hhrc_suite.tasks.game import N_ACTIONS, OUTCOME_NAMES, WAIT, Game
+from hhrc_suite.tasks.observation import ObservationTracker, ObsLayout, layout_for
 from hhrc_suite.tasks.reward import theoretical_max
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_NAMES, MAX_COLORS, TaskSpec
@@ -54,23 +56,29 @@ class BuildSymbolicEnv(gym.Env):
         split: str = "train",
         render_mode: str | None = None,
         strict: bool = False,
+        max_subgoals: int | None = None,
     ):
         self.strict = strict
+        spec = as_spec(task) if task is not None else None
+        n_sub = max_subgoals or max(4, len(spec.subgoals) if spec is not None else 0)
+        self.layout = ObsLayout(n_sub)
         self.distribution = distribution or TaskDistribution.default()
         self.split = split
         self.render_mode = render_mode
-        self.observation_space = gym.spaces.Box(0.0, OBS_HIGH, shape=(OBS_DIM,), dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(MAX_COLORS)
+        self.observation_space = gym.spaces.Box(0.0, OBS_HIGH, shape=(self.layout.OBS_DIM,), dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self._rngs = make_rngs(None)
         self._fixed_task = task is not None
-        self._spec: TaskSpec | None = as_spec(task) if task is not None else None
+        self._spec: TaskSpec | None = spec
         self._profile = None
         self.game: Game | None = None
 
     # ---- tasks (Meta-World style) ---------------------------------------------------------
     def set_task(self, task: TaskSpec | str | Path) -> None:
         """Play `task` from the next reset on; nothing else changes."""
-        self._spec = as_spec(task)
+        spec = as_spec(task)
+        layout_for(spec, self.layout)  # raises if the spaces cannot hold its sub-goals
+        self._spec = spec
         self._fixed_task = True
         self._profile = None
 
@@ -97,7 +105,7 @@ class BuildSymbolicEnv(gym.Env):
         self._ensure_task()
         spec = self._spec
         self.game = Game(spec, self._profile, humans.draw_episode_uniforms(self._rngs.humans, spec.horizon))
-        self._tracker = ObservationTracker(self.game)
+        self._tracker = ObservationTracker(self.game, self.layout)
         self._return = 0.0
         self._theoretical_max = theoretical_max(spec)
         return self._tracker.obs.copy(), self._info(None)
@@ -106,7 +114,7 @@ class BuildSymbolicEnv(gym.Env):
         if self.game is None:
             raise RuntimeError("step: call reset() first")
         action = int(action)
-        illegal = not (0 <= action < MAX_COLORS and self.game.pool[action] > 0)
+        illegal = not (action == WAIT or (0 <= action < MAX_COLORS and self.game.pool[action] > 0))
         if illegal and not self.strict:
             reward, event = self.game.idle(action)
         else:

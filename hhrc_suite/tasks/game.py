@@ -16,9 +16,11 @@ from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.reward import step_reward
 from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, H1Profile, TaskSpec, max_assignable
 
-# What happened to the block handed over in a step.
-NONE, PLACED, REFUSED, DROPPED = 0, 1, 2, 3
-OUTCOME_NAMES = ("none", "placed", "refused", "dropped")
+# What happened to the block handed over in a step (NONE: no handover, a wait or an idle step).
+NONE, PLACED, REFUSED, DROPPED, MISPASSED = 0, 1, 2, 3, 4
+OUTCOME_NAMES = ("none", "placed", "refused", "dropped", "mispassed")
+WAIT = MAX_COLORS  # the robot's action "wait a step" (ids 0..7 are the colors)
+N_ACTIONS = MAX_COLORS + 1
 
 
 class IllegalActionError(ValueError):
@@ -27,23 +29,35 @@ class IllegalActionError(ValueError):
 
 @dataclass(frozen=True)
 class Event:
-    """What the humans did with the block handed over at step `t`."""
+    """What the humans did with the block handed over in the step that ended at `t`."""
 
     t: int
     color: int
-    outcome: int  # PLACED, REFUSED or DROPPED
+    outcome: int  # PLACED, REFUSED, DROPPED, MISPASSED, or NONE (wait / idle)
     subgoal: int = -1  # slot (index into spec.subgoals) the block went to, if PLACED
     need: int = -1  # need within that sub-goal, if PLACED
     build_slot: int = -1  # running index of the block in the structure (0..), if PLACED
     completed_subgoal: bool = False
+    hesitated: bool = False  # h1 held the block a step before passing it (then PLACED or REFUSED)
+    steps: int = 1  # time steps the handover took (2 for a hesitation or a mis-pass)
 
     @property
     def color_name(self) -> str:
-        return COLOR_NAMES[self.color]
+        return COLOR_NAMES[self.color] if 0 <= self.color < MAX_COLORS else ("wait" if self.color == WAIT else "none")
 
     @property
     def outcome_name(self) -> str:
         return OUTCOME_NAMES[self.outcome]
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The humans' random choices for one handover (see `humans.py`); `Game.branches` lists them."""
+
+    drop: bool = False
+    mispass: bool = False
+    hesitate: bool = False
+    dislike: bool = False
 
 
 def is_generous(spec: TaskSpec) -> bool:
@@ -62,25 +76,37 @@ def is_generous(spec: TaskSpec) -> bool:
 
 
 class Game:
-    """One episode of one task. `profile` must be set (see `TaskSpec.h1`)."""
+    """One episode of one task. `profile` must be set (see `TaskSpec.h1`).
 
-    def __init__(self, spec: TaskSpec, profile: H1Profile, uniforms: np.ndarray):
+    `order` (names or indices) overrides the order h2 follows this episode, for planners that ask
+    "what if h2 follows this order"; by default h2 draws it (`humans.py`, loyalty).
+    Public "what if" API for planners: `key()` (hashable state that fixes the future),
+    `copy()`, `branches(action)` (the humans' possible decisions with their probabilities) and
+    `resolve(action, decision)` (apply one); `step` is `resolve` with decisions drawn from the
+    episode's uniforms.
+    """
+
+    def __init__(self, spec: TaskSpec, profile: H1Profile, uniforms: np.ndarray, order=None):
         if profile is None:
             raise ValueError("h1 profile: a Game needs one; sample it with TaskDistribution.sample_profile")
         if len(uniforms) < spec.horizon:
             raise ValueError(f"uniforms: need one per step ({spec.horizon}), got {len(uniforms)}")
         self.spec = spec
         self.profile = profile
+        self.h2 = spec.h2
         self._uniforms = [float(u) for u in uniforms]
-        self._order = spec.order_indices
+        self._legacy = profile.is_legacy and spec.h2 is None
+        self._extra = None if self._legacy else humans.extra_uniforms(np.asarray(uniforms[: spec.horizon]))
+        self.order = self._episode_order(order)
         self._need_masks = [
             [sum(1 << COLOR_INDEX[c] for c in nd.colors) for nd in sg.needs] for sg in spec.subgoals
         ]
+        self._dislike = [humans.dislike_probability(spec.h2, c) for c in COLOR_NAMES]
         self._check_feasibility = not is_generous(spec)
         self.pool = [0] * MAX_COLORS
         for color, n in spec.blocks.items():
             self.pool[COLOR_INDEX[color]] = n
-        self._mask = np.array([n > 0 for n in self.pool], dtype=bool)  # kept in step with pool
+        self._mask = np.array([n > 0 for n in self.pool] + [True], dtype=bool)  # kept in step with pool
         self.remaining = [[nd.count for nd in sg.needs] for sg in spec.subgoals]
         self.done = [False] * len(spec.subgoals)
         self.position = 0  # how many sub-goals of h2's order are done
@@ -88,35 +114,75 @@ class Game:
         self.t = 0
         self.last_color = humans.NO_COLOR
         self.last_outcome = NONE
+        self.fatigue = 0  # handovers since the robot last waited (capped)
+        self.handled = 0  # bit mask of the colors h1 handled since the current sub-goal began
         # Colors h2 refused since its current sub-goal began: the robot saw them come back.
         self.refused = [False] * MAX_COLORS
         self.placed_blocks = 0
         self.events: list[Event] = []
 
+    def _episode_order(self, order) -> tuple[int, ...]:
+        index = self.spec.subgoal_index
+        if order is not None:
+            order = tuple(index[o] if isinstance(o, str) else int(o) for o in order)
+            if sorted(order) != list(range(len(self.spec.subgoals))):
+                raise ValueError(f"order: must be a permutation of the sub-goals, got {order}")
+            return order
+        h2 = self.spec.h2
+        if h2 is not None and self._extra[humans.ORDER_COIN, 0] >= h2.loyalty:
+            return tuple(index[name] for name in h2.alt_order)
+        return self.spec.order_indices
+
     # ---- queries ----------------------------------------------------------------------
     @property
     def current_slot(self) -> int:
         """Index into spec.subgoals of the sub-goal h2 works on (-1 when all are done)."""
-        return self._order[self.position] if self.position < len(self._order) else -1
+        return self.order[self.position] if self.position < len(self.order) else -1
 
     @property
     def finished(self) -> bool:
-        return self.position >= len(self._order)
+        return self.position >= len(self.order)
 
     @property
     def over(self) -> bool:
         return self.finished or self.t >= self.spec.horizon
 
     def legal_mask(self) -> np.ndarray:
-        """Colors the robot may hand over: those with a block on its side of the table."""
+        """Actions the robot may take: colors with a block on its side of the table, and WAIT."""
         return self._mask.copy()
 
     def fits(self, color: int) -> bool:
-        """Would h2 place a block of `color` now (ignoring h1 dropping it)?"""
-        return self._place_target(color) >= 0
+        """Would h2 place a block of `color` now (ignoring h1's mistakes and h2's dislikes)?"""
+        return self.place_target(color) >= 0
+
+    def key(self) -> tuple:
+        """The state that fixes the rest of the episode's dynamics (hashable, for memoised planners).
+
+        Refusal flags and the event log are left out (only the observation reads them); fatigue,
+        handled colors and the last color are 0 / -1 where this h1 ignores them.
+        """
+        p = self.profile
+        last = self.last_color if p.drop_repeat != p.drop_switch else humans.NO_COLOR
+        fatigue = self.fatigue if (p.hesitate and p.fatigue) else 0
+        handled = self.handled if (p.mispass and p.confusion) else 0
+        return (tuple(self.pool), tuple(map(tuple, self.remaining)), self.position, self.k_start, self.t,
+                last, fatigue, handled)
+
+    def copy(self) -> "Game":
+        """An independent game in the same state (same episode numbers and order); the event log is shared up to now."""
+        new = object.__new__(Game)
+        new.__dict__.update(self.__dict__)
+        new.pool, new.remaining, new.done = list(self.pool), [list(r) for r in self.remaining], list(self.done)
+        new.refused, new.events, new._mask = list(self.refused), list(self.events), self._mask.copy()
+        return new
+
+    def waiting_matters(self) -> bool:
+        """Whether WAIT can ever help: only where h1's hesitations grow with fatigue."""
+        return bool(self.profile.hesitate and self.profile.fatigue > 0)
 
     # ---- the rules ----------------------------------------------------------------------
-    def _place_target(self, color: int) -> int:
+    def place_target(self, color: int) -> int:
+        """The need of h2's current sub-goal a block of `color` would go into, or -1 (refused)."""
         slot = self.current_slot
         if slot < 0:
             return -1
@@ -146,6 +212,17 @@ class Game:
                     open_needs.append((nd.colors, left))
         return max_assignable(supply, open_needs) == sum(n for _, n in open_needs)
 
+    def _charge(self, steps: int) -> float:
+        """Advance time by `steps` (cut at the horizon); Eq. (1) summed over them.
+
+        sum_{j=1..n} -(t0 + j - k) / i = -(n (t0 - k) + n (n + 1) / 2) / i, in that form in every body
+        (so the batched one's floats agree bit for bit).
+        """
+        n = min(steps, self.spec.horizon - self.t)
+        reward = -(n * (self.t - self.k_start) + n * (n + 1) // 2) / (self.position + 1)
+        self.t += n
+        return reward
+
     def idle(self, color: int = -1) -> tuple[float, Event]:
         """A step in which no block moves (the robot reached for a color it lacks).
 
@@ -153,45 +230,101 @@ class Game:
         """
         if self.over:
             raise RuntimeError("idle: the episode is over; reset first")
-        self.t += 1
-        reward = step_reward(self.t, self.k_start, self.position + 1)
+        reward = self._charge(1)
         event = Event(self.t, color, NONE)
         self.events.append(event)
         return reward, event
 
-    def step(self, color: int) -> tuple[float, Event]:
-        """Hand over a block of `color`; return Eq. (1)'s reward and what happened."""
+    def wait(self) -> tuple[float, Event]:
+        """The robot waits a step: nothing is handed over and h1 rests (fatigue back to 0)."""
+        reward, _ = self.idle(WAIT)
+        self.fatigue = 0
+        return reward, self.events[-1]
+
+    def _check_handover(self, color: int) -> None:
         if self.over:
             raise RuntimeError("step: the episode is over; reset first")
         if not (0 <= color < MAX_COLORS) or self.pool[color] <= 0:
-            legal = [COLOR_NAMES[c] for c in range(MAX_COLORS) if self.pool[c] > 0]
+            legal = [COLOR_NAMES[c] for c in range(MAX_COLORS) if self.pool[c] > 0] + ["wait"]
             name = COLOR_NAMES[color] if 0 <= color < MAX_COLORS else repr(color)
             raise IllegalActionError(f"action: no {name} block on the robot's side (legal: {legal})")
-        self.t += 1
-        i = self.position + 1
-        reward = step_reward(self.t, self.k_start, i)
-        uniform = self._uniforms[self.t - 1]
-        if humans.h1_drops(self.profile, color, self.last_color, uniform):
-            event = Event(self.t, color, DROPPED)
+
+    def branches(self, action: int) -> list[tuple[float, Decision]]:
+        """The humans' possible decisions for `action` now, with their probabilities (summing to 1)."""
+        if action == WAIT:
+            return [(1.0, Decision())]
+        self._check_handover(action)
+        p = self.profile
+        p_drop = humans.drop_probability(p, action, self.last_color)
+        p_mis = humans.mispass_probability(p, (self.handled | (1 << action)).bit_count())
+        p_hes = humans.hesitate_probability(p, self.fatigue)
+        p_dis = self._dislike[action] if self.place_target(action) >= 0 else 0.0
+        out = [(p_drop, Decision(drop=True)), ((1 - p_drop) * p_mis, Decision(mispass=True))]
+        rest = (1 - p_drop) * (1 - p_mis)
+        for hes, ph in ((False, 1 - p_hes), (True, p_hes)):
+            for dis, pd in ((False, 1 - p_dis), (True, p_dis)):
+                out.append((rest * ph * pd, Decision(hesitate=hes, dislike=dis)))
+        return [(prob, d) for prob, d in out if prob > 0.0]
+
+    def _draw(self, color: int) -> Decision:
+        """The decision this episode's numbers make at the current step (legacy tasks: the drop test only)."""
+        u = self._uniforms[self.t]
+        if humans.h1_drops(self.profile, color, self.last_color, u):
+            return Decision(drop=True)
+        if self._legacy:
+            return Decision()
+        x, p = self._extra[:, self.t], self.profile
+        if x[humans.MISPASS_U] < humans.mispass_probability(p, (self.handled | (1 << color)).bit_count()):
+            return Decision(mispass=True)
+        hesitate = bool(x[humans.HESITATE_U] < humans.hesitate_probability(p, self.fatigue))
+        return Decision(hesitate=hesitate, dislike=bool(x[humans.DISLIKE_U] < self._dislike[color]))
+
+    def step(self, action: int) -> tuple[float, Event]:
+        """Hand over a block of color `action` (or WAIT); return Eq. (1)'s reward and what happened."""
+        if action == WAIT:
+            return self.wait()
+        self._check_handover(action)
+        return self.resolve(action, self._draw(action))
+
+    def resolve(self, action: int, decision: Decision) -> tuple[float, Event]:
+        """Apply `action` with the humans' `decision` (one of `branches(action)`); return reward and event."""
+        if action == WAIT:
+            return self.wait()
+        self._check_handover(action)
+        color = action
+        self.handled |= 1 << color
+        self.fatigue = min(self.fatigue + 1, humans.FATIGUE_CAP)
+        if decision.drop:
+            event = Event(self.t + 1, color, DROPPED)
+            reward = self._charge(1)
+        elif decision.mispass:
+            reward = self._charge(2)
+            event = Event(self.t, color, MISPASSED, steps=2)
         else:
-            need = self._place_target(color)
-            if need < 0:
-                event = Event(self.t, color, REFUSED)
-                self.refused[color] = True
-            else:
-                slot = self.current_slot
-                self.pool[color] -= 1
-                self._mask[color] = self.pool[color] > 0
-                self.remaining[slot][need] -= 1
-                completed = not any(self.remaining[slot])
-                event = Event(self.t, color, PLACED, slot, need, self.placed_blocks, completed)
-                self.placed_blocks += 1
-                if completed:
-                    self.done[slot] = True
-                    self.position += 1
-                    self.k_start = self.t
-                    self.refused = [False] * MAX_COLORS
+            t0 = self.t
+            reward = self._charge(2 if decision.hesitate else 1)
+            event = self._hand_to_h2(color, decision, self.t - t0)
         self.last_color = color
         self.last_outcome = event.outcome
         self.events.append(event)
         return reward, event
+
+    def _hand_to_h2(self, color: int, decision: Decision, steps: int) -> Event:
+        need = self.place_target(color)
+        if need < 0 or decision.dislike:
+            self.refused[color] = True
+            return Event(self.t, color, REFUSED, hesitated=decision.hesitate, steps=steps)
+        slot = self.current_slot
+        self.pool[color] -= 1
+        self._mask[color] = self.pool[color] > 0
+        self.remaining[slot][need] -= 1
+        completed = not any(self.remaining[slot])
+        event = Event(self.t, color, PLACED, slot, need, self.placed_blocks, completed, decision.hesitate, steps)
+        self.placed_blocks += 1
+        if completed:
+            self.done[slot] = True
+            self.position += 1
+            self.k_start = self.t
+            self.refused = [False] * MAX_COLORS
+            self.handled = 0
+        return event

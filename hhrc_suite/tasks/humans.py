@@ -1,37 +1,70 @@
 """The simulated humans, h1 and h2: their decisions, as documented formulas.
 
-h1 (receives blocks from the robot, passes them to h2)
-    Every handover, h1 drops the block with probability
+Notation: sigma(x) = 1 / (1 + exp(-x)), logit(p) = log(p / (1 - p)). A probability field
+that is 0 switches its mistake off entirely (no logit is taken).
 
-        p_drop = drop_switch  if the color differs from the previous handover's color
-                 drop_repeat  otherwise (same color, or the episode's first handover)
+h1 (receives blocks from the robot, passes them to h2). Every handover of a block of color c
+is resolved in this order, each test with its own uniform number u:
 
-    so the state the robot creates (which color it handed over last) changes
-    h1's error rate. A dropped block falls back onto the robot's side of the
-    table and must be picked up again. Profiles are drawn per task from a
-    bivariate normal in logit space with a negative correlation: an h1 who is
-    clumsy when the color changes tends to be steady when it repeats, and vice
-    versa, so the best interleaving of colors depends on the (hidden) profile.
+    1. drop      p_drop = drop_switch  if c differs from the previous handover's color
+                          drop_repeat  otherwise (same color, or the episode's first handover)
+       The block falls back onto the robot's side. Costs 1 step.
+    2. mis-pass  p_mis  = sigma(logit(mispass) + confusion * (n_handled - 1))
+       n_handled = number of distinct colors h1 has handled since h2's current sub-goal began,
+       this block's included (so 1 for the first color of a sub-goal). h1 sets the block where h2
+       did not want it; h2 takes it off and hands it back. The block returns to the robot's side.
+       Costs 2 steps.
+    3. hesitate  p_hes  = sigma(logit(hesitate) + fatigue * f),  f = min(handovers since the robot
+       last waited, FATIGUE_CAP). h1 holds the block a step before passing it. Costs 2 steps; the
+       block then goes to h2 as in 4.
+    4. h2 places the block, or refuses it (it does not fit, or h2 dislikes its color, see below).
+       Costs 1 step (plus the hesitation's).
+
+    After a handover, f grows by one (up to FATIGUE_CAP). The robot's WAIT action (id 8, after the
+    colors) hands nothing over, costs 1 step and sets f = 0. A 2-step handover that starts on the
+    last step of the horizon costs only that step (it is cut at the horizon).
+
+    So the state the robot creates changes each rate: whether it switches color (drop), how many
+    colors it mixes within a sub-goal (mis-pass), and how fast it hands over (hesitation).
+    Profiles are drawn per task from a multivariate normal with a full covariance over
+    (logit drop_repeat, logit drop_switch, logit hesitate, fatigue, logit mispass, confusion)
+    (see `TaskDistribution`). A legacy profile (hesitate = mispass = 0) only drops.
 
 h2 (takes blocks from h1 and builds its sub-goals, one at a time, in its order)
-    A block fits if the sub-goal h2 is working on still has an open need that
-    allows its color. h2 puts it into the most constrained such need (fewest
-    allowed colors, then the first listed), and only if the rest of the
-    structure can still be completed from the blocks left. A block that does not
-    fit is refused: h1 puts it back on the robot's side of the table.
+    At the start of an episode h2 follows `order` with probability `h2.loyalty`, else
+    `h2.alt_order` (one coin per episode). A block fits if the sub-goal h2 is working on still has
+    an open need that allows its color. h2 puts it into the most constrained such need (fewest
+    allowed colors, then the first listed), and only if the rest of the structure can still be
+    completed from the blocks left. A fitting block of a color in `h2.disliked` is refused with
+    probability `h2.pickiness`. A block that does not fit is refused. A refused block goes back
+    to the robot's side of the table.
 
-One uniform number in [0, 1) is drawn for every step of an episode when the
-episode starts (`draw_episode_uniforms`), from the humans' own generator, so
-that a physics body that consumes randomness of its own never shifts them.
+Randomness: one uniform number in [0, 1) per step is drawn when an episode starts
+(`draw_episode_uniforms`, from the humans' own generator, exactly as before the new humans:
+so legacy tasks consume randomness the same way). The new mistakes' numbers (`extra_uniforms`)
+are derived from those by seeding a generator with their bits, so no body draws anything more.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from hhrc_suite.tasks.spec import H1Profile
+from hhrc_suite.tasks.spec import H1Profile, H2Traits
 
 NO_COLOR = -1
+FATIGUE_CAP = 6
+# rows of extra_uniforms: the mis-pass, hesitation and dislike tests of each step; [ORDER_COIN, 0] h2's order coin
+MISPASS_U, HESITATE_U, DISLIKE_U, ORDER_COIN = range(4)
+
+
+def _sigmoid(x: float) -> float:
+    return 1.0 / (1.0 + math.exp(-x)) if x > -500 else 0.0
+
+
+def _logit(p: float) -> float:
+    return math.log(p) - math.log1p(-p)
 
 
 def drop_probability(profile: H1Profile, color: int, last_color: int) -> float:
@@ -42,6 +75,27 @@ def drop_probability(profile: H1Profile, color: int, last_color: int) -> float:
 
 def h1_drops(profile: H1Profile, color: int, last_color: int, uniform: float) -> bool:
     return uniform < drop_probability(profile, color, last_color)
+
+
+def mispass_probability(profile: H1Profile, n_handled: int) -> float:
+    """Probability of a mis-pass when h1 has handled `n_handled` colors in this sub-goal (this one included)."""
+    if profile.mispass == 0.0:
+        return 0.0
+    return _sigmoid(_logit(profile.mispass) + profile.confusion * (n_handled - 1))
+
+
+def hesitate_probability(profile: H1Profile, fatigue: int) -> float:
+    """Probability of a hesitation after `fatigue` handovers since the robot last waited."""
+    if profile.hesitate == 0.0:
+        return 0.0
+    return _sigmoid(_logit(profile.hesitate) + profile.fatigue * min(fatigue, FATIGUE_CAP))
+
+
+def dislike_probability(traits: H2Traits | None, color_name: str) -> float:
+    """Probability that h2 refuses a fitting block of this color."""
+    if traits is None or color_name not in traits.disliked:
+        return 0.0
+    return float(traits.pickiness)
 
 
 def h2_choose_need(remaining: list[int], need_masks: list[int], color: int) -> int:
@@ -63,3 +117,9 @@ def h2_choose_need(remaining: list[int], need_masks: list[int], color: int) -> i
 def draw_episode_uniforms(rng: np.random.Generator, horizon: int) -> np.ndarray:
     """The humans' random numbers for one episode: one per step."""
     return rng.random(horizon)
+
+
+def extra_uniforms(uniforms: np.ndarray) -> np.ndarray:
+    """(4, len(uniforms)) further numbers for the new mistakes and h2's order coin, derived from `uniforms`."""
+    bits = np.frombuffer(np.ascontiguousarray(uniforms, dtype=np.float64).tobytes(), dtype=np.uint32)
+    return np.random.default_rng(bits).random((4, len(uniforms)))

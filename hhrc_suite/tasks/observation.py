@@ -1,58 +1,105 @@
 """The fixed-size observation of block and sub-goal state, shared by every body.
 
-Layout (float32, `OBS_DIM` = 101), padded to `MAX_SUBGOALS` sub-goal slots in the
-order the spec lists them (never in h2's order, which stays hidden):
+Layout (float32; `OBS_DIM` = 112 for the default `MAX_SUBGOALS` = 4 slots), padded to
+S sub-goal slots in the order the spec lists them (never in h2's order, which stays hidden):
 
-    [0:8)     blocks of each color on the robot's side / MAX_BLOCKS_PER_COLOR
-    [8:56)    per sub-goal slot (12 each): present, done, progress (placed/size),
-              open count / 8, and for each color the open count of needs that
-              accept it / 8
-    [56:64)   color handed over at the last step, one-hot (zeros before the first)
-    [64:67)   what happened to it: placed, refused, dropped (one-hot)
-    [67]      t / horizon
-    [68]      steps since the current sub-goal started / horizon
-    [69:77)   per color: 1 if it fits the sub-goal h2 is visibly building (started, not done)
-    [77:85)   per color: number of open sub-goals that accept it / MAX_SUBGOALS
-    [85:93)   per color: 1 if h2 refused it since its current sub-goal began
-    [93:101)  per color: fraction of the candidate sub-goals that accept it, where the
-              candidates are the one h2 visibly builds, else the open sub-goals that no
-              refusal ruled out (h2 refused a color they accept, so h2 is not on them)
+    POOL            8   blocks of each color on the robot's side / MAX_BLOCKS_PER_COLOR
+    SLOTS       12 x S  per sub-goal slot: present, done, progress (placed/size), open count / 8,
+                        and for each color the open count of needs that accept it / 8
+    LAST_COLOR      8   color handed over at the last handover, one-hot (zeros before the first)
+    LAST_OUTCOME    3   what happened to it: placed, refused, dropped (one-hot; zeros for a mis-pass)
+    TIME            1   t / horizon
+    ELAPSED         1   steps since the current sub-goal started / horizon
+    FITS_STARTED    8   per color: 1 if it fits the sub-goal h2 is visibly building (started, not done)
+    OPEN_ACCEPTING  8   per color: number of open sub-goals that accept it / S
+    REFUSED         8   per color: 1 if h2 refused it since its current sub-goal began
+    CANDIDATE_FIT   8   per color: fraction of the candidate sub-goals that accept it, where the
+                        candidates are the one h2 visibly builds, else the open sub-goals that no
+                        refusal ruled out (h2 refused a color they accept, so h2 is not on them)
+    LAST_MISHAP     2   the last handover was a mis-pass / a hesitation
+    FATIGUE         1   handovers since the robot last waited / FATIGUE_CAP (the robot knows it)
+    HANDLED         8   per color: 1 if h1 handled it since the current sub-goal began
 
-The last four blocks are functions of what is above plus what the robot saw
-(refusals); they save a small network from having to learn the relational
-reading of the sub-goal table. Without [93:101) the learned policies handed
-over a second color of a sub-goal right after h2 refused the first.
+FITS_STARTED .. CANDIDATE_FIT are functions of what is above plus what the robot saw
+(refusals); they save a small network from having to learn the relational reading of the
+sub-goal table. FATIGUE and HANDLED are the state the robot's own actions create that h1's
+mistake rates depend on (`humans.py`).
 
-h1's profile and the order of the sub-goals not yet begun are not in it: what
+h1's profile, h2's traits and the order of the sub-goals not yet begun are not in it: what
 h2 works on shows only once a block lands on it (its progress rises).
+
+`ObsLayout(max_subgoals)` builds the same layout for more slots (a spec may have up to
+`MAX_SPEC_SUBGOALS`); the module-level names are the default layout's.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from hhrc_suite.tasks.spec import COLOR_INDEX, MAX_BLOCKS_PER_COLOR, MAX_COLORS, MAX_SUBGOALS
+from hhrc_suite.tasks.humans import FATIGUE_CAP
+from hhrc_suite.tasks.spec import (
+    COLOR_INDEX,
+    MAX_BLOCKS_PER_COLOR,
+    MAX_COLORS,
+    MAX_NEEDS_PER_SUBGOAL,
+    MAX_SPEC_SUBGOALS,
+    MAX_SUBGOALS,
+)
 
 SLOT_FEATURES = 4 + MAX_COLORS
-POOL = slice(0, MAX_COLORS)
-SLOTS = slice(MAX_COLORS, MAX_COLORS + MAX_SUBGOALS * SLOT_FEATURES)
-LAST_COLOR = slice(SLOTS.stop, SLOTS.stop + MAX_COLORS)
-LAST_OUTCOME = slice(LAST_COLOR.stop, LAST_COLOR.stop + 3)
-TIME = LAST_OUTCOME.stop
-ELAPSED = TIME + 1
-FITS_STARTED = slice(ELAPSED + 1, ELAPSED + 1 + MAX_COLORS)
-OPEN_ACCEPTING = slice(FITS_STARTED.stop, FITS_STARTED.stop + MAX_COLORS)
-REFUSED = slice(OPEN_ACCEPTING.stop, OPEN_ACCEPTING.stop + MAX_COLORS)
-CANDIDATE_FIT = slice(REFUSED.stop, REFUSED.stop + MAX_COLORS)
-OBS_DIM = CANDIDATE_FIT.stop
 COUNT_SCALE = float(MAX_BLOCKS_PER_COLOR)
 
 
-def need_color_matrix(spec) -> np.ndarray:
-    """(MAX_SUBGOALS, MAX_NEEDS, MAX_COLORS) 0/1: which colors each need accepts."""
-    from hhrc_suite.tasks.spec import MAX_NEEDS_PER_SUBGOAL
+class ObsLayout:
+    """Where each feature sits for `max_subgoals` sub-goal slots (see the module docstring)."""
 
-    out = np.zeros((MAX_SUBGOALS, MAX_NEEDS_PER_SUBGOAL, MAX_COLORS), dtype=np.float32)
+    def __init__(self, max_subgoals: int = MAX_SUBGOALS):
+        if not 1 <= max_subgoals <= MAX_SPEC_SUBGOALS:
+            raise ValueError(f"max_subgoals: need 1..{MAX_SPEC_SUBGOALS}, got {max_subgoals}")
+        C = MAX_COLORS
+        self.MAX_SUBGOALS = int(max_subgoals)
+        self.POOL = slice(0, C)
+        self.SLOTS = slice(C, C + max_subgoals * SLOT_FEATURES)
+        self.LAST_COLOR = slice(self.SLOTS.stop, self.SLOTS.stop + C)
+        self.LAST_OUTCOME = slice(self.LAST_COLOR.stop, self.LAST_COLOR.stop + 3)
+        self.TIME = self.LAST_OUTCOME.stop
+        self.ELAPSED = self.TIME + 1
+        self.FITS_STARTED = slice(self.ELAPSED + 1, self.ELAPSED + 1 + C)
+        self.OPEN_ACCEPTING = slice(self.FITS_STARTED.stop, self.FITS_STARTED.stop + C)
+        self.REFUSED = slice(self.OPEN_ACCEPTING.stop, self.OPEN_ACCEPTING.stop + C)
+        self.CANDIDATE_FIT = slice(self.REFUSED.stop, self.REFUSED.stop + C)
+        self.LAST_MISHAP = slice(self.CANDIDATE_FIT.stop, self.CANDIDATE_FIT.stop + 2)
+        self.FATIGUE = self.LAST_MISHAP.stop
+        self.HANDLED = slice(self.FATIGUE + 1, self.FATIGUE + 1 + C)
+        self.OBS_DIM = self.HANDLED.stop
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, ObsLayout) and other.MAX_SUBGOALS == self.MAX_SUBGOALS
+
+    def __hash__(self) -> int:
+        return hash(self.MAX_SUBGOALS)
+
+
+DEFAULT_LAYOUT = ObsLayout(MAX_SUBGOALS)
+_D = DEFAULT_LAYOUT
+POOL, SLOTS, LAST_COLOR, LAST_OUTCOME = _D.POOL, _D.SLOTS, _D.LAST_COLOR, _D.LAST_OUTCOME
+TIME, ELAPSED, FITS_STARTED, OPEN_ACCEPTING = _D.TIME, _D.ELAPSED, _D.FITS_STARTED, _D.OPEN_ACCEPTING
+REFUSED, CANDIDATE_FIT, LAST_MISHAP, FATIGUE, HANDLED = _D.REFUSED, _D.CANDIDATE_FIT, _D.LAST_MISHAP, _D.FATIGUE, _D.HANDLED
+OBS_DIM = _D.OBS_DIM
+
+
+def layout_for(spec, layout: ObsLayout | None = None) -> ObsLayout:
+    """`layout` (default: the default layout), checked to hold the spec's sub-goals."""
+    layout = layout or DEFAULT_LAYOUT
+    if len(spec.subgoals) > layout.MAX_SUBGOALS:
+        raise ValueError(f"task {spec.name!r} has {len(spec.subgoals)} sub-goals; the observation layout holds "
+                         f"{layout.MAX_SUBGOALS} (build the env with max_subgoals={len(spec.subgoals)} or more)")
+    return layout
+
+
+def need_color_matrix(spec, layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
+    """(S, MAX_NEEDS, MAX_COLORS) 0/1: which colors each need accepts."""
+    out = np.zeros((layout.MAX_SUBGOALS, MAX_NEEDS_PER_SUBGOAL, MAX_COLORS), dtype=np.float32)
     for s, sg in enumerate(spec.subgoals):
         for k, nd in enumerate(sg.needs):
             for c in nd.colors:
@@ -60,15 +107,16 @@ def need_color_matrix(spec) -> np.ndarray:
     return out
 
 
-def encode(game, need_colors: np.ndarray | None = None) -> np.ndarray:
+def encode(game, need_colors: np.ndarray | None = None, layout: ObsLayout | None = None) -> np.ndarray:
     """Observation of a `Game` (see module docstring)."""
     spec = game.spec
+    L = layout_for(spec, layout)
     if need_colors is None:
-        need_colors = need_color_matrix(spec)
-    obs = np.zeros(OBS_DIM, dtype=np.float32)
-    obs[POOL] = np.asarray(game.pool, dtype=np.float32) / COUNT_SCALE
+        need_colors = need_color_matrix(spec, L)
+    obs = np.zeros(L.OBS_DIM, dtype=np.float32)
+    obs[L.POOL] = np.asarray(game.pool, dtype=np.float32) / COUNT_SCALE
     for s, sg in enumerate(spec.subgoals):
-        base = SLOTS.start + s * SLOT_FEATURES
+        base = L.SLOTS.start + s * SLOT_FEATURES
         remaining = game.remaining[s]
         open_total = sum(remaining)
         obs[base] = 1.0
@@ -79,43 +127,58 @@ def encode(game, need_colors: np.ndarray | None = None) -> np.ndarray:
         for k, left in enumerate(remaining):
             accept += need_colors[s, k] * np.float32(left)
         obs[base + 4 : base + SLOT_FEATURES] = accept / np.float32(COUNT_SCALE)
-    if game.last_color >= 0:
-        obs[LAST_COLOR.start + game.last_color] = 1.0
-        obs[LAST_OUTCOME.start + game.last_outcome - 1] = 1.0
+    last = _last_handover(game)
+    if last is not None:
+        obs[L.LAST_COLOR.start + last.color] = 1.0
+        if last.outcome <= 3:
+            obs[L.LAST_OUTCOME.start + last.outcome - 1] = 1.0
+        obs[L.LAST_MISHAP.start] = float(last.outcome == 4)
+        obs[L.LAST_MISHAP.start + 1] = float(last.hesitated)
     horizon = np.float32(spec.horizon)
-    obs[TIME] = np.float32(game.t) / horizon
-    obs[ELAPSED] = np.float32(game.t - game.k_start) / horizon
-    color_summaries(obs)
-    obs[REFUSED] = np.asarray(game.refused, dtype=np.float32)
-    obs[CANDIDATE_FIT] = candidate_fit(obs)
+    obs[L.TIME] = np.float32(game.t) / horizon
+    obs[L.ELAPSED] = np.float32(game.t - game.k_start) / horizon
+    color_summaries(obs, L)
+    obs[L.REFUSED] = np.asarray(game.refused, dtype=np.float32)
+    obs[L.CANDIDATE_FIT] = candidate_fit(obs, L)
+    obs[L.FATIGUE] = np.float32(game.fatigue / FATIGUE_CAP)
+    obs[L.HANDLED] = [(game.handled >> c) & 1 for c in range(MAX_COLORS)]
     return obs
 
 
-def color_summaries(obs: np.ndarray) -> None:
+def _last_handover(game):
+    for event in reversed(game.events):
+        if event.outcome:
+            return event
+    return None
+
+
+def color_summaries(obs: np.ndarray, layout: ObsLayout = DEFAULT_LAYOUT) -> None:
     """Fill FITS_STARTED and OPEN_ACCEPTING from the sub-goal table (in place; any leading batch dims)."""
-    slots = obs[..., SLOTS].reshape(obs.shape[:-1] + (MAX_SUBGOALS, SLOT_FEATURES))
+    L = layout
+    slots = obs[..., L.SLOTS].reshape(obs.shape[:-1] + (L.MAX_SUBGOALS, SLOT_FEATURES))
     open_ = (slots[..., 0] > 0) & (slots[..., 1] == 0)
     started = open_ & (slots[..., 2] > 0)
     accepts = slots[..., 4:] > 0
-    obs[..., FITS_STARTED] = (accepts & started[..., None]).any(axis=-2)
-    obs[..., OPEN_ACCEPTING] = (accepts & open_[..., None]).sum(axis=-2) / np.float32(MAX_SUBGOALS)
+    obs[..., L.FITS_STARTED] = (accepts & started[..., None]).any(axis=-2)
+    obs[..., L.OPEN_ACCEPTING] = (accepts & open_[..., None]).sum(axis=-2) / np.float32(L.MAX_SUBGOALS)
 
 
-def candidate_fit(obs: np.ndarray) -> np.ndarray:
+def candidate_fit(obs: np.ndarray, layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
     """CANDIDATE_FIT computed from the sub-goal table and the refusal flags (any leading batch dims).
 
     While no open sub-goal is started, h2 may be on any open one that accepts none of the colors
     it refused since its last sub-goal was finished; each color gets the fraction of those
     candidates that accept it (the chance it fits, with no other knowledge of h2's order).
     """
-    slots = obs[..., SLOTS].reshape(obs.shape[:-1] + (MAX_SUBGOALS, SLOT_FEATURES))
+    L = layout
+    slots = obs[..., L.SLOTS].reshape(obs.shape[:-1] + (L.MAX_SUBGOALS, SLOT_FEATURES))
     open_ = (slots[..., 0] > 0) & (slots[..., 1] == 0)
     accepts = slots[..., 4:] > 0  # (..., S, C)
     started = open_ & (slots[..., 2] > 0)
-    refused = obs[..., None, REFUSED] > 0  # (..., 1, C)
+    refused = obs[..., None, L.REFUSED] > 0  # (..., 1, C)
     ruled_out = (accepts & refused).any(axis=-1)
     candidates = np.where(started.any(axis=-1, keepdims=True), started, open_ & ~ruled_out)
-    # refusals cannot rule out every open sub-goal in a consistent game; fall back to the open ones
+    # a disliked color's refusal can rule out every open sub-goal; fall back to the open ones
     candidates = np.where(candidates.any(axis=-1, keepdims=True), candidates, open_)
     count = candidates.sum(axis=-1, keepdims=True).astype(np.float32)
     fitting = (accepts & candidates[..., None]).sum(axis=-2).astype(np.float32)
@@ -129,19 +192,31 @@ class ObservationTracker:
     because re-encoding from scratch costs more than the rules themselves.
     """
 
-    def __init__(self, game):
+    def __init__(self, game, layout: ObsLayout | None = None):
         self.game = game
-        self.need_colors = need_color_matrix(game.spec)
+        self.layout = L = layout_for(game.spec, layout)
+        self.need_colors = need_color_matrix(game.spec, L)
         self._need_color_ids = [
             [[COLOR_INDEX[c] for c in nd.colors] for nd in sg.needs] for sg in game.spec.subgoals
         ]
         self._sizes = [sg.size for sg in game.spec.subgoals]
-        self.obs = encode(game, self.need_colors)
+        self.obs = encode(game, self.need_colors, L)
         self._horizon = np.float32(game.spec.horizon)
+        self._slot_step = np.float32(1.0 / L.MAX_SUBGOALS)
+        last = _last_handover(game)
         # indices of the one-hot entries of the last handover now set in obs
-        self._shown = None
-        if game.last_color >= 0:
-            self._shown = (LAST_COLOR.start + game.last_color, LAST_OUTCOME.start + game.last_outcome - 1)
+        self._shown = () if last is None else self._last_indices(last)
+
+    def _last_indices(self, event) -> tuple:
+        L = self.layout
+        idx = [L.LAST_COLOR.start + event.color]
+        if event.outcome <= 3:
+            idx.append(L.LAST_OUTCOME.start + event.outcome - 1)
+        if event.outcome == 4:
+            idx.append(L.LAST_MISHAP.start)
+        if event.hesitated:
+            idx.append(L.LAST_MISHAP.start + 1)
+        return tuple(idx)
 
     def _candidate_fit(self) -> list[float]:
         """`candidate_fit` from the game's own lists: a few dozen Python operations, which on one
@@ -166,73 +241,84 @@ class ObservationTracker:
         return [f / n for f in fit]
 
     def update(self, event) -> np.ndarray:
-        game, obs = self.game, self.obs
-        if event.outcome:  # a handover happened (an idle step leaves the last one shown)
-            if self._shown is not None:
-                obs[self._shown[0]] = 0.0
-                obs[self._shown[1]] = 0.0
-            self._shown = (LAST_COLOR.start + event.color, LAST_OUTCOME.start + event.outcome - 1)
-            obs[self._shown[0]] = 1.0
-            obs[self._shown[1]] = 1.0
+        game, obs, L = self.game, self.obs, self.layout
+        if event.outcome:  # a handover happened (a wait or an idle step leaves the last one shown)
+            for i in self._shown:
+                obs[i] = 0.0
+            self._shown = self._last_indices(event)
+            for i in self._shown:
+                obs[i] = 1.0
+            obs[L.HANDLED.start + event.color] = 1.0
         # a refusal changes the candidates only the first time a color is refused (per sub-goal)
-        newly_refused = event.outcome == 2 and obs[REFUSED.start + event.color] == 0.0
+        newly_refused = event.outcome == 2 and obs[L.REFUSED.start + event.color] == 0.0
         if newly_refused:  # refused (game.REFUSED)
-            obs[REFUSED.start + event.color] = 1.0
+            obs[L.REFUSED.start + event.color] = 1.0
         if event.subgoal >= 0:  # placed: one block left the pool and filled one need
-            s, k, c = event.subgoal, event.need, event.color
-            obs[POOL.start + c] = game.pool[c] / COUNT_SCALE
-            base = SLOTS.start + s * SLOT_FEATURES
-            open_total = sum(game.remaining[s])
-            obs[base + 1] = 1.0 if game.done[s] else 0.0
-            obs[base + 2] = np.float32(self._sizes[s] - open_total) / np.float32(self._sizes[s])
-            obs[base + 3] = open_total / COUNT_SCALE
-            for color in self._need_color_ids[s][k]:
-                obs[base + 4 + color] -= np.float32(1.0 / COUNT_SCALE)
-                if obs[base + 4 + color] <= 0:  # slot s no longer accepts this color
-                    obs[OPEN_ACCEPTING.start + color] -= np.float32(1.0 / MAX_SUBGOALS)
-            if event.completed_subgoal:
-                obs[REFUSED] = 0.0
-                obs[FITS_STARTED] = 0.0
-            else:  # slot s is the one h2 visibly builds now
-                obs[FITS_STARTED] = obs[base + 4 : base + SLOT_FEATURES] > 0
+            self._placed(event)
         if newly_refused or event.subgoal >= 0:  # refusal flags or sub-goal table changed
-            obs[CANDIDATE_FIT] = self._candidate_fit()
-        obs[TIME] = np.float32(game.t) / self._horizon
-        obs[ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
+            obs[L.CANDIDATE_FIT] = self._candidate_fit()
+        obs[L.TIME] = np.float32(game.t) / self._horizon
+        obs[L.ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
+        obs[L.FATIGUE] = np.float32(game.fatigue / FATIGUE_CAP)
         return obs.copy()
 
+    def _placed(self, event) -> None:
+        game, obs, L = self.game, self.obs, self.layout
+        s, k, c = event.subgoal, event.need, event.color
+        obs[L.POOL.start + c] = game.pool[c] / COUNT_SCALE
+        base = L.SLOTS.start + s * SLOT_FEATURES
+        open_total = sum(game.remaining[s])
+        obs[base + 1] = 1.0 if game.done[s] else 0.0
+        obs[base + 2] = np.float32(self._sizes[s] - open_total) / np.float32(self._sizes[s])
+        obs[base + 3] = open_total / COUNT_SCALE
+        for color in self._need_color_ids[s][k]:
+            obs[base + 4 + color] -= np.float32(1.0 / COUNT_SCALE)
+            if obs[base + 4 + color] <= 0:  # slot s no longer accepts this color
+                obs[L.OPEN_ACCEPTING.start + color] -= self._slot_step
+        if event.completed_subgoal:
+            obs[L.REFUSED] = 0.0
+            obs[L.FITS_STARTED] = 0.0
+            obs[L.HANDLED] = 0.0
+        else:  # slot s is the one h2 visibly builds now
+            obs[L.FITS_STARTED] = obs[base + 4 : base + SLOT_FEATURES] > 0
 
-def color_feature_index() -> np.ndarray:
-    """(MAX_COLORS, 10) indices into the observation of the features that belong to each color.
+
+def color_feature_index(layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
+    """(MAX_COLORS, 7 + S) indices into the observation of the features that belong to each color.
 
     Per color: blocks on the robot's side, handed over last, fits the visible
-    sub-goal, open sub-goals accepting it, refused, candidate fit, and each slot's open count
-    for it. Colors are exchangeable across tasks (the palette is shuffled), so
+    sub-goal, open sub-goals accepting it, refused, candidate fit, handled in this sub-goal, and
+    each slot's open count for it. Colors are exchangeable across tasks (the palette is shuffled), so
     a network may share weights over colors by reading these rows.
     """
+    L = layout
     rows = []
     for c in range(MAX_COLORS):
-        row = [POOL.start + c, LAST_COLOR.start + c, FITS_STARTED.start + c, OPEN_ACCEPTING.start + c, REFUSED.start + c,
-               CANDIDATE_FIT.start + c]
-        row += [SLOTS.start + s * SLOT_FEATURES + 4 + c for s in range(MAX_SUBGOALS)]
+        row = [L.POOL.start + c, L.LAST_COLOR.start + c, L.FITS_STARTED.start + c, L.OPEN_ACCEPTING.start + c,
+               L.REFUSED.start + c, L.CANDIDATE_FIT.start + c, L.HANDLED.start + c]
+        row += [L.SLOTS.start + s * SLOT_FEATURES + 4 + c for s in range(L.MAX_SUBGOALS)]
         rows.append(row)
     return np.asarray(rows, dtype=np.int64)
 
 
-def global_feature_index() -> np.ndarray:
-    """Indices of the features that belong to no color (sub-goal status, last outcome, time)."""
-    idx = [SLOTS.start + s * SLOT_FEATURES + f for s in range(MAX_SUBGOALS) for f in range(4)]
-    idx += list(range(LAST_OUTCOME.start, LAST_OUTCOME.stop)) + [TIME, ELAPSED]
+def global_feature_index(layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
+    """Indices of the features that belong to no color (sub-goal status, last outcome, time, fatigue)."""
+    L = layout
+    idx = [L.SLOTS.start + s * SLOT_FEATURES + f for s in range(L.MAX_SUBGOALS) for f in range(4)]
+    idx += list(range(L.LAST_OUTCOME.start, L.LAST_OUTCOME.stop)) + [L.TIME, L.ELAPSED]
+    idx += list(range(L.LAST_MISHAP.start, L.LAST_MISHAP.stop)) + [L.FATIGUE]
     return np.asarray(idx, dtype=np.int64)
 
 
-def slot_status_index() -> np.ndarray:
-    """(MAX_SUBGOALS, 4) indices of each sub-goal slot's status: present, done, progress, open count."""
-    return np.asarray([[SLOTS.start + s * SLOT_FEATURES + f for f in range(4)] for s in range(MAX_SUBGOALS)],
+def slot_status_index(layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
+    """(S, 4) indices of each sub-goal slot's status: present, done, progress, open count."""
+    L = layout
+    return np.asarray([[L.SLOTS.start + s * SLOT_FEATURES + f for f in range(4)] for s in range(L.MAX_SUBGOALS)],
                       dtype=np.int64)
 
 
-def slot_accept_index() -> np.ndarray:
-    """(MAX_SUBGOALS, MAX_COLORS) indices of each slot's open count of needs accepting each color."""
-    return np.asarray([[SLOTS.start + s * SLOT_FEATURES + 4 + c for c in range(MAX_COLORS)]
-                       for s in range(MAX_SUBGOALS)], dtype=np.int64)
+def slot_accept_index(layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
+    """(S, MAX_COLORS) indices of each slot's open count of needs accepting each color."""
+    L = layout
+    return np.asarray([[L.SLOTS.start + s * SLOT_FEATURES + 4 + c for c in range(MAX_COLORS)]
+                       for s in range(L.MAX_SUBGOALS)], dtype=np.int64)

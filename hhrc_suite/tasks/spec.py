@@ -9,7 +9,15 @@ A `TaskSpec` is plain data. It reads and writes JSON of exactly this shape::
                   {"name": "top",  "needs": [{"colors": ["yellow", "red"], "count": 1}]}],
      "order": ["base", "left", "top"],
      "horizon": 40,
-     "h1": {"drop_repeat": 0.05, "drop_switch": 0.3}}        # optional
+     "h1": {"drop_repeat": 0.05, "drop_switch": 0.3,          # optional
+            "hesitate": 0.05, "fatigue": 0.6, "mispass": 0.03, "confusion": 0.8},
+     "h2": {"alt_order": ["left", "base", "top"], "loyalty": 0.7,   # optional
+            "disliked": ["green"], "pickiness": 0.5}}
+
+An `h1` with only `drop_repeat`/`drop_switch` (the legacy form) is read with
+hesitate = mispass = fatigue = confusion = 0: such an h1 never hesitates or
+mis-passes, and the task plays exactly the episodes it played before. No `h2`
+means loyalty 1 (always `order`) and no disliked colors.
 
 Every way a spec can be unplayable raises `TaskSpecError` (a `ValueError`)
 whose message starts with the field that is wrong.
@@ -29,7 +37,8 @@ COLOR_INDEX: dict[str, int] = {name: i for i, name in enumerate(COLOR_NAMES)}
 MAX_COLORS = len(COLOR_NAMES)
 
 # Bounds that fix the (padded) observation and action spaces.
-MAX_SUBGOALS = 4
+MAX_SUBGOALS = 4  # sub-goal slots of the default spaces (observation.DEFAULT_LAYOUT); larger layouts pad further
+MAX_SPEC_SUBGOALS = 8  # a spec may have this many; play it in an env built with a layout that large
 MAX_NEEDS_PER_SUBGOAL = 2
 MAX_BLOCKS_PER_COLOR = 8
 
@@ -38,29 +47,88 @@ class TaskSpecError(ValueError):
     """A task specification that cannot be played. The message names the field."""
 
 
+H1_PROBABILITIES = ("drop_repeat", "drop_switch", "hesitate", "mispass")
+H1_RATES = ("fatigue", "confusion")
+H1_FIELDS = H1_PROBABILITIES + H1_RATES
+RATE_BOUND = 5.0  # logit change per unit of state; beyond it a probability jumps from ~0 to ~1 in one step
+
+
+def _check_number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise TaskSpecError(f"{where}: expected a number, got {value!r}")
+    return float(value)
+
+
 @dataclass(frozen=True)
 class H1Profile:
-    """h1's error probabilities (see `hhrc_suite.tasks.humans` for how they are used).
+    """h1's error model (the formulas are in `hhrc_suite.tasks.humans`).
 
-    drop_repeat: probability that h1 drops a block of the same color as the one
-        the robot handed over just before (or the first block of an episode).
-    drop_switch: probability that h1 drops a block whose color differs from the
-        previous one handed over (h1 has to switch what it is doing).
+    drop_repeat, drop_switch: probability of a drop after a handover of the same / another color.
+    hesitate: probability of a hesitation when h1 is rested; `fatigue` adds to its logit per
+        handover since the robot last waited.
+    mispass: probability of a mis-pass when the block is the first color of the sub-goal;
+        `confusion` adds to its logit per further color h1 has handled in this sub-goal.
+    A legacy profile (only the two drop probabilities) has the other four at 0: it never
+    hesitates or mis-passes and plays exactly as before.
     """
 
     drop_repeat: float
     drop_switch: float
+    hesitate: float = 0.0
+    mispass: float = 0.0
+    fatigue: float = 0.0
+    confusion: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("drop_repeat", "drop_switch"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise TaskSpecError(f"h1.{name}: expected a probability, got {value!r}")
+        for name in H1_PROBABILITIES:
+            value = _check_number(getattr(self, name), f"h1.{name}")
             if not 0.0 <= value < 1.0:
                 raise TaskSpecError(f"h1.{name}: must lie in [0, 1), got {value!r}")
+        for name in H1_RATES:
+            value = _check_number(getattr(self, name), f"h1.{name}")
+            if abs(value) > RATE_BOUND:
+                raise TaskSpecError(f"h1.{name}: must lie in [-{RATE_BOUND}, {RATE_BOUND}], got {value!r}")
+
+    @property
+    def is_legacy(self) -> bool:
+        """Only the drop probabilities are set (the game before several kinds of mistake)."""
+        return self.hesitate == 0.0 and self.mispass == 0.0
 
     def to_dict(self) -> dict[str, float]:
-        return {"drop_repeat": float(self.drop_repeat), "drop_switch": float(self.drop_switch)}
+        out = {"drop_repeat": float(self.drop_repeat), "drop_switch": float(self.drop_switch)}
+        if not self.is_legacy or self.fatigue or self.confusion:
+            out.update({name: float(getattr(self, name)) for name in H1_FIELDS[2:]})
+        return out
+
+
+@dataclass(frozen=True)
+class H2Traits:
+    """h2's hidden traits, constant over a task, not revealed by one episode.
+
+    alt_order: the other order h2 follows in an episode with probability 1 - loyalty
+        (drawn once per episode); with loyalty 1 it is never used.
+    disliked: colors h2 dislikes: a fitting block of one is refused with probability `pickiness`.
+    """
+
+    alt_order: tuple[str, ...]
+    loyalty: float = 1.0
+    disliked: tuple[str, ...] = ()
+    pickiness: float = 0.0
+
+    def __post_init__(self) -> None:
+        loyalty = _check_number(self.loyalty, "h2.loyalty")
+        if not 0.0 < loyalty <= 1.0:
+            raise TaskSpecError(f"h2.loyalty: must lie in (0, 1], got {self.loyalty!r}")
+        pick = _check_number(self.pickiness, "h2.pickiness")
+        if not 0.0 <= pick < 1.0:
+            raise TaskSpecError(f"h2.pickiness: must lie in [0, 1), got {self.pickiness!r}")
+        for c in self.disliked:
+            if c not in COLOR_INDEX:
+                raise TaskSpecError(f"h2.disliked: unknown color {c!r} (palette: {', '.join(COLOR_NAMES)})")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"alt_order": list(self.alt_order), "loyalty": float(self.loyalty),
+                "disliked": list(self.disliked), "pickiness": float(self.pickiness)}
 
 
 @dataclass(frozen=True)
@@ -92,6 +160,7 @@ class TaskSpec:
     h1: H1Profile | None = None
     # Not part of the JSON: free-form tags a distribution attaches (e.g. its split).
     meta: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    h2: H2Traits | None = None
 
     def __post_init__(self) -> None:
         validate(self)
@@ -113,7 +182,17 @@ class TaskSpec:
         return sum(sg.size for sg in self.subgoals)
 
     def with_h1(self, h1: H1Profile | None) -> "TaskSpec":
-        return TaskSpec(self.name, dict(self.blocks), self.subgoals, self.order, self.horizon, h1, dict(self.meta))
+        return TaskSpec(self.name, dict(self.blocks), self.subgoals, self.order, self.horizon, h1, dict(self.meta),
+                        self.h2)
+
+    def with_h2(self, h2: H2Traits | None) -> "TaskSpec":
+        return TaskSpec(self.name, dict(self.blocks), self.subgoals, self.order, self.horizon, self.h1,
+                        dict(self.meta), h2)
+
+    @property
+    def is_legacy(self) -> bool:
+        """No h2 traits and a legacy (or no) h1: plays exactly as the game before the new humans."""
+        return self.h2 is None and (self.h1 is None or self.h1.is_legacy)
 
     # ---- JSON -----------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:
@@ -129,6 +208,8 @@ class TaskSpec:
         }
         if self.h1 is not None:
             out["h1"] = self.h1.to_dict()
+        if self.h2 is not None:
+            out["h2"] = self.h2.to_dict()
         return out
 
     def to_json(self) -> str:
@@ -163,7 +244,7 @@ class TaskSpec:
 
 
 # ---- parsing ------------------------------------------------------------------------
-_TOP_FIELDS = {"name", "blocks", "subgoals", "order", "horizon", "h1"}
+_TOP_FIELDS = {"name", "blocks", "subgoals", "order", "horizon", "h1", "h2"}
 
 
 def _expect(value: Any, kind: type | tuple[type, ...], where: str, what: str) -> Any:
@@ -215,12 +296,20 @@ def _parse(data: Any) -> TaskSpec:
     for k, o in enumerate(order):
         _expect(o, str, f"order[{k}]", "a sub-goal name")
     horizon = _expect(data["horizon"], int, "horizon", "an integer")
-    h1 = None
+    h1 = h2 = None
     if data.get("h1") is not None:
         h1_raw = _expect(data["h1"], dict, "h1", "an object with drop_repeat and drop_switch")
-        _check_keys(h1_raw, ("drop_repeat", "drop_switch"), {"drop_repeat", "drop_switch"}, "h1")
-        h1 = H1Profile(h1_raw["drop_repeat"], h1_raw["drop_switch"])
-    return TaskSpec(name, blocks, tuple(subgoals), tuple(order), horizon, h1)
+        _check_keys(h1_raw, ("drop_repeat", "drop_switch"), set(H1_FIELDS), "h1")
+        h1 = H1Profile(**h1_raw)
+    if data.get("h2") is not None:
+        h2_raw = _expect(data["h2"], dict, "h2", "an object with alt_order, loyalty, disliked, pickiness")
+        _check_keys(h2_raw, ("alt_order",), {"alt_order", "loyalty", "disliked", "pickiness"}, "h2")
+        alt = _expect(h2_raw["alt_order"], list, "h2.alt_order", "a list of sub-goal names")
+        disliked = _expect(h2_raw.get("disliked", []), list, "h2.disliked", "a list of color names")
+        for k, c in enumerate(disliked):
+            _expect(c, str, f"h2.disliked[{k}]", "a color name")
+        h2 = H2Traits(tuple(alt), h2_raw.get("loyalty", 1.0), tuple(disliked), h2_raw.get("pickiness", 0.0))
+    return TaskSpec(name, blocks, tuple(subgoals), tuple(order), horizon, h1, h2=h2)
 
 
 # ---- validation ---------------------------------------------------------------------
@@ -239,8 +328,8 @@ def validate(spec: TaskSpec) -> None:
             raise TaskSpecError(f"blocks.{color}: at most {MAX_BLOCKS_PER_COLOR} blocks of a color, got {count}")
     if not spec.subgoals:
         raise TaskSpecError("subgoals: need at least one sub-goal")
-    if len(spec.subgoals) > MAX_SUBGOALS:
-        raise TaskSpecError(f"subgoals: at most {MAX_SUBGOALS} sub-goals (the spaces are padded to it), got {len(spec.subgoals)}")
+    if len(spec.subgoals) > MAX_SPEC_SUBGOALS:
+        raise TaskSpecError(f"subgoals: at most {MAX_SPEC_SUBGOALS} sub-goals, got {len(spec.subgoals)}")
     names = [sg.name for sg in spec.subgoals]
     for i, sg in enumerate(spec.subgoals):
         where = f"subgoals[{i}]"
@@ -291,6 +380,11 @@ def validate(spec: TaskSpec) -> None:
         )
     if spec.h1 is not None and not isinstance(spec.h1, H1Profile):
         raise TaskSpecError(f"h1: expected an H1Profile, got {type(spec.h1).__name__}")
+    if spec.h2 is not None:
+        if not isinstance(spec.h2, H2Traits):
+            raise TaskSpecError(f"h2: expected an H2Traits, got {type(spec.h2).__name__}")
+        if sorted(spec.h2.alt_order) != sorted(names):
+            raise TaskSpecError(f"h2.alt_order: must be a permutation of the sub-goal names, got {list(spec.h2.alt_order)}")
 
 
 def unsatisfiable_needs(spec: TaskSpec) -> str:

@@ -1,0 +1,107 @@
+"""Meta-test a checkpoint task by task, serially or spread over Ray workers, with the same returns.
+
+Each task's draws (the humans', z's and the policy's actions) come from streams
+derived from (seed, task index) alone (`task_streams`), so what a task returns
+does not depend on which tasks ran before it, beside it, or in which process:
+N Ray actors, each holding its own environment (one MuJoCo scene for the physics
+body, re-tasked from task to task), give the returns of one process. The
+trainer's batched `meta_test` over all tasks at once shares one action stream
+over the batch instead (faster in the symbolic body, used during training).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from hhrc_suite.training.experiment import CONTEXT_EPISODES
+from hhrc_suite.training.pearl import PearlTrainer
+from hhrc_suite.training.ray_support import fault_point, run_jobs, say_serial, start_ray
+
+
+def task_streams(seed: int, index: int) -> tuple[int, int]:
+    """(environment seed, torch seed) of task ``index`` of a meta-test seeded with ``seed``."""
+    env_seed, torch_seed = np.random.SeedSequence([int(seed), int(index)]).generate_state(2)
+    return int(env_seed), int(torch_seed)
+
+
+def physics_factory(tasks, seed):
+    from hhrc_suite.training.evaluation import physics_env_factory  # evaluation imports this module lazily
+
+    return physics_env_factory(tasks, seed)
+
+
+class TaskEvaluator:
+    """A checkpoint's policy and one environment, meta-testing one task at a time (a Ray actor, or in-process)."""
+
+    def __init__(self, checkpoint: str, first_task: Any, backend: str = "symbolic", settings: dict | None = None,
+                 rollouts: int = 1):
+        self.envs: list = []  # the environments the trainer built (one: tasks come one at a time)
+        factory = self._recording(physics_factory) if backend == "physics" else None
+        self.trainer = PearlTrainer.from_checkpoint(checkpoint, [first_task], env_factory=factory)
+        if settings:
+            self.trainer.cfg = dataclasses.replace(self.trainer.cfg, **settings)  # validated by PearlConfig
+        self.rollouts = int(rollouts)
+
+    def _recording(self, factory):
+        def make(tasks, seed):
+            env = factory(tasks, seed)
+            self.envs.append(env)
+            return env
+        return make
+
+    def run(self, task: Any, index: int, seed: int) -> dict:
+        """Returns after 0..3 context episodes on ``task``, and its physical failures (physics body)."""
+        fault_point("eval_task")
+        env_seed, torch_seed = task_streams(seed, index)
+        self.trainer.gen.manual_seed(torch_seed)  # z samples and actions
+        marks = {id(e): (len(e.physical_failures), e.steps_taken) for e in self.envs}
+        returns = self.trainer.meta_test([task], n_context_episodes=CONTEXT_EPISODES,
+                                         n_eval_rollouts=self.rollouts, seed=env_seed)[0]
+        failures, steps = [], 0
+        for env in self.envs:  # what this task added to the (cumulative) counts
+            n_fail, n_steps = marks.get(id(env), (0, 0))
+            failures += [reason for _, _, reason in env.physical_failures[n_fail:]]
+            steps += env.steps_taken - n_steps
+        return {"index": int(index), "returns": [float(x) for x in returns], "failures": failures, "steps": steps}
+
+
+def per_task_meta_test(checkpoint: str | Path, tasks: Sequence[Any], backend: str = "symbolic",
+                       settings: dict | None = None, rollouts: int = 1, seed: int = 0, workers: int = 1,
+                       address: str | None = None, max_retries: int = 2) -> dict:
+    """Meta-test every task on its own streams, in this process (``workers`` 1) or over ``workers`` Ray
+    actors. Returns {"returns": (n_tasks, 4) array, "physical_failures": [reasons], "high_level_steps",
+    "executor", "workers", "retries"}; the returns do not depend on ``workers``."""
+    if workers < 1:
+        raise ValueError(f"workers: must be >= 1, got {workers}")
+    checkpoint, tasks = str(checkpoint), list(tasks)
+    ray = start_ray(num_cpus=workers, address=address, quiet=True) if workers > 1 else None
+    if workers > 1 and ray is None:
+        say_serial(f"the {len(tasks)} tasks")
+    if ray is None:
+        evaluator = TaskEvaluator(checkpoint, tasks[0], backend, settings, rollouts)
+        rows = [evaluator.run(task, i, seed) for i, task in enumerate(tasks)]
+        retries: list = []
+    else:
+        actor = ray.remote(num_cpus=1, max_restarts=max_retries)(TaskEvaluator)
+        pool = [actor.remote(checkpoint, tasks[0], backend, settings, rollouts) for _ in range(min(workers, len(tasks)))]
+        done = run_jobs(ray, range(len(tasks)), lambda i, slot: pool[slot].run.remote(tasks[i], i, seed),
+                        slots=len(pool), max_retries=max_retries)
+        if done.failed:
+            raise RuntimeError(f"meta-test: tasks {sorted(done.failed)} lost their worker {max_retries + 1} times: "
+                               f"{next(iter(done.failed.values()))}")
+        rows = [done.results[i] for i in range(len(tasks))]
+        retries = [r.to_dict() for r in done.retries]
+        for handle in pool:
+            ray.kill(handle)
+    return {
+        "returns": np.array([r["returns"] for r in rows]),
+        "physical_failures": [f for r in rows for f in r["failures"]],
+        "high_level_steps": int(sum(r["steps"] for r in rows)),
+        "executor": "serial" if ray is None else "ray",
+        "workers": 1 if ray is None else len(pool),
+        "retries": retries,
+    }

@@ -1,10 +1,15 @@
 """Robot-agnostic OSC primitives for robosuite (no import of tasks or environments).
 
-``reach``, ``pick``, ``place``, ``hand_over``, ``retreat`` each return a ``PrimitiveResult``.
+``reach``, ``pick``, ``place``, ``hand_over``, ``retreat`` each return a ``PrimitiveResult``;
+``apply_model_fixes(env)`` repairs robosuite 1.5.2's Sawyer and Robotiq85 contact defects;
+``can_grasp`` and ``gripper_spec`` tell what the gripper can hold, measured from its model.
 """
 
+from hhrc_suite.controllers.gripper_model import GripperSpec, gripper_spec, measure_gripper, object_width
+from hhrc_suite.controllers.model_fixes import apply_model_fixes, self_contacts
 from hhrc_suite.controllers.primitives import (
     BLOCK_DROPPED,
+    BLOCKED,
     GRASP_FAILED,
     GRASP_SLIPPED,
     NOT_UPRIGHT,
@@ -13,7 +18,9 @@ from hhrc_suite.controllers.primitives import (
     TIMEOUT,
     UNSTABLE,
     ArmHandle,
+    GraspCheck,
     PrimitiveResult,
+    can_grasp,
     fold_yaw,
     hand_over,
     object_yaw,
@@ -25,5 +32,7 @@ from hhrc_suite.controllers.primitives import (
 
 __all__ = [
     "PrimitiveResult", "ArmHandle", "reach", "pick", "place", "hand_over", "retreat", "fold_yaw", "object_yaw",
-    "REASONS", "OK", "TIMEOUT", "GRASP_FAILED", "GRASP_SLIPPED", "BLOCK_DROPPED", "NOT_UPRIGHT", "UNSTABLE",
+    "REASONS", "OK", "TIMEOUT", "GRASP_FAILED", "GRASP_SLIPPED", "BLOCKED", "BLOCK_DROPPED", "NOT_UPRIGHT", "UNSTABLE",
+    "apply_model_fixes", "self_contacts", "can_grasp", "GraspCheck", "GripperSpec", "gripper_spec", "measure_gripper",
+    "object_width",
 ]

@@ -1,0 +1,144 @@
+"""The robot arm a primitive drives: controller checks, grip-site state, contacts, action assembly."""
+
+from __future__ import annotations
+
+from typing import Optional
+
+import numpy as np
+
+from hhrc_suite.controllers.geometry import level, rot_z
+from hhrc_suite.controllers.gripper_model import GripperSpec, gripper_spec
+
+
+class ArmHandle:
+    """One arm of ``env.robots[robot_index]`` (default: its first arm) under an OSC_POSE delta controller."""
+
+    def __init__(self, env, robot_index: int = 0, arm: Optional[str] = None):
+        self.env = env
+        self.robot_index = robot_index
+        self.robot = env.robots[robot_index]
+        self.arm = arm if arm is not None else self.robot.arms[0]
+        try:
+            self.controller = self.robot.part_controllers[self.arm]
+        except (AttributeError, KeyError) as err:
+            raise ValueError(f"robot {type(self.robot).__name__} has no arm controller for arm {self.arm!r}") from err
+        name = getattr(self.controller, "name", type(self.controller).__name__)
+        if name != "OSC_POSE":
+            raise TypeError(
+                f"primitives need an OSC_POSE arm controller, but arm {self.arm!r} of "
+                f"{type(self.robot.robot_model).__name__} uses {name}; use "
+                "load_composite_controller_config(robot=...) (the default for single arms)"
+            )
+        if self.controller.input_type != "delta":
+            raise TypeError(f"primitives send delta actions; the arm controller has input_type={self.controller.input_type!r}")
+        c = self.controller
+        self.scale = np.abs(np.asarray(c.output_max, float) - np.asarray(c.output_min, float)) / np.abs(
+            np.asarray(c.input_max, float) - np.asarray(c.input_min, float)
+        )
+        self.gripper = self.robot.gripper[self.arm] if isinstance(self.robot.gripper, dict) else self.robot.gripper
+        self.eef_site_id = self.robot.eef_site_id[self.arm] if isinstance(self.robot.eef_site_id, dict) else self.robot.eef_site_id
+        self.grip_dof = int(getattr(self.gripper, "dof", 1) or 0)
+        # offset of this robot's actions in the env's action vector
+        self.action_offset = sum(r.action_dim for r in env.robots[:robot_index])
+        self._spec: Optional[GripperSpec] = None
+
+    # ---- state --------------------------------------------------------------------------------
+    @property
+    def sim(self):
+        return self.env.sim
+
+    @property
+    def spec(self) -> GripperSpec:
+        """The gripper's measured geometry and timing (cached on the env)."""
+        if self._spec is None:
+            self._spec = gripper_spec(self.env, self.robot_index, self.arm)
+        return self._spec
+
+    @property
+    def eef_pos(self) -> np.ndarray:
+        return np.array(self.sim.data.site_xpos[self.eef_site_id])
+
+    @property
+    def eef_mat(self) -> np.ndarray:
+        return np.array(self.sim.data.site_xmat[self.eef_site_id]).reshape(3, 3)
+
+    def pad_center(self) -> np.ndarray:
+        """World position of the point between the finger pads (where an object is held)."""
+        return self.eef_pos + self.eef_mat @ self.spec.pad_offset
+
+    def site_target(self, pad_pos, mat) -> np.ndarray:
+        """Grip-site position that puts the pad center at ``pad_pos`` with the grip frame at ``mat``."""
+        return np.asarray(pad_pos, float) - np.asarray(mat) @ self.spec.pad_offset
+
+    def closing_dir(self, mat=None) -> np.ndarray:
+        """World direction of the closing axis for grip frame ``mat`` (None: the current one)."""
+        return (self.eef_mat if mat is None else np.asarray(mat)) @ self.spec.closing_axis
+
+    def gripper_qpos(self) -> np.ndarray:
+        idx = self.robot._ref_gripper_joint_pos_indexes[self.arm]
+        return np.array(self.sim.data.qpos[idx])
+
+    def approach_axis(self) -> int:
+        """Index of the grip-frame axis that points most nearly down."""
+        return int(np.argmin(self.eef_mat[2, :]))
+
+    def yaw(self) -> float:
+        """Yaw of the grip frame's first horizontal axis (the first axis that is not the approach axis)."""
+        a = self.approach_axis()
+        c = self.eef_mat[:, 0 if a != 0 else 1]
+        return float(np.arctan2(c[1], c[0]))
+
+    def top_down(self, yaw: Optional[float] = None) -> np.ndarray:
+        """Target grip orientation: approach axis exactly down, reference axis at ``yaw`` (None: current)."""
+        a = self.approach_axis()
+        lv = level(self.eef_mat, a)
+        if yaw is None:
+            return lv
+        ref = lv[:, 0 if a != 0 else 1]
+        return rot_z(yaw - float(np.arctan2(ref[1], ref[0]))) @ lv
+
+    def robot_contacts(self, ignore=()) -> list[tuple[str, str]]:
+        """(robot geom, other geom) names of contacts between this robot (arm, gripper) and anything else."""
+        m, d = self.sim.model, self.sim.data
+        mine = self._robot_bodies()
+        out = []
+        for c in d.contact[: d.ncon]:
+            b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            if (b1 in mine) == (b2 in mine):
+                continue
+            g_robot, g_other = (c.geom1, c.geom2) if b1 in mine else (c.geom2, c.geom1)
+            n_other = m.geom_id2name(g_other)
+            if n_other not in ignore:
+                out.append((m.geom_id2name(g_robot), n_other))
+        return out
+
+    def _robot_bodies(self) -> set:
+        if getattr(self, "_bodies", None) is None:
+            m = self.sim.model
+            prefixes = (self.robot.robot_model.naming_prefix, self.gripper.naming_prefix)
+            self._bodies = {i for i in range(m.nbody) if (m.body_id2name(i) or "").startswith(prefixes)}
+        return self._bodies
+
+    def at_joint_limit(self, margin: float = 1e-3) -> bool:
+        """Whether an arm joint is at (within ``margin`` rad of) its range limit."""
+        m = self.sim.model
+        q = self.sim.data.qpos[self.robot._ref_joint_pos_indexes]
+        ids = [m.joint_name2id(j) for j in self.robot.robot_joints]
+        lim = m.jnt_range[ids]
+        limited = m.jnt_limited[ids].astype(bool)
+        return bool(np.any(limited & ((q <= lim[:, 0] + margin) | (q >= lim[:, 1] - margin))))
+
+    # ---- actions ------------------------------------------------------------------------------
+    def action(self, dpos: np.ndarray, drot: np.ndarray, grip: float) -> np.ndarray:
+        """Env action for a world-frame position / axis-angle delta (m, rad) and a gripper command."""
+        if self.controller.input_ref_frame == "base" and self.controller.origin_ori is not None:
+            r = np.asarray(self.controller.origin_ori)
+            dpos, drot = r.T @ dpos, r.T @ drot
+        arm_action = np.clip(np.concatenate([dpos, drot]) / self.scale, -1.0, 1.0)
+        parts = {self.arm: arm_action}
+        if self.grip_dof > 0:
+            parts[f"{self.arm}_gripper"] = np.full(self.grip_dof, float(grip))
+        robot_action = self.robot.create_action_vector(parts)
+        full = np.zeros(self.env.action_dim)
+        full[self.action_offset : self.action_offset + len(robot_action)] = robot_action
+        return full

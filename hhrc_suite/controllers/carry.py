@@ -1,0 +1,175 @@
+"""``place`` and ``hand_over``: carry the grasped object over a target and release it there."""
+
+from __future__ import annotations
+
+from typing import Callable, Optional
+
+import numpy as np
+
+from hhrc_suite.controllers.arm import ArmHandle
+from hhrc_suite.controllers.geometry import fold_yaw
+from hhrc_suite.controllers.results import BLOCK_DROPPED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
+from hhrc_suite.controllers.runner import Runner, Target
+
+
+def _carry_and_release(
+    env,
+    target_pos,
+    obj,
+    geoms,
+    body,
+    yaw,
+    clearance: float,
+    release_height: float,
+    pos_tol: float,
+    ori_tol: float,
+    via_tol: float,
+    open_steps: int,
+    upright_tol: Optional[float],
+    drop_tol: float,
+    max_steps: int,
+    on_step: OnStep,
+    robot_index: int,
+    arm: Optional[str],
+    settle: Optional[Callable[[], bool]] = None,
+    settle_steps: int = 0,
+    tag: str = "place",
+) -> PrimitiveResult:
+    h = ArmHandle(env, robot_index, arm)
+    tgt = Target(env, obj, geoms, body)
+    run = Runner(env, h, max_steps, on_step)
+    target_pos = np.asarray(target_pos, float)
+    if yaw is not None:
+        yaw = fold_yaw(yaw, h.yaw())
+    mat = h.top_down(yaw)
+    # where the grip site must go so that the object's center lands on target_pos
+    offset = (tgt.pos - h.eef_pos) if tgt.known else np.zeros(3)
+    offset[2] = np.clip(offset[2], -0.06, 0.06)  # the pads may sit above or below the grip site
+    offset[:2] = np.clip(offset[:2], -0.02, 0.02)
+    goal = target_pos - offset + np.array([0.0, 0.0, release_height])
+    z_safe = goal[2] + clearance
+
+    def carried() -> Optional[str]:
+        g = tgt.grasped(h)
+        if g is False:
+            if tgt.known and tgt.pos[2] < h.eef_pos[2] + offset[2] - 0.03:
+                return BLOCK_DROPPED
+            return GRASP_SLIPPED
+        return None
+
+    # 1) rise to the safe height where we are (only if clearly below it)
+    if h.eef_pos[2] < z_safe - via_tol:
+        up = np.array([h.eef_pos[0], h.eef_pos[1], z_safe])
+        # blend: start moving toward the goal while rising
+        up[:2] += 0.3 * (goal[:2] - up[:2])
+        # keep the grasp orientation while rising: turning the wrist near the robot's base, with
+        # the elbow folded, couples into the position (the Panda's elbow then hits its limit)
+        # done only once high enough: the carried object must clear the receiver's fingers
+        reason, err = run.servo(
+            up, h.top_down(None), 1.0, 0.01, 3 * ori_tol, "rise", check=carried,
+            done=lambda: h.eef_pos[2] >= z_safe - 0.015,
+        )
+        if reason != OK:
+            return run.result(reason, err)
+    # 2) over the goal at the safe height
+    over = np.array([goal[0], goal[1], z_safe])
+    reason, err = run.servo(over, mat, 1.0, via_tol, 2 * ori_tol, "transfer", check=carried)
+    if reason != OK:
+        return run.result(reason, err)
+    # 3) down to the release height
+    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried)
+    if reason != OK:
+        return run.result(reason, err)
+    # 4) open, holding still
+    reason = run.hold(goal, mat, -1.0, open_steps, "release")
+    if reason == OK and tgt.grasped(h):  # a slow gripper (the Jaco's) still pinches: open on
+        reason = run.hold(goal, mat, -1.0, h.spec.close_steps, "release", until=lambda: not tgt.grasped(h))
+        reason = OK if reason == TIMEOUT else reason
+    if reason != OK:
+        return run.result(reason)
+    if settle is not None and settle_steps > 0 and not settle():
+        run.hold(goal + np.array([0, 0, 0.01]), mat, -1.0, settle_steps, "settle", until=settle)
+    return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
+
+
+def _outcome(run: Runner, h: ArmHandle, tgt: Target, target_pos, goal, upright_tol, drop_tol, settle) -> PrimitiveResult:
+    """After the release: the object on the target (not fallen off), upright, received (if asked)."""
+    if tgt.known:
+        p = tgt.pos
+        err = float(np.linalg.norm(p - target_pos))
+        if p[2] < target_pos[2] - drop_tol or np.linalg.norm(p[:2] - target_pos[:2]) > 0.05:
+            return run.result(BLOCK_DROPPED, err)
+        if upright_tol is not None and float(np.max(np.abs(tgt.xmat[2, :]))) < np.cos(upright_tol):
+            return run.result(NOT_UPRIGHT, err)
+    else:
+        err = float(np.linalg.norm(goal - h.eef_pos))
+    if settle is not None and not settle():
+        return run.result(TIMEOUT, err, receiver="not_settled")
+    return run.result(OK, err)
+
+
+def place(
+    env,
+    target_pos,
+    obj=None,
+    geoms=None,
+    body: Optional[str] = None,
+    yaw: Optional[float] = None,
+    clearance: float = 0.05,
+    release_height: float = 0.006,
+    pos_tol: float = 0.006,
+    ori_tol: float = 0.08,
+    via_tol: float = 0.02,
+    open_steps: int = 4,
+    upright_tol: Optional[float] = np.deg2rad(15.0),
+    max_steps: int = 60,
+    on_step: OnStep = None,
+    robot_index: int = 0,
+    arm: Optional[str] = None,
+) -> PrimitiveResult:
+    """Carry the grasped object so that its center is at ``target_pos`` (world) and release it.
+
+    The grip site rises to ``clearance`` above the release pose, moves over it, lowers to
+    ``release_height`` above it and opens. With ``obj``/``body`` given, the grasp offset is
+    compensated and the outcome is checked: block_dropped (object not at the target),
+    not_upright (tilted more than ``upright_tol``), grasp_slipped (lost while carried).
+    """
+    return _carry_and_release(
+        env, target_pos, obj, geoms, body, yaw, clearance, release_height, pos_tol, ori_tol, via_tol,
+        open_steps, upright_tol, 0.02, max_steps, on_step, robot_index, arm, tag="place",
+    )
+
+
+def hand_over(
+    env,
+    target_pos,
+    obj=None,
+    geoms=None,
+    body: Optional[str] = None,
+    yaw: Optional[float] = None,
+    clearance: float = 0.05,
+    release_height: float = 0.006,
+    pos_tol: float = 0.006,
+    ori_tol: float = 0.08,
+    via_tol: float = 0.04,
+    open_steps: int = 4,
+    upright_tol: Optional[float] = np.deg2rad(10.0),
+    received: Optional[Callable[[], bool]] = None,
+    settle_steps: int = 4,
+    max_steps: int = 60,
+    on_step: OnStep = None,
+    robot_index: int = 0,
+    arm: Optional[str] = None,
+) -> PrimitiveResult:
+    """Hand the grasped object over: release it with its center at ``target_pos`` on a receiving
+    surface (e.g. a palm), after lifting ``clearance`` above the release pose (clear of the
+    receiver's fingers) before moving over it. ``yaw``: align the object with the receiver
+    (e.g. the palm's yaw; folded around the gripper's yaw). ``received()``: optional check that
+    the receiver has the object (waits up to ``settle_steps`` after opening).
+    Reasons: ok, timeout, grasp_slipped, block_dropped, not_upright, unstable.
+    """
+    return _carry_and_release(
+        env, target_pos, obj, geoms, body, yaw, clearance, release_height, pos_tol, ori_tol, via_tol,
+        open_steps, upright_tol, 0.02, max_steps, on_step, robot_index, arm,
+        settle=received, settle_steps=settle_steps, tag="hand_over",
+    )

@@ -1,0 +1,149 @@
+"""``pick``: a top-down grasp sized from the gripper's measured geometry, and the pre-pick width check."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+
+from hhrc_suite.controllers.arm import ArmHandle
+from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
+from hhrc_suite.controllers.gripper_model import geom_corners, object_width
+from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
+from hhrc_suite.controllers.runner import SETTLE_SPEED, Runner, Target
+
+FIT_MARGIN = 0.004  # m: the object must be this much narrower than the open gap, wider than the closed one
+FLOOR_CLEARANCE = 0.003  # m: the fingertips stay this far above the object's bottom (the table)
+APPROACH_MARGIN = 0.005  # m: fingertips this far above the object's top before the final descent
+NUDGE_LIMIT = 0.04  # m: the descent follows a nudged object at most this far
+
+
+@dataclass
+class GraspCheck:
+    """Whether the gripper can hold an object across its closing axis (widths in m)."""
+
+    ok: bool
+    width: float
+    open_width: float
+    closed_width: float
+    why: str = ""
+
+
+def can_grasp(env, obj=None, geoms=None, target_pos=None, yaw: Optional[float] = None, robot_index: int = 0,
+              arm: Optional[str] = None) -> GraspCheck:
+    """Compare the object's width along the closing axis (at grasp yaw ``yaw``, None: the current one)
+    with how wide the gripper opens and how narrow it closes on nothing (measured from the model)."""
+    h = ArmHandle(env, robot_index, arm)
+    tgt = Target(env, obj, geoms)
+    names = tgt.geom_names
+    if not names:
+        raise ValueError("can_grasp needs the object (obj=) or its geom names (geoms=)")
+    point = np.asarray(target_pos if target_pos is not None else tgt.pos, float)
+    w = object_width(env, names, point, h.closing_dir(h.top_down(yaw)))
+    s = h.spec
+    if w >= s.open_width - FIT_MARGIN:
+        return GraspCheck(False, w, s.open_width, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper opens {s.open_width * 1e3:.0f} mm")
+    if w <= s.closed_width + FIT_MARGIN:
+        return GraspCheck(False, w, s.open_width, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper closes to {s.closed_width * 1e3:.0f} mm")
+    return GraspCheck(True, w, s.open_width, s.closed_width)
+
+
+def _vertical_extent(env, names) -> tuple[float, float]:
+    m, d = env.sim.model._model, env.sim.data._data
+    ids = [env.sim.model.geom_name2id(n) for n in names]
+    z = np.concatenate([geom_corners(m, d, i)[:, 2] for i in ids])
+    return float(z.min()), float(z.max())
+
+
+def _grasp_heights(env, h: ArmHandle, tgt: Target, grasp_z: float, approach_height, clear_height):
+    """Pad-center z of the grasp (fingertips above the floor), the approach and the clearance heights."""
+    s = h.spec
+    if tgt.geom_names:
+        bottom, top = _vertical_extent(env, tgt.geom_names)
+        grasp_z = max(grasp_z, bottom + s.tip_depth + FLOOR_CLEARANCE)
+        auto = max(0.03, top + s.tip_depth + APPROACH_MARGIN - grasp_z)
+    else:
+        auto = max(0.035, s.tip_depth + APPROACH_MARGIN)
+    approach = auto if approach_height is None else approach_height
+    clear = approach + 0.025 if clear_height is None else clear_height
+    return grasp_z, approach, clear
+
+
+def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw: Optional[float] = None,
+         approach_height: Optional[float] = None, clear_height: Optional[float] = None, lift_height: float = 0.08,
+         pos_tol: float = 0.006, ori_tol: float = 0.08, via_tol: float = 0.02, close_steps: Optional[int] = None,
+         grasp_depth: float = 0.0, max_steps: Optional[int] = None, on_step: OnStep = None, robot_index: int = 0,
+         arm: Optional[str] = None, check_width: bool = True) -> PrimitiveResult:
+    """Grasp an object top-down at ``target_pos`` (the grasp point, world) and lift it.
+
+    Which object: ``obj`` (a robosuite ``MujocoObject``: grasp checked with its contact geoms,
+    yaw read from its body) or ``geoms`` (names) and ``body`` (name). ``yaw``: the grasp yaw
+    (default: the object's yaw folded around the gripper's current yaw). The finger pads' center,
+    not the grip site, goes to the grasp point (lifted so the fingertips clear the object's bottom).
+    Phases: over the object at ``clear_height`` (default: approach + 2.5 cm), down to
+    ``approach_height`` above the grasp point (default: fingertips 5 mm over the object's top),
+    down to the grasp point, close until the grasp holds or the fingers stop (at most
+    ``close_steps``, default: the measured closing time + 10), lift by ``lift_height``.
+    ``max_steps`` defaults to 70 + the measured closing time. ``check_width``: first refuse
+    (grasp_failed, ``info["why"]``) an object that does not fit the gripper (:func:`can_grasp`).
+    Reasons: ok, timeout, blocked, grasp_failed, grasp_slipped, unstable.
+    """
+    h = ArmHandle(env, robot_index, arm)
+    tgt = Target(env, obj, geoms, body)
+    run = Runner(env, h, 70 + h.spec.close_steps if max_steps is None else max_steps, on_step)
+    target_pos = np.asarray(target_pos, float) - np.array([0.0, 0.0, float(grasp_depth)])
+    if yaw is None and tgt.known:
+        yaw = fold_yaw(object_yaw(tgt.xmat), h.yaw())
+    mat = h.top_down(yaw)
+    if check_width and tgt.geom_names:
+        fit = can_grasp(env, tgt.obj, tgt.geoms, target_pos, yaw, robot_index, arm)
+        if not fit.ok:
+            return run.result(GRASP_FAILED, why=fit.why, width=fit.width)
+    z, approach_height, clear_height = _grasp_heights(env, h, tgt, target_pos[2], approach_height, clear_height)
+    grasp = h.site_target(np.array([target_pos[0], target_pos[1], z]), mat)
+    obj_start = tgt.pos if tgt.known else None
+
+    def follow(p: np.ndarray) -> np.ndarray:
+        # shift a target by the object's xy displacement since the start (bounded)
+        if obj_start is None:
+            return p
+        dxy = tgt.pos[:2] - obj_start[:2]
+        n = float(np.linalg.norm(dxy))
+        if n > NUDGE_LIMIT:
+            dxy *= NUDGE_LIMIT / n
+        return p + np.array([dxy[0], dxy[1], 0.0])
+
+    reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow)
+    if reason != OK:
+        return run.result(reason, err)
+    grasp = follow(grasp)
+    reason, err = run.servo(grasp, mat, -1.0, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
+    if reason != OK:
+        return run.result(reason, err)
+    budget = h.spec.close_steps + 10 if close_steps is None else close_steps
+    reason = run.close(grasp, mat, budget, lambda: tgt.grasped(h))
+    if reason == UNSTABLE:
+        return run.result(reason)
+    if reason != OK:
+        return run.result(GRASP_FAILED if tgt.geoms is not None else reason, float(np.linalg.norm(grasp - h.eef_pos)))
+
+    def still_held() -> Optional[str]:
+        return GRASP_SLIPPED if tgt.grasped(h) is False else None
+
+    lift = grasp + np.array([0.0, 0.0, lift_height])
+    reason, err = run.servo(lift, mat, 1.0, via_tol, 2 * ori_tol, "lift", check=still_held)
+    return run.result(reason, err)
+
+
+def _approach(run: Runner, h: ArmHandle, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow):
+    """Over the object high enough that the fingers clear it and its neighbours while the wrist turns
+    (at approach height they can knock it away), then down to the approach height."""
+    above = grasp + np.array([0.0, 0.0, approach_height])
+    high = grasp + np.array([0.0, 0.0, max(approach_height, clear_height)])
+    if clear_height > approach_height and h.eef_pos[2] > above[2] + via_tol:
+        reason, err = run.servo(high, mat, -1.0, via_tol, ori_tol, "approach")
+        if reason != OK:
+            return reason, err
+        return run.servo(follow(above), mat, -1.0, via_tol, ori_tol, "lower")
+    return run.servo(above, mat, -1.0, via_tol, ori_tol, "approach")

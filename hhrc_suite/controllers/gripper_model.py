@@ -1,0 +1,160 @@
+"""What a primitive needs to know of a gripper, read from the compiled model (no per-robot constants).
+
+:func:`gripper_spec` opens and closes the gripper once on nothing, in a scratch copy of the
+simulation (the arm held at its initial pose), through the gripper's own ``format_action`` ramp and
+the actuator control ranges, and measures where the finger pads are relative to the control site,
+how wide they open, how narrow they close and how many control steps closing takes.
+:func:`object_width` measures an object's extent along the closing axis from its geoms' boxes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+OPEN_STEPS = 25  # control steps of "open" before measuring (every gripper here opens in fewer)
+MAX_CLOSE_STEPS = 150  # closing is measured for at most this long (the Jaco's force-limited fingers: ~60)
+SETTLED = 1e-3  # m: closing counts as done once the pad gap is this close to where it stops
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    """Gripper geometry and timing in the grip-site frame (m, control steps)."""
+
+    pad_offset: np.ndarray  # center between the finger pads, relative to the grip site (site frame)
+    closing_axis: np.ndarray  # unit vector from the right pad(s) to the left pad(s) (site frame)
+    approach_axis: int  # the site-frame axis that points down at the initial pose (palm to fingertips)
+    tip_depth: float  # how far the fingers reach beyond the pad center along the approach axis
+    open_width: float  # gap between the pad surfaces, fully open
+    closed_width: float  # gap between the pad surfaces after closing on nothing
+    close_steps: int  # control steps from fully open until the fingers stop, closing on nothing
+
+
+def _geom_ids(m, names) -> list[int]:
+    return [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n) for n in names]
+
+
+def geom_corners(m, d, gid: int) -> np.ndarray:
+    """World coordinates of the 8 corners of a geom's bounding box."""
+    c, h = m.geom_aabb[gid, :3], m.geom_aabb[gid, 3:]
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    local = c + signs * h
+    return d.geom_xpos[gid] + local @ d.geom_xmat[gid].reshape(3, 3).T
+
+
+def _pads(m, d, left, right, site) -> tuple[np.ndarray, np.ndarray, float]:
+    """(pad center in the site frame, closing axis in the site frame, gap between pad surfaces)."""
+    pl = np.mean([d.geom_xpos[g] for g in left], axis=0)
+    pr = np.mean([d.geom_xpos[g] for g in right], axis=0)
+    axis = pl - pr
+    axis /= max(np.linalg.norm(axis), 1e-9)
+    # inner surfaces: the right pads' farthest point toward the left and the left's toward the right
+    r_in = max(float(np.dot(c, axis)) for g in right for c in geom_corners(m, d, g))
+    l_in = min(float(np.dot(c, axis)) for g in left for c in geom_corners(m, d, g))
+    rs = d.site_xmat[site].reshape(3, 3)
+    center = 0.5 * (pl + pr)
+    return rs.T @ (center - d.site_xpos[site]), rs.T @ axis, max(0.0, l_in - r_in)
+
+
+def _scratch(env, robot) -> mujoco.MjData:
+    m = env.sim.model._model
+    d = mujoco.MjData(m)
+    d.qpos[:] = env.sim.data.qpos
+    d.qpos[robot._ref_joint_pos_indexes] = robot.init_qpos
+    d.ctrl[:] = env.sim.data.ctrl
+    mujoco.mj_forward(m, d)
+    return d
+
+
+def _run_gripper(env, robot, g, act, d, command: float, steps: int, measure):
+    """Step the scratch data with the gripper ramping toward ``command``; the arm is held still."""
+    m = env.sim.model._model
+    q0 = np.array(robot.init_qpos)
+    qi, vi = robot._ref_joint_pos_indexes, robot._ref_joint_vel_indexes
+    lo, hi = m.actuator_ctrlrange[act, 0], m.actuator_ctrlrange[act, 1]
+    substeps = max(1, int(round(env.control_timestep / m.opt.timestep)))
+    out = []
+    for _ in range(steps):
+        a = np.asarray(g.format_action(np.full(g.dof, command)), float)
+        d.ctrl[act] = 0.5 * (hi + lo) + 0.5 * (hi - lo) * a
+        for _ in range(substeps):
+            mujoco.mj_step(m, d)
+            d.qpos[qi], d.qvel[vi] = q0, 0.0
+        mujoco.mj_forward(m, d)
+        out.append(measure())
+    return out
+
+
+def measure_gripper(env, robot_index: int = 0, arm: str | None = None) -> GripperSpec:
+    """Measure a gripper (see the module doc); the live simulation is not touched."""
+    robot = env.robots[robot_index]
+    arm = arm or robot.arms[0]
+    g = robot.gripper[arm]
+    m = env.sim.model._model
+    left = _geom_ids(m, g.important_geoms["left_fingerpad"])
+    right = _geom_ids(m, g.important_geoms["right_fingerpad"])
+    site = robot.eef_site_id[arm]
+    act = list(robot._ref_joint_gripper_actuator_indexes[arm])
+    saved = np.array(getattr(g, "current_action", np.zeros(g.dof)), float).copy()
+    d = _scratch(env, robot)
+    try:
+        g.current_action = np.zeros(g.dof)
+        _run_gripper(env, robot, g, act, d, -1.0, OPEN_STEPS, lambda: None)
+        center, axis, open_gap = _pads(m, d, left, right, site)
+        tip = _tip_depth(m, d, g, site, center)
+        gaps = _run_gripper(env, robot, g, act, d, 1.0, MAX_CLOSE_STEPS, lambda: _pads(m, d, left, right, site)[2])
+    finally:
+        g.current_action = saved
+    gaps = np.asarray(gaps)
+    close_steps = int(np.flatnonzero(np.abs(gaps - gaps[-1]) < SETTLED)[0] + 1)
+    return GripperSpec(center, axis, _approach(d, site)[0], tip, float(open_gap), float(gaps[-1]), close_steps)
+
+
+def _approach(d, site) -> tuple[int, np.ndarray]:
+    """The site-frame axis (index, signed unit vector) pointing most nearly down (at the initial pose)."""
+    down = d.site_xmat[site].reshape(3, 3).T @ np.array([0.0, 0.0, -1.0])
+    k = int(np.argmax(np.abs(down)))
+    v = np.zeros(3)
+    v[k] = np.sign(down[k])
+    return k, v
+
+
+def _tip_depth(m, d, g, site, center) -> float:
+    """How far the gripper's collision geoms reach beyond the pad center, along the approach direction."""
+    rs, p = d.site_xmat[site].reshape(3, 3), d.site_xpos[site]
+    a = _approach(d, site)[1]
+    deepest = float(np.dot(a, center))
+    for name in g.contact_geoms:
+        gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
+        if gid >= 0:
+            deepest = max(deepest, max(float(np.dot(a, rs.T @ (c - p))) for c in geom_corners(m, d, gid)))
+    return deepest - float(np.dot(a, center))
+
+
+def gripper_spec(env, robot_index: int = 0, arm: str | None = None) -> GripperSpec:
+    """:func:`measure_gripper`, cached on the env (per robot and arm, per compiled model)."""
+    robot = env.robots[robot_index]
+    arm = arm or robot.arms[0]
+    cache = env.__dict__.setdefault("_hhrc_gripper_specs", {})
+    key = (robot_index, arm, env.sim.model.nbody, env.sim.model._model.neq, env.sim.model._model.nexclude)
+    if key not in cache:
+        cache[key] = measure_gripper(env, robot_index, arm)
+    return cache[key]
+
+
+def object_width(env, geoms, point, direction) -> float:
+    """Extent (m) along ``direction`` (world) of the object geoms whose box covers ``point`` in xy
+    (all of them if none does: a cube's one geom, a nut's handle)."""
+    m, d = env.sim.model._model, env.sim.data._data
+    ids = [i for i in _geom_ids(m, geoms) if i >= 0 and m.geom_contype[i] | m.geom_conaffinity[i]]
+    direction = np.asarray(direction, float) / max(np.linalg.norm(direction), 1e-9)
+    under = []
+    for i in ids:
+        c = geom_corners(m, d, i)
+        if np.all(c[:, :2].min(axis=0) - 0.005 <= point[:2]) and np.all(point[:2] <= c[:, :2].max(axis=0) + 0.005):
+            under.append(c)
+    corners = np.concatenate(under or [geom_corners(m, d, i) for i in ids])
+    proj = corners @ direction
+    return float(proj.max() - proj.min())

@@ -1,0 +1,182 @@
+"""Stepping machinery shared by the primitives: the handled object, a budgeted PD servo, closing."""
+
+from __future__ import annotations
+
+from typing import Callable, Optional
+
+import numpy as np
+
+from hhrc_suite.controllers.arm import ArmHandle
+from hhrc_suite.controllers.geometry import rot_error
+from hhrc_suite.controllers.results import BLOCKED, GRASP_FAILED, OK, TIMEOUT, UNSTABLE, OnStep, PrimitiveResult
+
+GRASP_STREAK = 2  # consecutive steps of both finger pads in contact that make a grasp
+SERVO_GAIN = 3.0  # delta = gain * error - damping * (last step's motion), then clipped; gain > 1
+SERVO_DAMPING = 2.0  # makes up for the OSC's tracking lag, damping stops the overshoot it causes
+ROT_GAIN = 3.0
+ROT_DAMPING = 1.0
+SETTLE_SPEED = 0.004  # m a step: arrive slowly before closing / releasing
+STALL_WINDOW = 8  # control steps without progress (with a contact or a joint limit) that make "blocked"
+STALL_PROGRESS = 0.002  # m: less than this gained on the target over the window is no progress
+FINGERS_STOPPED = 2e-3  # rad (or m): gripper joints moving less than this in a step have stopped
+
+
+class Target:
+    """What a primitive knows of the object it handles: body id and contact geoms (optional)."""
+
+    def __init__(self, env, obj=None, geoms=None, body=None):
+        self.obj = obj
+        self.geoms = geoms if geoms is not None else obj
+        self.body_id = None
+        name = body if body is not None else (getattr(obj, "root_body", None) if obj is not None else None)
+        if name is not None:
+            self.body_id = env.sim.model.body_name2id(name)
+        self.env = env
+
+    @property
+    def known(self) -> bool:
+        return self.body_id is not None
+
+    @property
+    def geom_names(self) -> list[str]:
+        if self.geoms is None:
+            return []
+        if hasattr(self.geoms, "contact_geoms"):
+            return list(self.geoms.contact_geoms)
+        return [self.geoms] if isinstance(self.geoms, str) else list(self.geoms)
+
+    @property
+    def pos(self) -> np.ndarray:
+        return np.array(self.env.sim.data.body_xpos[self.body_id])
+
+    @property
+    def xmat(self) -> np.ndarray:
+        return np.array(self.env.sim.data.body_xmat[self.body_id]).reshape(3, 3)
+
+    def grasped(self, arm: ArmHandle) -> Optional[bool]:
+        """robosuite's ``_check_grasp`` (both finger pads touch the object); None if unknown."""
+        if self.geoms is None or not hasattr(self.env, "_check_grasp"):
+            return None
+        return bool(self.env._check_grasp(gripper=arm.gripper, object_geoms=self.geoms))
+
+
+class Runner:
+    """Steps the env with a shared budget, callback and step count."""
+
+    def __init__(self, env, arm: ArmHandle, max_steps: int, on_step: OnStep):
+        if max_steps < 1:
+            raise ValueError(f"a primitive needs a step budget >= 1, got {max_steps}")
+        self.env, self.arm, self.max_steps, self.on_step = env, arm, int(max_steps), on_step
+        self.steps = 0
+        self.obs = None
+        self.phase_steps: dict[str, int] = {}
+        self.info: dict = {}
+
+    @property
+    def left(self) -> int:
+        return self.max_steps - self.steps
+
+    def step(self, action, phase: str) -> bool:
+        """One env step; False if the sim became unstable."""
+        self.obs, _, _, _ = self.env.step(action)
+        self.steps += 1
+        self.phase_steps[phase] = self.phase_steps.get(phase, 0) + 1
+        if self.on_step is not None:
+            self.on_step(self.obs)
+        d = self.env.sim.data
+        return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+
+    def blocked(self, errors: list[float], pos_tol: float) -> bool:
+        """No progress over the last STALL_WINDOW steps, away from the target, while a contact or a
+        joint limit holds the arm (its commanded torque is cancelled)."""
+        if len(errors) <= STALL_WINDOW or errors[-1] <= 2 * pos_tol:
+            return False
+        if errors[-1 - STALL_WINDOW] - errors[-1] >= STALL_PROGRESS:
+            return False
+        contacts = self.arm.robot_contacts()
+        if contacts or self.arm.at_joint_limit():
+            self.info["contacts"] = sorted(set(contacts))[:6]
+            self.info["joint_limit"] = self.arm.at_joint_limit()
+            return True
+        return False
+
+    def servo(self, pos, mat, grip: float, pos_tol: float, ori_tol: float, phase: str,
+              budget: Optional[int] = None, check: Optional[Callable[[], Optional[str]]] = None,
+              gain: Optional[float] = None, damping: Optional[float] = None, max_speed: Optional[float] = None,
+              settle_speed: Optional[float] = None, done: Optional[Callable[[], bool]] = None) -> tuple[str, float]:
+        """Drive the grip site to (pos, mat) with a PD law on the achieved pose; returns
+        (reason, final position error).
+
+        Delta = ``gain`` * error - ``damping`` * (motion over the last step), its translation
+        capped at ``max_speed`` m a step (None: the controller's limit). Done when within
+        ``pos_tol`` / ``ori_tol`` and (if ``settle_speed``) moving slower than that (m a step),
+        or as soon as ``done()`` (if given) holds; ``blocked`` when it stalls against a contact.
+        """
+        limit = self.left if budget is None else min(budget, self.left)
+        gain = SERVO_GAIN if gain is None else gain
+        damping = SERVO_DAMPING if damping is None else damping
+        pos = np.asarray(pos, float)
+        prev_p, prev_r = self.arm.eef_pos, self.arm.eef_mat
+        errors: list[float] = []
+        for _ in range(limit + 1):
+            p, r = self.arm.eef_pos, self.arm.eef_mat
+            ep, er = pos - p, rot_error(mat, r)
+            vp, vr = p - prev_p, rot_error(r, prev_r)
+            errors.append(float(np.linalg.norm(ep)))
+            if done is not None and done():
+                return OK, errors[-1]
+            if errors[-1] <= pos_tol and np.linalg.norm(er) <= ori_tol and (
+                settle_speed is None or np.linalg.norm(vp) <= settle_speed
+            ):
+                return OK, errors[-1]
+            if self.left <= 0 or limit <= 0:
+                break
+            if self.blocked(errors, pos_tol):
+                return BLOCKED, errors[-1]
+            limit -= 1
+            dpos = gain * ep - damping * vp
+            if max_speed is not None and np.linalg.norm(dpos) > max_speed:
+                dpos *= max_speed / np.linalg.norm(dpos)
+            drot = ROT_GAIN * er - ROT_DAMPING * vr
+            prev_p, prev_r = p, r
+            if not self.step(self.arm.action(dpos, drot, grip), phase):
+                return UNSTABLE, float("nan")
+            if check is not None:
+                bad = check()
+                if bad is not None:
+                    return bad, float(np.linalg.norm(pos - self.arm.eef_pos))
+        return TIMEOUT, float(np.linalg.norm(pos - self.arm.eef_pos))
+
+    def hold(self, pos, mat, grip: float, steps: int, phase: str, until: Optional[Callable[[], bool]] = None) -> str:
+        """Hold a pose while the gripper acts, for ``steps`` steps or until ``until()``."""
+        for _ in range(min(steps, self.left)):
+            ep = np.asarray(pos) - self.arm.eef_pos
+            er = rot_error(mat, self.arm.eef_mat)
+            if not self.step(self.arm.action(ep, er, grip), phase):
+                return UNSTABLE
+            if until is not None and until():
+                return OK
+        return OK if until is None else TIMEOUT
+
+    def close(self, pos, mat, budget: int, grasped: Callable[[], Optional[bool]]) -> str:
+        """Close the gripper holding the pose until the grasp holds for GRASP_STREAK steps (ok) or the
+        fingers stop without it (grasp_failed), within ``budget`` steps (timeout: still closing)."""
+        streak, still, q = 0, 0, self.arm.gripper_qpos()
+        for _ in range(min(budget, self.left)):
+            ep = np.asarray(pos) - self.arm.eef_pos
+            if not self.step(self.arm.action(ep, rot_error(mat, self.arm.eef_mat), 1.0), "close"):
+                return UNSTABLE
+            g = grasped()
+            streak = streak + 1 if g else 0
+            if streak >= GRASP_STREAK or (g is None and still >= 2):
+                return OK
+            q_new = self.arm.gripper_qpos()
+            still = still + 1 if np.max(np.abs(q_new - q)) < FINGERS_STOPPED else 0
+            q = q_new
+            if still >= 3 and not g:
+                return GRASP_FAILED
+        return TIMEOUT
+
+    def result(self, reason: str, err: float = float("nan"), **info) -> PrimitiveResult:
+        info = {**self.info, **info, "phase_steps": dict(self.phase_steps)}
+        return PrimitiveResult(reason == OK, self.steps, reason, err, self.obs, info)

@@ -100,7 +100,7 @@ class ArmHandle:
     def robot_contacts(self, ignore=()) -> list[tuple[str, str]]:
         """(robot geom, other geom) names of contacts between this robot (arm, gripper) and anything else."""
         m, d = self.sim.model, self.sim.data
-        mine = self._robot_bodies()
+        mine = self.robot_bodies()
         out = []
         for c in d.contact[: d.ncon]:
             b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
@@ -112,7 +112,8 @@ class ArmHandle:
                 out.append((m.geom_id2name(g_robot), n_other))
         return out
 
-    def _robot_bodies(self) -> set:
+    def robot_bodies(self) -> set:
+        """Body ids of this robot's arm and gripper."""
         if getattr(self, "_bodies", None) is None:
             m = self.sim.model
             prefixes = (self.robot.robot_model.naming_prefix, self.gripper.naming_prefix)

@@ -9,7 +9,9 @@ import numpy as np
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw
 from hhrc_suite.controllers.results import BLOCK_DROPPED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
-from hhrc_suite.controllers.runner import Runner, Target
+from hhrc_suite.controllers.runner import HoldWatch, Runner, Target
+
+LANDED = 0.02  # m: a carried object this close above its target height, touching a surface, has landed
 
 
 def _carry_and_release(
@@ -49,9 +51,11 @@ def _carry_and_release(
     goal = target_pos - offset + np.array([0.0, 0.0, release_height])
     z_safe = goal[2] + clearance
 
+    watch = HoldWatch(tgt, h)
+    held = tuple(tgt.geom_names)
+
     def carried() -> Optional[str]:
-        g = tgt.grasped(h)
-        if g is False:
+        if watch.lost():
             if tgt.known and tgt.pos[2] < h.eef_pos[2] + offset[2] - 0.03:
                 return BLOCK_DROPPED
             return GRASP_SLIPPED
@@ -67,17 +71,19 @@ def _carry_and_release(
         # done only once high enough: the carried object must clear the receiver's fingers
         reason, err = run.servo(
             up, h.top_down(None), 1.0, 0.01, 3 * ori_tol, "rise", check=carried,
-            done=lambda: h.eef_pos[2] >= z_safe - 0.015,
+            done=lambda: h.eef_pos[2] >= z_safe - 0.015, ignore=held,
         )
         if reason != OK:
             return run.result(reason, err)
     # 2) over the goal at the safe height
     over = np.array([goal[0], goal[1], z_safe])
-    reason, err = run.servo(over, mat, 1.0, via_tol, 2 * ori_tol, "transfer", check=carried)
+    reason, err = run.servo(over, mat, 1.0, via_tol, 2 * ori_tol, "transfer", check=carried, ignore=held)
     if reason != OK:
         return run.result(reason, err)
     # 3) down to the release height
-    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried)
+    # done early once the object rests at its target height (on a surface a little higher than planned)
+    landed = (lambda: tgt.pos[2] <= target_pos[2] + LANDED and tgt.rests_on_something(h)) if tgt.known else None
+    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried, ignore=held, done=landed)
     if reason != OK:
         return run.result(reason, err)
     # 4) open, holding still

@@ -11,11 +11,12 @@ from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
 from hhrc_suite.controllers.gripper_model import geom_corners, object_width
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
-from hhrc_suite.controllers.runner import SETTLE_SPEED, Runner, Target
+from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
 
 FIT_MARGIN = 0.004  # m: the object must be this much narrower than the open gap, wider than the closed one
 FLOOR_CLEARANCE = 0.003  # m: the fingertips stay this far above the object's bottom (the table)
 APPROACH_MARGIN = 0.005  # m: fingertips this far above the object's top before the final descent
+CLEAR_ENOUGH = 0.06  # m: open fingertips this far from a neighbour's center keep the default grasp yaw
 NUDGE_LIMIT = 0.04  # m: the descent follows a nudged object at most this far
 
 
@@ -47,6 +48,38 @@ def can_grasp(env, obj=None, geoms=None, target_pos=None, yaw: Optional[float] =
     if w <= s.closed_width + FIT_MARGIN:
         return GraspCheck(False, w, s.open_width, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper closes to {s.closed_width * 1e3:.0f} mm")
     return GraspCheck(True, w, s.open_width, s.closed_width)
+
+
+def _free_bodies_near(env, tgt: Target, point, radius: float = 0.2) -> list[np.ndarray]:
+    """xy of the other loose objects (bodies on a free joint) near ``point``: what open fingers can hit."""
+    m, d = env.sim.model, env.sim.data
+    out = []
+    for j in np.flatnonzero(m.jnt_type == 0):  # mjJNT_FREE
+        b = int(m.jnt_bodyid[j])
+        if b != tgt.body_id and np.linalg.norm(d.body_xpos[b][:2] - point[:2]) < radius:
+            out.append(np.array(d.body_xpos[b][:2]))
+    return out
+
+
+def clear_yaw(env, h: ArmHandle, tgt: Target, point, base: float) -> float:
+    """Of a cube's two face-aligned grasps (``base`` and a quarter turn from it, the smaller wrist
+    turn), the one whose open fingers keep more room to neighbouring objects (base if both have
+    CLEAR_ENOUGH)."""
+    others = _free_bodies_near(env, tgt, point)
+    if not others:
+        return base
+    turn = base - h.yaw()
+    alt = base + (np.pi / 2 if turn <= 0 else -np.pi / 2)
+    reach = 0.5 * h.spec.open_width + 0.01
+
+    def room(yaw: float) -> float:
+        a = h.closing_dir(h.top_down(yaw))[:2]
+        a = a / max(np.linalg.norm(a), 1e-9)
+        tips = [point[:2] + t * reach * a for t in (-1.0, 1.0)]
+        return min(float(np.linalg.norm(p - o)) for p in tips for o in others)
+
+    r_base, r_alt = room(base), room(alt)
+    return base if r_base >= CLEAR_ENOUGH or r_base >= r_alt else alt
 
 
 def _vertical_extent(env, names) -> tuple[float, float]:
@@ -94,7 +127,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     run = Runner(env, h, 70 + h.spec.close_steps if max_steps is None else max_steps, on_step)
     target_pos = np.asarray(target_pos, float) - np.array([0.0, 0.0, float(grasp_depth)])
     if yaw is None and tgt.known:
-        yaw = fold_yaw(object_yaw(tgt.xmat), h.yaw())
+        yaw = clear_yaw(env, h, tgt, target_pos, fold_yaw(object_yaw(tgt.xmat), h.yaw()))
     mat = h.top_down(yaw)
     if check_width and tgt.geom_names:
         fit = can_grasp(env, tgt.obj, tgt.geoms, target_pos, yaw, robot_index, arm)
@@ -128,11 +161,13 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     if reason != OK:
         return run.result(GRASP_FAILED if tgt.geoms is not None else reason, float(np.linalg.norm(grasp - h.eef_pos)))
 
+    watch = HoldWatch(tgt, h)
+
     def still_held() -> Optional[str]:
-        return GRASP_SLIPPED if tgt.grasped(h) is False else None
+        return GRASP_SLIPPED if watch.lost() else None
 
     lift = grasp + np.array([0.0, 0.0, lift_height])
-    reason, err = run.servo(lift, mat, 1.0, via_tol, 2 * ori_tol, "lift", check=still_held)
+    reason, err = run.servo(lift, mat, 1.0, via_tol, 2 * ori_tol, "lift", check=still_held, ignore=tuple(tgt.geom_names))
     return run.result(reason, err)
 
 

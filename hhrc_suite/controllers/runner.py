@@ -18,6 +18,9 @@ ROT_DAMPING = 1.0
 SETTLE_SPEED = 0.004  # m a step: arrive slowly before closing / releasing
 STALL_WINDOW = 8  # control steps without progress (with a contact or a joint limit) that make "blocked"
 STALL_PROGRESS = 0.002  # m: less than this gained on the target over the window is no progress
+LOST_STEPS = 3  # grasp-check misses in a row that count as a lost object
+LOST_SHIFT = 0.015  # m: an object this far from where it sat in the gripper is lost
+SQUEEZE_STEPS = 6  # a grasp that holds this long counts even if the fingers still creep
 FINGERS_STOPPED = 2e-3  # rad (or m): gripper joints moving less than this in a step have stopped
 
 
@@ -53,11 +56,41 @@ class Target:
     def xmat(self) -> np.ndarray:
         return np.array(self.env.sim.data.body_xmat[self.body_id]).reshape(3, 3)
 
+    def rests_on_something(self, arm: ArmHandle) -> bool:
+        """Whether the object touches anything but the robot (a surface it is being put on)."""
+        m, d = self.env.sim.model, self.env.sim.data
+        mine = {m.geom_name2id(n) for n in self.geom_names}
+        robot = arm.robot_bodies()
+        for c in d.contact[: d.ncon]:
+            for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if a in mine and b not in mine and int(m.geom_bodyid[b]) not in robot:
+                    return True
+        return False
+
     def grasped(self, arm: ArmHandle) -> Optional[bool]:
         """robosuite's ``_check_grasp`` (both finger pads touch the object); None if unknown."""
         if self.geoms is None or not hasattr(self.env, "_check_grasp"):
             return None
         return bool(self.env._check_grasp(gripper=arm.gripper, object_geoms=self.geoms))
+
+
+class HoldWatch:
+    """Whether a carried object is lost: the grasp check fails LOST_STEPS steps in a row, or the
+    object moved LOST_SHIFT from where it sat between the pads (one step without both pads in
+    contact, the Jaco's thumb bouncing, is no loss)."""
+
+    def __init__(self, tgt: "Target", arm: ArmHandle):
+        self.tgt, self.arm, self.misses = tgt, arm, 0
+        self.rel = arm.eef_mat.T @ (tgt.pos - arm.eef_pos) if tgt.known else None
+
+    def lost(self) -> bool:
+        g = self.tgt.grasped(self.arm)
+        self.misses = self.misses + 1 if g is False else 0
+        if self.rel is not None and g is False:
+            now = self.arm.eef_mat.T @ (self.tgt.pos - self.arm.eef_pos)
+            if np.linalg.norm(now - self.rel) > LOST_SHIFT:
+                return True
+        return self.misses >= LOST_STEPS
 
 
 class Runner:
@@ -86,14 +119,14 @@ class Runner:
         d = self.env.sim.data
         return bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
 
-    def blocked(self, errors: list[float], pos_tol: float) -> bool:
+    def blocked(self, errors: list[float], pos_tol: float, ignore=()) -> bool:
         """No progress over the last STALL_WINDOW steps, away from the target, while a contact or a
         joint limit holds the arm (its commanded torque is cancelled)."""
         if len(errors) <= STALL_WINDOW or errors[-1] <= 2 * pos_tol:
             return False
         if errors[-1 - STALL_WINDOW] - errors[-1] >= STALL_PROGRESS:
             return False
-        contacts = self.arm.robot_contacts()
+        contacts = self.arm.robot_contacts(ignore)
         if contacts or self.arm.at_joint_limit():
             self.info["contacts"] = sorted(set(contacts))[:6]
             self.info["joint_limit"] = self.arm.at_joint_limit()
@@ -103,14 +136,16 @@ class Runner:
     def servo(self, pos, mat, grip: float, pos_tol: float, ori_tol: float, phase: str,
               budget: Optional[int] = None, check: Optional[Callable[[], Optional[str]]] = None,
               gain: Optional[float] = None, damping: Optional[float] = None, max_speed: Optional[float] = None,
-              settle_speed: Optional[float] = None, done: Optional[Callable[[], bool]] = None) -> tuple[str, float]:
+              settle_speed: Optional[float] = None, done: Optional[Callable[[], bool]] = None,
+              ignore=()) -> tuple[str, float]:
         """Drive the grip site to (pos, mat) with a PD law on the achieved pose; returns
         (reason, final position error).
 
         Delta = ``gain`` * error - ``damping`` * (motion over the last step), its translation
         capped at ``max_speed`` m a step (None: the controller's limit). Done when within
         ``pos_tol`` / ``ori_tol`` and (if ``settle_speed``) moving slower than that (m a step),
-        or as soon as ``done()`` (if given) holds; ``blocked`` when it stalls against a contact.
+        or as soon as ``done()`` (if given) holds; ``blocked`` when it stalls against a contact
+        (contacts with the geoms in ``ignore``, e.g. a carried object, do not count).
         """
         limit = self.left if budget is None else min(budget, self.left)
         gain = SERVO_GAIN if gain is None else gain
@@ -131,7 +166,7 @@ class Runner:
                 return OK, errors[-1]
             if self.left <= 0 or limit <= 0:
                 break
-            if self.blocked(errors, pos_tol):
+            if self.blocked(errors, pos_tol, ignore):
                 return BLOCKED, errors[-1]
             limit -= 1
             dpos = gain * ep - damping * vp
@@ -168,11 +203,12 @@ class Runner:
                 return UNSTABLE
             g = grasped()
             streak = streak + 1 if g else 0
-            if streak >= GRASP_STREAK or (g is None and still >= 2):
-                return OK
             q_new = self.arm.gripper_qpos()
             still = still + 1 if np.max(np.abs(q_new - q)) < FINGERS_STOPPED else 0
             q = q_new
+            # held, and squeezed: the fingers stopped on the object (weak, slow fingers need that)
+            if (streak >= GRASP_STREAK and (still >= 1 or streak >= SQUEEZE_STEPS)) or (g is None and still >= 2):
+                return OK
             if still >= 3 and not g:
                 return GRASP_FAILED
         return TIMEOUT

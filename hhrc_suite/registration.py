@@ -9,8 +9,11 @@
   library is already in ``sys.modules``, else right after the library's own ``import`` finishes,
   by a small finder on ``sys.meta_path`` (:class:`AfterImport`) that removes itself once done.
 
-The registered environment classes themselves are imported lazily (gymnasium: by entry-point
-string at ``gym.make``; robosuite: the class module, once robosuite is imported).
+The environment classes themselves are imported lazily. gymnasium: by entry-point string at
+``gym.make``. robosuite: its registry gets a :class:`LazyRobosuiteEnv` per name, which imports
+:mod:`hhrc_suite.environments.robosuite_envs` at the first ``robosuite.make``; defining the classes
+replaces the stand-ins with the classes (robosuite's ``EnvMeta``). The registration itself imports
+none of this package's modules, so it is safe when robosuite is first imported by one of them.
 """
 
 from __future__ import annotations
@@ -24,7 +27,8 @@ GYM_ENVS = {
     "hhrc/BuildSymbolic-v0": "hhrc_suite.environments.symbolic:BuildSymbolicEnv",
     "hhrc/Build-v0": "hhrc_suite.environments.build_gym:BuildEnv",
 }
-ROBOSUITE_ENVS_MODULE = "hhrc_suite.environments.robosuite_envs"  # defines (and so registers) HHRCHandover, HHRCBuild
+ROBOSUITE_ENVS = ("HHRCHandover", "HHRCBuild")
+ROBOSUITE_ENVS_MODULE = "hhrc_suite.environments.robosuite_envs"  # defines (and so registers) them
 
 
 def register_gym_envs() -> None:
@@ -35,8 +39,30 @@ def register_gym_envs() -> None:
             gym.register(id=env_id, entry_point=entry_point, disable_env_checker=True)
 
 
+class LazyRobosuiteEnv:
+    """Stands in robosuite's registry for one of our env classes until the class is defined."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __call__(self, *args, **kwargs):
+        from robosuite.environments.base import REGISTERED_ENVS
+
+        importlib.import_module(ROBOSUITE_ENVS_MODULE)
+        cls = REGISTERED_ENVS.get(self.name)
+        if cls is None or cls is self:
+            raise RuntimeError(f"{ROBOSUITE_ENVS_MODULE} did not define the robosuite env {self.name!r}")
+        return cls(*args, **kwargs)
+
+    def __repr__(self) -> str:
+        return f"LazyRobosuiteEnv({self.name!r}: {ROBOSUITE_ENVS_MODULE})"
+
+
 def register_robosuite_envs() -> None:
-    importlib.import_module(ROBOSUITE_ENVS_MODULE)
+    from robosuite.environments.base import REGISTERED_ENVS
+
+    for name in ROBOSUITE_ENVS:
+        REGISTERED_ENVS.setdefault(name, LazyRobosuiteEnv(name))  # never over a class already defined
 
 
 REGISTRARS: dict[str, Callable[[], None]] = {"gymnasium": register_gym_envs, "robosuite": register_robosuite_envs}

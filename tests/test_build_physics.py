@@ -16,7 +16,8 @@ import robosuite
 import gymnasium as gym
 import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.controllers import hand_over, pick
-from hhrc_suite.environments.build_physics import IN_H1, PLACED_STATE, ROBOT_SIDE, HHRCBuild
+from hhrc_suite.environments.block_state import IN_H1, PLACED_STATE, ROBOT_SIDE
+from hhrc_suite.environments.build_physics import HHRCBuild
 from hhrc_suite.tasks.observation import OBS_DIM
 from hhrc_suite.tasks.policies import OraclePolicy, RandomPolicy
 from hhrc_suite.tasks.spec import COLOR_INDEX, H1Profile, Need, Subgoal, TaskSpec
@@ -218,7 +219,7 @@ def test_layout_sampler_spreads_crowded_blocks_and_keeps_clear_of_h1():
     then often failed); h1's waiting fingers make a spot unpickable."""
     from types import SimpleNamespace
 
-    from hhrc_suite.environments.build_physics import (
+    from hhrc_suite.environments.layout import (
         H1_KEEP_OUT, BlockLayoutSampler, away_from_h1_hand, h1_fingertip_distance, near_h1_hand,
     )
     from hhrc_suite.models.arenas import ROBOT_BLOCK_AREA_CENTER

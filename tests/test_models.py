@@ -28,6 +28,14 @@ def test_palette_is_pure_python_and_complete():
     assert not imported & {"robosuite", "mujoco", "numpy"}
 
 
+def test_palette_agrees_with_the_games_color_names():
+    """tasks.spec.COLOR_NAMES is the one list of the game's colors (index = action id); the models
+    hold only the RGBA of each name, in the same order."""
+    from hhrc_suite.tasks.spec import COLOR_NAMES as GAME_COLORS
+
+    assert tuple(PALETTE) == GAME_COLORS == COLOR_NAMES
+
+
 def test_block_colors_and_size():
     b = BlockObject("b0", color="cyan")
     vis = [g for g in b.get_obj().iter("geom") if g.get("group") == "1"]
@@ -75,7 +83,8 @@ def test_min_jerk_profile():
 
 def test_scene_hand_carries_block_by_weld():
     """No robot: the scene builder with 3 blocks; h1 grasps a block in its palm and carries it."""
-    from hhrc_suite.environments.robosuite_envs import HHRCScene, block_is_upright
+    from hhrc_suite.models.blocks import block_is_upright
+    from hhrc_suite.models.scene import HHRCScene
 
     scene = HHRCScene(["red", "green", "blue"], n_build_slots=3)
     model = scene.build(robots=[])

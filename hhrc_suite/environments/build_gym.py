@@ -37,6 +37,10 @@ from pathlib import Path
 
 import numpy as np
 
+from hhrc_suite.environments.arm_homing import HomingRamp
+from hhrc_suite.environments.base import check_robots
+from hhrc_suite.environments.block_state import ROBOT_SIDE
+from hhrc_suite.environments.layout import h1_fingertip_distance
 from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
@@ -84,6 +88,7 @@ class BuildEnv(BuildSymbolicEnv):
         super().__init__(task=task, distribution=distribution, split=split, render_mode=None, strict=strict)
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: None or 'rgb_array', got {render_mode!r}")
+        check_robots(robot)  # at construction, not as a KeyError at the first reset
         self.render_mode = render_mode
         self.robot = robot
         self.camera = camera
@@ -168,7 +173,7 @@ class BuildEnv(BuildSymbolicEnv):
         pos = e.blocks_pos()
         eef = self._arm.eef_pos
         best, best_key = None, None
-        for i in np.flatnonzero((e.block_color_ids == color) & (e.block_state == 0)):
+        for i in np.flatnonzero((e.block_color_ids == color) & (e.block_state == ROBOT_SIDE)):
             if not e.in_reach(pos[i]):
                 continue
             upright = pos[i][2] < 0.8 + 0.03
@@ -196,7 +201,7 @@ class BuildEnv(BuildSymbolicEnv):
         off = float(np.arctan2(pl[1] - pr[1], pl[0] - pr[0])) - h.yaw()
         pos = e.blocks_pos()
         c = pos[i][:2]
-        obstacles = [pos[j][:2] for j in range(len(pos)) if j != i and e.block_state[j] == 0 and pos[j][2] < 0.9]
+        obstacles = [pos[j][:2] for j in range(len(pos)) if j != i and e.block_state[j] == ROBOT_SIDE and pos[j][2] < 0.9]
         h1_geoms = np.array([d.geom_xpos[m.geom_name2id(n)][:2] for n in e.h1.hand_geoms])
         obstacles += list(h1_geoms)
         best, best_key, best_clear = base, None, 0.0
@@ -226,7 +231,7 @@ class BuildEnv(BuildSymbolicEnv):
         e = self.sim_env
         pos = e.blocks_pos()
         xmat = e.scene.block_xmat(i)
-        others = [np.linalg.norm(pos[j][:2] - pos[i][:2]) for j in range(len(pos)) if j != i and e.block_state[j] == 0]
+        others = [np.linalg.norm(pos[j][:2] - pos[i][:2]) for j in range(len(pos)) if j != i and e.block_state[j] == ROBOT_SIDE]
         return {
             "index": int(i),
             "pos": [round(float(x), 4) for x in pos[i]],
@@ -240,13 +245,10 @@ class BuildEnv(BuildSymbolicEnv):
         configuration it finds, and a stretched arm (after a hand-over at the edge of the reach)
         would stay stretched, so that later picks time out."""
         e, n = self.sim_env, 0
-        q0 = e.arm_qpos()
-        dq = self._home_q - q0
-        ramp = max(1, int(np.ceil(np.max(np.abs(dq)) / HOME_JOINT_SPEED)))
+        ramp = HomingRamp(e.arm_qpos(), self._home_q, HOME_JOINT_SPEED)
         try:
             while (e.humans_busy or not self._arm_home()) and n < budget:
-                s = min(1.0, (n + 1) / ramp)
-                e.arm_joint_target = q0 + (s * s * (3.0 - 2.0 * s)) * dq
+                e.arm_joint_target = ramp.target(n)
                 e.step(self._hold)
                 n += 1
         finally:
@@ -268,7 +270,6 @@ class BuildEnv(BuildSymbolicEnv):
     def _act(self, color: int):
         """Pick a block of ``color`` and hand it to h1; returns (reward, event) or None, the primitives, failure."""
         from hhrc_suite.controllers import hand_over, pick, retreat
-        from hhrc_suite.environments.build_physics import h1_fingertip_distance
 
         e = self.sim_env
         prims: dict = {}
@@ -305,7 +306,7 @@ class BuildEnv(BuildSymbolicEnv):
         prims["retreat"] = {"reason": r.reason, "steps": r.steps}
         if len(e.game_log) == n_log:
             # nothing counted: a block left lying in h1's palm goes back to the robot's side
-            for j in np.flatnonzero(e.block_state == 0):
+            for j in np.flatnonzero(e.block_state == ROBOT_SIDE):
                 if e.check_contact(e.blocks[j], e.h1.hand_geoms) and not e.robot_grasps(j):
                     e.start_return(int(j))
                     break

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 from robosuite.models.objects import MujocoXMLObject
 from robosuite.utils.mjcf_utils import array_to_string
 
@@ -11,6 +12,12 @@ from hhrc_suite.models.palette import rgba
 
 ASSET_DIR = Path(__file__).resolve().parent / "assets"
 BLOCK_HALF_SIZE = 0.0225  # m, half the edge of a block
+UPRIGHT_TOL = np.deg2rad(10.0)  # a block is upright when one of its axes is within this of vertical
+
+
+def block_is_upright(xmat, tol: float = UPRIGHT_TOL) -> bool:
+    """True if one of the block's axes is within ``tol`` of world z (a cube has 6 resting faces)."""
+    return float(np.max(np.abs(np.asarray(xmat).reshape(3, 3)[2, :]))) >= np.cos(tol)
 
 
 class BlockObject(MujocoXMLObject):

@@ -82,6 +82,14 @@ def yaw_quat(yaw: float) -> np.ndarray:
     return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
 
+FLIP = np.array([0.0, 1.0, 0.0, 0.0])  # 180 deg about the hand's own x axis: palm up -> palm down
+
+
+def palm_down_quat(yaw: float) -> np.ndarray:
+    """Quaternion (w, x, y, z) of a hand turned palm down, fingers at ``yaw``."""
+    return quat_mul(yaw_quat(yaw), FLIP)
+
+
 def add_hand_to_world(model, hand: HumanHandObject, pos, quat=(1, 0, 0, 0), blocks=()) -> None:
     """Append the hand's mocap target and welds to a built task (``ManipulationTask``).
 
@@ -143,7 +151,8 @@ def _slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
     return (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
 
 
-def _quat_mul(a, b):
+def quat_mul(a, b) -> np.ndarray:
+    """Hamilton product of quaternions (w, x, y, z)."""
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
     return np.array(
@@ -156,7 +165,7 @@ def _quat_mul(a, b):
     )
 
 
-def _quat_conj(q):
+def quat_conj(q) -> np.ndarray:
     return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
@@ -268,7 +277,7 @@ class HandDriver:
         p2, q2 = np.array(d.body_xpos[b2]), np.array(d.body_xquat[b2])
         r1 = np.array(d.body_xmat[b1]).reshape(3, 3)
         relpos = r1.T @ (p2 - p1)
-        relquat = _quat_mul(_quat_conj(q1), q2)
+        relquat = quat_mul(quat_conj(q1), q2)
         self.sim.model._model.eq_data[eq, 0:3] = 0.0
         self.sim.model._model.eq_data[eq, 3:6] = relpos
         self.sim.model._model.eq_data[eq, 6:10] = relquat / np.linalg.norm(relquat)
@@ -283,6 +292,10 @@ class HandDriver:
         self.sim.data._data.eq_active[self.hold_eq[name]] = 0
         if name == self.holding:
             self.holding = None
+
+    def hold_offset(self, block_name: str) -> np.ndarray:
+        """Where the held block's center sits in the hand's frame (set by :meth:`grasp`)."""
+        return np.array(self.sim.model._model.eq_data[self.hold_eq[block_name], 3:6])
 
     def is_holding(self, block_name: str | None = None) -> bool:
         if block_name is None:

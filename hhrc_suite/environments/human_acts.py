@@ -1,0 +1,148 @@
+"""What the hands of ``HHRCBuild`` do for each outcome the game core decides.
+
+- PLACED: h1 carries the block to the pass point; h2 comes palm-down from above, takes it (weld
+  switch), carries it to its build slot ``event.build_slot`` and sets it down there;
+- REFUSED: h1 turns its hand over and sets the block down on a free spot of the robot's area;
+- DROPPED: h1 turns its hand over above a free spot and lets go from ``DROP_HEIGHT``: the block
+  falls and lies where it lands (the robot picks it from there).
+
+Each act is a :class:`~hhrc_suite.environments.human_scripts.HumanScript` over the env's public
+interface (hands, blocks, ``block_state``, ``report_failure``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from robosuite.utils.transform_utils import convert_quat, quat2mat
+
+from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
+from hhrc_suite.environments.human_scripts import HumanScript, Stage
+from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
+from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
+from hhrc_suite.tasks.game import DROPPED, PLACED, REFUSED
+
+PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the block
+DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropped block
+CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
+FLIP_Z = TABLE_TOP_Z + 0.20  # m, h1's hand origin at least this high while it turns palm up over the blocks
+SLOT_TOLERANCE = 0.015  # m, a placed block's center within this of its slot (xy)
+
+
+def rotation(quat) -> np.ndarray:
+    return quat2mat(convert_quat(quat, to="xyzw"))
+
+
+def hand_origin_for(env, hand: str, block: int, block_center, quat) -> np.ndarray:
+    """Hand-frame origin that puts the held ``block``'s center at ``block_center`` with hand at ``quat``."""
+    offset = env.scene.drivers[hand].hold_offset(env.blocks[block].name)
+    return np.asarray(block_center, float) - rotation(quat) @ offset
+
+
+def robot_let_go(env, i: int):
+    return lambda: not env.robot_touches(i)
+
+
+def put_down_script(env, i: int, spot_xy, drop: bool, name: str) -> HumanScript:
+    """h1 turns its hand over above ``spot_xy`` and sets block ``i`` down (or lets it fall)."""
+    h1 = env.h1
+    q_up, q_down = yaw_quat(H1_YAW), palm_down_quat(H1_YAW)
+    home = np.array(HANDOVER_POS, float)
+    bottom = DROP_HEIGHT if drop else 0.003
+    over = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + max(CARRY_HEIGHT, bottom)])
+    at = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + bottom])
+
+    def let_go():
+        h1.release(env.blocks[i].name)
+        env.block_state[i] = ROBOT_SIDE
+
+    def settled_check():
+        if env.scene.block_pos(i)[2] < TABLE_TOP_Z - 0.02:
+            env.report_failure(f"block_off_table:{env.blocks[i].name}")
+
+    def high_over():
+        p = h1.target_pos
+        return np.array([p[0], p[1], max(p[2] + 0.07, FLIP_Z)])
+
+    stages = [
+        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=30),
+        Stage("lift", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.07]), q_up, 8)}),
+        Stage("turn_over", {"h1": lambda: (hand_origin_for(env, "h1", i, over, q_down), q_down, 20)}),
+    ]
+    if not drop:
+        stages.append(Stage("lower", {"h1": lambda: (hand_origin_for(env, "h1", i, at, q_down), q_down, 10)}))
+    stages += [
+        Stage("let_go", then=let_go, min_wait=1),
+        # up high before turning palm up: mid-turn the thumb and fingers reach ~8 cm below the
+        # hand's origin, and turning while moving home swept blocks out of the block area
+        Stage("rise", {"h1": lambda: (high_over(), q_down, 10)}),
+        Stage("turn_up", {"h1": lambda: (h1.target_pos.copy(), q_up, 10)}),
+        Stage("return", {"h1": lambda: (home, q_up, 14)},
+              until=lambda: env.blocks_speed() < 0.02, max_wait=30, then=settled_check),
+    ]
+    return HumanScript(name, stages, block=i)
+
+
+def place_script(env, i: int, slot: int) -> HumanScript:
+    """h1 brings block ``i`` to the pass point; h2 takes it from above and sets it in ``slot``."""
+    h1, h2, name = env.h1, env.h2, env.blocks[i].name
+    q1_up = yaw_quat(H1_YAW)
+    q2_up, q2_down = yaw_quat(H2_YAW), palm_down_quat(H2_YAW)
+    home1, rest2 = np.array(HANDOVER_POS, float), np.array(H2_REST_POS, float)
+    slot_pos = env.slot_positions[slot]
+    grip_gap = BLOCK_HALF_SIZE + PALM_TOP_Z + 0.003  # h2's origin above the block center when it takes it
+
+    def above_block(h):
+        return lambda: (env.scene.block_pos(i) + np.array([0, 0, grip_gap + h]), q2_down, 16 if h > 0 else 8)
+
+    def h2_over_pass():
+        c = PASS_POS + rotation(q1_up) @ h1.hold_offset(name)
+        return (c + np.array([0, 0, grip_gap + 0.06]), q2_down, 16)
+
+    def take():
+        h1.release(name)
+        h2.grasp(name)
+        env.block_state[i] = IN_H2
+
+    def set_down():
+        h2.release(name)
+        env.block_state[i] = PLACED_STATE
+
+    def check():
+        p = env.scene.block_pos(i)
+        if np.linalg.norm(p[:2] - slot_pos[:2]) > SLOT_TOLERANCE or not block_is_upright(env.scene.block_xmat(i)):
+            env.report_failure(f"placed_off_slot:{name}")
+
+    over = slot_pos + np.array([0, 0, CARRY_HEIGHT])
+    at = slot_pos + np.array([0, 0, 0.002])
+    stages = [
+        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=30),
+        Stage("to_pass", {"h1": lambda: (PASS_POS, q1_up, 16), "h2": h2_over_pass}),
+        Stage("h2_reaches", {"h2": above_block(0.0)}),
+        Stage("take", then=take, min_wait=1),
+        Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), q2_down, 6),
+                           "h1": lambda: (home1, q1_up, 16)}),
+        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over, q2_down), q2_down, 16)}),
+        Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, q2_down), q2_down, 10)}),
+        Stage("set_down", then=set_down, min_wait=1),
+        Stage("rise", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), q2_down, 6)}),
+        Stage("rest", {"h2": lambda: (rest2, q2_up, 14), "h1": lambda: (home1, q1_up, 2)}, then=check),
+    ]
+    return HumanScript("place", stages, block=i)
+
+
+def return_script(env, i: int) -> HumanScript:
+    """h1 puts back a block it got without a handover being counted (no game step)."""
+    return put_down_script(env, i, env.free_spot(i), drop=False, name="return")
+
+
+def act_out(env, i: int, event) -> HumanScript:
+    """The script that acts out the game's ``event`` for block ``i`` (now in h1's hand)."""
+    if event.outcome == PLACED:
+        return place_script(env, i, event.build_slot)
+    if event.outcome == REFUSED:
+        return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse")
+    if event.outcome == DROPPED:
+        return put_down_script(env, i, env.free_spot(i), drop=True, name="drop")
+    raise ValueError(f"event outcome {event.outcome_name!r}: nothing to act out")
+

@@ -1,0 +1,93 @@
+"""Scripted human motion: a :class:`HumanScript` is a budgeted sequence of :class:`Stage` s.
+
+A stage starts some hand motions (min-jerk, by :class:`~hhrc_suite.models.hands.HandDriver`),
+waits for them and for an optional condition, then runs an action (a grasp, a release, a check).
+Every script has a step budget, so a human never hangs: past it the script fails with
+``human_timeout``.
+"""
+
+from __future__ import annotations
+
+HUMAN_TIMEOUT = "human_timeout"
+
+
+class Stage:
+    """One stage of a human script: start some hand motions, wait for them, then do ``then()``.
+
+    ``moves``: {hand: callable() -> (pos, quat, steps)} evaluated when the stage starts (targets
+    depend on where things are then). ``until``: extra condition to end the stage, waited for at
+    most ``max_wait`` steps after the motions end (then the stage ends anyway).
+    """
+
+    def __init__(self, name, moves=None, then=None, until=None, min_wait=0, max_wait=0):
+        self.name, self.moves, self.then = name, moves or {}, then
+        self.until, self.min_wait, self.max_wait = until, int(min_wait), int(max_wait)
+
+    def budget(self) -> int:
+        return 2 + self.max_wait + self.min_wait + 40 * len(self.moves)
+
+
+class HumanScript:
+    """A budgeted sequence of :class:`Stage` s, advanced once per control step.
+
+    The env calls :meth:`advance` before the hands are stepped and :meth:`after_step` after;
+    a failure (``failed``) is handed over once by :meth:`take_failure`, which also ends the script.
+    """
+
+    def __init__(self, name, stages, block=None):
+        self.name, self.stages, self.block = name, list(stages), block
+        self.stage_index = 0
+        self.steps = 0
+        self.budget = sum(s.budget() for s in self.stages) + 10
+        self.started = False  # the current stage's motions have been started
+        self.waited = 0
+        self.moving: list = []
+        self.failed: str | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.stage_index >= len(self.stages) or self.failed is not None
+
+    def fail(self, reason: str) -> None:
+        self.failed = reason
+
+    def take_failure(self) -> str | None:
+        """The failure reason (None if none), reported once; the script ends."""
+        reason, self.failed = self.failed, None
+        if reason is not None:
+            self.stage_index = len(self.stages)
+        return reason
+
+    def advance(self, drivers: dict) -> None:
+        """Start the current stage's motions (``drivers``: hand name -> HandDriver)."""
+        if self.done:
+            return
+        self.steps += 1
+        if self.steps > self.budget:
+            self.fail(HUMAN_TIMEOUT)
+            return
+        stage = self.stages[self.stage_index]
+        if not self.started:
+            self.started, self.waited = True, 0
+            self.moving = []
+            for hand, target in stage.moves.items():
+                pos, quat, steps = target()
+                drivers[hand].move_to(pos, quat, steps=steps)
+                self.moving.append(drivers[hand])
+
+    def after_step(self) -> None:
+        """End the stage if its motions (and waits) are done."""
+        if self.done or not self.started:
+            return
+        stage = self.stages[self.stage_index]
+        if not all(d.done for d in self.moving):
+            return
+        self.waited += 1
+        if self.waited <= stage.min_wait:
+            return
+        if stage.until is not None and not stage.until() and self.waited <= stage.min_wait + stage.max_wait:
+            return
+        if stage.then is not None:
+            stage.then()
+        self.stage_index += 1
+        self.started = False

@@ -1,0 +1,159 @@
+"""Where blocks lie: the initial layout sampler, h1's keep-out zone, free spots, the robot's reach.
+
+The layout uses the *layout* generator of :func:`hhrc_suite.tasks.rng.make_rngs` (never the
+humans'), so the game's random numbers do not depend on the physics.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+
+import numpy as np
+from robosuite.utils.placement_samplers import ObjectPositionSampler
+
+from hhrc_suite.models.arenas import (
+    H1_YAW,
+    HANDOVER_POS,
+    ROBOT_BLOCK_AREA_CENTER,
+    ROBOT_BLOCK_AREA_HALF,
+    TABLE_TOP_Z,
+)
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
+
+MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
+FREE_SPOT_TRIES = 300
+# where the robot can still pick a block: (x range, y range) in world m, z below top + this
+REACH_X = (-0.40, 0.06)
+REACH_Y = (-0.36, 0.36)
+REACH_Z_ABOVE = 0.12
+# h1's fingertips while it waits at the handover pose: a segment across the tips (world xy), 11 cm
+# in front of its palm center (the tips curl back a little). The robot cannot pick a block lying
+# closer to it than H1_KEEP_OUT (its hand, coming down over the block, catches on h1's fingers:
+# pick:timeout, again and again), so no block is laid out or put back there.
+H1_FORWARD = np.array([np.cos(H1_YAW), np.sin(H1_YAW)])
+H1_LEFT = np.array([-np.sin(H1_YAW), np.cos(H1_YAW)])
+H1_FINGERTIPS = tuple(np.array(HANDOVER_POS[:2]) + 0.11 * H1_FORWARD + s * 0.03 * H1_LEFT for s in (-1.0, 1.0))
+H1_KEEP_OUT = 0.075  # m, block center to h1's fingertip segment
+
+
+def h1_fingertip_distance(xy) -> float:
+    """Distance (m, in xy) from ``xy`` to h1's fingertips at the handover pose."""
+    a, b = H1_FINGERTIPS
+    p = np.asarray(xy, float)[:2]
+    t = float(np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def near_h1_hand(xy) -> bool:
+    """True where a block would lie too close to h1's waiting hand for the robot to pick it."""
+    return h1_fingertip_distance(xy) < H1_KEEP_OUT
+
+
+def away_from_h1_hand(xy) -> np.ndarray:
+    """``xy`` (one point or an (n, 2) array) moved straight away from h1's fingertips to
+    ``H1_KEEP_OUT`` where it lies closer (elsewhere as is)."""
+    p = np.array(xy, float)[..., :2]
+    a, b = H1_FINGERTIPS
+    t = np.clip((p - a) @ (b - a) / np.dot(b - a, b - a), 0.0, 1.0)
+    q = a + t[..., None] * (b - a)
+    d = np.linalg.norm(p - q, axis=-1, keepdims=True)
+    u = np.where(d > 1e-9, (p - q) / np.maximum(d, 1e-9), H1_FORWARD)  # on the tips: toward the robot
+    return np.where(d < H1_KEEP_OUT, q + H1_KEEP_OUT * u, p)
+
+
+class BlockLayoutSampler(ObjectPositionSampler):
+    """Uniform random block positions and yaws in a rectangle, at least ``spacing`` apart.
+
+    Rejection sampling with a budget (``tries`` draws per block); when the budget runs out the
+    block goes to the best spot seen (largest clearance), so sampling never hangs or fails on a
+    crowded task. Blocks closer than ``spacing`` are then pushed apart (deterministic relaxation
+    steps, no random numbers): on crowded tasks the best spots left about half the blocks closer
+    than 6.5 cm to a neighbour, where the robot's fingers often failed to get around them.
+    ``keep_out`` (optional): xy (a point or an (n, 2) array) -> xy moved out of a zone no block may
+    lie in (identity outside it; draws inside are never used). Uses the generator given as ``rng``
+    (the layout generator).
+    """
+
+    def __init__(self, name, mujoco_objects, center, half, z, spacing=0.07, tries=300, rng=None, keep_out=None):
+        self.center = np.asarray(center, float)
+        self.half = np.asarray(half, float)
+        self.z = float(z)
+        self.spacing = float(spacing)
+        self.tries = int(tries)
+        self.keep_out = keep_out
+        super().__init__(name, mujoco_objects=mujoco_objects, ensure_object_boundary_in_range=False,
+                         ensure_valid_placement=True, rng=rng)
+
+    def sample(self, fixtures=None, reference=None, on_top=True):
+        placed = OrderedDict()
+        points = [np.asarray(p[0][:2]) for p in (fixtures or {}).values()]
+        for obj in self.mujoco_objects:
+            best, best_d = self.center, -1.0
+            for _ in range(self.tries):
+                xy = self.center + self.rng.uniform(-1.0, 1.0, 2) * self.half
+                if self.keep_out is not None and np.any(self.keep_out(xy) != xy):
+                    continue
+                d = min((np.linalg.norm(xy - p) for p in points), default=np.inf)
+                if d > best_d:
+                    best, best_d = xy, d
+                if d >= self.spacing:
+                    break
+            yaw = self.rng.uniform(0.0, 2 * np.pi)
+            quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+            placed[obj.name] = (None, quat, obj)
+            points.append(best)
+        n_fixed = len(points) - len(placed)
+        xy = self._spread(np.array(points, float).reshape(-1, 2), n_fixed)[n_fixed:]
+        for (name, (_, quat, obj)), p in zip(list(placed.items()), xy):
+            placed[name] = ((float(p[0]), float(p[1]), self.z), quat, obj)
+        return placed
+
+    def _spread(self, p: np.ndarray, n_fixed: int, iters: int = 300) -> np.ndarray:
+        """Push points closer than ``spacing`` apart (the first ``n_fixed`` stay), within the
+        rectangle and out of ``keep_out``."""
+        lo, hi = self.center - self.half, self.center + self.half
+        for _ in range(iters):
+            d = p[:, None, :] - p[None, :, :]
+            r = np.linalg.norm(d, axis=2)
+            np.fill_diagonal(r, np.inf)
+            over = np.clip(self.spacing - r, 0.0, None)
+            if over.max(initial=0.0) < 5e-4:
+                break
+            push = (d / np.maximum(r, 1e-9)[..., None] * (0.5 * over)[..., None]).sum(axis=1)
+            push[:n_fixed] = 0.0
+            p = p.copy()
+            p[n_fixed:] = np.clip(p[n_fixed:] + push[n_fixed:], lo, hi)
+            if self.keep_out is not None:
+                p[n_fixed:] = self.keep_out(p[n_fixed:])
+        return p
+
+
+def in_reach(pos) -> bool:
+    """True where the robot can still pick a block lying at ``pos`` (world m)."""
+    return (REACH_X[0] <= pos[0] <= REACH_X[1] and REACH_Y[0] <= pos[1] <= REACH_Y[1]
+            and TABLE_TOP_Z - 0.01 < pos[2] < TABLE_TOP_Z + REACH_Z_ABOVE)
+
+
+def layout_half_extent(n_blocks: int, spacing: float) -> np.ndarray:
+    """Half extents (x, y) of block centers in the robot's area: the blue patch, widened for
+    crowded tasks (the area grows with the number of blocks), less a block's half size."""
+    scale = max(1.0, np.sqrt(n_blocks * spacing**2 / (4 * ROBOT_BLOCK_AREA_HALF[0] * ROBOT_BLOCK_AREA_HALF[1])))
+    return np.array(ROBOT_BLOCK_AREA_HALF) * np.array([min(scale, 1.4), min(scale, 1.6)]) - BLOCK_HALF_SIZE
+
+
+def free_spot(rng: np.random.Generator, others) -> np.ndarray:
+    """A spot (x, y) of the robot's block area at least ``MIN_SPACING`` from every point of ``others``
+    and clear of h1's hand; the best of ``FREE_SPOT_TRIES`` draws when none is (budgeted)."""
+    center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
+    half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE
+    best, best_d = center, -1.0
+    for _ in range(FREE_SPOT_TRIES):
+        xy = center + rng.uniform(-1.0, 1.0, 2) * half
+        if near_h1_hand(xy):
+            continue
+        d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
+        if d > best_d:
+            best, best_d = xy, d
+        if d >= MIN_SPACING:
+            break
+    return best

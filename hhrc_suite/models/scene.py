@@ -1,0 +1,162 @@
+"""The HHRC scene: arena, the two human hands (h1, h2) and N colored blocks, assembled into a
+robosuite ``ManipulationTask`` (robosuite keeps its tasks under ``models/`` too).
+
+:class:`HHRCScene` is a plain helper (not an environment): an env builds the model with it in
+``_load_model`` and, once the sim exists, moves the hands and asks it about contacts and poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from robosuite.models.tasks import ManipulationTask
+from robosuite.utils.placement_samplers import UniformRandomSampler
+
+from hhrc_suite.models.arenas import (
+    H1_YAW,
+    H2_REST_POS,
+    H2_YAW,
+    HANDOVER_POS,
+    ROBOT_BLOCK_AREA_CENTER,
+    ROBOT_BLOCK_AREA_HALF,
+    TABLE_FULL_SIZE,
+    TABLE_OFFSET,
+    HHRCArena,
+)
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, UPRIGHT_TOL, BlockObject, block_is_upright
+from hhrc_suite.models.hands import HandDriver, HumanHandObject, add_hand_to_world, yaw_quat
+from hhrc_suite.models.palette import PALETTE
+
+
+class HHRCScene:
+    """Builds and queries the HHRC scene: arena + hands h1, h2 + one block per listed color.
+
+    Use from an env: ``_load_model``: ``self.model = scene.build(self.robots)``;
+    ``_setup_references``: ``scene.setup_references(self.sim)``; ``_reset_internal``:
+    ``scene.reset_hands(...)`` and place the blocks (``scene.block_sampler(rng)``);
+    ``_pre_action`` (policy step): ``scene.step_hands()``.
+
+    Args:
+        block_colors (list of str): palette names, one block each (``block0``, ``block1``, ...).
+        n_build_slots (int): slots marked in h2's build area.
+        handover_pos (3-tuple): h1's nominal palm center at the handover.
+    """
+
+    def __init__(
+        self,
+        block_colors,
+        n_build_slots: int = 0,
+        handover_pos=HANDOVER_POS,
+        table_full_size=TABLE_FULL_SIZE,
+        table_friction=(1.0, 5e-3, 1e-4),
+        table_offset=TABLE_OFFSET,
+    ):
+        block_colors = list(block_colors)
+        bad = [c for c in block_colors if c not in PALETTE]
+        if bad:
+            raise ValueError(f"unknown block color(s) {bad}; the palette has {', '.join(PALETTE)}")
+        self.block_colors = block_colors
+        self.n_build_slots = int(n_build_slots)
+        self.handover_pos = np.array(handover_pos, float)
+        self.table_full_size = table_full_size
+        self.table_friction = table_friction
+        self.table_offset = np.array(table_offset, float)
+        self.arena = None
+        self.blocks: list[BlockObject] = []
+        self.hands: dict[str, HumanHandObject] = {}
+        self.drivers: dict[str, HandDriver] = {}
+
+    # ---- model ------------------------------------------------------------------------------
+    def build(self, robots) -> ManipulationTask:
+        """Fresh arena, hands and blocks in a ManipulationTask (repeatable: hard resets call it)."""
+        self.arena = HHRCArena(
+            n_build_slots=self.n_build_slots,
+            table_full_size=self.table_full_size,
+            table_friction=self.table_friction,
+            table_offset=self.table_offset,
+            handover_pos=self.handover_pos,
+        )
+        self.arena.set_origin([0, 0, 0])
+        self.blocks = [BlockObject(f"block{i}", color=c) for i, c in enumerate(self.block_colors)]
+        self.hands = {"h1": HumanHandObject("h1", side="right"), "h2": HumanHandObject("h2", side="left")}
+        rest = self.default_hand_poses()
+        for name, hand in self.hands.items():
+            pos, quat = rest[name]
+            hand.get_obj().set("pos", " ".join(map(str, pos)))
+            hand.get_obj().set("quat", " ".join(map(str, quat)))
+        model = ManipulationTask(
+            mujoco_arena=self.arena,
+            mujoco_robots=[robot.robot_model for robot in robots],
+            mujoco_objects=self.blocks + list(self.hands.values()),
+        )
+        for name, hand in self.hands.items():
+            pos, quat = rest[name]
+            add_hand_to_world(model, hand, pos, quat, blocks=self.blocks)
+        return model
+
+    def default_hand_poses(self) -> dict:
+        """Nominal (pos, quat w-x-y-z) of each hand's frame: h1 at the handover, h2 at rest."""
+        return {
+            "h1": (self.handover_pos.copy(), yaw_quat(H1_YAW)),
+            "h2": (np.array(H2_REST_POS, float), yaw_quat(H2_YAW)),
+        }
+
+    def block_sampler(self, rng, name="BlockSampler", x_half=None, y_half=None) -> UniformRandomSampler:
+        """Random block placement (random yaw) in the robot's block area."""
+        xh = ROBOT_BLOCK_AREA_HALF[0] - BLOCK_HALF_SIZE if x_half is None else x_half
+        yh = ROBOT_BLOCK_AREA_HALF[1] - BLOCK_HALF_SIZE if y_half is None else y_half
+        return UniformRandomSampler(
+            name=name,
+            mujoco_objects=self.blocks,
+            x_range=[-xh, xh],
+            y_range=[-yh, yh],
+            rotation=None,
+            ensure_object_boundary_in_range=False,
+            ensure_valid_placement=True,
+            reference_pos=(ROBOT_BLOCK_AREA_CENTER[0], ROBOT_BLOCK_AREA_CENTER[1], self.table_offset[2]),
+            z_offset=0.002,
+            rng=rng,
+        )
+
+    # ---- run time ------------------------------------------------------------------------------
+    def setup_references(self, sim) -> None:
+        """Ids and hand drivers for a (re)built sim."""
+        self.sim = sim
+        self.block_body_ids = [sim.model.body_name2id(b.root_body) for b in self.blocks]
+        self.drivers = {name: HandDriver(sim, hand, blocks=self.blocks) for name, hand in self.hands.items()}
+
+    def reset_hands(self, poses: dict | None = None) -> None:
+        """Teleport hands to poses (default: nominal), releasing anything they hold."""
+        poses = self.default_hand_poses() if poses is None else {**self.default_hand_poses(), **poses}
+        for name, driver in self.drivers.items():
+            for b in self.blocks:
+                driver.release(b.name)
+            driver.teleport(*poses[name])
+
+    def step_hands(self) -> None:
+        for driver in self.drivers.values():
+            driver.step()
+
+    def block_pos(self, i: int) -> np.ndarray:
+        return np.array(self.sim.data.body_xpos[self.block_body_ids[i]])
+
+    def block_xmat(self, i: int) -> np.ndarray:
+        return np.array(self.sim.data.body_xmat[self.block_body_ids[i]]).reshape(3, 3)
+
+    def block_resting_in_hand(self, env, i: int, hand: str = "h1", upright_tol=UPRIGHT_TOL, max_speed=0.1) -> bool:
+        """Block ``i`` touches the hand, is upright, sits on the palm (within its extents), and is slow.
+
+        ``env``: the robosuite env that owns the sim (for its ``check_contact``)."""
+        driver = self.drivers[hand]
+        block = self.blocks[i]
+        if not env.check_contact(block, driver.hand_geoms):
+            return False
+        if not block_is_upright(self.block_xmat(i), upright_tol):
+            return False
+        local = driver.hand_xmat.T @ (self.block_pos(i) - driver.palm_pos)
+        hx, hy = driver.hand.palm_half_size
+        if abs(local[0]) > hx + 0.01 or abs(local[1]) > hy + 0.01:
+            return False
+        if not (BLOCK_HALF_SIZE - 0.01 < local[2] < BLOCK_HALF_SIZE + 0.012):
+            return False
+        vel = self.sim.data.get_body_xvelp(block.root_body) - self.sim.data.get_body_xvelp(driver.hand.root_body)
+        return float(np.linalg.norm(vel)) < max_speed

@@ -96,8 +96,7 @@ class AfterImport(importlib.abc.MetaPathFinder):
         self.pending = dict(callbacks)
 
     def find_spec(self, fullname, path=None, target=None):
-        callback = self.pending.get(fullname)
-        if callback is None:
+        if fullname not in self.pending:
             return None
         for finder in list(sys.meta_path):
             if finder is self or not hasattr(finder, "find_spec"):
@@ -107,13 +106,17 @@ class AfterImport(importlib.abc.MetaPathFinder):
                 break
         else:
             return None  # not installed: the import fails as it would without us
-        if spec.loader is None:
-            return spec
-        del self.pending[fullname]
+        if spec.loader is not None:
+            # fired only when the module is executed: a probe (importlib.util.find_spec) changes nothing
+            spec.loader = RegisteringLoader(spec.loader, lambda: self.fire(fullname))
+        return spec
+
+    def fire(self, name: str) -> None:
+        callback = self.pending.pop(name, None)
         if not self.pending:
             self.uninstall()
-        spec.loader = RegisteringLoader(spec.loader, callback)
-        return spec
+        if callback is not None:
+            callback()
 
     def install(self) -> None:
         if self.pending and self not in sys.meta_path:

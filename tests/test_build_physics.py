@@ -377,6 +377,9 @@ def test_async_vector_env_two_processes():  # ~5 s
 
 
 # ---- golden physics trace: the same seeds and actions give the same episodes across refactors ----------
+# Recorded with `python tests/test_build_physics.py --record` before the environment refactor (23e43aa),
+# then re-recorded with --rerecord by the pre-refactor environment code on the other areas' code of
+# 31d1733 (the controllers' split changed control steps); the refactored code reproduced it exactly.
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 
@@ -423,11 +426,18 @@ def play_golden(task, seed, actions=None, policy=None, max_steps=10) -> list[dic
         env.close()
 
 
-def record_golden() -> None:
+def record_golden(replay: bool = False) -> None:
+    """Write the trace: the policies' actions (``--record``), or the stored actions replayed on the
+    current code (``--rerecord``, after a deliberate change of behaviour elsewhere)."""
+    stored = json.loads(GOLDEN.read_text()) if replay else {}
     out = {}
     for case in golden_cases():
-        policy = OraclePolicy() if case["policy"] == "oracle" else RandomPolicy()
-        steps = play_golden(case["task"], case["seed"], policy=policy, max_steps=case["max_steps"])
+        if replay:
+            actions = [s["action"] for s in stored[case["name"]]["steps"]]
+            steps = play_golden(case["task"], case["seed"], actions=actions)
+        else:
+            policy = OraclePolicy() if case["policy"] == "oracle" else RandomPolicy()
+            steps = play_golden(case["task"], case["seed"], policy=policy, max_steps=case["max_steps"])
         out[case["name"]] = {"task": case["task"].to_dict(), "seed": case["seed"], "steps": steps}
         print(case["name"], [(s["action"], s["outcome"], s["reward"], s["physical_failure"]) for s in steps], flush=True)
     GOLDEN.parent.mkdir(parents=True, exist_ok=True)
@@ -456,5 +466,5 @@ def test_golden_physics_trace(name):
 if __name__ == "__main__":
     import sys
 
-    if "--record" in sys.argv:
-        record_golden()
+    if "--record" in sys.argv or "--rerecord" in sys.argv:
+        record_golden(replay="--rerecord" in sys.argv)

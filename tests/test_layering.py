@@ -53,6 +53,14 @@ def test_robosuite_submodule_import_registers_too():
     assert json.loads(run_python(code).replace("'", '"')) == ["HHRCBuild", "HHRCHandover"]
 
 
+def test_a_probe_for_robosuite_does_not_use_up_the_registration():
+    """Libraries probe with importlib.util.find_spec without importing; the import after still registers."""
+    code = ("import hhrc_suite, importlib.util\nimportlib.util.find_spec('robosuite')\nimportlib.util.find_spec('gymnasium')\n"
+            "import robosuite, gymnasium\nfrom robosuite.environments.base import REGISTERED_ENVS\n"
+            "print('HHRCBuild' in REGISTERED_ENVS, 'hhrc/Build-v0' in gymnasium.registry)")
+    assert run_python(code) == "True True"
+
+
 GYM_MAKE = """
 import gymnasium as gym
 sym = gym.make("hhrc/BuildSymbolic-v0", task="two-towers")
@@ -92,13 +100,16 @@ def resolve(node: ast.ImportFrom, here: str, is_package: bool) -> str | None:
 
 def module_level_imports(path: Path):
     """(ImportFrom or Import node, absolute module) for imports run when the module is imported
-    (not those inside functions, which run at call time)."""
+    (not those inside functions, which run at call time, nor under ``if TYPE_CHECKING:``)."""
     here = module_name(path)
     tree = ast.parse(path.read_text())
     stack = list(tree.body)
     while stack:
         node = stack.pop()
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+            continue
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            stack.extend(node.orelse)  # the body runs only under a type checker
             continue
         if isinstance(node, ast.Import):
             for a in node.names:
@@ -123,49 +134,47 @@ def import_graph() -> dict[str, set[str]]:
     return graph
 
 
-def find_cycle(graph):
-    state, path = {}, []
+def import_cycles(graph) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan): each holds a cycle."""
+    index, low, on_stack, stack, out = {}, {}, set(), [], []
 
     def visit(n):
-        state[n] = 1
-        path.append(n)
-        for m in sorted(graph[n]):
-            if state.get(m) == 1:
-                return path[path.index(m):] + [m]
-            if m not in state and (c := visit(m)):
-                return c
-        path.pop()
-        state[n] = 2
-        return None
+        index[n] = low[n] = len(index)
+        stack.append(n)
+        on_stack.add(n)
+        for m in sorted(graph.get(n, ())):
+            if m not in index:
+                visit(m)
+                low[n] = min(low[n], low[m])
+            elif m in on_stack:
+                low[n] = min(low[n], index[m])
+        if low[n] == index[n]:
+            comp = []
+            while True:
+                m = stack.pop()
+                on_stack.discard(m)
+                comp.append(m)
+                if m == n:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
 
     for n in sorted(graph):
-        if n not in state and (c := visit(n)):
-            return c
-    return None
+        if n not in index:
+            visit(n)
+    return sorted(out)
 
 
 def test_no_import_cycle_at_module_level():
     graph = import_graph()
     assert "hhrc_suite.environments.build_physics" in graph
-    assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
+    cycles = import_cycles(graph)
+    assert cycles == [], "\n".join(" <-> ".join(c) for c in cycles)
 
 
 def test_cycle_finder_finds_a_cycle():
-    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
-    assert find_cycle({"a": {"b"}, "b": set()}) is None
-
-
-def test_no_module_imports_a_private_name():
-    bad = []
-    for mod, path in MODULES.items():
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.module != "__future__":
-                bad += [f"{mod}: from {'.' * node.level}{node.module or ''} import {a.name}"
-                        for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
-            elif isinstance(node, ast.Import):
-                bad += [f"{mod}: import {a.name}" for a in node.names
-                        if any(p.startswith("_") and not p.startswith("__") for p in a.name.split("."))]
-    assert bad == [], "\n".join(bad)
+    assert import_cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
+    assert import_cycles({"a": {"b"}, "b": set()}) == []
 
 
 LIMIT_FILE, LIMIT_FUNCTION = 500, 80

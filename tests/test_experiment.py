@@ -1,6 +1,8 @@
 """The experiment runner end to end: run folder, summary contract, resume, Ctrl-C, hhrc-eval."""
 
 import json
+import os
+import signal
 import threading
 
 import numpy as np
@@ -53,22 +55,24 @@ def test_ctrl_c_saves_a_checkpoint_and_resume_finishes(tmp_path, monkeypatch):
     real = PearlTrainer.train_iteration
     calls = {"n": 0}
 
-    def interrupt_at_third(self):
+    def interrupt_at_third(self, stop=None):
         calls["n"] += 1
-        if calls["n"] == 3:  # 1 SAC iteration, 1 PEARL iteration, then Ctrl-C
-            raise KeyboardInterrupt
-        return real(self)
+        if calls["n"] == 3:  # 1 SAC iteration, 1 PEARL iteration, then Ctrl-C during the next one
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(self, stop)
 
     monkeypatch.setattr(PearlTrainer, "train_iteration", interrupt_at_third)
     run = tmp_path / "r"
     with pytest.raises(Interrupted, match="--resume"):
         run_experiment(cfg, run, progress=False)
     state = json.loads((run / "state.json").read_text())
-    assert state["sac_iteration"] == 1 and state["pearl_iteration"] == 1
-    assert PearlTrainer.read_checkpoint(run / "pearl.pt")["iteration"] == 1
+    # the interrupted iteration ran to its end and was checkpointed there
+    assert state["sac_iteration"] == 1 and state["pearl_iteration"] == 2
+    assert PearlTrainer.read_checkpoint(run / "pearl.pt")["iteration"] == 2
     monkeypatch.setattr(PearlTrainer, "train_iteration", real)
     summary = run_experiment(None, run, resume=True, progress=False)
     assert summary["pearl_iterations"] == 4 and summary["sac_iterations"] == 1
+    assert summary["resumed_from"] == [{"phase": "training", "sac_iteration": 1, "pearl_iteration": 2}]
 
 
 def test_ctrl_c_with_the_baseline_in_a_thread_saves_both_phases(tmp_path, monkeypatch):
@@ -78,21 +82,20 @@ def test_ctrl_c_with_the_baseline_in_a_thread_saves_both_phases(tmp_path, monkey
     real = PearlTrainer.train_iteration
     pearl_calls = {"n": 0}
 
-    def interrupt_pearl_at_second(self):
-        # Ctrl-C reaches the main thread only, which trains PEARL (latent_dim > 0)
+    def interrupt_pearl_at_second(self, stop=None):
         if threading.current_thread() is threading.main_thread() and self.cfg.latent_dim > 0:
             pearl_calls["n"] += 1
             if pearl_calls["n"] == 2:
-                raise KeyboardInterrupt
-        return real(self)
+                os.kill(os.getpid(), signal.SIGTERM)
+        return real(self, stop)
 
     monkeypatch.setattr(PearlTrainer, "train_iteration", interrupt_pearl_at_second)
     run = tmp_path / "p"
     with pytest.raises(Interrupted, match="--resume"):
         run_experiment(cfg, run, progress=False)
     state = json.loads((run / "state.json").read_text())
-    assert state["pearl_iteration"] == 1
-    assert PearlTrainer.read_checkpoint(run / "pearl.pt")["iteration"] == 1
+    assert state["pearl_iteration"] == 2
+    assert PearlTrainer.read_checkpoint(run / "pearl.pt")["iteration"] == 2
     # the SAC thread stopped too, with a checkpoint that matches the state it left
     assert PearlTrainer.read_checkpoint(run / "sac.pt")["iteration"] == state["sac_iteration"] >= 1
     monkeypatch.setattr(PearlTrainer, "train_iteration", real)
@@ -105,10 +108,10 @@ def test_a_failing_baseline_thread_stops_the_run_with_its_error(tmp_path, monkey
     cfg.iterations = 10_000  # PEARL would train for long if the failure did not stop it
     real = PearlTrainer.train_iteration
 
-    def sac_fails(self):
+    def sac_fails(self, stop=None):
         if self.cfg.latent_dim == 0:
             raise RuntimeError("sac broke")
-        return real(self)
+        return real(self, stop)
 
     monkeypatch.setattr(PearlTrainer, "train_iteration", sac_fails)
     with pytest.raises(RuntimeError, match="sac broke"):
@@ -122,8 +125,8 @@ def test_cli_errors_are_clear(tmp_path, capsys):
     assert "config.iterations" in capsys.readouterr().err
     assert cli.train_main(["--resume", str(tmp_path / "nothing"), "--no-progress"]) == 2
     assert "state.json" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        cli.train_main(["--set", "pearl.nonsense=1", "--out", str(tmp_path / "y")])
+    assert cli.train_main(["--set", "pearl.nonsense=1", "--out", str(tmp_path / "y")]) == 2
+    assert "pearl.nonsense" in capsys.readouterr().err
     corrupt = tmp_path / "corrupt.pt"
     corrupt.write_bytes(b"not a checkpoint")
     assert cli.eval_main([str(corrupt)]) == 2
@@ -154,7 +157,7 @@ def test_eval_cli_meta_test_settings(quick_run, tmp_path, capsys):
     assert json.loads(out.read_text())["meta_test"] == {"eval_posterior_mean": True, "eval_prior_mean": True,
                                                         "eval_temperature": 0.5}
     assert cli.eval_main([str(run), "--temperature", "-1", "--out", str(out)]) == 2
-    assert "eval_temperature must be >= 0" in capsys.readouterr().err
+    assert "pearl.eval_temperature: must be >= 0" in capsys.readouterr().err
 
 
 def test_metrics_csv_has_one_schema(quick_run):

@@ -1,4 +1,8 @@
-"""Command lines: `hhrc-train` (meta-train on the built-in default) and `hhrc-eval`."""
+"""Command lines: `hhrc-train` (meta-train on the built-in default) and `hhrc-eval`.
+
+Bad input (a config error, a corrupt checkpoint, a task file that cannot be built) ends with one
+line on stderr and exit code 2; an interrupted run with 130 and the command that resumes it.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +12,22 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from hhrc_suite.training.experiment import ExperimentConfig, quick_config
 
 SUMMARY_KEYS = ("heldout_return", "train_return", "theoretical_max", "oracle_return", "non_adaptive_return",
                 "random_return", "heldout_normalized_score", "train_normalized_score", "gap_closed")
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, with its errors on one line (no usage block), exit code 2."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def input_errors() -> tuple[type[BaseException], ...]:
+    """What a CLI reports as one line: config, checkpoint and task-file errors (all ValueErrors), missing files."""
+    return (ValueError, FileNotFoundError, FileExistsError)
 
 
 def _print_summary(summary: dict) -> None:
@@ -25,8 +39,8 @@ def _print_summary(summary: dict) -> None:
         print("  held-out return after 0,1,2,3 context episodes: " + ", ".join(f"{c:.2f}" for c in curve))
 
 
-def train_main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
+def _train_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(
         prog="hhrc-train",
         description="Meta-train discrete PEARL on TaskDistribution.default() and meta-test it on held-out tasks.",
     )
@@ -36,44 +50,56 @@ def train_main(argv=None) -> int:
     parser.add_argument("--out", type=Path, help="run folder (default runs/<date>-<time>-seed<seed>)")
     parser.add_argument("--seed", type=int, help="seed of tasks, baselines and networks")
     parser.add_argument("--device", help="torch device, e.g. cuda (default: the config's, cpu)")
-    parser.add_argument("--resume", type=Path, metavar="RUN", help="continue the run in RUN from its last checkpoint")
+    parser.add_argument("--resume", type=Path, metavar="RUN",
+                        help="continue the run in RUN from its last checkpoints (with --set/--device: runtime "
+                             "settings only)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="with --resume of a finished run: redo its final meta-test, overwrite summary.json")
     parser.add_argument("--quick", action="store_true", help="a tiny run (smoke test, well under a minute)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-    args = parser.parse_args(argv)
+    return parser
 
-    import torch
 
+def requested_config(args) -> ExperimentConfig | None:
+    """The config the arguments ask for; None for a plain --resume (the run's own)."""
+    if args.resume:
+        if args.config or args.quick:
+            raise ValueError("--resume: a run continues with its own config.json; drop --config/--quick")
+        if not args.overrides and args.seed is None and not args.device:
+            return None
+        saved = Path(args.resume) / "config.json"
+        if not saved.exists():
+            raise FileNotFoundError(f"--resume: {args.resume} has no config.json (not a run folder?)")
+        cfg = ExperimentConfig.from_dict(json.loads(saved.read_text()))
+    elif args.config:
+        try:
+            cfg = ExperimentConfig.from_dict(json.loads(args.config.read_text()))
+        except (OSError, json.JSONDecodeError) as err:
+            raise ValueError(f"--config {args.config}: {err}") from None
+    else:
+        cfg = quick_config() if args.quick else ExperimentConfig()
+    if args.seed is not None:
+        cfg.seed = args.seed
+        cfg.pearl.seed = args.seed
+    if args.device:
+        args.overrides = [*args.overrides, f"pearl.device={json.dumps(args.device)}"]
+    return cfg.with_overrides(args.overrides)  # validates every field
+
+
+def train_main(argv=None) -> int:
+    args = _train_parser().parse_args(argv)
     from hhrc_suite.training.loop import Interrupted, run_experiment
-    from hhrc_suite.training.pearl import CheckpointError
 
-    if args.device and args.device.startswith("cuda") and not torch.cuda.is_available():
-        parser.error(f"--device {args.device}: torch sees no CUDA device")
     try:
-        if args.resume:
-            run_dir, cfg = args.resume, None
-        else:
-            if args.config:
-                try:
-                    cfg = ExperimentConfig.from_dict(json.loads(args.config.read_text()))
-                except (OSError, json.JSONDecodeError) as err:
-                    parser.error(f"--config {args.config}: {err}")
-            else:
-                cfg = quick_config() if args.quick else ExperimentConfig()
-            if args.seed is not None:
-                cfg.seed = args.seed
-                cfg.pearl.seed = args.seed
-            try:
-                cfg = cfg.with_overrides(args.overrides)
-            except ValueError as err:
-                parser.error(str(err))
-            run_dir = args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{cfg.seed}"
+        cfg = requested_config(args)
+        run_dir = args.resume or args.out or Path("runs") / f"{time.strftime('%Y%m%d-%H%M%S')}-seed{cfg.seed}"
         print(f"run folder: {run_dir}")
-        summary = run_experiment(cfg, run_dir, resume=bool(args.resume), device=args.device,
-                                 progress=not args.no_progress)
+        summary = run_experiment(cfg, run_dir, resume=bool(args.resume), progress=not args.no_progress,
+                                 overwrite=args.overwrite)
     except Interrupted as msg:
         print(f"\n{msg}", file=sys.stderr)
         return 130
-    except (ValueError, FileNotFoundError, FileExistsError, CheckpointError) as err:
+    except input_errors() as err:
         print(f"hhrc-train: error: {err}", file=sys.stderr)
         return 2
     print(f"done in {summary['wall_time_s']:.0f} s ({summary['machine']})")
@@ -83,7 +109,7 @@ def train_main(argv=None) -> int:
 
 
 def eval_main(argv=None) -> int:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="hhrc-eval",
         description="Meta-test a trained policy: return after 0..3 context episodes, per backend.",
     )
@@ -104,7 +130,6 @@ def eval_main(argv=None) -> int:
                              "(default: the checkpoint's eval_posterior_mean)")
     args = parser.parse_args(argv)
     from hhrc_suite.training.evaluation import evaluate_checkpoint
-    from hhrc_suite.training.pearl import CheckpointError
 
     try:
         # only what was asked for: the rest stays as the checkpoint's config has it
@@ -113,7 +138,7 @@ def eval_main(argv=None) -> int:
                                       ("eval_temperature", args.temperature)) if v is not None}
         result = evaluate_checkpoint(args.target, args.backend, args.split, args.n_tasks, args.rollouts, args.seed,
                                      meta_test_settings=settings)
-    except (ValueError, FileNotFoundError, CheckpointError) as err:
+    except input_errors() as err:
         print(f"hhrc-eval: error: {err}", file=sys.stderr)
         return 2
     curve = ", ".join(f"{c:.2f}" for c in result["return_curve"])

@@ -2,7 +2,8 @@
 
 Defaults follow PEARL (Rakelly et al. 2019, katerakelly/oyster) and discrete SAC
 (Christodoulou 2019), scaled down for a 2-core CPU where the paper's values are
-expensive (network width, gradient steps per iteration).
+expensive (network width, gradient steps per iteration). The runs behind the
+choices are in docs/log.md.
 """
 
 from __future__ import annotations
@@ -10,31 +11,27 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from hhrc_suite.training.validation import ConfigError, boolean, choice, device, integer, number, widths
+
 
 @dataclass
 class PearlConfig:
     # --- run ---
     seed: int = 0  # seeds numpy (task/batch sampling), torch (z, actions) and the environments
     device: str = "cpu"  # torch device for all networks ("cuda" where torch sees a GPU)
-    # torch.set_num_threads at trainer start (0 leaves torch's default). 1: on the shared 2-core box a
-    # PEARL-size gradient step took 70 ms on 1 thread and 197 ms on 2 (oversubscribed under load).
+    # torch.set_num_threads at trainer start (0 leaves torch's default); 1 is fastest on a shared 2-core box
     torch_num_threads: int = 1
 
     # --- networks ---
-    # "color_equivariant": actor and critics share weights over colors (networks.ColorEquivariantNet),
-    # since colors are exchangeable across tasks; "mlp": a plain MLP over the whole observation.
+    # "color_equivariant": weights shared over colors (networks.ColorEquivariantNet); "mlp": a plain MLP
     architecture: str = "color_equivariant"
-    # color_equivariant only: FiLM gains from the global features and z on the per-color features
-    # (one seed each: held-out 0.928 with, 0.922 without; gap to the oracle closed 0.35 vs 0.25)
-    film: bool = True
-    hidden_sizes: tuple[int, ...] = (128, 128)  # actor and each critic: ReLU MLP widths (PEARL: 300x3)
+    film: bool = True  # color_equivariant only: FiLM gains from the global features and z on the per-color ones
+    # actor and each critic: MLP widths (PEARL: 300x3); color_equivariant takes 1 width (both layers) or 2
+    hidden_sizes: tuple[int, ...] = (128, 128)
     encoder_hidden_sizes: tuple[int, ...] = (128, 128)  # context encoder MLP widths (PEARL: 200x3)
     latent_dim: int = 5  # task latent z (PEARL: 5); 0 = no encoder, z=None: the non-adaptive SAC baseline
-    # Slot-structured latent (needs latent_dim > 0): slot_latent_dim more dimensions of z per sub-goal slot,
-    # each slot's Gaussian factors read from that slot's part of a transition by one network shared over
-    # slots (encoder.SlotFactors). h2's order is a permutation of the slots: the policy attends over the
-    # open slots with their latents to predict which one h2 works on next (networks.SlotAttention).
-    # 0: PEARL's flat latent only.
+    # Per sub-goal slot, this many more dimensions of z, read by one network shared over slots
+    # (encoder.SlotFactors, networks.SlotAttention); 0: PEARL's flat latent only. Ignored when latent_dim = 0.
     slot_latent_dim: int = 0
     use_next_obs_in_context: bool = True  # context transition is (s, one-hot a, r, s') rather than (s, a, r)
 
@@ -46,17 +43,11 @@ class PearlConfig:
     alpha_lr: float = 3e-4  # Adam learning rate of log(alpha)
     encoder_lr: float = 3e-4  # Adam learning rate of the context encoder (PEARL's context_lr)
     initial_alpha: float = 0.2  # starting temperature
-    # Per-state target entropy = ratio * log(n_legal(s)). 0.98 (Christodoulou) asks for a nearly uniform
-    # policy, which on 2-4 legal actions drives alpha up without bound; CleanRL's 0.89 is still ~uniform
-    # on 2 actions (p~0.3/0.7). Scaling log(n_legal) per state keeps the target reachable when the mask
-    # shrinks the choice (1 legal action: target 0, the state carries no temperature signal). 0.6 (2
-    # actions: p~0.14/0.86) was the default until the slot latent made the right color knowable: then
-    # alpha climbed from 0.4 to 1.5 while the held-out return fell from -11.8 to -15.3 (seed 0); at 0.3
-    # (p~0.05/0.95) alpha stayed below 0.5 and the run ended at -12.4, the oracle -11.7.
+    # Per-state target entropy = ratio * log(n_legal(s)): reachable however few actions the mask leaves
+    # (Christodoulou's 0.98 drives alpha up without bound on 2-4 legal actions).
     target_entropy_ratio: float = 0.3
     reward_scale: float = 1.0  # rewards are multiplied by this in the critic target (PEARL: 5, tuned for fixed alpha)
-    # The observation holds the time fraction, so the end of the horizon is visible to the agent:
-    # treat truncation as terminal (no bootstrap) like termination.
+    # The observation holds the time fraction, so truncation is visible: treat it as terminal (no bootstrap).
     terminal_on_truncation: bool = True
 
     # --- PEARL ---
@@ -73,23 +64,11 @@ class PearlConfig:
     replay_capacity_per_task: int = 10_000  # transitions kept per training task (ring buffer)
 
     # --- meta-test ---
-    # Actions at meta-test are drawn from softmax(logits / eval_temperature) over the legal actions:
-    # 1 is the trained (stochastic) policy, 0 the argmax (oyster's choice). Held-out score of the three
-    # default runs at T = 1 / 0.3 / 0.1 / 0: PEARL 0.976 / 0.986 / 0.987 / 0.985, the non-adaptive SAC
-    # 0.892 / 0.895 / 0.902 / 0.902 (benchmarks/eval_temperature.py); at target entropy 0.6 (flat latent)
-    # PEARL scored 0.82 / 0.90 / 0.91 / 0.92: a policy trained to keep more entropy needs a low T. A small T > 0 rather
-    # than 0 breaks the loops an argmax can fall into where a step leaves the state unchanged (a failed
-    # pick in hhrc/Build-v0).
+    # Actions drawn from softmax(logits / T) over the legal actions: 1 the trained policy, 0 the argmax.
+    # A small T > 0 breaks the loops an argmax can fall into where a step leaves the state unchanged.
     eval_temperature: float = 0.1
-    # After the first context episode, act on the posterior mean of z rather than a sample of it.
-    eval_posterior_mean: bool = False
-    # In the first meta-test episode (empty context), act on the prior mean z = 0 rather than a prior
-    # sample (PEARL's protocol, kept as the default so that the adaptation curve is PEARL's). With the
-    # slot latent a prior sample is a random guess of h2's order: on the three default runs the first
-    # episode returned -32.5 sampled and -20.6 at z = 0 (the non-adaptive SAC: -20.9), the return after
-    # 3 context episodes -14.1 and -14.3 (benchmarks/eval_temperature.py --temperatures 0.1
-    # [--prior-mean]).
-    eval_prior_mean: bool = False
+    eval_posterior_mean: bool = False  # after the first context episode, act on the posterior mean of z
+    eval_prior_mean: bool = False  # first episode on z = 0 rather than a prior sample (off: PEARL's protocol)
 
     @property
     def z_dim(self) -> int:
@@ -106,38 +85,54 @@ class PearlConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "PearlConfig":
+        if not isinstance(d, dict):
+            raise ConfigError(f"pearl: expected an object of PearlConfig fields, got {type(d).__name__}")
         names = {f.name for f in dataclasses.fields(cls)}
         d = dict(d)
         if "deterministic_eval" in d and "eval_temperature" not in d:  # configs written before eval_temperature
             d["eval_temperature"] = 0.0 if d.pop("deterministic_eval") else 1.0
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"unknown PearlConfig fields: {unknown}")
-        kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in d.items()}
-        return cls(**kw)
+            raise ConfigError(f"unknown PearlConfig fields: {unknown}")
+        return cls(**d)
 
     def __post_init__(self) -> None:
-        self.hidden_sizes = tuple(int(h) for h in self.hidden_sizes)
-        self.encoder_hidden_sizes = tuple(int(h) for h in self.encoder_hidden_sizes)
-        if self.architecture not in ("color_equivariant", "mlp"):
-            raise ValueError(f"architecture must be 'color_equivariant' or 'mlp', got {self.architecture!r}")
-        if not 0.0 <= self.target_entropy_ratio < 1.0:
-            raise ValueError(f"target_entropy_ratio must be in [0, 1), got {self.target_entropy_ratio}")
-        if self.latent_dim < 0:
-            raise ValueError(f"latent_dim must be >= 0, got {self.latent_dim}")
-        if self.slot_latent_dim < 0:
-            raise ValueError(f"slot_latent_dim must be >= 0, got {self.slot_latent_dim}")
-        if self.slot_latent_dim > 0 and not self.use_next_obs_in_context:
-            raise ValueError("slot_latent_dim > 0 reads each slot's change from s to s': "
-                             "it needs use_next_obs_in_context=True")
+        self.validate()
+
+    def validate(self) -> None:
+        """Type, range and relation of every field; raises ConfigError naming the field (``pearl.<name>``)."""
+        p = "pearl."
+        integer(p + "seed", self.seed, 0, 2**31 - 1)
+        device(p + "device", self.device, require_available=False)
+        integer(p + "torch_num_threads", self.torch_num_threads, 0)
+        choice(p + "architecture", self.architecture, ("color_equivariant", "mlp"))
+        self.hidden_sizes = widths(p + "hidden_sizes", self.hidden_sizes,
+                                   max_len=2 if self.architecture == "color_equivariant" else None)
+        self.encoder_hidden_sizes = widths(p + "encoder_hidden_sizes", self.encoder_hidden_sizes)
+        for name in ("film", "use_next_obs_in_context", "terminal_on_truncation", "eval_posterior_mean",
+                     "eval_prior_mean"):
+            boolean(p + name, getattr(self, name))
+        integer(p + "latent_dim", self.latent_dim, 0)
+        integer(p + "slot_latent_dim", self.slot_latent_dim, 0)
+        if self.slot_latent_dim > 0 and self.latent_dim > 0 and not self.use_next_obs_in_context:
+            raise ConfigError("pearl.slot_latent_dim > 0 reads each slot's change from s to s': "
+                              "it needs pearl.use_next_obs_in_context=true")
+        number(p + "gamma", self.gamma, 0.0, 1.0)
+        number(p + "tau", self.tau, 0.0, 1.0, lo_open=True)
+        for name in ("actor_lr", "critic_lr", "alpha_lr", "encoder_lr", "initial_alpha", "reward_scale"):
+            number(p + name, getattr(self, name), 0.0, None, lo_open=True)
+        number(p + "target_entropy_ratio", self.target_entropy_ratio, 0.0, 1.0, hi_open=True)
+        number(p + "kl_lambda", self.kl_lambda, 0.0, None)
         for name in ("meta_batch_size", "batch_size", "context_batch_size", "num_tasks_per_collect",
                      "replay_capacity_per_task"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if not self.eval_temperature >= 0:
-            raise ValueError(f"eval_temperature must be >= 0 (0 = argmax), got {self.eval_temperature}")
-        if self.initial_alpha <= 0:
-            raise ValueError(f"initial_alpha must be > 0, got {self.initial_alpha}")
+            integer(p + name, getattr(self, name), 1)
+        for name in ("num_grad_steps_per_iteration", "num_initial_episodes", "num_episodes_prior",
+                     "num_episodes_posterior", "num_extra_rl_episodes_posterior"):
+            integer(p + name, getattr(self, name), 0)
+        if self.latent_dim > 0 and self.num_episodes_prior + self.num_episodes_posterior < 1:
+            raise ConfigError("pearl.num_episodes_prior + pearl.num_episodes_posterior must be >= 1: "
+                              "the encoder needs context episodes")
+        number(p + "eval_temperature", self.eval_temperature, 0.0, None)
 
 
 # How a trained policy acts at meta-test (hhrc-eval may override these without retraining).
@@ -146,4 +141,4 @@ META_TEST_FIELDS = frozenset({"eval_temperature", "eval_posterior_mean", "eval_p
 # and how it acts at meta-test (neither changes what was trained).
 RUNTIME_FIELDS = frozenset({"device", "torch_num_threads"}) | META_TEST_FIELDS
 
-__all__ = ["PearlConfig", "META_TEST_FIELDS", "RUNTIME_FIELDS"]
+__all__ = ["ConfigError", "PearlConfig", "META_TEST_FIELDS", "RUNTIME_FIELDS"]

@@ -8,15 +8,16 @@ environment per task behind `GymEnvsAsBatch` for "physics".
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution
-from hhrc_suite.training.config import META_TEST_FIELDS
+from hhrc_suite.training.config import META_TEST_FIELDS, ConfigError
 from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
-from hhrc_suite.training.loop import EVAL_SEED, meta_test_scores
 from hhrc_suite.training.pearl import PearlTrainer
+from hhrc_suite.training.scores import EVAL_SEED, meta_test_scores
 
 
 def physics_env_factory(tasks, seed):
@@ -47,6 +48,10 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
     meta-test and not what was trained (``config.META_TEST_FIELDS``); the others keep the checkpoint's."""
     if backend not in ("symbolic", "physics"):
         raise ValueError(f"backend: 'symbolic' or 'physics', got {backend!r}")
+    if n_tasks is not None and (isinstance(n_tasks, bool) or not isinstance(n_tasks, int) or n_tasks < 1):
+        raise ConfigError(f"n_tasks: must be an integer >= 1 (or None for all), got {n_tasks!r}")
+    if isinstance(rollouts, bool) or not isinstance(rollouts, int) or rollouts < 1:
+        raise ConfigError(f"rollouts: must be an integer >= 1, got {rollouts!r}")
     settings = dict(meta_test_settings or {})
     if set(settings) - META_TEST_FIELDS:
         raise ValueError(f"meta_test_settings: unknown {sorted(set(settings) - META_TEST_FIELDS)} "
@@ -56,7 +61,7 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         tasks = load_tasks(run / "tasks.json")[split]
         baselines = None
         if (run / "baselines.json").exists():
-            saved = __import__("json").loads((run / "baselines.json").read_text())
+            saved = json.loads((run / "baselines.json").read_text())
             key = "heldout" if split == "heldout" else "train"
             if len(saved[key]["oracle"]) >= min(len(tasks), n_tasks or len(tasks)):
                 baselines = saved[key]
@@ -71,9 +76,14 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
     trainer = PearlTrainer.from_checkpoint(ckpt, tasks[:1])
     if settings:
         trainer.cfg = dataclasses.replace(trainer.cfg, **settings)  # validated by PearlConfig.__post_init__
+    built = []  # the physics envs the trainer asked for: the last one holds the failure report
+
+    def physics(tasks_, seed_):
+        built.append(physics_env_factory(tasks_, seed_))
+        return built[-1]
+
     if backend == "physics":
-        trainer.env_factory = physics_env_factory
-        trainer._envs = {}  # the symbolic env built for the spaces is not the one to test in
+        trainer.set_env_factory(physics)
     scores = meta_test_scores(trainer, tasks, baselines, rollouts)
     result = {
         "backend": backend,
@@ -92,7 +102,7 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         "theoretical_max": float(np.mean(baselines["theoretical_max"])),
     }
     if backend == "physics":
-        env = trainer._envs.get(len(tasks))
+        env = built[-1]
         reasons = [reason for _, _, reason in env.physical_failures]
         result["physical_failures"] = {r: reasons.count(r) for r in sorted(set(reasons))}
         result["high_level_steps"] = env.steps_taken

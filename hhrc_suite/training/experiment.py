@@ -6,8 +6,9 @@ run folder::
     RUN/config.json        the config it ran (feed it back with --config)
     RUN/tasks.json         the training and held-out tasks (TaskSpec JSON)
     RUN/baselines.json     per-task returns of random, heuristics, oracle, theoretical max
-    RUN/pearl.pt, sac.pt   checkpoints (torch.load(..., weights_only=True))
-    RUN/state.json         progress, for --resume
+    RUN/pearl.pt, sac.pt   policy checkpoints (torch.load(..., weights_only=True)), for hhrc-eval
+    RUN/checkpoints/       each learner's last resume checkpoint (adds buffers and generator states)
+    RUN/state.json         progress and the checkpoints --resume continues from
     RUN/metrics.csv        one row per evaluation (and TensorBoard events in RUN/tb/)
     RUN/summary.json       the final numbers
     RUN/fig3.png           returns against training steps, with the baselines as lines
@@ -16,22 +17,24 @@ run folder::
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import json
 import os
 import platform
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution, TaskSpec, baseline_policies, theoretical_max
 from hhrc_suite.tasks.episode import mean_return
-from hhrc_suite.training.config import PearlConfig
+from hhrc_suite.training.config import RUNTIME_FIELDS, ConfigError, PearlConfig
+from hhrc_suite.training.files import atomic_write_text
+from hhrc_suite.training.scores import CONTEXT_EPISODES
+from hhrc_suite.training.validation import boolean, device, integer, number
 
-CONTEXT_EPISODES = 3  # the adaptation curve: return after 0, 1, 2, 3 context episodes
+__all__ = ["CONTEXT_EPISODES", "ConfigError", "ExperimentConfig", "best_heuristic", "evaluate_baselines",
+           "load_tasks", "machine_description", "quick_config", "sample_tasks", "save_tasks"]
 
 
 @dataclass
@@ -68,42 +71,63 @@ class ExperimentConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "ExperimentConfig":
         if not isinstance(d, dict):
-            raise ValueError("config: expected a JSON object")
+            raise ConfigError("config: expected a JSON object")
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(d) - names)
         if unknown:
-            raise ValueError(f"config: unknown field {unknown[0]!r} (known: {sorted(names)})")
+            raise ConfigError(f"config: unknown field {unknown[0]!r} (known: {sorted(names)})")
         kw = dict(d)
         pearl = kw.pop("pearl", {})
         if not isinstance(pearl, dict):
-            raise ValueError("config.pearl: expected an object of PearlConfig fields")
+            raise ConfigError("config.pearl: expected an object of PearlConfig fields")
         # fields not given keep the experiment's defaults (which differ from PearlConfig's own)
         defaults = cls().pearl.to_dict()
-        cfg = cls(**kw, pearl=PearlConfig.from_dict({**defaults, **pearl}))
+        try:
+            pearl_cfg = PearlConfig.from_dict({**defaults, **pearl})
+        except ConfigError as e:
+            raise ConfigError(f"config.{e}") from None
+        cfg = cls(**kw, pearl=pearl_cfg)
         cfg.validate()
         return cfg
 
     def validate(self) -> None:
+        """Every field, the PEARL section included; raises ConfigError naming it (``config.<name>``)."""
+        integer("config.seed", self.seed, 0, 2**31 - 1)
         for name in ("n_train_tasks", "n_heldout_tasks", "n_eval_train_tasks", "eval_every",
                      "baseline_episodes", "eval_rollouts"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"config.{name}: must be an integer >= 1, got {value!r}")
-        if not 0.0 < self.sac_time_fraction < 1.0:
-            raise ValueError(f"config.sac_time_fraction: must lie in (0, 1), got {self.sac_time_fraction!r}")
-        if self.time_budget_s < 0:
-            raise ValueError(f"config.time_budget_s: must be >= 0, got {self.time_budget_s!r}")
+            integer(f"config.{name}", getattr(self, name), 1)
+        if self.n_eval_train_tasks > self.n_train_tasks:
+            raise ConfigError(f"config.n_eval_train_tasks ({self.n_eval_train_tasks}) must be <= "
+                              f"config.n_train_tasks ({self.n_train_tasks})")
         for name in ("iterations", "sac_iterations"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"config.{name}: must be an integer >= 0, got {value!r}")
+            integer(f"config.{name}", getattr(self, name), 0)
+        number("config.time_budget_s", self.time_budget_s, 0.0, None)
+        boolean("config.parallel_baseline", self.parallel_baseline)
+        number("config.sac_time_fraction", self.sac_time_fraction, 0.0, 1.0, lo_open=True, hi_open=True)
+        if not isinstance(self.pearl, PearlConfig):
+            raise ConfigError(f"config.pearl: expected a PearlConfig, got {type(self.pearl).__name__}")
+        try:
+            self.pearl.validate()
+            device("pearl.device", self.pearl.device)  # before any work: is the device there?
+        except ConfigError as e:
+            raise ConfigError(f"config.{e}") from None
+
+    @staticmethod
+    def runtime_fields() -> frozenset[str]:
+        """Fields a resumed run may change: where it runs and how the final meta-test acts."""
+        return frozenset({"eval_rollouts"}) | {f"pearl.{n}" for n in RUNTIME_FIELDS}
+
+    def changes_to(self, other: "ExperimentConfig") -> list[str]:
+        """Dotted names of the fields whose values differ in ``other``."""
+        a, b = _flatten(self.to_dict()), _flatten(other.to_dict())
+        return sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
 
     def with_overrides(self, overrides: list[str]) -> "ExperimentConfig":
         """Apply `key=value` strings (`pearl.kl_lambda=1.0`); values are parsed as JSON."""
         d = self.to_dict()
         for item in overrides:
             if "=" not in item:
-                raise ValueError(f"--set {item!r}: expected key=value")
+                raise ConfigError(f"--set {item!r}: expected key=value")
             key, raw = item.split("=", 1)
             try:
                 value = json.loads(raw)
@@ -112,10 +136,10 @@ class ExperimentConfig:
             target, parts = d, key.split(".")
             for part in parts[:-1]:
                 if not isinstance(target.get(part), dict):
-                    raise ValueError(f"--set {key}: {part!r} is not a section")
+                    raise ConfigError(f"--set {key}: {part!r} is not a section")
                 target = target[part]
             if parts[-1] not in target:
-                raise ValueError(f"--set {key}: unknown field")
+                raise ConfigError(f"--set {key}: unknown field")
             target[parts[-1]] = value
         return ExperimentConfig.from_dict(d)
 
@@ -143,7 +167,7 @@ def sample_tasks(cfg: ExperimentConfig) -> dict[str, list[TaskSpec]]:
 
 
 def save_tasks(path: Path, tasks: dict[str, list[TaskSpec]]) -> None:
-    path.write_text(json.dumps({k: [t.to_dict() for t in v] for k, v in tasks.items()}, indent=1))
+    atomic_write_text(path, json.dumps({k: [t.to_dict() for t in v] for k, v in tasks.items()}, indent=1))
 
 
 def load_tasks(path: Path) -> dict[str, list[TaskSpec]]:
@@ -175,46 +199,14 @@ def evaluate_baselines(tasks: list[TaskSpec], episodes: int, seed: int) -> dict[
     return out
 
 
-# ---- the run folder -------------------------------------------------------------------------------
-METRIC_FIELDS = ("phase", "iteration", "env_steps", "wall_s", "train_return", "heldout_return", "train_score",
-                 "heldout_score", "collect_return", "critic_loss", "actor_loss", "alpha", "entropy", "q_mean", "kl")
-
-
-class RunFolder:
-    """Files of one run; knows nothing of training."""
-
-    def __init__(self, path: str | os.PathLike):
-        self.path = Path(path)
-        self.path.mkdir(parents=True, exist_ok=True)
-
-    def file(self, name: str) -> Path:
-        return self.path / name
-
-    def write_json(self, name: str, data: Any) -> None:
-        tmp = self.file(name + ".tmp")
-        tmp.write_text(json.dumps(data, indent=1, default=_jsonable))
-        tmp.replace(self.file(name))  # atomic: a Ctrl-C never leaves half a file
-
-    def read_json(self, name: str) -> Any:
-        return json.loads(self.file(name).read_text())
-
-    def append_metrics(self, row: dict) -> None:
-        path = self.file("metrics.csv")
-        new = not path.exists()
-        with path.open("a", newline="") as f:
-            # one fixed schema: the SAC phase has no kl column of its own, PEARL rows must still line up
-            writer = csv.DictWriter(f, fieldnames=METRIC_FIELDS, restval="", extrasaction="ignore")
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
-
-
-def _jsonable(x):
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = tuple(v) if isinstance(v, list) else v
+    return out
 
 
 def machine_description() -> str:

@@ -1,8 +1,10 @@
 """Fault injection for the crash tests: ``HHRC_FAULT=point:n:signal`` sends ``signal`` to this
 process the n-th time ``point`` is reached (e.g. ``before_rename:3:KILL``; ``:INT2`` sends two SIGINTs).
 
-Points: ``baselines``, ``pearl_iteration``, ``sac_iteration``, ``before_rename`` (a checkpoint's or
-state file's temp file is written and synced, not yet renamed), ``meta_test``. Unset: no effect.
+Points: ``baselines``, ``pearl_iteration``, ``sac_iteration`` (after the iteration and its checkpoint),
+``before_rename`` (a file's temp copy is written and synced, not yet renamed; ``before_rename/NAME``
+for one file name only), ``before_state/CKPT`` (a resume checkpoint is on disk, state.json does not
+name it yet), ``meta_test``. Unset: no effect.
 """
 
 from __future__ import annotations
@@ -15,17 +17,17 @@ _counts: dict[str, int] = {}
 _lock = threading.Lock()
 
 
-def fault_point(name: str) -> None:
+def fault_point(name: str, detail: str = "") -> None:
     """Signal this process here if HHRC_FAULT asks for it (tests only)."""
     spec = os.environ.get("HHRC_FAULT")
     if not spec:
         return
     point, n, sig = spec.split(":")
-    if point != name:
+    if point not in (name, f"{name}/{detail}"):
         return
     with _lock:
-        _counts[name] = _counts.get(name, 0) + 1
-        hit = _counts[name] == int(n)
+        _counts[point] = _counts.get(point, 0) + 1
+        hit = _counts[point] == int(n)
     if not hit:
         return
     repeat = 2 if sig.endswith("2") else 1

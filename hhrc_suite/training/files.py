@@ -25,7 +25,7 @@ def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) ->
         write(f)
         f.flush()
         os.fsync(f.fileno())
-    fault_point("before_rename")
+    fault_point("before_rename", path.name)
     os.replace(tmp, path)
     fd = os.open(path.parent, os.O_RDONLY)  # the rename itself reaches the disk
     try:

@@ -52,7 +52,7 @@ class ColorEquivariantNet(nn.Module):
         h_c   = relu(A x_c + B g)                 x_c: color c's features, g: global features + z
               (film: relu((1 + G g) * (A x_c) + B g), FiLM-style gains from g, so that a
               conjunction of a color feature and the task latent is one unit, not two layers)
-        h'_c  = relu(C h_c + D mean_c' h_c')
+        h'_c  = relu(C h_c + D mean_c' h_c')   widths: hidden_sizes (one for both layers, or two)
         out_c = w . h'_c
 
     which is equivariant under any permutation of the colors; the mean lets
@@ -70,7 +70,9 @@ class ColorEquivariantNet(nn.Module):
         self.obs_dim = int(obs_dim)
         self.register_buffer("color_index", torch.as_tensor(color_index, dtype=torch.long), persistent=False)
         self.register_buffer("global_index", torch.as_tensor(global_index, dtype=torch.long), persistent=False)
-        width = int(hidden_sizes[0])
+        if len(hidden_sizes) not in (1, 2) or any(int(h) < 1 for h in hidden_sizes):
+            raise ValueError(f"ColorEquivariantNet: hidden_sizes must be 1 width (both layers) or 2, got {hidden_sizes!r}")
+        width, width2 = int(hidden_sizes[0]), int(hidden_sizes[-1])
         # With slot attention, z's slot part is read by `slots`; the rest of z (the flat part) is global.
         self.slots = slots
         self.flat_latent = int(latent_dim) - (slots.latent_size if slots is not None else 0)
@@ -82,9 +84,9 @@ class ColorEquivariantNet(nn.Module):
         if film:  # zero-initialised: the net starts as the additive one
             self.gain = nn.Linear(n_shared, width, bias=False)
             nn.init.zeros_(self.gain.weight)
-        self.mix = nn.Linear(width, width)
-        self.pool = nn.Linear(width, width, bias=False)
-        self.out = nn.Linear(width, 1)
+        self.mix = nn.Linear(width, width2)
+        self.pool = nn.Linear(width, width2, bias=False)
+        self.out = nn.Linear(width2, 1)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # Only the latent may carry a gradient (PEARL's encoder); cutting it from the observation

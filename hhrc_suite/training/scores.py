@@ -1,0 +1,23 @@
+"""Meta-test a trainer on tasks and score it against the baselines."""
+
+from __future__ import annotations
+
+from hhrc_suite.tasks.scoring import iqm_normalized_score, mean_normalized_score
+
+EVAL_SEED = 12345  # humans' seed of every meta-test: all evaluations see the same draws
+CONTEXT_EPISODES = 3  # the adaptation curve: return after 0, 1, 2, 3 context episodes
+
+
+def meta_test_scores(trainer, tasks, baselines: dict, rollouts: int) -> dict:
+    """Returns after 0..3 context episodes, and normalised scores against the baselines."""
+    returns = trainer.meta_test(tasks, n_context_episodes=CONTEXT_EPISODES, n_eval_rollouts=rollouts, seed=EVAL_SEED)
+    final = returns[:, -1]
+    return {
+        "returns": returns,
+        "final_return": float(final.mean()),
+        "score": iqm_normalized_score(final, baselines["random"], baselines["oracle"]),
+        "score_mean": mean_normalized_score(final, baselines["random"], baselines["oracle"]),
+        "curve": returns.mean(axis=0).tolist(),
+        "score_curve": [iqm_normalized_score(returns[:, k], baselines["random"], baselines["oracle"])
+                        for k in range(returns.shape[1])],
+    }

@@ -1,0 +1,121 @@
+"""Runs that survive faults and reproduce exactly (issue 11).
+
+Each test runs `hhrc-train` in a subprocess, kills or signals it at chosen points
+(``HHRC_FAULT``, see hhrc_suite/training/faults.py), resumes it, and compares the result
+with an uninterrupted run of the same command: summary.json (less the wall-clock keys and
+the resume record), metrics.csv (less wall_s) and the final checkpoints must be identical.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from hhrc_suite.training.loop import WALL_CLOCK_KEYS
+
+# a run of a few seconds that still has two evaluations and checkpoints per learner
+TINY = ["--quick", "--seed", "5", "--set", "iterations=4", "--set", "eval_every=2", "--set", "sac_iterations=4",
+        "--set", "n_train_tasks=4", "--set", "n_eval_train_tasks=3", "--set", "n_heldout_tasks=3",
+        "--set", "baseline_episodes=2", "--set", "pearl.num_grad_steps_per_iteration=8"]
+INTERRUPTED = 130  # what hhrc-train returns after SIGINT/SIGTERM
+KILLED = -signal.SIGKILL
+
+
+def train(args: list[str], fault: str | None = None) -> subprocess.CompletedProcess:
+    env = {**os.environ, "HHRC_FAULT": fault or ""}
+    cmd = [sys.executable, "-m", "hhrc_suite.training.cli", "--no-progress", *args]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def comparable(run: Path) -> dict:
+    summary = json.loads((run / "summary.json").read_text())
+    for key in (*WALL_CLOCK_KEYS, "resumed_from"):
+        summary.pop(key)
+    with (run / "metrics.csv").open() as f:
+        rows = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(f)]
+    return {"summary": json.dumps(summary, sort_keys=True), "metrics": rows}
+
+
+def same_weights(a: Path, b: Path) -> bool:
+    wa, wb = (torch.load(p, weights_only=True)["networks"] for p in (a, b))
+    return all(torch.equal(wa[m][k], wb[m][k]) for m in wa for k in wa[m])
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    run = tmp_path_factory.mktemp("ref") / "run"
+    done = train([*TINY, "--out", str(run)])
+    assert done.returncode == 0, done.stderr
+    return run
+
+
+def interrupt_and_resume(tmp_path, faults: list[tuple[str, int]]) -> tuple[Path, list[str]]:
+    """The first fault hits the fresh run, each next one a resume; a last resume finishes."""
+    run, messages = tmp_path / "run", []
+    for i, (fault, code) in enumerate(faults):
+        args = [*TINY, "--out", str(run)] if i == 0 else ["--resume", str(run)]
+        got = train(args, fault)
+        assert got.returncode == code, f"{fault}: exit {got.returncode}\n{got.stderr[-2000:]}"
+        messages.append(got.stderr)
+    done = train(["--resume", str(run)])
+    assert done.returncode == 0, done.stderr[-2000:]
+    return run, messages
+
+
+def assert_same_run(run: Path, reference: Path) -> None:
+    assert comparable(run) == comparable(reference)
+    for name in ("pearl.pt", "sac.pt"):
+        assert same_weights(run / name, reference / name), name
+    leftovers = [p.name for p in run.rglob(".tmp-*")]
+    assert not leftovers, leftovers
+
+
+def test_sigkill_anywhere_then_resume_gives_the_same_run(tmp_path, reference):
+    faults = [
+        ("baselines:1:KILL", KILLED),  # before any checkpoint
+        ("before_rename/sac-000002.pt:1:KILL", KILLED),  # mid-write: temp file complete, not renamed
+        ("pearl_iteration:3:KILL", KILLED),  # between checkpoints: iteration 3 is lost and redone
+        ("before_state/pearl-000004.pt:1:KILL", KILLED),  # a checkpoint on disk that state.json does not name
+        ("meta_test:1:KILL", KILLED),  # training done, final meta-test not
+    ]
+    run, _ = interrupt_and_resume(tmp_path, faults)
+    assert_same_run(run, reference)
+    summary = json.loads((run / "summary.json").read_text())
+    assert len(summary["resumed_from"]) == len(faults)
+    assert summary["resumed_from"][-1]["phase"] == "meta_test"
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == ["pearl-000004.pt", "sac-000004.pt"]
+
+
+def test_sigterm_saves_at_the_iteration_and_resume_gives_the_same_run(tmp_path, reference):
+    run, messages = interrupt_and_resume(tmp_path, [("pearl_iteration:1:TERM", INTERRUPTED),
+                                                    ("meta_test:1:TERM", INTERRUPTED)])
+    assert f"hhrc-train --resume {run}" in messages[0]
+    state_after_first = json.loads((run / "summary.json").read_text())["resumed_from"][0]
+    assert state_after_first["pearl_iteration"] >= 1  # saved at the end of the interrupted iteration
+    assert_same_run(run, reference)
+
+
+def test_two_sigints_stop_at_once_and_corrupt_nothing(tmp_path, reference):
+    run, messages = interrupt_and_resume(tmp_path, [("sac_iteration:1:INT2", INTERRUPTED),
+                                                    ("before_rename/pearl-000002.pt:1:INT2", INTERRUPTED)])
+    assert "--resume" in messages[1] and "Traceback" not in messages[1]
+    assert_same_run(run, reference)
+
+
+def test_quick_seed_3_twice_gives_the_same_summary(tmp_path):
+    """The reproducibility contract: no wall-clock budget (--quick has none), same command, same bytes."""
+    runs = [tmp_path / "a", tmp_path / "b"]
+    for run in runs:
+        done = train(["--quick", "--seed", "3", "--out", str(run)])
+        assert done.returncode == 0, done.stderr[-2000:]
+    assert comparable(runs[0]) == comparable(runs[1])
+    for name in ("pearl.pt", "sac.pt"):
+        assert (runs[0] / name).read_bytes() == (runs[1] / name).read_bytes(), name

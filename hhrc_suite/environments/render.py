@@ -1,4 +1,5 @@
-"""``hhrc-render``: record a physics episode of ``hhrc/Build-v0`` as an mp4 or gif.
+"""Record a physics episode of ``hhrc/Build-v0`` as an mp4 or gif (the ``hhrc-render`` command:
+hhrc_suite.training.render_cli, which adds trained policies; this module knows no training).
 
     MUJOCO_GL=egl hhrc-render --task two-towers --policy oracle --camera hhrc_overview --out episode.mp4
     MUJOCO_GL=egl hhrc-render --checkpoint runs/x/pearl.pt --task two-towers --out pearl.gif
@@ -13,53 +14,38 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
 
 
-def _policy_fn(args, env):
-    """act(obs, mask, game) -> color, for a baseline or a PEARL checkpoint."""
-    if args.checkpoint is None:
-        from hhrc_suite.tasks.policies import baseline_policies
+def baseline_actor(policy: str = "oracle", seed: int = 0):
+    """An act factory for a baseline policy: ``factory(env) -> act(obs, mask, game) -> action``."""
+    from hhrc_suite.tasks.policies import baseline_policies
 
-        policies = baseline_policies()
-        if args.policy not in policies:
-            raise SystemExit(f"--policy: one of {', '.join(policies)}, got {args.policy!r}")
-        pol = policies[args.policy]
-        rng = np.random.default_rng(args.seed)
+    policies = baseline_policies()
+    if policy not in policies:
+        raise ValueError(f"--policy: one of {', '.join(policies)}, got {policy!r}")
+
+    def factory(env):
+        pol = policies[policy]
+        rng = np.random.default_rng(seed)
         pol.reset()
         return lambda obs, mask, game: pol.act(obs, mask, rng, game=game)
-    import torch
 
-    from hhrc_suite.training.pearl import PearlTrainer
-
-    path = Path(args.checkpoint)
-    if not path.is_file():
-        raise SystemExit(f"--checkpoint: no file {str(path)!r}")
-    trainer = PearlTrainer.from_checkpoint(path, [env.unwrapped.task], device="cpu")
-    z = trainer.sample_z(1)
-
-    def act(obs, mask, game):
-        with torch.no_grad():
-            o = torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0)
-            m = torch.as_tensor(mask, dtype=torch.bool).unsqueeze(0)
-            a = trainer.sac.act(o, m, z, temperature=trainer.cfg.eval_temperature)
-        return int(np.asarray(a.cpu() if hasattr(a, "cpu") else a).reshape(-1)[0])
-
-    return act
+    return factory
 
 
-def record(task="two-towers", policy="oracle", checkpoint=None, camera="hhrc_overview", width=320, height=240,
+def record(task="two-towers", policy="oracle", act_factory=None, camera="hhrc_overview", width=320, height=240,
            every=4, seed=0, max_steps=None, frame_at=0.5):
-    """Play one episode; returns (frames, summary dict)."""
+    """Play one episode with a baseline ``policy``, or ``act_factory(env) -> act(obs, mask, game)`` (e.g. a
+    trained policy, hhrc_suite.training.render_cli); returns (frames, summary dict)."""
     import gymnasium as gym
 
     import hhrc_suite  # noqa: F401
 
     env = gym.make("hhrc/Build-v0", task=task, render_mode="rgb_array", camera=camera, width=width, height=height)
-    ns = argparse.Namespace(policy=policy, checkpoint=checkpoint, seed=seed)
+    act_factory = act_factory or baseline_actor(policy, seed)
     frames: list[np.ndarray] = []
     count = [0]
 
@@ -69,7 +55,7 @@ def record(task="two-towers", policy="oracle", checkpoint=None, camera="hhrc_ove
             frames.append(env.unwrapped.render_frame())
 
     obs, info = env.reset(seed=seed)
-    act = _policy_fn(ns, env)
+    act = act_factory(env)
     env.unwrapped.on_control_step = grab
     frames.append(env.unwrapped.render_frame())
     ret, steps, failures, done = 0.0, 0, [], False
@@ -90,11 +76,11 @@ def record(task="two-towers", policy="oracle", checkpoint=None, camera="hhrc_ove
     return frames, summary
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="hhrc-render", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+def build_parser(parser_class=argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """hhrc-render's flags (the command itself, with --checkpoint, is hhrc_suite.training.render_cli)."""
+    ap = parser_class(prog="hhrc-render", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="two-towers", help="task name, JSON path")
     ap.add_argument("--policy", default="oracle", help="oracle | heuristic-switch | heuristic-repeat | random")
-    ap.add_argument("--checkpoint", default=None, help="a PEARL checkpoint (RUN/pearl.pt) instead of --policy")
     ap.add_argument("--camera", default="hhrc_overview", help="hhrc_overview | hhrc_handover | frontview | birdview | ...")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
@@ -105,16 +91,24 @@ def main(argv=None):
     ap.add_argument("--out", default="episode.mp4", help=".mp4 or .gif")
     ap.add_argument("--frame", default=None, help="also save one frame as PNG here")
     ap.add_argument("--frame-at", type=float, default=0.5, help="which frame for --frame (fraction of the episode)")
-    args = ap.parse_args(argv)
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    return ap
+
+
+def check_args(args) -> None:
+    """Flag errors before MuJoCo starts (ValueError naming the flag)."""
     if args.every < 1:
-        raise SystemExit("--every: must be >= 1")
-    out = Path(args.out)
-    if out.suffix.lower() not in (".mp4", ".gif"):
-        raise SystemExit(f"--out: .mp4 or .gif, got {out.suffix!r}")
+        raise ValueError(f"--every: must be >= 1, got {args.every}")
+    if Path(args.out).suffix.lower() not in (".mp4", ".gif"):
+        raise ValueError(f"--out: .mp4 or .gif, got {Path(args.out).suffix!r}")
+
+
+def render(args, act_factory=None) -> dict:
+    """Record the episode the parsed flags ask for and write it; returns the summary."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
     import imageio.v2 as imageio
 
-    frames, summary = record(args.task, args.policy, args.checkpoint, args.camera, args.width, args.height,
+    out = Path(args.out)
+    frames, summary = record(args.task, args.policy, act_factory, args.camera, args.width, args.height,
                              args.every, args.seed, args.max_steps)
     out.parent.mkdir(parents=True, exist_ok=True)
     if out.suffix.lower() == ".gif":
@@ -126,8 +120,4 @@ def main(argv=None):
         imageio.imwrite(args.frame, frames[k])
     print(f"wrote {out} ({summary['frames']} frames); return {summary['return']:.2f} in {summary['steps']} steps, "
           f"sim {summary['sim_time']:.1f}s, failures {summary['failures']}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+    return summary

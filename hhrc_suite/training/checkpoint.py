@@ -76,6 +76,11 @@ def read(path: str | os.PathLike) -> dict:
         raise FileNotFoundError(f"checkpoint {name!r}: no such file")
     if os.path.getsize(name) == 0:
         raise CheckpointError(f"checkpoint {name!r} is empty (0 bytes): a write that was interrupted?")
+    with open(name, "rb") as f:
+        head = f.read(4)
+    if head != b"PK\x03\x04":  # torch.save writes a zip archive
+        raise CheckpointError(f"checkpoint {name!r} is corrupt or not a torch file: not a zip archive "
+                              f"(starts with {head!r})")
     try:
         ckpt = torch.load(name, map_location="cpu", weights_only=True)
     except Exception as e:  # torch raises pickle/zip/Runtime errors on corrupt files

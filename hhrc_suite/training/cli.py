@@ -12,7 +12,7 @@ import sys
 import time
 from pathlib import Path
 
-from hhrc_suite.training.experiment import ExperimentConfig, quick_config
+from hhrc_suite.training.experiment import ConfigError, ExperimentConfig, quick_config
 
 SUMMARY_KEYS = ("heldout_return", "train_return", "theoretical_max", "oracle_return", "non_adaptive_return",
                 "random_return", "heldout_normalized_score", "train_normalized_score", "gap_closed")
@@ -26,8 +26,14 @@ class OneLineParser(argparse.ArgumentParser):
 
 
 def input_errors() -> tuple[type[BaseException], ...]:
-    """What a CLI reports as one line: config, checkpoint and task-file errors (all ValueErrors), missing files."""
-    return (ValueError, FileNotFoundError, FileExistsError)
+    """What a CLI reports as one line: bad config, checkpoint, task file or run folder; missing files.
+    Other errors are bugs and keep their traceback."""
+    from hhrc_suite.tasks import TaskSpecError
+    from hhrc_suite.training.checkpoint import CheckpointError
+    from hhrc_suite.training.config import ConfigError
+    from hhrc_suite.training.files import RunFolderError
+
+    return (ConfigError, CheckpointError, TaskSpecError, RunFolderError, FileNotFoundError, FileExistsError)
 
 
 def _print_summary(summary: dict) -> None:
@@ -64,7 +70,7 @@ def requested_config(args) -> ExperimentConfig | None:
     """The config the arguments ask for; None for a plain --resume (the run's own)."""
     if args.resume:
         if args.config or args.quick:
-            raise ValueError("--resume: a run continues with its own config.json; drop --config/--quick")
+            raise ConfigError("--resume: a run continues with its own config.json; drop --config/--quick")
         if not args.overrides and args.seed is None and not args.device:
             return None
         saved = Path(args.resume) / "config.json"
@@ -75,7 +81,7 @@ def requested_config(args) -> ExperimentConfig | None:
         try:
             cfg = ExperimentConfig.from_dict(json.loads(args.config.read_text()))
         except (OSError, json.JSONDecodeError) as err:
-            raise ValueError(f"--config {args.config}: {err}") from None
+            raise ConfigError(f"--config {args.config}: {err}") from None
     else:
         cfg = quick_config() if args.quick else ExperimentConfig()
     if args.seed is not None:

@@ -47,14 +47,14 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
     """Meta-test a checkpoint. ``meta_test_settings``: PearlConfig fields that change how it acts at
     meta-test and not what was trained (``config.META_TEST_FIELDS``); the others keep the checkpoint's."""
     if backend not in ("symbolic", "physics"):
-        raise ValueError(f"backend: 'symbolic' or 'physics', got {backend!r}")
+        raise ConfigError(f"backend: 'symbolic' or 'physics', got {backend!r}")
     if n_tasks is not None and (isinstance(n_tasks, bool) or not isinstance(n_tasks, int) or n_tasks < 1):
         raise ConfigError(f"n_tasks: must be an integer >= 1 (or None for all), got {n_tasks!r}")
     if isinstance(rollouts, bool) or not isinstance(rollouts, int) or rollouts < 1:
         raise ConfigError(f"rollouts: must be an integer >= 1, got {rollouts!r}")
     settings = dict(meta_test_settings or {})
     if set(settings) - META_TEST_FIELDS:
-        raise ValueError(f"meta_test_settings: unknown {sorted(set(settings) - META_TEST_FIELDS)} "
+        raise ConfigError(f"meta_test_settings: unknown {sorted(set(settings) - META_TEST_FIELDS)} "
                          f"(allowed: {sorted(META_TEST_FIELDS)})")
     ckpt, run = resolve_target(target)
     if run is not None and (run / "tasks.json").exists():

@@ -54,6 +54,10 @@ METRIC_FIELDS = ("phase", "iteration", "env_steps", "wall_s", "train_return", "h
                  "heldout_score", "collect_return", "critic_loss", "actor_loss", "alpha", "entropy", "q_mean", "kl")
 
 
+class RunFolderError(ValueError):
+    """A run folder's file that cannot be read."""
+
+
 class RunFolder:
     """Files of one run; knows nothing of training."""
 
@@ -72,7 +76,7 @@ class RunFolder:
         try:
             return json.loads(path.read_text())
         except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not valid JSON ({e})") from e
+            raise RunFolderError(f"{path}: not valid JSON ({e}); a file of this run was damaged") from e
 
     def write_metrics(self, rows: list[dict]) -> None:
         """metrics.csv from scratch: one row per evaluation, never a duplicate after a resume."""

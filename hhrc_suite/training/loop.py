@@ -28,6 +28,7 @@ from tqdm.auto import tqdm
 from hhrc_suite.tasks.scoring import iqm_normalized_score
 from hhrc_suite.training import checkpoint
 from hhrc_suite.training.experiment import (
+    ConfigError,
     ExperimentConfig,
     best_heuristic,
     evaluate_baselines,
@@ -37,7 +38,7 @@ from hhrc_suite.training.experiment import (
     save_tasks,
 )
 from hhrc_suite.training.faults import fault_point
-from hhrc_suite.training.files import RunFolder
+from hhrc_suite.training.files import RunFolder, RunFolderError
 from hhrc_suite.training.pearl import IterationAborted, PearlTrainer
 from hhrc_suite.training.scores import EVAL_SEED, meta_test_scores
 from hhrc_suite.training.signals import StopRequests
@@ -124,14 +125,14 @@ class Experiment:
         saved = ExperimentConfig.from_dict(self.folder.read_json("config.json"))
         state = self.folder.read_json("state.json")
         if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
-            raise ValueError(f"--resume: {self.folder.path}/state.json is from an older hhrc_suite (no resumable "
+            raise RunFolderError(f"--resume: {self.folder.path}/state.json is from an older hhrc_suite (no resumable "
                              "checkpoints): start a new run")
         cfg = saved
         if requested is not None:
             changed = saved.changes_to(requested)
             fixed = [c for c in changed if c not in ExperimentConfig.runtime_fields()]
             if fixed:
-                raise ValueError(f"--resume: {', '.join(fixed)} differ from the run's config.json; a run continues "
+                raise ConfigError(f"--resume: {', '.join(fixed)} differ from the run's config.json; a run continues "
                                  f"with the settings it started with (only {sorted(ExperimentConfig.runtime_fields())} "
                                  "may change)")
             cfg = requested

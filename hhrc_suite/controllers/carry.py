@@ -11,6 +11,7 @@ from hhrc_suite.controllers.geometry import fold_yaw
 from hhrc_suite.controllers.results import BLOCK_DROPPED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import HoldWatch, Runner, Target
 
+FREE_RISE = 0.02  # m: the gripper rises this much after opening, off the released object
 LANDED = 0.02  # m: a carried object this close above its target height, touching a surface, has landed
 
 
@@ -29,7 +30,7 @@ def _carry_and_release(
     open_steps: int,
     upright_tol: Optional[float],
     drop_tol: float,
-    max_steps: int,
+    max_steps: Optional[int],
     on_step: OnStep,
     robot_index: int,
     arm: Optional[str],
@@ -39,7 +40,8 @@ def _carry_and_release(
 ) -> PrimitiveResult:
     h = ArmHandle(env, robot_index, arm)
     tgt = Target(env, obj, geoms, body)
-    run = Runner(env, h, max_steps, on_step)
+    # default budget: 60 steps and the gripper's measured closing time (opening takes about as long)
+    run = Runner(env, h, 60 + h.spec.close_steps if max_steps is None else max_steps, on_step)
     target_pos = np.asarray(target_pos, float)
     if yaw is not None:
         yaw = fold_yaw(yaw, h.yaw())
@@ -89,12 +91,14 @@ def _carry_and_release(
     # 4) open, holding still
     reason = run.hold(goal, mat, -1.0, open_steps, "release")
     if reason == OK and tgt.grasped(h):  # a slow gripper (the Jaco's) still pinches: open on
-        reason = run.hold(goal, mat, -1.0, h.spec.close_steps, "release", until=lambda: not tgt.grasped(h))
+        # rising a little while opening: pads that open barely wider than the object slide off it
+        up = goal + np.array([0.0, 0.0, FREE_RISE])
+        reason = run.hold(up, mat, -1.0, h.spec.close_steps, "release", until=lambda: not tgt.grasped(h))
         reason = OK if reason == TIMEOUT else reason
     if reason != OK:
         return run.result(reason)
     if settle is not None and settle_steps > 0 and not settle():
-        run.hold(goal + np.array([0, 0, 0.01]), mat, -1.0, settle_steps, "settle", until=settle)
+        run.hold(goal + np.array([0, 0, FREE_RISE]), mat, -1.0, settle_steps, "settle", until=settle)
     return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
 
 
@@ -128,7 +132,7 @@ def place(
     via_tol: float = 0.02,
     open_steps: int = 4,
     upright_tol: Optional[float] = np.deg2rad(15.0),
-    max_steps: int = 60,
+    max_steps: Optional[int] = None,
     on_step: OnStep = None,
     robot_index: int = 0,
     arm: Optional[str] = None,
@@ -162,7 +166,7 @@ def hand_over(
     upright_tol: Optional[float] = np.deg2rad(10.0),
     received: Optional[Callable[[], bool]] = None,
     settle_steps: int = 4,
-    max_steps: int = 60,
+    max_steps: Optional[int] = None,
     on_step: OnStep = None,
     robot_index: int = 0,
     arm: Optional[str] = None,

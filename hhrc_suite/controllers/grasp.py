@@ -129,6 +129,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     if yaw is None and tgt.known:
         yaw = clear_yaw(env, h, tgt, target_pos, fold_yaw(object_yaw(tgt.xmat), h.yaw()))
     mat = h.top_down(yaw)
+    fit = None
     if check_width and tgt.geom_names:
         fit = can_grasp(env, tgt.obj, tgt.geoms, target_pos, yaw, robot_index, arm)
         if not fit.ok:
@@ -147,7 +148,10 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
             dxy *= NUDGE_LIMIT / n
         return p + np.array([dxy[0], dxy[1], 0.0])
 
-    reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow)
+    # over the object, line up as tightly as the room between the open fingers and the object needs
+    slack = 0.5 * (h.spec.open_width - fit.width) if fit is not None else via_tol
+    line_up = float(np.clip(0.5 * slack, pos_tol, via_tol))
+    reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up)
     if reason != OK:
         return run.result(reason, err)
     grasp = follow(grasp)
@@ -171,7 +175,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     return run.result(reason, err)
 
 
-def _approach(run: Runner, h: ArmHandle, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow):
+def _approach(run: Runner, h: ArmHandle, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up):
     """Over the object high enough that the fingers clear it and its neighbours while the wrist turns
     (at approach height they can knock it away), then down to the approach height."""
     above = grasp + np.array([0.0, 0.0, approach_height])
@@ -180,5 +184,5 @@ def _approach(run: Runner, h: ArmHandle, grasp, mat, approach_height, clear_heig
         reason, err = run.servo(high, mat, -1.0, via_tol, ori_tol, "approach")
         if reason != OK:
             return reason, err
-        return run.servo(follow(above), mat, -1.0, via_tol, ori_tol, "lower")
-    return run.servo(above, mat, -1.0, via_tol, ori_tol, "approach")
+        return run.servo(follow(above), mat, -1.0, line_up, ori_tol, "lower")
+    return run.servo(above, mat, -1.0, line_up, ori_tol, "approach")

@@ -1,0 +1,134 @@
+"""The primitives on every single-arm robot robosuite 1.5.2 ships, with its default gripper (real
+MuJoCo, robosuite's own tasks). Fast: one Lift pick per arm, the model fixes, the width check and
+``blocked``; slow (``-m slow``): Stack, PickPlaceCan, NutAssemblySquare and HHRCHandover per arm."""
+
+import numpy as np
+import pytest
+import robosuite
+
+from hhrc_suite.controllers import (
+    apply_model_fixes, can_grasp, gripper_spec, hand_over, pick, place, reach, retreat, self_contacts,
+)
+
+ARMS = ["Panda", "Sawyer", "IIWA", "Jaco", "Kinova3", "UR5e"]
+
+
+def _make(task, robot, seed=0, **kw):
+    env = robosuite.make(task, robots=robot, has_renderer=False, has_offscreen_renderer=False,
+                         use_camera_obs=False, seed=seed, **kw)
+    apply_model_fixes(env)
+    env.reset()
+    return env
+
+
+@pytest.mark.parametrize("robot", ARMS)
+def test_pick_lift_cube(robot):
+    env = _make("Lift", robot, seed=1)
+    try:
+        res = pick(env, env.sim.data.body_xpos[env.cube_body_id], obj=env.cube)
+        assert res.success and env._check_success(), res
+        assert env._check_grasp(gripper=env.robots[0].gripper, object_geoms=env.cube)
+    finally:
+        env.close()
+
+
+def test_model_fixes_remove_the_known_self_contacts():
+    env = robosuite.make("Lift", robots="Sawyer", has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False)
+    assert ("robot0_right_arm_base_link", "robot0_right_l0") in self_contacts(env)
+    pairs = apply_model_fixes(env)
+    assert ("robot0_right_arm_base_link", "robot0_right_l0") in pairs
+    env.reset()  # kept on hard resets
+    assert self_contacts(env) == []
+    assert apply_model_fixes(env) == pairs  # idempotent
+    env.close()
+    env = robosuite.make("Lift", robots="Kinova3", has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False)
+    before = gripper_spec(env).closed_width
+    apply_model_fixes(env)
+    env.reset()
+    after = gripper_spec(env).closed_width
+    assert before > 0.02 and after < 0.01, (before, after)  # stuck open (pad centers 61 mm apart) before
+    env.close()
+
+
+def test_width_check_and_blocked():
+    env = _make("Lift", "Panda", seed=2)
+    try:
+        cube = env.sim.data.body_xpos[env.cube_body_id].copy()
+        fit = can_grasp(env, obj=env.cube)
+        assert fit.ok and fit.closed_width < fit.width < fit.open_width, fit
+        wide = can_grasp(env, geoms=["table_collision"], target_pos=cube)
+        assert not wide.ok and "opens" in wide.why
+        res = pick(env, cube, geoms=["table_collision"], body="table")
+        assert res.reason == "grasp_failed" and res.steps == 0 and "opens" in res.info["why"]
+        # into the table: the servo stops early and names the contact
+        r = reach(env, cube - np.array([0.0, 0.0, 0.2]), max_steps=80)
+        assert r.reason == "blocked" and r.steps < 80, r
+        assert any("table" in other for _, other in r.info["contacts"])
+    finally:
+        env.close()
+
+
+# ---- slow: the full sweep ---------------------------------------------------------------------
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ARMS)
+def test_stack(robot):
+    env = _make("Stack", robot, seed=5)
+    try:
+        assert pick(env, env.sim.data.body_xpos[env.cubeA_body_id], obj=env.cubeA).success
+        target = env.sim.data.body_xpos[env.cubeB_body_id] + np.array([0.0, 0.0, 0.045])
+        res = place(env, target, obj=env.cubeA)
+        assert res.success, res
+        assert retreat(env).success
+        for _ in range(3):
+            env.step(np.zeros(env.action_dim))
+        assert env._check_success()
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ARMS)
+def test_pick_place_can(robot):
+    env = _make("PickPlaceCan", robot, seed=3)
+    try:
+        can = env.objects[env.object_id]
+        bid = env.obj_body_id[can.name]
+        assert pick(env, env.sim.data.body_xpos[bid], obj=can, lift_height=0.15).success
+        target = np.array(env.target_bin_placements[env.object_id]) + np.array([0.0, 0.0, 0.06])
+        res = place(env, target, obj=can, clearance=0.1, upright_tol=None)
+        assert res.success, res
+        assert env.objects_in_bins[env.object_id] or env._check_success()
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ARMS)
+def test_nut_assembly_pick(robot):
+    env = _make("NutAssemblySquare", robot, seed=4)
+    try:
+        nut = env.nuts[0]
+        handle = env.sim.data.site_xpos[env.sim.model.site_name2id(nut.important_sites["handle"])]
+        res = pick(env, handle, obj=nut, yaw=None)
+        assert res.success, res
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ARMS)
+def test_handover(robot):
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+
+    env = robosuite.make("HHRCHandover", robots=robot, seed=0)
+    apply_model_fixes(env)
+    try:
+        for _ in range(3):
+            env.reset()
+            assert pick(env, env.scene.block_pos(0), obj=env.block).success
+            res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
+            assert res.success and env._check_success(), res
+    finally:
+        env.close()

@@ -51,15 +51,11 @@ class ExperimentConfig:
     # Wall-clock budget of the whole run in seconds (0: none). Training stops early when it is
     # spent, keeping time for the final meta-test.
     time_budget_s: float = 840.0
-    # Train the non-adaptive SAC in a second thread while PEARL trains: each uses one torch thread and
-    # torch releases the GIL inside its ops, so on two cores both get the whole budget (measured: 1.67x
-    # the throughput of running them one after the other, benchmarks/bench_parallel_baseline.py).
-    # False: SAC first, in sac_time_fraction of the budget.
+    # Train the non-adaptive SAC in a second thread while PEARL trains (torch releases the GIL in its ops,
+    # so on two cores both get the whole budget; docs/log.md). False: SAC first, in sac_time_fraction of it.
     parallel_baseline: bool = True
     sac_time_fraction: float = 0.2
-    # Colors are exchangeable: the color-equivariant head learned faster than an MLP on 3 seeds each
-    # (benchmarks/results/seeds_color_equivariant.json against seeds.json).
-    # The slot-structured latent (PearlConfig.slot_latent_dim) lets the policy read h2's order from context.
+    # The experiment's networks: color-equivariant, with the slot latent that reads h2's order (docs/log.md).
     pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="color_equivariant", hidden_sizes=(64,),
                                                                    film=True, slot_latent_dim=2))
 

@@ -28,8 +28,6 @@ from hhrc_suite.tasks.observation import COUNT_SCALE, SLOT_FEATURES, ObsLayout, 
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, MAX_NEEDS_PER_SUBGOAL, TaskSpec
 
-_BITS = 1 << np.arange(MAX_COLORS)
-_POPCOUNT = np.array([bin(m).count("1") for m in range(1 << MAX_COLORS)], dtype=np.float64)
 
 
 def _logits(p: np.ndarray) -> np.ndarray:
@@ -148,7 +146,6 @@ class BatchedBuildEnv:
         self.last_outcome = np.zeros(n, dtype=np.int64)
         self.last_hesitated = np.zeros(n, dtype=bool)
         self.fatigue = np.zeros(n, dtype=np.int64)
-        self.handled = np.zeros(n, dtype=np.int64)
         self.refused = np.zeros((n, MAX_COLORS), dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
@@ -212,7 +209,6 @@ class BatchedBuildEnv:
         self.refused[rows[refuse], act[refuse]] = True
         self.refused[completed] = False
         self.fatigue = np.where(wait, 0, np.where(hand, np.minimum(self.fatigue + 1, humans.FATIGUE_CAP), self.fatigue))
-        self.handled = np.where(completed, 0, np.where(hand, self.handled | (1 << act), self.handled))
         self.last_color = np.where(hand, act, self.last_color)
         outcome = np.select([place, refuse, drop, mis], [PLACED, REFUSED, DROPPED, MISPASSED], 0)
         self.last_outcome = np.where(hand, outcome, self.last_outcome)
@@ -233,8 +229,8 @@ class BatchedBuildEnv:
             never = np.zeros(self.n, dtype=bool)
             return drop, never, never, np.ones(self.n)
         x = self.extra[rows, :, col]  # (n, 4)
-        n_handled = _POPCOUNT[self.handled | (1 << act)]
-        p_mis = _sigmoid(self.mis_logit + self.confusion * (n_handled - 1.0))
+        in_play = (self.pool > 0).sum(axis=1)
+        p_mis = _sigmoid(self.mis_logit + self.confusion * (in_play - 1.0))
         mis = hand & ~drop & (x[:, humans.MISPASS_U] < p_mis)
         p_hes = _sigmoid(self.hes_logit + self.fatigue_rate * np.minimum(self.fatigue, humans.FATIGUE_CAP))
         hes = hand & ~drop & ~mis & (x[:, humans.HESITATE_U] < p_hes)
@@ -251,7 +247,6 @@ class BatchedBuildEnv:
             obs[shown, L.LAST_OUTCOME.start + self.last_outcome[shown] - 1] = 1.0
             obs[ar, L.LAST_MISHAP.start] = outcome[hand] == MISPASSED
             obs[ar, L.LAST_MISHAP.start + 1] = self.last_hesitated[ar]
-            obs[ar, L.HANDLED.start + act[hand]] = 1.0
         h = self.horizon.astype(np.float32)
         obs[:, L.TIME] = self.t.astype(np.float32) / h
         obs[:, L.ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
@@ -284,7 +279,6 @@ class BatchedBuildEnv:
         obs[pr, L.FITS_STARTED.start:L.FITS_STARTED.stop] = (accept > 0) & ~pcompleted[:, None]
         done_rows = pr[pcompleted]
         obs[done_rows, L.REFUSED.start:L.REFUSED.stop] = 0.0
-        obs[done_rows, L.HANDLED.start:L.HANDLED.stop] = 0.0
 
     def observe(self) -> np.ndarray:
         n, L = self.n, self.layout
@@ -313,5 +307,4 @@ class BatchedBuildEnv:
         obs[:, L.REFUSED] = self.refused
         obs[:, L.CANDIDATE_FIT] = candidate_fit(obs, L)
         obs[:, L.FATIGUE] = self.fatigue / np.float32(humans.FATIGUE_CAP)
-        obs[:, L.HANDLED] = (self.handled[:, None] & _BITS) > 0
         return obs

@@ -115,7 +115,6 @@ class Game:
         self.last_color = humans.NO_COLOR
         self.last_outcome = NONE
         self.fatigue = 0  # handovers since the robot last waited (capped)
-        self.handled = 0  # bit mask of the colors h1 handled since the current sub-goal began
         # Colors h2 refused since its current sub-goal began: the robot saw them come back.
         self.refused = [False] * MAX_COLORS
         self.placed_blocks = 0
@@ -158,15 +157,15 @@ class Game:
     def key(self) -> tuple:
         """The state that fixes the rest of the episode's dynamics (hashable, for memoised planners).
 
-        Refusal flags and the event log are left out (only the observation reads them); fatigue,
-        handled colors and the last color are 0 / -1 where this h1 ignores them.
+        (pool, remaining needs flattened in spec order, position, k_start, t, last color, fatigue).
+        Refusal flags and the event log are left out (only the observation reads them); fatigue and
+        the last color are 0 / -1 where this h1 ignores them. `planner.Rules` steps these tuples.
         """
         p = self.profile
         last = self.last_color if p.drop_repeat != p.drop_switch else humans.NO_COLOR
         fatigue = self.fatigue if (p.hesitate and p.fatigue) else 0
-        handled = self.handled if (p.mispass and p.confusion) else 0
-        return (tuple(self.pool), tuple(map(tuple, self.remaining)), self.position, self.k_start, self.t,
-                last, fatigue, handled)
+        return (tuple(self.pool), tuple(n for r in self.remaining for n in r), self.position, self.k_start,
+                self.t, last, fatigue)
 
     def copy(self) -> "Game":
         """An independent game in the same state (same episode numbers and order); the event log is shared up to now."""
@@ -175,6 +174,18 @@ class Game:
         new.pool, new.remaining, new.done = list(self.pool), [list(r) for r in self.remaining], list(self.done)
         new.refused, new.events, new._mask = list(self.refused), list(self.events), self._mask.copy()
         return new
+
+    def fork(self) -> "Game":
+        """`copy()` with an empty event log: what a planner steps through "what if" branches."""
+        new = object.__new__(Game)
+        new.__dict__.update(self.__dict__)
+        new.pool, new.remaining, new.done = list(self.pool), [list(r) for r in self.remaining], list(self.done)
+        new.refused, new.events, new._mask = list(self.refused), [], self._mask.copy()
+        return new
+
+    def colors_in_play(self) -> int:
+        """Colors with a block on the robot's side (h1's mis-pass rate grows with it)."""
+        return sum(1 for n in self.pool if n > 0)
 
     def waiting_matters(self) -> bool:
         """Whether WAIT can ever help: only where h1's hesitations grow with fatigue."""
@@ -256,7 +267,7 @@ class Game:
         self._check_handover(action)
         p = self.profile
         p_drop = humans.drop_probability(p, action, self.last_color)
-        p_mis = humans.mispass_probability(p, (self.handled | (1 << action)).bit_count())
+        p_mis = humans.mispass_probability(p, self.colors_in_play())
         p_hes = humans.hesitate_probability(p, self.fatigue)
         p_dis = self._dislike[action] if self.place_target(action) >= 0 else 0.0
         out = [(p_drop, Decision(drop=True)), ((1 - p_drop) * p_mis, Decision(mispass=True))]
@@ -274,7 +285,7 @@ class Game:
         if self._legacy:
             return Decision()
         x, p = self._extra[:, self.t], self.profile
-        if x[humans.MISPASS_U] < humans.mispass_probability(p, (self.handled | (1 << color)).bit_count()):
+        if x[humans.MISPASS_U] < humans.mispass_probability(p, self.colors_in_play()):
             return Decision(mispass=True)
         hesitate = bool(x[humans.HESITATE_U] < humans.hesitate_probability(p, self.fatigue))
         return Decision(hesitate=hesitate, dislike=bool(x[humans.DISLIKE_U] < self._dislike[color]))
@@ -292,7 +303,6 @@ class Game:
             return self.wait()
         self._check_handover(action)
         color = action
-        self.handled |= 1 << color
         self.fatigue = min(self.fatigue + 1, humans.FATIGUE_CAP)
         if decision.drop:
             event = Event(self.t + 1, color, DROPPED)
@@ -326,5 +336,4 @@ class Game:
             self.position += 1
             self.k_start = self.t
             self.refused = [False] * MAX_COLORS
-            self.handled = 0
         return event

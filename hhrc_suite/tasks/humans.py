@@ -9,9 +9,10 @@ is resolved in this order, each test with its own uniform number u:
     1. drop      p_drop = drop_switch  if c differs from the previous handover's color
                           drop_repeat  otherwise (same color, or the episode's first handover)
        The block falls back onto the robot's side. Costs 1 step.
-    2. mis-pass  p_mis  = sigma(logit(mispass) + confusion * (n_handled - 1))
-       n_handled = number of distinct colors h1 has handled since h2's current sub-goal began,
-       this block's included (so 1 for the first color of a sub-goal). h1 sets the block where h2
+    2. mis-pass  p_mis  = sigma(logit(mispass) + confusion * (n_in_play - 1))
+       n_in_play = number of colors with a block on the robot's side (this block's color included):
+       the more colors the robot keeps in play, the more h1 confuses where a block goes; the robot
+       lowers it by using colors up rather than spreading over them. h1 sets the block where h2
        did not want it; h2 takes it off and hands it back. The block returns to the robot's side.
        Costs 2 steps.
     3. hesitate  p_hes  = sigma(logit(hesitate) + fatigue * f),  f = min(handovers since the robot
@@ -25,7 +26,7 @@ is resolved in this order, each test with its own uniform number u:
     last step of the horizon costs only that step (it is cut at the horizon).
 
     So the state the robot creates changes each rate: whether it switches color (drop), how many
-    colors it mixes within a sub-goal (mis-pass), and how fast it hands over (hesitation).
+    colors it keeps in play (mis-pass), and how fast it hands over (hesitation).
     Profiles are drawn per task from a multivariate normal with a full covariance over
     (logit drop_repeat, logit drop_switch, logit hesitate, fatigue, logit mispass, confusion)
     (see `TaskDistribution`). A legacy profile (hesitate = mispass = 0) only drops.
@@ -77,11 +78,11 @@ def h1_drops(profile: H1Profile, color: int, last_color: int, uniform: float) ->
     return uniform < drop_probability(profile, color, last_color)
 
 
-def mispass_probability(profile: H1Profile, n_handled: int) -> float:
-    """Probability of a mis-pass when h1 has handled `n_handled` colors in this sub-goal (this one included)."""
+def mispass_probability(profile: H1Profile, n_in_play: int) -> float:
+    """Probability of a mis-pass when `n_in_play` colors have a block on the robot's side."""
     if profile.mispass == 0.0:
         return 0.0
-    return _sigmoid(_logit(profile.mispass) + profile.confusion * (n_handled - 1))
+    return _sigmoid(_logit(profile.mispass) + profile.confusion * (n_in_play - 1))
 
 
 def hesitate_probability(profile: H1Profile, fatigue: int) -> float:

@@ -1,6 +1,6 @@
 """The fixed-size observation of block and sub-goal state, shared by every body.
 
-Layout (float32; `OBS_DIM` = 112 for the default `MAX_SUBGOALS` = 4 slots), padded to
+Layout (float32; `OBS_DIM` = 104 for the default `MAX_SUBGOALS` = 4 slots), padded to
 S sub-goal slots in the order the spec lists them (never in h2's order, which stays hidden):
 
     POOL            8   blocks of each color on the robot's side / MAX_BLOCKS_PER_COLOR
@@ -18,12 +18,11 @@ S sub-goal slots in the order the spec lists them (never in h2's order, which st
                         refusal ruled out (h2 refused a color they accept, so h2 is not on them)
     LAST_MISHAP     2   the last handover was a mis-pass / a hesitation
     FATIGUE         1   handovers since the robot last waited / FATIGUE_CAP (the robot knows it)
-    HANDLED         8   per color: 1 if h1 handled it since the current sub-goal began
 
 FITS_STARTED .. CANDIDATE_FIT are functions of what is above plus what the robot saw
 (refusals); they save a small network from having to learn the relational reading of the
-sub-goal table. FATIGUE and HANDLED are the state the robot's own actions create that h1's
-mistake rates depend on (`humans.py`).
+sub-goal table. FATIGUE (with POOL and LAST_COLOR) is the state the robot's own actions create
+that h1's mistake rates depend on (`humans.py`).
 
 h1's profile, h2's traits and the order of the sub-goals not yet begun are not in it: what
 h2 works on shows only once a block lands on it (its progress rises).
@@ -70,8 +69,7 @@ class ObsLayout:
         self.CANDIDATE_FIT = slice(self.REFUSED.stop, self.REFUSED.stop + C)
         self.LAST_MISHAP = slice(self.CANDIDATE_FIT.stop, self.CANDIDATE_FIT.stop + 2)
         self.FATIGUE = self.LAST_MISHAP.stop
-        self.HANDLED = slice(self.FATIGUE + 1, self.FATIGUE + 1 + C)
-        self.OBS_DIM = self.HANDLED.stop
+        self.OBS_DIM = self.FATIGUE + 1
 
     def __eq__(self, other) -> bool:
         return isinstance(other, ObsLayout) and other.MAX_SUBGOALS == self.MAX_SUBGOALS
@@ -84,7 +82,7 @@ DEFAULT_LAYOUT = ObsLayout(MAX_SUBGOALS)
 _D = DEFAULT_LAYOUT
 POOL, SLOTS, LAST_COLOR, LAST_OUTCOME = _D.POOL, _D.SLOTS, _D.LAST_COLOR, _D.LAST_OUTCOME
 TIME, ELAPSED, FITS_STARTED, OPEN_ACCEPTING = _D.TIME, _D.ELAPSED, _D.FITS_STARTED, _D.OPEN_ACCEPTING
-REFUSED, CANDIDATE_FIT, LAST_MISHAP, FATIGUE, HANDLED = _D.REFUSED, _D.CANDIDATE_FIT, _D.LAST_MISHAP, _D.FATIGUE, _D.HANDLED
+REFUSED, CANDIDATE_FIT, LAST_MISHAP, FATIGUE = _D.REFUSED, _D.CANDIDATE_FIT, _D.LAST_MISHAP, _D.FATIGUE
 OBS_DIM = _D.OBS_DIM
 
 
@@ -141,7 +139,6 @@ def encode(game, need_colors: np.ndarray | None = None, layout: ObsLayout | None
     obs[L.REFUSED] = np.asarray(game.refused, dtype=np.float32)
     obs[L.CANDIDATE_FIT] = candidate_fit(obs, L)
     obs[L.FATIGUE] = np.float32(game.fatigue / FATIGUE_CAP)
-    obs[L.HANDLED] = [(game.handled >> c) & 1 for c in range(MAX_COLORS)]
     return obs
 
 
@@ -248,7 +245,6 @@ class ObservationTracker:
             self._shown = self._last_indices(event)
             for i in self._shown:
                 obs[i] = 1.0
-            obs[L.HANDLED.start + event.color] = 1.0
         # a refusal changes the candidates only the first time a color is refused (per sub-goal)
         newly_refused = event.outcome == 2 and obs[L.REFUSED.start + event.color] == 0.0
         if newly_refused:  # refused (game.REFUSED)
@@ -278,24 +274,22 @@ class ObservationTracker:
         if event.completed_subgoal:
             obs[L.REFUSED] = 0.0
             obs[L.FITS_STARTED] = 0.0
-            obs[L.HANDLED] = 0.0
         else:  # slot s is the one h2 visibly builds now
             obs[L.FITS_STARTED] = obs[base + 4 : base + SLOT_FEATURES] > 0
 
 
 def color_feature_index(layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
-    """(MAX_COLORS, 7 + S) indices into the observation of the features that belong to each color.
+    """(MAX_COLORS, 6 + S) indices into the observation of the features that belong to each color.
 
     Per color: blocks on the robot's side, handed over last, fits the visible
-    sub-goal, open sub-goals accepting it, refused, candidate fit, handled in this sub-goal, and
-    each slot's open count for it. Colors are exchangeable across tasks (the palette is shuffled), so
+    sub-goal, open sub-goals accepting it, refused, candidate fit, and each slot's open count for it. Colors are exchangeable across tasks (the palette is shuffled), so
     a network may share weights over colors by reading these rows.
     """
     L = layout
     rows = []
     for c in range(MAX_COLORS):
         row = [L.POOL.start + c, L.LAST_COLOR.start + c, L.FITS_STARTED.start + c, L.OPEN_ACCEPTING.start + c,
-               L.REFUSED.start + c, L.CANDIDATE_FIT.start + c, L.HANDLED.start + c]
+               L.REFUSED.start + c, L.CANDIDATE_FIT.start + c]
         row += [L.SLOTS.start + s * SLOT_FEATURES + 4 + c for s in range(L.MAX_SUBGOALS)]
         rows.append(row)
     return np.asarray(rows, dtype=np.int64)

@@ -66,8 +66,8 @@ class H1Profile:
     drop_repeat, drop_switch: probability of a drop after a handover of the same / another color.
     hesitate: probability of a hesitation when h1 is rested; `fatigue` adds to its logit per
         handover since the robot last waited.
-    mispass: probability of a mis-pass when the block is the first color of the sub-goal;
-        `confusion` adds to its logit per further color h1 has handled in this sub-goal.
+    mispass: probability of a mis-pass when one color is in play (on the robot's side);
+        `confusion` adds to its logit per further color in play.
     A legacy profile (only the two drop probabilities) has the other four at 0: it never
     hesitates or mis-passes and plays exactly as before.
     """

@@ -104,7 +104,8 @@ class SlotFactors(nn.Module):
         status, accepts, _, started, ruled_out = slot_status(obs, self.status_index, self.accept_index,
                                                              self.refused_index)
         next_status = next_obs[..., self.status_index]
-        accepts_action = (accepts * action.unsqueeze(-2)).sum(dim=-1, keepdim=True)
+        colors = action[..., : accepts.shape[-1]]  # actions after the colors (WAIT) hand nothing over
+        accepts_action = (accepts * colors.unsqueeze(-2)).sum(dim=-1, keepdim=True)
         done_share = status[..., 1].mean(dim=-1, keepdim=True).unsqueeze(-2).expand_as(started)
         outcome = next_obs[..., self.outcome].unsqueeze(-2).expand(*started.shape[:-1], 3)
         return torch.cat([status, started, ruled_out, next_status, accepts_action, done_share, outcome], dim=-1)

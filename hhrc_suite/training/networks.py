@@ -65,7 +65,7 @@ class ColorEquivariantNet(nn.Module):
     """
 
     def __init__(self, obs_dim: int, latent_dim: int, color_index, global_index, hidden_sizes: Sequence[int],
-                 film: bool = False, slots: "SlotAttention | None" = None):
+                 film: bool = False, slots: "SlotAttention | None" = None, extra_actions: int = 0):
         super().__init__()
         self.obs_dim = int(obs_dim)
         self.register_buffer("color_index", torch.as_tensor(color_index, dtype=torch.long), persistent=False)
@@ -87,6 +87,8 @@ class ColorEquivariantNet(nn.Module):
         self.mix = nn.Linear(width, width2)
         self.pool = nn.Linear(width, width2, bias=False)
         self.out = nn.Linear(width2, 1)
+        # actions after the colors (the game's WAIT): read from the color-pooled features
+        self.extra_out = nn.Linear(width2, extra_actions) if extra_actions else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # Only the latent may carry a gradient (PEARL's encoder); cutting it from the observation
@@ -104,7 +106,10 @@ class ColorEquivariantNet(nn.Module):
             per_color = per_color * (1.0 + self.gain(shared).unsqueeze(-2))
         h = torch.relu(per_color + self.global_in(shared).unsqueeze(-2))
         h = torch.relu(self.mix(h) + self.pool(h.mean(dim=-2)).unsqueeze(-2))
-        return self.out(h).squeeze(-1)
+        out = self.out(h).squeeze(-1)
+        if self.extra_out is not None:
+            out = torch.cat([out, self.extra_out(h.mean(dim=-2))], dim=-1)
+        return out
 
 
 class SlotAttention(nn.Module):

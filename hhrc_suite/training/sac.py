@@ -136,7 +136,8 @@ class DiscreteSAC(nn.Module):
             slots = SlotAttention(ob.slot_status_index(), ob.slot_accept_index(),
                                   list(range(ob.REFUSED.start, ob.REFUSED.stop)), cfg.slot_latent_dim)
         return ColorEquivariantNet(self.obs_dim, self.latent_dim, ob.color_feature_index(), ob.global_feature_index(),
-                                   cfg.hidden_sizes, film=cfg.film, slots=slots)
+                                   cfg.hidden_sizes, film=cfg.film, slots=slots,
+                                   extra_actions=self.n_actions - ob.MAX_COLORS)
 
     @property
     def alpha(self) -> torch.Tensor:

@@ -1,0 +1,215 @@
+"""The exact oracle: expectimax over the game's state with the humans' model told everything.
+
+`Rules(spec, profile, order)` is the game as a pure transition function over the hashable
+state `Game.key()` returns: `transitions(state, action)` lists (probability, reward, next state).
+It executes the same formulas as `Game.branches` + `Game.resolve` (a test holds them together on
+random states), without a Game object per branch: a planner steps through many.
+
+`ExactPlanner(rules)` memoises optimal values on those states. The oracle is told h1's
+profile, h2's traits and the order h2 follows in this episode; not the humans' future random
+numbers. The start state's value is the exact expected return of the optimal policy.
+"""
+
+from __future__ import annotations
+
+from hhrc_suite.tasks import humans
+from hhrc_suite.tasks.game import WAIT, is_generous
+from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, H1Profile, TaskSpec, max_assignable
+
+TIE = 1e-9  # q-values closer than this count as equal (ties are broken at random)
+
+
+class Rules:
+    """One task's dynamics for one h1 profile and one h2 order, over `Game.key()` states."""
+
+    def __init__(self, spec: TaskSpec, profile: H1Profile, order=None):
+        self.spec, self.profile = spec, profile
+        index = spec.subgoal_index
+        order = spec.order if order is None else order
+        self.order = tuple(index[o] if isinstance(o, str) else int(o) for o in order)
+        self.horizon = spec.horizon
+        self.needs = []  # flat need index ranges per sub-goal
+        self.mask, self.width, self.colors = [], [], []
+        j = 0
+        for sg in spec.subgoals:
+            self.needs.append(tuple(range(j, j + len(sg.needs))))
+            for nd in sg.needs:
+                m = sum(1 << COLOR_INDEX[c] for c in nd.colors)
+                self.mask.append(m)
+                self.width.append(m.bit_count())
+                self.colors.append(nd.colors)
+                j += 1
+        self.dislike = [humans.dislike_probability(spec.h2, c) for c in COLOR_NAMES]
+        self.generous = is_generous(spec)
+        p = profile
+        self.uses_last = p.drop_repeat != p.drop_switch
+        self.uses_fatigue = bool(p.hesitate and p.fatigue)
+        self.waiting_matters = bool(p.hesitate and p.fatigue > 0)
+        self._hes = [humans.hesitate_probability(p, f) for f in range(humans.FATIGUE_CAP + 1)]
+        self._mis = [humans.mispass_probability(p, n) for n in range(MAX_COLORS + 1)]
+
+    def start(self) -> tuple:
+        pool = [0] * MAX_COLORS
+        for color, n in self.spec.blocks.items():
+            pool[COLOR_INDEX[color]] = n
+        rem = tuple(nd.count for sg in self.spec.subgoals for nd in sg.needs)
+        return (tuple(pool), rem, 0, 0, 0, humans.NO_COLOR, 0)
+
+    def over(self, state: tuple) -> bool:
+        return state[2] >= len(self.order) or state[4] >= self.horizon
+
+    def actions(self, state: tuple) -> list[int]:
+        """The legal colors, and WAIT where fatigue makes it useful (elsewhere it only costs a step)."""
+        acts = [c for c in range(MAX_COLORS) if state[0][c] > 0]
+        return acts + [WAIT] if self.waiting_matters else acts
+
+    def target(self, state: tuple, color: int) -> int:
+        """Flat index of the need h2 puts a block of `color` into now, or -1 (humans.h2_choose_need)."""
+        pool, rem, pos = state[0], state[1], state[2]
+        if pos >= len(self.order):
+            return -1
+        bit = 1 << color
+        best, best_w = -1, 99
+        cands = []
+        for j in self.needs[self.order[pos]]:
+            if rem[j] > 0 and self.mask[j] & bit:
+                cands.append(j)
+                if self.width[j] < best_w:
+                    best, best_w = j, self.width[j]
+        if best < 0 or self.generous:
+            return best
+        for j in [best] + [c for c in cands if c != best]:  # non-generous: keep the rest buildable
+            supply = {COLOR_NAMES[c]: n - (c == color) for c, n in enumerate(pool)}
+            open_needs = [(self.colors[i], rem[i] - (i == j)) for i in range(len(rem)) if rem[i] - (i == j) > 0]
+            if max_assignable(supply, open_needs) == sum(n for _, n in open_needs):
+                return j
+        return -1
+
+    def _charge(self, state: tuple, steps: int) -> tuple[int, float]:
+        t, k, i = state[4], state[3], state[2] + 1
+        n = min(steps, self.horizon - t)
+        return t + n, -(n * (t - k) + n * (n + 1) // 2) / i
+
+    def transitions(self, state: tuple, action: int) -> list[tuple[float, float, tuple]]:
+        """(probability, reward, next state) for `action` in `state`; equal next states merged."""
+        pool, rem, pos, k, t, last, fat = state
+        if action == WAIT:
+            t1, r = self._charge(state, 1)
+            return [(1.0, r, (pool, rem, pos, k, t1, last, 0))]
+        c = action
+        p = self.profile
+        p_d = p.drop_switch if (self.uses_last and last != humans.NO_COLOR and c != last) else p.drop_repeat
+        new_last = c if self.uses_last else humans.NO_COLOR
+        new_fat = min(fat + 1, humans.FATIGUE_CAP) if self.uses_fatigue else 0
+        p_m = self._mis[sum(1 for n in pool if n > 0)]
+        p_h = self._hes[fat] if self.uses_fatigue else self._hes[0]
+        out: dict[tuple, list] = {}
+
+        def add(prob, reward, nxt):
+            if prob > 0.0:
+                e = out.get(nxt)
+                if e is None:
+                    out[nxt] = [prob, reward]
+                else:
+                    e[0] += prob
+
+        t1, r1 = self._charge(state, 1)
+        back1 = (pool, rem, pos, k, t1, new_last, new_fat)
+        add(p_d, r1, back1)
+        t2, r2 = self._charge(state, 2)
+        add((1 - p_d) * p_m, r2, (pool, rem, pos, k, t2, new_last, new_fat))
+        j = self.target(state, c)
+        p_dis = self.dislike[c] if j >= 0 else 0.0
+        rest = (1 - p_d) * (1 - p_m)
+        for ph, (tn, rn) in ((1 - p_h, (t1, r1)), (p_h, (t2, r2))):
+            if rest * ph <= 0.0:
+                continue
+            add(rest * ph * (1 - p_dis if j >= 0 else 1.0), rn, self._place(state, c, j, tn, new_last, new_fat)
+                if j >= 0 else (pool, rem, pos, k, tn, new_last, new_fat))
+            if j >= 0 and p_dis > 0:
+                add(rest * ph * p_dis, rn, (pool, rem, pos, k, tn, new_last, new_fat))
+        return [(v[0], v[1], nxt) for nxt, v in out.items()]
+
+    def _place(self, state, c, j, tn, new_last, new_fat) -> tuple:
+        pool, rem, pos, k = state[0], state[1], state[2], state[3]
+        pool = pool[:c] + (pool[c] - 1,) + pool[c + 1:]
+        rem = rem[:j] + (rem[j] - 1,) + rem[j + 1:]
+        if not any(rem[i] for i in self.needs[self.order[pos]]):
+            pos, k = pos + 1, tn
+        return (pool, rem, pos, k, tn, new_last, new_fat)
+
+
+class ExactPlanner:
+    """Optimal values (memoised) and actions for one `Rules`."""
+
+    def __init__(self, rules: Rules):
+        self.rules = rules
+        self.memo: dict[tuple, float] = {}
+
+    def q(self, state: tuple, action: int) -> float:
+        """Expected return from `state` on if `action` is taken now and the optimal policy after."""
+        return sum(p * (r + self.value(nxt)) for p, r, nxt in self.rules.transitions(state, action))
+
+    def value(self, state: tuple) -> float:
+        """Optimal expected return from `state` on (0 once the episode is over)."""
+        v = self.memo.get(state)
+        if v is None:
+            rules = self.rules
+            if rules.over(state):
+                v = 0.0
+            else:
+                v = max(self.q(state, a) for a in rules.actions(state))
+            self.memo[state] = v
+        return v
+
+    def q_values(self, state: tuple) -> dict[int, float]:
+        return {a: self.q(state, a) for a in self.rules.actions(state)}
+
+    def best_actions(self, state: tuple) -> list[int]:
+        qs = self.q_values(state)
+        top = max(qs.values())
+        return [a for a, v in qs.items() if v >= top - TIE]
+
+
+class ExactOraclePolicy:
+    """The exact oracle as a policy: told everything hidden (it reads `game`), acts optimally.
+
+    One planner per episode's (task, h1, h2 order): memo tables are kept across episodes.
+    """
+
+    name = "exact-oracle"
+
+    def __init__(self):
+        self._planners: dict[tuple, ExactPlanner] = {}
+
+    def planner(self, spec, profile, order) -> ExactPlanner:
+        key = (spec, profile, tuple(order))
+        if key not in self._planners:
+            self._planners[key] = ExactPlanner(Rules(spec, profile, order))
+        return self._planners[key]
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs, mask, rng, game=None) -> int:
+        if game is None:
+            raise ValueError("game: the exact oracle is told the hidden part and needs the true game state")
+        best = self.planner(game.spec, game.profile, game.order).best_actions(game.key())
+        return int(best[0] if len(best) == 1 else rng.choice(best))
+
+
+def order_prior(spec: TaskSpec) -> list[tuple[float, tuple[str, ...]]]:
+    """The orders h2 may follow in an episode, with their probabilities (the order coin)."""
+    if spec.h2 is None or spec.h2.loyalty >= 1.0 or tuple(spec.h2.alt_order) == tuple(spec.order):
+        return [(1.0, tuple(spec.order))]
+    return [(spec.h2.loyalty, tuple(spec.order)), (1.0 - spec.h2.loyalty, tuple(spec.h2.alt_order))]
+
+
+def expected_optimal_return(spec: TaskSpec, profile: H1Profile | None = None) -> float:
+    """Exact expected return of the exact oracle on `spec` (h1 `profile`, default spec.h1), over h2's order coin."""
+    profile = profile or spec.h1
+    total = 0.0
+    for weight, order in order_prior(spec):
+        rules = Rules(spec, profile, order)
+        total += weight * ExactPlanner(rules).value(rules.start())
+    return total

@@ -18,6 +18,7 @@ import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.controllers import hand_over, pick
 from hhrc_suite.environments.block_state import IN_H1, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.build_physics import HHRCBuild
+from hhrc_suite.tasks.game import WAIT
 from hhrc_suite.tasks.observation import OBS_DIM
 from hhrc_suite.tasks.policies import OraclePolicy, RandomPolicy
 from hhrc_suite.tasks.spec import COLOR_INDEX, H1Profile, Need, Subgoal, TaskSpec
@@ -70,7 +71,7 @@ def run_parity(task, seed, policy, max_steps=None, rng_seed=0):
                 failure = info["physics"]["failures"][0]
             if failure is not None:
                 failures.append(failure)
-            if info["outcome"] == "none" and not info["illegal_action"]:
+            if info["outcome"] == "none" and not info["illegal_action"] and a != WAIT:
                 assert failure is not None, "an idle physics step must say why"
                 sym_a = lacking_color(sym)  # the same idle step in the symbolic body
             else:
@@ -204,6 +205,24 @@ def test_illegal_action_semantics_match():
     with pytest.raises(ValueError, match="no white block"):
         strict.step(bad)
     strict.close()
+
+
+def test_wait_moves_nothing_and_matches_symbolic():
+    task = tiny_task()
+    phys = gym.make("hhrc/Build-v0", task=task)
+    sym = gym.make("hhrc/BuildSymbolic-v0", task=task)
+    try:
+        phys.reset(seed=2)
+        sym.reset(seed=2)
+        pos0 = phys.unwrapped.sim_env.blocks_pos()
+        o, r, term, trunc, info = phys.step(WAIT)
+        o2, r2, term2, trunc2, info2 = sym.step(WAIT)
+        assert np.array_equal(o, o2) and r == r2 and not info["illegal_action"]
+        assert info["physics"]["primitives"] == {} and info["physical_failure"] is None
+        assert np.allclose(phys.unwrapped.sim_env.blocks_pos(), pos0)
+    finally:
+        phys.close()
+        sym.close()
 
 
 def test_spaces_match_symbolic():

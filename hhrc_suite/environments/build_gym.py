@@ -18,6 +18,8 @@ when the humans are done. Returning home in joint space matters: the hand-over p
 of the Panda's reach (elbow straight), and a pose servo back home could leave the arm in a flipped,
 stretched configuration from which every later pick timed out.
 
+``WAIT`` (the action after the colors) moves nothing: the core's wait step, no physics.
+
 Physical failures are reported in ``info["physical_failure"]`` (a reason string, None otherwise),
 never hidden and never a hang (every loop has a step budget):
 
@@ -43,6 +45,7 @@ from hhrc_suite.environments.block_state import ROBOT_SIDE
 from hhrc_suite.environments.layout import h1_fingertip_distance
 from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks.distribution import TaskDistribution
+from hhrc_suite.tasks.game import WAIT
 from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
 
 HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to finish
@@ -332,15 +335,15 @@ class BuildEnv(BuildSymbolicEnv):
         if self.game is None:
             raise RuntimeError("step: call reset() first")
         action = int(action)
-        illegal = not (0 <= action < MAX_COLORS and self.game.pool[action] > 0)
+        illegal = not (action == WAIT or (0 <= action < MAX_COLORS and self.game.pool[action] > 0))
         e = self.sim_env
         t0 = e.cur_time
         prims: dict = {}
         failure = None
         if illegal and not self.strict:
             reward, event = self.game.idle(action)
-        elif illegal:
-            reward, event = self.game.step(action)  # raises IllegalActionError, as the symbolic body
+        elif illegal or action == WAIT:
+            reward, event = self.game.step(action)  # WAIT: nothing moves; illegal: IllegalActionError
         else:
             got, prims, failure = self._act(action)
             if got is None:

@@ -4,7 +4,9 @@
   switch), carries it to its build slot ``event.build_slot`` and sets it down there;
 - REFUSED: h1 turns its hand over and sets the block down on a free spot of the robot's area;
 - DROPPED: h1 turns its hand over above a free spot and lets go from ``DROP_HEIGHT``: the block
-  falls and lies where it lands (the robot picks it from there).
+  falls and lies where it lands (the robot picks it from there);
+- MISPASSED: for now acted like a refusal (the block goes back to the robot's side); a hesitation
+  is only the core's time charge. Their own acts are issue 10's work.
 
 Each act is a :class:`~hhrc_suite.environments.human_scripts.HumanScript` over the env's public
 interface (hands, blocks, ``block_state``, ``report_failure``).
@@ -20,7 +22,7 @@ from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
 from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
-from hhrc_suite.tasks.game import DROPPED, PLACED, REFUSED
+from hhrc_suite.tasks.game import DROPPED, MISPASSED, PLACED, REFUSED
 
 PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the block
 DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropped block
@@ -144,5 +146,7 @@ def act_out(env, i: int, event) -> HumanScript:
         return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse")
     if event.outcome == DROPPED:
         return put_down_script(env, i, env.free_spot(i), drop=True, name="drop")
+    if event.outcome == MISPASSED:  # the block goes back to the robot's side, as the core says
+        return put_down_script(env, i, env.free_spot(i), drop=False, name="mispass")
     raise ValueError(f"event outcome {event.outcome_name!r}: nothing to act out")
 

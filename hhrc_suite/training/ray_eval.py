@@ -86,10 +86,19 @@ def per_task_meta_test(checkpoint: str | Path, tasks: Sequence[Any], backend: st
         rows = [evaluator.run(task, i, seed) for i, task in enumerate(tasks)]
         retries: list = []
     else:
-        actor = ray.remote(num_cpus=1, max_restarts=max_retries)(TaskEvaluator)
-        pool = [actor.remote(checkpoint, tasks[0], backend, settings, rollouts) for _ in range(min(workers, len(tasks)))]
+        actor = ray.remote(num_cpus=1, max_restarts=0)(TaskEvaluator)
+
+        def new_actor():
+            return actor.remote(checkpoint, tasks[0], backend, settings, rollouts)
+
+        pool = [new_actor() for _ in range(min(workers, len(tasks)))]
+
+        def replace_dead(retry):  # a fresh actor (a new process, its own environment) takes the slot
+            if retry.worker_died:
+                pool[retry.slot] = new_actor()
+
         done = run_jobs(ray, range(len(tasks)), lambda i, slot: pool[slot].run.remote(tasks[i], i, seed),
-                        slots=len(pool), max_retries=max_retries)
+                        slots=len(pool), max_retries=max_retries, on_retry=replace_dead)
         if done.failed:
             raise RuntimeError(f"meta-test: tasks {sorted(done.failed)} lost their worker {max_retries + 1} times: "
                                f"{next(iter(done.failed.values()))}")

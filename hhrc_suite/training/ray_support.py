@@ -58,8 +58,9 @@ def fault_point(name: str) -> None:
     os.kill(os.getpid(), signal.SIGKILL)
 
 
-def say_serial(what: str, stream=sys.stderr) -> None:
-    print(f"ray is not installed ({INSTALL_HINT}): running {what} one after another in this process", file=stream)
+def say_serial(what: str) -> None:
+    print(f"ray is not installed ({INSTALL_HINT}): running {what} one after another in this process",
+          file=sys.stderr)
 
 
 def worker_death_errors(ray) -> tuple[type[BaseException], ...]:
@@ -72,14 +73,18 @@ def worker_death_errors(ray) -> tuple[type[BaseException], ...]:
 
 @dataclass
 class Retry:
-    """One lost attempt of a job: which job, which attempt (1 = the first), and why."""
+    """One lost attempt of a job: which job, which attempt (1 = the first), why, and whether it was retried."""
 
     job: Any
     attempt: int
     error: str
+    retried: bool = True
+    worker_died: bool = True  # False: the job returned a result that asked for a retry
+    slot: int = 0
 
     def to_dict(self) -> dict:
-        return {"job": self.job, "attempt": self.attempt, "error": self.error}
+        return {"job": self.job, "attempt": self.attempt, "error": self.error, "retried": self.retried,
+                "worker_died": self.worker_died}
 
 
 @dataclass
@@ -91,12 +96,15 @@ class JobRun:
 
 def run_jobs(ray, jobs: Iterable[Any], submit: Callable[[Any, int], Any], slots: int, max_retries: int,
              on_result: Callable[[Any, Any], None] | None = None,
-             on_retry: Callable[[Retry], None] | None = None) -> JobRun:
+             on_retry: Callable[[Retry], None] | None = None,
+             retry_reason: Callable[[Any], str | None] | None = None) -> JobRun:
     """Run every job on Ray, at most ``slots`` at once: ``submit(job, slot)`` returns an ObjectRef.
 
-    A job whose worker died is resubmitted (same slot: an actor there restarts) up to ``max_retries``
-    times; an error raised by the job itself is not retried and propagates. ``on_result(job, result)``
-    is called as each job finishes (so that finished work is recorded at once).
+    A job whose worker died, or whose result ``retry_reason(result)`` calls retryable (a reason), is
+    resubmitted up to ``max_retries`` times; ``on_retry(retry)`` runs first (where a caller with an
+    actor per slot replaces the dead one). An error raised by the job itself is not retried and
+    propagates. ``on_result(job, result)`` is called as each job finishes (so that finished work is
+    recorded at once), also for a last failed attempt.
     """
     died = worker_death_errors(ray)
     queue, free = deque(jobs), deque(range(slots))
@@ -112,17 +120,23 @@ def run_jobs(ray, jobs: Iterable[Any], submit: Callable[[Any, int], Any], slots:
         job, slot = pending.pop(ready[0])
         free.append(slot)
         try:
-            result = ray.get(ready[0])
+            result, reason = ray.get(ready[0]), None
         except died as err:
-            retry = Retry(job, attempts[job], f"{type(err).__name__}: {first_line(err)}")
+            result, reason = None, f"{type(err).__name__}: {first_line(err)}"
+        died_here = reason is not None
+        if reason is None and retry_reason is not None:
+            reason = retry_reason(result)
+        if reason is not None:
+            retry = Retry(job, attempts[job], reason, attempts[job] <= max_retries, died_here, slot)
             out.retries.append(retry)
             if on_retry is not None:
                 on_retry(retry)
-            if attempts[job] > max_retries:
-                out.failed[job] = retry.error
-            else:
+            if retry.retried:
                 queue.appendleft(job)
-            continue
+                continue
+            out.failed[job] = reason
+            if result is None:
+                continue
         out.results[job] = result
         if on_result is not None:
             on_result(job, result)

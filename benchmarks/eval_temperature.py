@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hhrc_suite.training.experiment import load_tasks
-from hhrc_suite.training.loop import meta_test_scores
+from hhrc_suite.training.scores import meta_test_scores
 from hhrc_suite.training.pearl import PearlTrainer
 
 

@@ -118,3 +118,20 @@ def test_color_equivariant_net_with_slots_stays_color_equivariant():
     out = net(torch.as_tensor(np.concatenate([obs, z], 1)))
     out_p = net(torch.as_tensor(np.concatenate([permute_colors(obs, perm), z], 1)))
     torch.testing.assert_close(out_p[:, perm], out)
+
+
+def test_color_equivariant_widths_are_used_or_refused():
+    """One width serves both layers, two set each; more would be ignored, so they are refused."""
+    args = (ob.OBS_DIM, 0, ob.color_feature_index(), ob.global_feature_index())
+    net = ColorEquivariantNet(*args, (24, 12))
+    assert net.color_in.out_features == 24 and net.mix.out_features == 12 and net.out.in_features == 12
+    same = ColorEquivariantNet(*args, (16,))
+    assert same.color_in.out_features == same.mix.out_features == 16
+    for bad in ((), (8, 8, 8), (0,)):
+        with pytest.raises(ValueError, match="hidden_sizes"):
+            ColorEquivariantNet(*args, bad)
+    from hhrc_suite.training.config import ConfigError, PearlConfig
+
+    with pytest.raises(ConfigError, match="pearl.hidden_sizes"):
+        PearlConfig(architecture="color_equivariant", hidden_sizes=(8, 8, 8))
+    PearlConfig(architecture="mlp", hidden_sizes=(8, 8, 8))  # an MLP takes any depth

@@ -106,7 +106,8 @@ def test_sigterm_saves_at_the_iteration_and_resume_gives_the_same_run(tmp_path, 
 def test_two_sigints_stop_at_once_and_corrupt_nothing(tmp_path, reference):
     run, messages = interrupt_and_resume(tmp_path, [("sac_iteration:1:INT2", INTERRUPTED),
                                                     ("before_rename/pearl-000002.pt:1:INT2", INTERRUPTED)])
-    assert "--resume" in messages[1] and "Traceback" not in messages[1]
+    for err in messages:  # a second signal used to abort with a traceback or "terminate called ..."
+        assert "--resume" in err and "Traceback" not in err and "terminate called" not in err, err
     assert_same_run(run, reference)
 
 

@@ -55,6 +55,7 @@ def _carry_and_release(
 
     watch = HoldWatch(tgt, h)
     held = tuple(tgt.geom_names)
+    run.held = tgt
 
     def carried() -> Optional[str]:
         if watch.lost():

@@ -14,7 +14,7 @@ from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNST
 from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
 
 FIT_MARGIN = 0.004  # m: the object must be this much narrower than the open gap, wider than the closed one
-FLOOR_CLEARANCE = 0.003  # m: the fingertips stay this far above the object's bottom (the table)
+FLOOR_CLEARANCE = 0.006  # m: the fingertips stay this far above the object's bottom (the table)
 APPROACH_MARGIN = 0.005  # m: fingertips this far above the object's top before the final descent
 CLEAR_ENOUGH = 0.06  # m: open fingertips this far from a neighbour's center keep the default grasp yaw
 NUDGE_LIMIT = 0.04  # m: the descent follows a nudged object at most this far

@@ -104,6 +104,7 @@ class Runner:
         self.obs = None
         self.phase_steps: dict[str, int] = {}
         self.info: dict = {}
+        self.held: Optional[Target] = None  # a carried object whose contacts can block the motion too
 
     @property
     def left(self) -> int:
@@ -127,6 +128,8 @@ class Runner:
         if errors[-1 - STALL_WINDOW] - errors[-1] >= STALL_PROGRESS:
             return False
         contacts = self.arm.robot_contacts(ignore)
+        if self.held is not None and self.held.known and self.held.rests_on_something(self.arm):
+            contacts.append(("held object", "a surface"))  # the carried object is stuck on something
         if contacts or self.arm.at_joint_limit():
             self.info["contacts"] = sorted(set(contacts))[:6]
             self.info["joint_limit"] = self.arm.at_joint_limit()
@@ -168,6 +171,9 @@ class Runner:
                 break
             if self.blocked(errors, pos_tol, ignore):
                 return BLOCKED, errors[-1]
+            if len(errors) > 2 * STALL_WINDOW and errors[-1 - 2 * STALL_WINDOW] - errors[-1] < STALL_PROGRESS:
+                self.info["stalled"] = True  # no contact, no progress (out of reach, a singularity): fail fast
+                return TIMEOUT, errors[-1]
             limit -= 1
             dpos = gain * ep - damping * vp
             if max_speed is not None and np.linalg.norm(dpos) > max_speed:

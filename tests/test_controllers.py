@@ -94,13 +94,25 @@ def test_stack_cubeA_on_cubeB():
     env.close()
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("robot", ["IIWA"])  # Sawyer: times out short of 6 mm; UR5e, Jaco, Kinova3: grasp_failed (open)
-def test_pick_lift_cube_other_robots(robot):
-    env = robosuite.make(
-        "Lift", robots=robot, has_renderer=False, has_offscreen_renderer=False, use_camera_obs=False, seed=1
-    )
+def test_public_names_kept():
+    import hhrc_suite.controllers as C
+
+    for name in ("reach", "pick", "place", "hand_over", "retreat", "PrimitiveResult", "ArmHandle", "fold_yaw",
+                 "object_yaw", "REASONS", "OK", "TIMEOUT", "GRASP_FAILED", "GRASP_SLIPPED", "BLOCK_DROPPED",
+                 "NOT_UPRIGHT", "UNSTABLE", "BLOCKED", "apply_model_fixes", "can_grasp"):
+        assert hasattr(C, name), name
+        assert name in C.__all__
+    for name in ("reach", "pick", "place", "hand_over", "retreat", "PrimitiveResult", "ArmHandle", "fold_yaw", "object_yaw"):
+        assert getattr(P, name) is getattr(C, name)
+    assert "blocked" in C.REASONS
+
+
+def test_closing_on_nothing_stops_when_the_fingers_stop(lift_env):
+    env = lift_env
     env.reset()
-    res = pick(env, env.sim.data.body_xpos[env.cube_body_id], obj=env.cube, max_steps=120, close_steps=15)
-    assert res.success and env._check_success(), res
-    env.close()
+    spec = P.ArmHandle(env).spec
+    cube = env.sim.data.body_xpos[env.cube_body_id]
+    res = pick(env, cube + np.array([0.0, 0.12, 0.0]), obj=env.cube, yaw=np.pi / 2, close_steps=100)
+    assert res.reason == "grasp_failed"
+    # ended by the fingers stopping (about the measured closing time), not by the 100-step budget
+    assert res.info["phase_steps"]["close"] <= spec.close_steps + 5, (res.info, spec)

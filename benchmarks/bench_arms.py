@@ -8,7 +8,8 @@ Each env gets ``apply_model_fixes`` first (a no-op where the env already applied
 Lift: ``pick`` the cube (success: robosuite's ``_check_success``); HHRCHandover: ``pick`` then
 ``hand_over`` to h1's palm (success: the env's ``_check_success``); Stack: ``pick`` cube A,
 ``place`` it on cube B, ``retreat`` (success: robosuite's ``_check_success``). The result file is
-rewritten after every (arm, task), so a run cut short keeps what it finished.
+rewritten after every round (``--rounds``: a share of every (task, arm)), so a run cut short keeps
+comparable counts for all.
 """
 
 from __future__ import annotations
@@ -65,32 +66,43 @@ def _stack(env):
 TASKS = {"Lift": _lift, "HHRCHandover": _handover, "Stack": _stack}
 
 
-def run(task: str, robot: str, n: int, seed: int) -> dict:
-    env = _make(task, robot, seed)
-    causes: Counter = Counter()
-    steps = defaultdict(list)
-    failed = []
-    t0 = time.perf_counter()
-    for i in range(n):
-        env.reset()
-        prims, ok = TASKS[task](env)
-        for name, r in prims:
-            steps[name].append(r.steps)
-        steps["total"].append(sum(r.steps for _, r in prims))
-        name, last = prims[-1]
-        outcome = "ok" if ok else (f"{name}:{last.reason}" if not last.success else "not_success")
-        causes[outcome] += 1
-        if not ok:
-            failed.append({"i": i, "outcome": outcome, "info": {k: v for k, v in last.info.items() if k != "phase_steps"},
-                           "phase_steps": last.info.get("phase_steps")})
-    env.close()
-    return {
-        "n": n, "success": causes.get("ok", 0), "success_rate": causes.get("ok", 0) / max(1, n),
-        "failures": {k: v for k, v in causes.items() if k != "ok"},
-        "steps": {k: {"mean": float(np.mean(v)), "max": int(np.max(v))} for k, v in steps.items()},
-        "wall_s_per_episode": (time.perf_counter() - t0) / max(1, n),
-        "failed_layouts": failed[:20],
-    }
+class Tally:
+    """Outcomes of one (task, arm) so far."""
+
+    def __init__(self, task: str, robot: str, seed: int):
+        self.task, self.env = task, _make(task, robot, seed)
+        self.causes: Counter = Counter()
+        self.steps = defaultdict(list)
+        self.failed: list = []
+        self.wall = 0.0
+        self.n = 0
+
+    def episodes(self, k: int) -> None:
+        t0 = time.perf_counter()
+        for _ in range(k):
+            self.env.reset()
+            prims, ok = TASKS[self.task](self.env)
+            for name, r in prims:
+                self.steps[name].append(r.steps)
+            self.steps["total"].append(sum(r.steps for _, r in prims))
+            name, last = prims[-1]
+            outcome = "ok" if ok else (f"{name}:{last.reason}" if not last.success else "not_success")
+            self.causes[outcome] += 1
+            if not ok and len(self.failed) < 20:
+                self.failed.append({"i": self.n, "outcome": outcome, "phase_steps": last.info.get("phase_steps"),
+                                    "info": {k: v for k, v in last.info.items() if k != "phase_steps"}})
+            self.n += 1
+        self.wall += time.perf_counter() - t0
+
+    def summary(self) -> dict:
+        ok = self.causes.get("ok", 0)
+        return {
+            "n": self.n, "success": ok, "success_rate": ok / max(1, self.n),
+            "failures": {k: v for k, v in self.causes.items() if k != "ok"},
+            "steps": {k: {"mean": float(np.mean(v)), "max": int(np.max(v))} for k, v in self.steps.items()},
+            "wall_s_per_episode": self.wall / max(1, self.n),
+            "failed_layouts": self.failed,
+        }
 
 
 def main(argv=None):
@@ -99,22 +111,26 @@ def main(argv=None):
     ap.add_argument("--handover", type=int, default=200, help="HHRCHandover layouts per arm")
     ap.add_argument("--stack", type=int, default=100, help="Stack layouts per arm")
     ap.add_argument("--arms", nargs="*", default=list(ARMS))
+    ap.add_argument("--rounds", type=int, default=10, help="episodes come in this many rounds over all (task, arm)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     sizes = {"Lift": args.lift, "HHRCHandover": args.handover, "Stack": args.stack}
-    res = {"command": "benchmarks/bench_arms.py " + " ".join(argv or []), "seed": args.seed, "sizes": sizes, "arms": {}}
-    for task, n in sizes.items():
-        for robot in args.arms:
-            if n <= 0:
-                continue
-            r = run(task, robot, n, args.seed)
-            res["arms"].setdefault(robot, {})[task] = r
-            st = ", ".join("%s %.1f/%d" % (k, v["mean"], v["max"]) for k, v in r["steps"].items())
-            print(f"{task:13s} {robot:8s} {r['success']}/{n} failures {r['failures']} steps (mean/max) {st}", flush=True)
-            if args.out:
-                report(res, args.out, leave_out=("arms",))
-    report(res, args.out, leave_out=())
+    tallies = {(t, a): Tally(t, a, args.seed) for t, n in sizes.items() if n > 0 for a in args.arms}
+    res = {"command": "benchmarks/bench_arms.py " + " ".join(argv or []), "seed": args.seed, "sizes": sizes}
+    # rounds over every (task, arm), so that a run cut short has comparable counts everywhere
+    for k in range(args.rounds):
+        for (task, robot), tally in tallies.items():
+            n = sizes[task]
+            tally.episodes(n * (k + 1) // args.rounds - n * k // args.rounds)
+            r = tally.summary()
+            res.setdefault("arms", {}).setdefault(robot, {})[task] = r
+            st = ", ".join("%s %.1f/%d" % (name, v["mean"], v["max"]) for name, v in r["steps"].items())
+            print(f"round {k} {task:13s} {robot:8s} {r['success']}/{r['n']} failures {r['failures']} steps (mean/max) {st}",
+                  flush=True)
+        res["rounds_done"] = k + 1
+        if args.out:
+            report(res, args.out, leave_out=("arms",))
     return res
 
 

@@ -42,6 +42,18 @@ def test_gym_wrapper_resets_and_steps(name, kwargs):
         env.close()
 
 
+def test_our_gym_wrapper_reports_the_envs_reward_range():
+    from hhrc_suite.environments.wrappers import HHRCGymWrapper
+
+    env = HHRCGymWrapper(robosuite.make("HHRCBuild", robots="Panda", task=tiny_task(), seed=0))
+    try:
+        assert env.reward_range == (-6.0, 0.0)
+        obs, _ = env.reset()
+        assert env.step(np.zeros(env.action_space.shape))[1] == 0.0
+    finally:
+        env.close()
+
+
 def test_reward_range_is_true():
     build = robosuite.make("HHRCBuild", robots="Panda", task=tiny_task(), seed=0, reward_scale=2.0)
     assert build.reward_range == (-2.0 * 6, 0.0)  # Eq. (1) is never positive, at least -horizon a step

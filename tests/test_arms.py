@@ -110,6 +110,8 @@ def test_nut_assembly_pick(robot):
     env = _make("NutAssemblySquare", robot, seed=4)
     try:
         nut = env.nuts[0]
+        for _ in range(10):  # the nut is placed above the table and falls at the first steps
+            env.step(np.zeros(env.action_dim))
         handle = env.sim.data.site_xpos[env.sim.model.site_name2id(nut.important_sites["handle"])]
         res = pick(env, handle, obj=nut, yaw=None)
         assert res.success, res

@@ -16,6 +16,7 @@ from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Targe
 FIT_MARGIN = 0.004  # m: the object must be this much narrower than the open gap, wider than the closed one
 FLOOR_CLEARANCE = 0.006  # m: the fingertips stay this far above the object's bottom (the table)
 APPROACH_MARGIN = 0.005  # m: fingertips this far above the object's top before the final descent
+NARROWER = 0.005  # m: two grasp widths differing by more than this: take the narrower
 CLEAR_ENOUGH = 0.06  # m: open fingertips this far from a neighbour's center keep the default grasp yaw
 NUDGE_LIMIT = 0.04  # m: the descent follows a nudged object at most this far
 
@@ -62,14 +63,19 @@ def _free_bodies_near(env, tgt: Target, point, radius: float = 0.2) -> list[np.n
 
 
 def clear_yaw(env, h: ArmHandle, tgt: Target, point, base: float) -> float:
-    """Of a cube's two face-aligned grasps (``base`` and a quarter turn from it, the smaller wrist
-    turn), the one whose open fingers keep more room to neighbouring objects (base if both have
-    CLEAR_ENOUGH)."""
+    """Of an object's two face-aligned grasps (``base`` and a quarter turn from it, the smaller wrist
+    turn): the one across the narrower side if they differ, else the one whose open fingers keep more
+    room to neighbouring objects (base if both have CLEAR_ENOUGH)."""
+    turn = base - h.yaw()
+    alt = base + (np.pi / 2 if turn <= 0 else -np.pi / 2)
+    names = tgt.geom_names
+    if names:  # an oblong part (a nut's handle): close across its narrow side
+        w_base, w_alt = (object_width(env, names, point, h.closing_dir(h.top_down(y))) for y in (base, alt))
+        if abs(w_base - w_alt) > NARROWER:
+            return base if w_base < w_alt else alt
     others = _free_bodies_near(env, tgt, point)
     if not others:
         return base
-    turn = base - h.yaw()
-    alt = base + (np.pi / 2 if turn <= 0 else -np.pi / 2)
     reach = 0.5 * h.spec.open_width + 0.01
 
     def room(yaw: float) -> float:

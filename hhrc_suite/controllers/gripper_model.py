@@ -152,9 +152,11 @@ def object_width(env, geoms, point, direction) -> float:
     direction = np.asarray(direction, float) / max(np.linalg.norm(direction), 1e-9)
     under = []
     for i in ids:
-        c = geom_corners(m, d, i)
-        if np.all(c[:, :2].min(axis=0) - 0.005 <= point[:2]) and np.all(point[:2] <= c[:, :2].max(axis=0) + 0.005):
-            under.append(c)
+        # the point in the geom's frame, against its box seen from above (x, y of the box in the geom
+        # frame is only "from above" for an upright geom: good enough for a part lying on a table)
+        local = d.geom_xmat[i].reshape(3, 3).T @ (np.asarray(point, float) - d.geom_xpos[i]) - m.geom_aabb[i, :3]
+        if np.all(np.abs(local[:2]) <= m.geom_aabb[i, 3:5] + 0.002):
+            under.append(geom_corners(m, d, i))
     corners = np.concatenate(under or [geom_corners(m, d, i) for i in ids])
     proj = corners @ direction
     return float(proj.max() - proj.min())

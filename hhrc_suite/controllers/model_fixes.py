@@ -8,8 +8,11 @@ break manipulation (see docs/upstream_model_fixes.md):
 - Sawyer: ``link0_collision`` (on ``right_l0``) overlaps ``base_col`` (on ``right_arm_base_link``).
   MuJoCo's parent filter does not apply because the base is welded to the world, so the contact
   force cancels the joint-0 torque and reaches stop 2-10 cm short.
-- Robotiq85 / Robotiq140 (Kinova3, UR5e, IIWA): each inner finger overlaps its inner knuckle
-  (parts of one four-bar linkage), so the Robotiq85 stops closing at a 61 mm gap in free air.
+- Robotiq85 (Kinova3, UR5e): each inner finger overlaps its inner knuckle (parts of one four-bar
+  linkage), so it stops closing at a 61 mm gap in free air. The model couples the linkage only by a
+  weak tendon spring, so with the contact gone the linkage is closed by joint equalities (LINKAGES).
+  The Robotiq140 (IIWA) has the same overlaps but no such fix here: its contacts hold its linkage
+  together (excluded, the fingers fold), and it closes fully with them, so they are kept.
 
 The pairs are found from the compiled model (no per-robot list), written as ``<exclude>`` elements
 into ``env.model`` and re-applied on every hard reset.
@@ -65,19 +68,30 @@ def _initial_data(env) -> mujoco.MjData:
     return d
 
 
-def self_contacts(env) -> list[tuple[str, str]]:
-    """Body-name pairs of one robot (arm, mount, grippers) in contact at the robot's initial pose."""
+def _loose_linkages(robot) -> list[str]:
+    """Prefixes of grippers whose linkage only their self-contacts hold together (no LINKAGES entry):
+    excluding those contacts would let the fingers fold (robosuite's Robotiq140)."""
+    grippers = robot.gripper.values() if isinstance(robot.gripper, dict) else [robot.gripper]
+    return [g.naming_prefix for g in grippers if g is not None and type(g).__name__ not in LINKAGES]
+
+
+def self_contacts(env, fixable_only: bool = True) -> list[tuple[str, str]]:
+    """Body-name pairs of one robot (arm, mount, grippers) in contact at the robot's initial pose
+    (``fixable_only``: without pairs inside a gripper whose linkage those contacts hold, see
+    :func:`_loose_linkages`)."""
     m = env.sim.model._model
     d = _initial_data(env)
-    groups = [_prefixes(r) for r in env.robots]
+    groups = [(_prefixes(r), _loose_linkages(r) if fixable_only else []) for r in env.robots]
     pairs = set()
     for c in d.contact[: d.ncon]:
         if c.dist > PENETRATION:  # touching counts: a soft contact at dist 0 already pushes
             continue
         b1 = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[c.geom1])) or ""
         b2 = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[c.geom2])) or ""
-        for prefixes in groups:
+        for prefixes, keep in groups:
             if any(b1.startswith(p) for p in prefixes) and any(b2.startswith(p) for p in prefixes):
+                if any(b1.startswith(p) and b2.startswith(p) for p in keep):
+                    continue
                 pairs.add(tuple(sorted((b1, b2))))
     return sorted(pairs)
 

@@ -136,6 +136,14 @@ class Runner:
             return True
         return False
 
+    @staticmethod
+    def stalled(errors: list[float], rot_errors: list[float], pos_tol: float) -> bool:
+        """Neither position nor orientation gained anything over 2 * STALL_WINDOW steps, away from the target."""
+        k = 2 * STALL_WINDOW
+        if len(errors) <= k or errors[-1] <= 2 * pos_tol:
+            return False
+        return errors[-1 - k] - errors[-1] < STALL_PROGRESS and rot_errors[-1 - k] - rot_errors[-1] < 0.02
+
     def servo(self, pos, mat, grip: float, pos_tol: float, ori_tol: float, phase: str,
               budget: Optional[int] = None, check: Optional[Callable[[], Optional[str]]] = None,
               gain: Optional[float] = None, damping: Optional[float] = None, max_speed: Optional[float] = None,
@@ -156,11 +164,13 @@ class Runner:
         pos = np.asarray(pos, float)
         prev_p, prev_r = self.arm.eef_pos, self.arm.eef_mat
         errors: list[float] = []
+        rot_errors: list[float] = []
         for _ in range(limit + 1):
             p, r = self.arm.eef_pos, self.arm.eef_mat
             ep, er = pos - p, rot_error(mat, r)
             vp, vr = p - prev_p, rot_error(r, prev_r)
             errors.append(float(np.linalg.norm(ep)))
+            rot_errors.append(float(np.linalg.norm(er)))
             if done is not None and done():
                 return OK, errors[-1]
             if errors[-1] <= pos_tol and np.linalg.norm(er) <= ori_tol and (
@@ -171,7 +181,7 @@ class Runner:
                 break
             if self.blocked(errors, pos_tol, ignore):
                 return BLOCKED, errors[-1]
-            if len(errors) > 2 * STALL_WINDOW and errors[-1 - 2 * STALL_WINDOW] - errors[-1] < STALL_PROGRESS:
+            if self.stalled(errors, rot_errors, pos_tol):
                 self.info["stalled"] = True  # no contact, no progress (out of reach, a singularity): fail fast
                 return TIMEOUT, errors[-1]
             limit -= 1

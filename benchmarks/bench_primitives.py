@@ -1,5 +1,6 @@
 """Pick-and-hand-over success over random layouts, failures by cause, steps per primitive, and
-HHRCHandover's env.step cost as a ratio to robosuite's Lift measured in the same process.
+HHRCHandover's env.step cost as a ratio to robosuite's Lift measured in the same process
+(one arm, ``--robot``; every arm at once: benchmarks/bench_arms.py).
 
     .venv/bin/python benchmarks/bench_primitives.py --n 200 --out benchmarks/results/primitives_panda.json
 """
@@ -18,7 +19,7 @@ from common import step_cost  # noqa: E402  (benchmarks/ is on sys.path when run
 import robosuite
 
 import hhrc_suite  # noqa: F401  (registers HHRCHandover)
-from hhrc_suite.controllers import hand_over, pick
+from hhrc_suite.controllers import apply_model_fixes, hand_over, pick
 
 logging.getLogger("robosuite_logs").setLevel(logging.ERROR)
 
@@ -35,6 +36,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
 
     env = robosuite.make("HHRCHandover", robots=args.robot, seed=args.seed, simulation_timestep=args.timestep)
+    apply_model_fixes(env)  # no-op for the Panda (and where the env applied it already)
     causes: Counter = Counter()
     steps = {"pick": [], "hand_over": [], "total": []}
     wall = []

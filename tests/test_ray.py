@@ -121,3 +121,14 @@ def test_sweep_survives_a_killed_worker_aggregates_and_rerun_skips(local_ray, tm
     assert again["retried_trials"] == summary["retried_trials"]
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes
     assert json.dumps(again["aggregate"], sort_keys=True) == json.dumps(summary["aggregate"], sort_keys=True)
+
+
+@pytest.mark.slow
+def test_physics_meta_test_over_two_workers_equals_serial(local_ray, checkpoint):
+    """The MuJoCo body: each actor holds its own scene, re-tasked; same returns, failures and steps."""
+    path, tasks = checkpoint
+    serial = per_task_meta_test(path, tasks[:2], backend="physics", seed=3, workers=1)
+    parallel = per_task_meta_test(path, tasks[:2], backend="physics", seed=3, workers=2)
+    np.testing.assert_array_equal(parallel["returns"], serial["returns"])
+    assert parallel["physical_failures"] == serial["physical_failures"]
+    assert parallel["high_level_steps"] == serial["high_level_steps"] > 0

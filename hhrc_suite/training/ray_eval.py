@@ -69,6 +69,16 @@ class TaskEvaluator:
         return {"index": int(index), "returns": [float(x) for x in returns], "failures": failures, "steps": steps}
 
 
+class FixedReturns:
+    """Stands in for a trainer in `scores.meta_test_scores`, whose meta-test has already been run."""
+
+    def __init__(self, returns: np.ndarray):
+        self.returns = returns
+
+    def meta_test(self, tasks, **_):
+        return self.returns
+
+
 def per_task_meta_test(checkpoint: str | Path, tasks: Sequence[Any], backend: str = "symbolic",
                        settings: dict | None = None, rollouts: int = 1, seed: int = 0, workers: int = 1,
                        address: str | None = None, max_retries: int = 2) -> dict:

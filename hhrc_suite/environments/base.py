@@ -24,6 +24,7 @@ import robosuite.macros as macros
 from robosuite.environments.base import EnvMeta
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
+from hhrc_suite.controllers.model_fixes import apply_model_fixes
 from hhrc_suite.environments.arm_homing import joint_pd_torques
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.scene import HHRCScene
@@ -86,6 +87,7 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
         self.arm_joint_target: np.ndarray | None = None
         with override_simulation_timestep(simulation_timestep):
             super().__init__(robots=robots, **robosuite_kwargs)
+            apply_model_fixes(self)  # robosuite 1.5.2's Sawyer / Robotiq85 contact defects; no-op for the Panda
 
     def reset(self):
         with override_simulation_timestep(self.simulation_timestep):

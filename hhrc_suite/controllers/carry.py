@@ -16,27 +16,10 @@ LANDED = 0.02  # m: a carried object this close above its target height, touchin
 
 
 def _carry_and_release(
-    env,
-    target_pos,
-    obj,
-    geoms,
-    body,
-    yaw,
-    clearance: float,
-    release_height: float,
-    pos_tol: float,
-    ori_tol: float,
-    via_tol: float,
-    open_steps: int,
-    upright_tol: Optional[float],
-    drop_tol: float,
-    max_steps: Optional[int],
-    on_step: OnStep,
-    robot_index: int,
-    arm: Optional[str],
-    settle: Optional[Callable[[], bool]] = None,
-    settle_steps: int = 0,
-    tag: str = "place",
+    env, target_pos, obj, geoms, body, yaw, clearance: float, release_height: float, pos_tol: float,
+    ori_tol: float, via_tol: float, open_steps: int, upright_tol: Optional[float], drop_tol: float,
+    max_steps: Optional[int], on_step: OnStep, robot_index: int, arm: Optional[str],
+    settle: Optional[Callable[[], bool]] = None, settle_steps: int = 0, tag: str = "place",
 ) -> PrimitiveResult:
     h = ArmHandle(env, robot_index, arm)
     tgt = Target(env, obj, geoms, body)
@@ -90,17 +73,23 @@ def _carry_and_release(
     if reason != OK:
         return run.result(reason, err)
     # 4) open, holding still
-    reason = run.hold(goal, mat, -1.0, open_steps, "release")
-    if reason == OK and tgt.grasped(h):  # a slow gripper (the Jaco's) still pinches: open on
-        # rising a little while opening: pads that open barely wider than the object slide off it
-        up = goal + np.array([0.0, 0.0, FREE_RISE])
-        reason = run.hold(up, mat, -1.0, h.spec.close_steps, "release", until=lambda: not tgt.grasped(h))
-        reason = OK if reason == TIMEOUT else reason
+    reason = _release(run, h, tgt, goal, mat, open_steps)
     if reason != OK:
         return run.result(reason)
     if settle is not None and settle_steps > 0 and not settle():
         run.hold(goal + np.array([0, 0, FREE_RISE]), mat, -1.0, settle_steps, "settle", until=settle)
     return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
+
+
+def _release(run: Runner, h: ArmHandle, tgt: Target, goal, mat, open_steps: int) -> str:
+    """Open for ``open_steps``; a slow gripper (the Jaco's) that still pinches opens on, rising a
+    little (pads that open barely wider than the object slide off it), up to its closing time."""
+    reason = run.hold(goal, mat, -1.0, open_steps, "release")
+    if reason == OK and tgt.grasped(h):
+        up = goal + np.array([0.0, 0.0, FREE_RISE])
+        reason = run.hold(up, mat, -1.0, h.spec.close_steps, "release", until=lambda: not tgt.grasped(h))
+        reason = OK if reason == TIMEOUT else reason
+    return reason
 
 
 def _outcome(run: Runner, h: ArmHandle, tgt: Target, target_pos, goal, upright_tol, drop_tol, settle) -> PrimitiveResult:

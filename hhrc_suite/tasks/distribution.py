@@ -1,21 +1,34 @@
-"""Random tasks, h1 profiles, and the held-out region.
+"""Random tasks, their humans, and the train / validation / test regions.
 
 Every difference the paper lists varies from task to task: which colors and how
 many blocks, how many sub-goals, h2's order of them, and what each requires.
-h1's profile is drawn in logit space from a bivariate normal with a full
-covariance (negatively correlated: see `humans.py`).
 
-Held-out region (the paper's validation): a task is held out when its h1's
-"switch aversion" d = logit(drop_switch) - logit(drop_repeat) lies in
-`heldout_band` (default [0.6, 1.4]). `sample(rng, split="train")` never returns
-such a task, `split="heldout"` always does, by rejection on the profile. The
-structure of held-out tasks is drawn exactly as in training: what is new is the
-human.
+h1's profile (see `humans.py`): the vector
+    z = (logit drop_repeat, logit drop_switch, logit hesitate, fatigue, logit mispass, confusion)
+is drawn from N(profile_mean, D R D) with D = diag(profile_std) and the full correlation matrix
+R = profile_corr; probabilities are clipped into `profile_clip` after the logistic, the two
+rates into `rate_clip`.
+
+h2's traits: `alt_order` a uniformly random other order, loyalty ~ U(loyalty_range), and with
+probability `dislike_prob` one disliked color (drawn among the colors of needs that allow two or
+more, where the robot has a choice) with pickiness ~ U(pickiness_range).
+
+Regions, by h1's switch aversion a = z[1] - z[0] and fatigue rate z[3]:
+    train       a <= bands[0]           and fatigue <= fatigue_train_max
+    validation  bands[0] < a <= bands[1] and fatigue <= fatigue_train_max
+    test        a > bands[1]            and fatigue <= fatigue_train_max   (meta region "test")
+                or fatigue > fatigue_train_max, any a                     (meta region "test-extrapolation":
+                outside the training support along the fatigue axis)
+`sample(rng, split)` takes "train", "validation", "test" ("heldout" is a name for "test") and
+rejects profiles until one falls in the region. The structure is drawn as in training: what is
+new in validation and test is the human. Where repeats are safer (large a) and where waiting
+pays (large fatigue) the best behaviour differs from most training tasks'.
 """
 
 from __future__ import annotations
 
 import hashlib
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,13 +38,17 @@ from hhrc_suite.tasks.spec import (
     MAX_BLOCKS_PER_COLOR,
     MAX_SUBGOALS,
     H1Profile,
+    H2Traits,
     Need,
     Subgoal,
     TaskSpec,
 )
 
-SPLITS = ("train", "heldout")
-SUBGOAL_NAMES = ("base", "wall", "arch", "roof")
+SPLITS = ("train", "validation", "test", "heldout")
+SPLIT_ALIASES = {"heldout": "test"}
+SUBGOAL_NAMES = ("base", "wall", "arch", "roof", "tower", "bridge", "gate", "spire")
+H1_DIMS = ("drop_repeat", "drop_switch", "hesitate", "fatigue", "mispass", "confusion")
+_PROB_DIMS = (0, 1, 2, 4)
 
 
 def _logit(p: float) -> float:
@@ -40,6 +57,12 @@ def _logit(p: float) -> float:
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-x))
+
+
+def canonical_split(split: str) -> str:
+    if split not in SPLITS:
+        raise ValueError(f"split: expected one of {SPLITS}, got {split!r}")
+    return SPLIT_ALIASES.get(split, split)
 
 
 @dataclass(frozen=True)
@@ -53,49 +76,103 @@ class TaskDistribution:
     # horizon = horizon_factor * (blocks in the structure) + horizon_extra
     horizon_factor: float = 2.0
     horizon_extra: int = 4
-    # h1's profile: logits of (drop_repeat, drop_switch) ~ N(mean, cov)
-    profile_mean: tuple[float, float] = (-1.2, -1.2)
-    profile_cov: tuple[tuple[float, float], tuple[float, float]] = ((1.5, -1.2), (-1.2, 1.5))
-    # Probabilities are clipped into this range after the logistic.
+    # h1: z ~ N(mean, diag(std) corr diag(std)) over H1_DIMS (logits for probabilities, rates as they are)
+    profile_mean: tuple = (-1.6, -1.6, -2.8, 0.45, -3.4, 0.15)
+    profile_std: tuple = (1.0, 1.0, 0.5, 0.3, 0.5, 0.15)
+    profile_corr: tuple = (
+        (1.0, -0.6, 0.2, 0.0, 0.2, 0.0),
+        (-0.6, 1.0, 0.0, 0.1, 0.3, 0.1),
+        (0.2, 0.0, 1.0, -0.3, 0.2, 0.0),
+        (0.0, 0.1, -0.3, 1.0, 0.0, 0.2),
+        (0.2, 0.3, 0.2, 0.0, 1.0, -0.3),
+        (0.0, 0.1, 0.0, 0.2, -0.3, 1.0),
+    )
+    # Probabilities are clipped into this range after the logistic; rates into rate_clip.
     profile_clip: tuple[float, float] = (0.01, 0.8)
-    heldout_band: tuple[float, float] = (0.6, 1.4)
+    rate_clip: tuple[float, float] = (-1.0, 2.0)
+    # Regions (see the module docstring).
+    bands: tuple[float, float] = (0.6, 1.2)
+    fatigue_train_max: float = 0.75
+    # h2's traits
+    loyalty_range: tuple[float, float] = (0.55, 1.0)
+    dislike_prob: float = 0.7
+    pickiness_range: tuple[float, float] = (0.4, 0.9)
     extra: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        if not 1 <= self.min_subgoals <= self.max_subgoals <= MAX_SUBGOALS:
-            raise ValueError(f"min_subgoals/max_subgoals: need 1 <= min <= max <= {MAX_SUBGOALS}")
+        if not 1 <= self.min_subgoals <= self.max_subgoals <= len(SUBGOAL_NAMES):
+            raise ValueError(f"min_subgoals/max_subgoals: need 1 <= min <= max <= {len(SUBGOAL_NAMES)}")
         if 2 * self.max_subgoals > len(COLOR_NAMES):
             raise ValueError("max_subgoals: each sub-goal takes two colors of the palette")
-        cov = np.asarray(self.profile_cov, dtype=float)
-        if cov.shape != (2, 2) or not np.allclose(cov, cov.T) or np.any(np.linalg.eigvalsh(cov) <= 0):
-            raise ValueError("profile_cov: must be a symmetric positive definite 2x2 matrix")
-        lo, hi = self.heldout_band
+        cov = self.profile_cov
+        if cov.shape != (6, 6) or not np.allclose(cov, cov.T) or np.any(np.linalg.eigvalsh(cov) <= 0):
+            raise ValueError("profile_corr/profile_std: the covariance must be a symmetric positive definite 6x6 matrix")
+        lo, hi = self.bands
         if not lo < hi:
-            raise ValueError("heldout_band: need low < high")
+            raise ValueError("bands: need low < high")
+
+    @property
+    def profile_cov(self) -> np.ndarray:
+        d = np.diag(np.asarray(self.profile_std, dtype=float))
+        return d @ np.asarray(self.profile_corr, dtype=float) @ d
 
     @classmethod
     def default(cls) -> "TaskDistribution":
         """The distribution the main job trains and tests on."""
         return cls()
 
+    @classmethod
+    def suite(cls, name: str, split: str | None = None):
+        """A named, versioned task list shipped with the package (see `suites.py`)."""
+        from hhrc_suite.tasks.suites import load_suite
+
+        suite = load_suite(name)
+        return suite if split is None else suite[canonical_split(split)]
+
     # ---- h1 -----------------------------------------------------------------------------
+    def region(self, profile: H1Profile) -> str:
+        """"train", "validation", "test" or "test-extrapolation" for an h1 profile."""
+        a = _logit(profile.drop_switch) - _logit(profile.drop_repeat)
+        if profile.fatigue > self.fatigue_train_max:
+            return "test-extrapolation"
+        lo, hi = self.bands
+        return "train" if a <= lo else ("validation" if a <= hi else "test")
+
     def is_heldout_profile(self, profile: H1Profile) -> bool:
-        d = _logit(profile.drop_switch) - _logit(profile.drop_repeat)
-        lo, hi = self.heldout_band
-        return lo <= d <= hi
+        return self.region(profile).startswith("test")
+
+    def profile_from_vector(self, z) -> H1Profile:
+        """The H1Profile of a point z in the MVN's space (clipped as in sampling)."""
+        z = np.asarray(z, dtype=float)
+        lo, hi = self.profile_clip
+        rlo, rhi = self.rate_clip
+        p = np.clip(_sigmoid(z[list(_PROB_DIMS)]), lo, hi)
+        r = np.clip(z[[3, 5]], rlo, rhi)
+        return H1Profile(float(p[0]), float(p[1]), hesitate=float(p[2]), mispass=float(p[3]),
+                         fatigue=float(r[0]), confusion=float(r[1]))
 
     def sample_profile(self, rng: np.random.Generator, split: str = "train") -> H1Profile:
-        if split not in SPLITS:
-            raise ValueError(f"split: expected one of {SPLITS}, got {split!r}")
-        lo, hi = self.profile_clip
-        chol = np.linalg.cholesky(np.asarray(self.profile_cov, dtype=float))
+        split = canonical_split(split)
+        chol = np.linalg.cholesky(self.profile_cov)
+        mean = np.asarray(self.profile_mean, dtype=float)
         for _ in range(10_000):
-            z = np.asarray(self.profile_mean) + chol @ rng.standard_normal(2)
-            p = np.clip(_sigmoid(z), lo, hi)
-            profile = H1Profile(float(p[0]), float(p[1]))
-            if self.is_heldout_profile(profile) == (split == "heldout"):
+            profile = self.profile_from_vector(mean + chol @ rng.standard_normal(6))
+            if self.region(profile).split("-")[0] == split:
                 return profile
-        raise RuntimeError("sample_profile: the held-out band holds (almost) no mass; widen it")
+        raise RuntimeError(f"sample_profile: the {split} region holds (almost) no mass; move its bounds")
+
+    # ---- h2 -----------------------------------------------------------------------------
+    def sample_h2(self, rng: np.random.Generator, subgoals, order) -> H2Traits:
+        others = [p for p in itertools.permutations(order) if p != tuple(order)]
+        alt = others[int(rng.integers(len(others)))] if others else tuple(order)
+        loyalty = float(rng.uniform(*self.loyalty_range))
+        choice = sorted({c for sg in subgoals for nd in sg.needs if len(nd.colors) > 1 for c in nd.colors},
+                        key=COLOR_NAMES.index)
+        disliked, pickiness = (), 0.0
+        if choice and rng.random() < self.dislike_prob:
+            disliked = (choice[int(rng.integers(len(choice)))],)
+            pickiness = float(rng.uniform(*self.pickiness_range))
+        return H2Traits(tuple(alt), loyalty, disliked, pickiness)
 
     # ---- structure ------------------------------------------------------------------------
     def sample_structure(self, rng: np.random.Generator) -> TaskSpec:
@@ -149,10 +226,12 @@ class TaskDistribution:
         return dict(name=f"task-{digest}", blocks=blocks, subgoals=tuple(subgoals), order=order, horizon=horizon)
 
     def sample(self, rng: np.random.Generator, split: str = "train") -> TaskSpec:
-        """A random task of `split` with its h1 profile set. Same generator state, same task."""
+        """A random task of `split` with its h1 profile and h2 traits set. Same generator state, same task."""
+        split = canonical_split(split)
         fields = self._structure_fields(rng)
         profile = self.sample_profile(rng, split)
-        return TaskSpec(**fields, h1=profile, meta={"split": split})
+        h2 = self.sample_h2(rng, fields["subgoals"], fields["order"])
+        return TaskSpec(**fields, h1=profile, h2=h2, meta={"split": split, "region": self.region(profile)})
 
     def sample_many(self, rng: np.random.Generator, n: int, split: str = "train") -> list[TaskSpec]:
         return [self.sample(rng, split) for _ in range(n)]

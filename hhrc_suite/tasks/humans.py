@@ -55,7 +55,7 @@ import numpy as np
 from hhrc_suite.tasks.spec import H1Profile, H2Traits
 
 NO_COLOR = -1
-FATIGUE_CAP = 6
+FATIGUE_CAP = 4
 # rows of extra_uniforms: the mis-pass, hesitation and dislike tests of each step; [ORDER_COIN, 0] h2's order coin
 MISPASS_U, HESITATE_U, DISLIKE_U, ORDER_COIN = range(4)
 

@@ -140,11 +140,47 @@ class Rules:
 
 
 class ExactPlanner:
-    """Optimal values (memoised) and actions for one `Rules`."""
+    """Optimal values (memoised) and actions for one `Rules`.
+
+    Transitions depend on time only through Eq. (1)'s reward and the horizon cut, so they are
+    computed once per time-free core (pool, remaining, position, last color, fatigue) and action,
+    as (probability, steps, next core, sub-goal completed); values are memoised on full states.
+    """
 
     def __init__(self, rules: Rules):
         self.rules = rules
         self.memo: dict[tuple, float] = {}
+        self._moves: dict[tuple, list] = {}
+
+    def _core_moves(self, state: tuple) -> list:
+        """[(action, [(prob, steps, next core, completed), ...]), ...] for the state's core."""
+        pool, rem, pos, k, t, last, fat = state
+        core = (pool, rem, pos, last, fat)
+        moves = self._moves.get(core)
+        if moves is None:
+            rules = self.rules
+            probe = (pool, rem, pos, 0, 0, last, fat)  # t = k = 0: steps are never cut at the horizon here
+            moves = []
+            for a in rules.actions(probe):
+                branches = []
+                for prob, reward, nxt in rules.transitions(probe, a):
+                    steps = nxt[4]
+                    branches.append((prob, steps, (nxt[0], nxt[1], nxt[2], nxt[5], nxt[6]), nxt[2] > pos))
+                moves.append((a, branches))
+            self._moves[core] = moves
+        return moves
+
+    def _q_from(self, state: tuple, branches) -> float:
+        pos, k, t = state[2], state[3], state[4]
+        horizon, i = self.rules.horizon, pos + 1
+        total = 0.0
+        for prob, steps, nc, completed in branches:
+            n = min(steps, horizon - t)
+            t1 = t + n
+            reward = -(n * (t - k) + n * (n + 1) // 2) / i
+            nxt = (nc[0], nc[1], nc[2], t1 if completed else k, t1, nc[3], nc[4])
+            total += prob * (reward + self.value(nxt))
+        return total
 
     def q(self, state: tuple, action: int) -> float:
         """Expected return from `state` on if `action` is taken now and the optimal policy after."""
@@ -154,11 +190,10 @@ class ExactPlanner:
         """Optimal expected return from `state` on (0 once the episode is over)."""
         v = self.memo.get(state)
         if v is None:
-            rules = self.rules
-            if rules.over(state):
+            if self.rules.over(state):
                 v = 0.0
             else:
-                v = max(self.q(state, a) for a in rules.actions(state))
+                v = max(self._q_from(state, branches) for _, branches in self._core_moves(state))
             self.memo[state] = v
         return v
 

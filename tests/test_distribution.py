@@ -1,4 +1,4 @@
-"""TaskDistribution: variety, determinism, correlated profiles, the held-out region."""
+"""TaskDistribution: variety, determinism, correlated six-dimensional profiles, h2 traits, regions."""
 
 import numpy as np
 import pytest
@@ -17,7 +17,7 @@ def test_same_seed_same_tasks(dist):
     b = dist.sample_many(np.random.default_rng(3), 20)
     c = dist.sample_many(np.random.default_rng(4), 20)
     assert a == b
-    assert [t.h1 for t in a] == [t.h1 for t in b]
+    assert [t.h1 for t in a] == [t.h1 for t in b] and [t.h2 for t in a] == [t.h2 for t in b]
     assert a != c
 
 
@@ -30,33 +30,43 @@ def test_every_listed_difference_varies(dist):
     needs = {tuple((nd.colors, nd.count) for nd in sg.needs) for t in tasks for sg in t.subgoals}
     assert len(needs) > 100  # requirements
     assert all(is_generous(t) for t in tasks)
+    assert all(t.h2.alt_order != t.order and 0.5 < t.h2.loyalty <= 1 for t in tasks)  # h2 follows another order sometimes
+    assert 0.5 < np.mean([bool(t.h2.disliked) for t in tasks]) < 0.9
 
 
-def test_heldout_region_is_disjoint(dist):
+def test_regions_are_disjoint_and_test_extrapolates(dist):
     rng = np.random.default_rng(1)
-    train = [dist.sample(rng, "train") for _ in range(300)]
-    held = [dist.sample(rng, "heldout") for _ in range(100)]
-    assert not any(dist.is_heldout_profile(t.h1) for t in train)
-    assert all(dist.is_heldout_profile(t.h1) for t in held)
-    lo, hi = dist.heldout_band
-    d = [_logit(t.h1.drop_switch) - _logit(t.h1.drop_repeat) for t in train]
-    assert min(d) < lo and max(d) > hi  # training covers both sides of the band
+    split = {s: [dist.sample(rng, s) for _ in range(150)] for s in ("train", "validation", "test")}
+    for name, tasks in split.items():
+        assert all(dist.region(t.h1).split("-")[0] == name for t in tasks)
+        assert all(t.meta["split"] == name for t in tasks)
+    fatigue_train = max(t.h1.fatigue for t in split["train"])
+    assert fatigue_train <= dist.fatigue_train_max
+    extra = [t for t in split["test"] if t.meta["region"] == "test-extrapolation"]
+    assert extra and all(t.h1.fatigue > fatigue_train for t in extra)  # outside the training support
+    a = [_logit(t.h1.drop_switch) - _logit(t.h1.drop_repeat) for t in split["train"]]
+    assert max(a) <= dist.bands[0] < min(_logit(t.h1.drop_switch) - _logit(t.h1.drop_repeat)
+                                         for t in split["validation"])
+    assert dist.sample(np.random.default_rng(5), "heldout") == dist.sample(np.random.default_rng(5), "test")
     with pytest.raises(ValueError, match="split"):
-        dist.sample(rng, "validation")
+        dist.sample(rng, "dev")
 
 
-def test_profiles_are_correlated_in_logit_space(dist):
+def test_profiles_are_drawn_jointly_with_a_full_covariance(dist):
     rng = np.random.default_rng(2)
-    z = np.array([
-        [_logit(p.drop_repeat), _logit(p.drop_switch)]
-        for p in (dist.sample_profile(rng) for _ in range(2000))
-    ])
-    corr = np.corrcoef(z.T)[0, 1]
-    assert corr < -0.5  # a full covariance (-0.8 before the clip and the held-out cut), not independent draws
+    profiles = [dist.sample_profile(rng) for _ in range(3000)]
+    z = np.array([[_logit(p.drop_repeat), _logit(p.drop_switch), _logit(p.hesitate), p.fatigue,
+                   _logit(p.mispass), p.confusion] for p in profiles])
+    corr = np.corrcoef(z.T)
+    # off-diagonal terms of the full covariance (weakened by the clip and the train region's cut)
+    assert corr[0, 1] < -0.2 and corr[4, 5] < -0.2 and corr[2, 3] < -0.1 and corr[1, 4] > 0.2
+    assert len({round(p.fatigue, 6) for p in profiles}) > 2000  # continuous, not a grid
 
 
 def test_bad_distribution_parameters():
-    with pytest.raises(ValueError, match="profile_cov"):
-        TaskDistribution(profile_cov=((1.0, 2.0), (2.0, 1.0)))
+    with pytest.raises(ValueError, match="profile_corr"):
+        TaskDistribution(profile_corr=tuple(tuple(2.0 if i != j else 1.0 for j in range(6)) for i in range(6)))
     with pytest.raises(ValueError, match="max_subgoals"):
         TaskDistribution(max_subgoals=9)
+    with pytest.raises(ValueError, match="bands"):
+        TaskDistribution(bands=(1.0, 0.5))

@@ -38,7 +38,12 @@ def offsets():
     return out
 
 
-@pytest.mark.parametrize("i", range(len(RUNS)))
+# Runs of a spec without h1 drew its profile from the old default distribution (since replaced by
+# the six-dimensional one): they are recorded, but only specs with a legacy h1 must replay.
+LEGACY = [i for i, r in enumerate(RUNS) if r["spec"].get("h1")]
+
+
+@pytest.mark.parametrize("i", LEGACY)
 def test_symbolic_env_replays_the_legacy_golden_trace(i):
     run, start = RUNS[i], offsets()[i]
     env = BuildSymbolicEnv(task=TaskSpec.from_dict(run["spec"]))

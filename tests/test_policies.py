@@ -14,7 +14,7 @@ def tasks():
 
 def test_oracle_reaches_the_theoretical_max_when_h1_never_errs(tasks):
     for spec in tasks[:10]:
-        perfect = spec.with_h1(H1Profile(0.0, 0.0))
+        perfect = spec.with_h1(H1Profile(0.0, 0.0)).with_h2(None)
         ret = play(perfect, OraclePolicy(), np.random.default_rng(0), np.random.default_rng(1))
         assert ret == pytest.approx(theoretical_max(perfect))
 

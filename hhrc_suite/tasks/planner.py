@@ -218,7 +218,7 @@ class ExactOraclePolicy:
         self._planners: dict[tuple, ExactPlanner] = {}
 
     def planner(self, spec, profile, order) -> ExactPlanner:
-        key = (spec, profile, tuple(order))
+        key = (spec.to_json(), profile, tuple(order))  # a spec's blocks dict makes it unhashable
         if key not in self._planners:
             self._planners[key] = ExactPlanner(Rules(spec, profile, order))
         return self._planners[key]

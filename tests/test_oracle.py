@@ -120,3 +120,14 @@ def test_nothing_beats_the_exact_oracle_on_a_few_tasks():
 @pytest.mark.slow
 def test_nothing_beats_the_exact_oracle_on_100_tasks():
     check_nothing_beats(small_tasks(100, seed=8, max_steps=9), episodes=40)
+
+
+def test_table_planner_equals_the_memoised_expectimax():
+    from hhrc_suite.tasks.planner import TablePlanner
+
+    for spec in small_tasks(3, "test", seed=4, max_steps=8):
+        rules = Rules(spec, spec.h1, spec.h2.alt_order)
+        exact, table = ExactPlanner(rules), TablePlanner(rules)
+        assert table.value(rules.start()) == pytest.approx(exact.value(rules.start()), abs=1e-9)
+        for state, v in list(exact.memo.items())[::7]:
+            assert table.value(state) == pytest.approx(v, abs=1e-9)

@@ -12,6 +12,8 @@ numbers. The start state's value is the exact expected return of the optimal pol
 
 from __future__ import annotations
 
+import numpy as np
+
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.game import WAIT, is_generous
 from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, H1Profile, TaskSpec, max_assignable
@@ -220,7 +222,7 @@ class ExactOraclePolicy:
     def planner(self, spec, profile, order) -> ExactPlanner:
         key = (spec.to_json(), profile, tuple(order))  # a spec's blocks dict makes it unhashable
         if key not in self._planners:
-            self._planners[key] = ExactPlanner(Rules(spec, profile, order))
+            self._planners[key] = TablePlanner(Rules(spec, profile, order))
         return self._planners[key]
 
     def reset(self) -> None:
@@ -246,5 +248,87 @@ def expected_optimal_return(spec: TaskSpec, profile: H1Profile | None = None) ->
     total = 0.0
     for weight, order in order_prior(spec):
         rules = Rules(spec, profile, order)
-        total += weight * ExactPlanner(rules).value(rules.start())
+        total += weight * TablePlanner(rules).value(rules.start())
     return total
+
+
+class TablePlanner:
+    """`ExactPlanner`'s values, by backward induction over time with numpy, for the whole task at once.
+
+    Cores (time-free states, see `ExactPlanner`) are enumerated from the start; V[core, t, k] is
+    filled for t = horizon - 1 down to 0, every k <= t at once. Same values as `ExactPlanner`
+    (a test checks it), at a fraction of the cost on large tasks.
+    """
+
+    def __init__(self, rules: Rules):
+        self.rules = rules
+        helper = ExactPlanner(rules)
+        start = rules.start()
+        key = lambda s: (s[0], s[1], s[2], s[5], s[6])  # noqa: E731
+        index = {key(start): 0}
+        cores, rows = [start], []  # rows: (core, action, [(prob, steps, next core index, completed)])
+        i = 0
+        while i < len(cores):
+            state = cores[i]
+            if state[2] < len(rules.order):
+                for action, branches in helper._core_moves(state):
+                    out = []
+                    for prob, steps, nc, completed in branches:
+                        j = index.get(nc)
+                        if j is None:
+                            j = index[nc] = len(cores)
+                            cores.append((nc[0], nc[1], nc[2], 0, 0, nc[3], nc[4]))
+                        out.append((prob, steps, j, completed))
+                    rows.append((i, action, out))
+            i += 1
+        self.index, self.cores = index, cores
+        self._build(rows)
+        self._solve()
+
+    def _build(self, rows) -> None:
+        B = max((len(r[2]) for r in rows), default=1)
+        R = len(rows)
+        self.row_core = np.array([r[0] for r in rows], dtype=np.int64)
+        self.row_action = np.array([r[1] for r in rows], dtype=np.int64)
+        self.prob = np.zeros((R, B))
+        self.steps = np.ones((R, B), dtype=np.int64)
+        self.nxt = np.zeros((R, B), dtype=np.int64)
+        self.comp = np.zeros((R, B), dtype=bool)
+        for r, (_, _, out) in enumerate(rows):
+            for b, (p, s, j, c) in enumerate(out):
+                self.prob[r, b], self.steps[r, b], self.nxt[r, b], self.comp[r, b] = p, s, j, c
+        self.row_pos = np.array([self.cores[c][2] for c in self.row_core], dtype=np.float64)
+
+    def _solve(self) -> None:
+        H, C = self.rules.horizon, len(self.cores)
+        self.V = np.zeros((C, H + 1, H + 1))
+        if len(self.row_core) == 0:
+            return
+        order = np.argsort(self.row_core, kind="stable")
+        assert np.all(order == np.arange(len(order)))  # rows are grouped by core, in order
+        starts = np.flatnonzero(np.r_[True, self.row_core[1:] != self.row_core[:-1]])
+        cores_with_rows = self.row_core[starts]
+        for t in range(H - 1, -1, -1):
+            k = np.arange(t + 1)
+            n = np.minimum(self.steps, H - t)[..., None]  # (R, B, 1)
+            t1 = t + n
+            reward = -(n * (t - k) + n * (n + 1) // 2) / (self.row_pos[:, None, None] + 1.0)
+            k1 = np.where(self.comp[..., None], t1, k)
+            cont = self.V[self.nxt[..., None], t1, k1]
+            q = (self.prob[..., None] * (reward + cont)).sum(axis=1)  # (R, K)
+            self.V[cores_with_rows, t, : t + 1] = np.maximum.reduceat(q, starts, axis=0)
+
+    def value(self, state: tuple) -> float:
+        core = self.index[(state[0], state[1], state[2], state[5], state[6])]
+        return float(self.V[core, state[4], state[3]]) if not self.rules.over(state) else 0.0
+
+    def q_values(self, state: tuple) -> dict[int, float]:
+        out = {}
+        for a in self.rules.actions(state):
+            out[a] = sum(p * (r + self.value(nxt)) for p, r, nxt in self.rules.transitions(state, a))
+        return out
+
+    def best_actions(self, state: tuple) -> list[int]:
+        qs = self.q_values(state)
+        top = max(qs.values())
+        return [a for a, v in qs.items() if v >= top - TIE]

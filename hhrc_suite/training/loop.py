@@ -93,7 +93,11 @@ class Experiment:
 
     def __init__(self, cfg: ExperimentConfig | None, run_dir, resume: bool = False, device: str | None = None,
                  progress: bool = True, overwrite: bool = False):
-        self.folder = RunFolder(run_dir)
+        if not resume:
+            if not isinstance(cfg, ExperimentConfig):
+                raise ConfigError(f"a new run needs an ExperimentConfig, got {type(cfg).__name__}")
+            cfg.validate()  # before the folder exists: a bad config leaves nothing behind
+        self.folder = RunFolder(run_dir, create=not resume)
         self.progress = progress
         self.lock = threading.Lock()  # state.json, metrics.csv and TensorBoard are shared by the learners
         self.failed = threading.Event()  # a learner's thread raised
@@ -112,7 +116,6 @@ class Experiment:
     def _create(self, cfg: ExperimentConfig):
         if self.folder.file("state.json").exists():
             raise FileExistsError(f"{self.folder.path} already holds a run: pass --resume to continue it, or another --out")
-        cfg.validate()
         self.folder.write_json("config.json", cfg.to_dict())
         save_tasks(self.folder.file("tasks.json"), sample_tasks(cfg))
         state = new_state()
@@ -125,16 +128,16 @@ class Experiment:
         saved = ExperimentConfig.from_dict(self.folder.read_json("config.json"))
         state = self.folder.read_json("state.json")
         if not isinstance(state, dict) or state.get("version") != STATE_VERSION:
-            raise RunFolderError(f"--resume: {self.folder.path}/state.json is from an older hhrc_suite (no resumable "
-                             "checkpoints): start a new run")
+            raise RunFolderError(f"--resume: {self.folder.path}/state.json is from an older hhrc_suite (no "
+                                 "resumable checkpoints): start a new run")
         cfg = saved
         if requested is not None:
             changed = saved.changes_to(requested)
             fixed = [c for c in changed if c not in ExperimentConfig.runtime_fields()]
             if fixed:
+                allowed = sorted(ExperimentConfig.runtime_fields())
                 raise ConfigError(f"--resume: {', '.join(fixed)} differ from the run's config.json; a run continues "
-                                 f"with the settings it started with (only {sorted(ExperimentConfig.runtime_fields())} "
-                                 "may change)")
+                                  f"with the settings it started with (only {allowed} may change)")
             cfg = requested
         if state["phase"] == "done" and not overwrite:
             raise FileExistsError(f"--resume: {self.folder.path} is finished (summary.json); pass --overwrite to "

@@ -80,6 +80,16 @@ def test_without_ray_the_same_evaluation_runs_serially_and_says_so(monkeypatch, 
     np.testing.assert_array_equal(result["returns"], per_task_meta_test(path, tasks[:2], seed=1)["returns"])
 
 
+def test_without_ray_a_sweep_runs_serially_and_says_so(monkeypatch, tmp_path, capsys):
+    monkeypatch.setattr(ray_support, "ray_module", lambda: None)
+    spec = SweepSpec(seeds=[4], base=quick_config().with_overrides(TINY).to_dict())
+    summary = run_sweep(spec, tmp_path / "serial", bootstrap_reps=50)
+    assert "ray is not installed" in capsys.readouterr().err
+    assert summary["executor"] == "serial" and summary["n_finished"] == 1
+    assert summary["trials"]["base/seed4"]["attempts"] == 1
+    assert (tmp_path / "serial" / "base" / "seed4" / "summary.json").exists()
+
+
 def test_grid_parsing_and_bad_values_fail_before_any_work(tmp_path):
     assert parse_grid(["pearl.kl_lambda=0.1,1.0", "pearl.hidden_sizes=[[32],[32,32]]"]) == [
         ("pearl.kl_lambda", [0.1, 1.0]), ("pearl.hidden_sizes", [[32], [32, 32]])]

@@ -4,7 +4,7 @@ Each task's draws (the humans', z's and the policy's actions) come from streams
 derived from (seed, task index) alone (`task_streams`), so what a task returns
 does not depend on which tasks ran before it, beside it, or in which process:
 N Ray actors, each holding its own environment (one MuJoCo scene for the physics
-body, re-tasked from task to task), give the returns of one process. The
+body, built afresh for each task), give the returns of one process. The
 trainer's batched `meta_test` over all tasks at once shares one action stream
 over the batch instead (faster in the symbolic body, used during training).
 """
@@ -22,10 +22,9 @@ from hhrc_suite.training.pearl import PearlTrainer
 from hhrc_suite.training.ray_support import fault_point, run_jobs, say_serial, start_ray
 
 
-def task_streams(seed: int, index: int) -> tuple[int, int]:
-    """(environment seed, torch seed) of task ``index`` of a meta-test seeded with ``seed``."""
-    env_seed, torch_seed = np.random.SeedSequence([int(seed), int(index)]).generate_state(2)
-    return int(env_seed), int(torch_seed)
+def task_streams(seed: int, index: int) -> tuple[int, int, int]:
+    """(episode seed, torch seed, environment-building seed) of task ``index`` of a meta-test seeded with ``seed``."""
+    return tuple(int(s) for s in np.random.SeedSequence([int(seed), int(index)]).generate_state(3))
 
 
 def physics_factory(tasks, seed):
@@ -35,13 +34,14 @@ def physics_factory(tasks, seed):
 
 
 class TaskEvaluator:
-    """A checkpoint's policy and one environment, meta-testing one task at a time (a Ray actor, or in-process)."""
+    """A checkpoint's policy meta-testing one task at a time in an environment of its own (a Ray actor, or in-process)."""
 
     def __init__(self, checkpoint: str, first_task: Any, backend: str = "symbolic", settings: dict | None = None,
                  rollouts: int = 1):
-        self.envs: list = []  # the environments the trainer built (one: tasks come one at a time)
-        factory = self._recording(physics_factory) if backend == "physics" else None
-        self.trainer = PearlTrainer.from_checkpoint(checkpoint, [first_task], env_factory=factory)
+        self.envs: list = []  # the physics environments the trainer built for the current task
+        self.trainer = PearlTrainer.from_checkpoint(checkpoint, [first_task])  # built on the symbolic body
+        if backend == "physics":
+            self.trainer.set_env_factory(self._recording(physics_factory))
         if settings:
             self.trainer.cfg = dataclasses.replace(self.trainer.cfg, **settings)  # validated by PearlConfig
         self.rollouts = int(rollouts)
@@ -56,17 +56,23 @@ class TaskEvaluator:
     def run(self, task: Any, index: int, seed: int) -> dict:
         """Returns after 0..3 context episodes on ``task``, and its physical failures (physics body)."""
         fault_point("eval_task")
-        env_seed, torch_seed = task_streams(seed, index)
+        episode_seed, torch_seed, build_seed = task_streams(seed, index)
+        # A fresh environment per task, built from the task's own seed: nothing carries over from the
+        # task before (a task file's h1 profile, say, is drawn when the environment is set to the task).
+        self.close()
+        self.trainer.reset_envs()
+        self.trainer.rng = np.random.default_rng(build_seed)
         self.trainer.gen.manual_seed(torch_seed)  # z samples and actions
-        marks = {id(e): (len(e.physical_failures), e.steps_taken) for e in self.envs}
         returns = self.trainer.meta_test([task], n_context_episodes=CONTEXT_EPISODES,
-                                         n_eval_rollouts=self.rollouts, seed=env_seed)[0]
-        failures, steps = [], 0
-        for env in self.envs:  # what this task added to the (cumulative) counts
-            n_fail, n_steps = marks.get(id(env), (0, 0))
-            failures += [reason for _, _, reason in env.physical_failures[n_fail:]]
-            steps += env.steps_taken - n_steps
+                                         n_eval_rollouts=self.rollouts, seed=episode_seed)[0]
+        failures = [reason for env in self.envs for _, _, reason in env.physical_failures]
+        steps = sum(env.steps_taken for env in self.envs)
         return {"index": int(index), "returns": [float(x) for x in returns], "failures": failures, "steps": steps}
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+        self.envs.clear()
 
 
 class FixedReturns:
@@ -94,6 +100,7 @@ def per_task_meta_test(checkpoint: str | Path, tasks: Sequence[Any], backend: st
     if ray is None:
         evaluator = TaskEvaluator(checkpoint, tasks[0], backend, settings, rollouts)
         rows = [evaluator.run(task, i, seed) for i, task in enumerate(tasks)]
+        evaluator.close()
         retries: list = []
     else:
         actor = ray.remote(num_cpus=1, max_restarts=0)(TaskEvaluator)

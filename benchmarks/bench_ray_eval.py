@@ -1,6 +1,6 @@
 """Physics meta-test over Ray workers against the same meta-test in one process: speed-up, same returns.
 
-    python benchmarks/bench_ray_eval.py [--run RUN] [--n-tasks 4] [--workers 2] [--out benchmarks/results/ray_eval.json]
+    python benchmarks/bench_ray_eval.py [--run RUN] [--n-tasks 2] [--workers 2] [--out benchmarks/results/ray_eval.json]
 
 Both evaluate the same checkpoint on the same held-out tasks in the physics body
 (`hhrc/Build-v0`, MuJoCo), each task on its own streams from (seed, task index)
@@ -57,7 +57,7 @@ def timed(label: str, fn) -> tuple[dict, dict]:
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--run", type=Path, help="a run folder (default: a one-iteration checkpoint made here)")
-    parser.add_argument("--n-tasks", type=int, default=4)
+    parser.add_argument("--n-tasks", type=int, default=2)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--temperature", type=float, default=None, help="meta-test action temperature")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/ray_eval.json"))

@@ -24,7 +24,7 @@ from hhrc_suite.tasks.scoring import normalized_scores  # noqa: E402
 KEYS = ("heldout_normalized_score", "train_normalized_score", "gap_closed", "heldout_return", "train_return",
         "oracle_return", "non_adaptive_return", "random_return", "theoretical_max", "heuristic_return",
         "wall_time_s")
-EVAL_FILE = "eval_symbolic_heldout.json"  # what `hhrc-eval RUN` writes: per-task returns
+EVAL_FILE = "sweep_eval.json"  # the run's held-out meta-test as `hhrc-eval RUN` gives it: per-task returns
 
 
 def read_json(path: Path):
@@ -103,7 +103,7 @@ def aggregate(trials, reps: int = 2000) -> dict:
         agg["intervals"] = est["note"]
         configs[name] = agg
     return {"configs": configs,
-            "scores": "held-out normalised score per (seed, task) from each run's eval_symbolic_heldout.json "
+            "scores": "held-out normalised score per (seed, task) from each run's sweep_eval.json "
                       "(hhrc-eval RUN); 0 = random, 1 = oracle"}
 
 

@@ -30,8 +30,8 @@ def test_every_listed_difference_varies(dist):
     needs = {tuple((nd.colors, nd.count) for nd in sg.needs) for t in tasks for sg in t.subgoals}
     assert len(needs) > 100  # requirements
     assert all(is_generous(t) for t in tasks)
-    assert all(t.h2.alt_order != t.order and 0.5 < t.h2.loyalty <= 1 for t in tasks)  # h2 follows another order sometimes
-    assert 0.5 < np.mean([bool(t.h2.disliked) for t in tasks]) < 0.9
+    assert all(t.h2.alt_order != t.order and 0.5 <= t.h2.loyalty <= 0.75 for t in tasks)  # h2 follows another order sometimes
+    assert 0.75 < np.mean([bool(t.h2.disliked) for t in tasks]) < 0.98
 
 
 def test_regions_are_disjoint_and_test_extrapolates(dist):

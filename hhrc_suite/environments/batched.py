@@ -115,6 +115,9 @@ class BatchedBuildEnv:
             profile = spec.h1 or self.distribution.sample_profile(self._rngs[b].task, spec.meta.get("split", "train"))
             self._set_humans(b, spec, profile)
         self.mis_logit, self.hes_logit = _logits(self.mis_logit), _logits(self.hes_logit)
+        # rate tables, so a step gathers instead of exponentiating: by colors in play, by fatigue
+        self.p_mis = _sigmoid(self.mis_logit[:, None] + self.confusion[:, None] * (np.arange(MAX_COLORS + 1) - 1.0))
+        self.p_hes = _sigmoid(self.hes_logit[:, None] + self.fatigue_rate[:, None] * np.arange(humans.FATIGUE_CAP + 1))
         self.max_horizon = int(self.horizon.max())
         self._need_colors_bool = self.need_colors > 0
         self._started = False
@@ -154,8 +157,8 @@ class BatchedBuildEnv:
         for b in range(n):
             h = int(self.horizon[b])
             self.uniforms[b, :h] = humans.draw_episode_uniforms(self._rngs[b].humans, h)
-            if not self.legacy[b]:
-                self.extra[b, :, :h] = humans.extra_uniforms(self.uniforms[b, :h])
+        if not self.legacy.all():  # a function of each step's number, so padding steps do no harm
+            self.extra = humans.extra_uniforms(self.uniforms)
         alt = self.extra[:, humans.ORDER_COIN, 0] >= self.loyalty
         self.order = self.orders[self._rows, alt.astype(np.int64)]
         self._started = True
@@ -230,10 +233,8 @@ class BatchedBuildEnv:
             return drop, never, never, np.ones(self.n)
         x = self.extra[rows, :, col]  # (n, 4)
         in_play = (self.pool > 0).sum(axis=1)
-        p_mis = _sigmoid(self.mis_logit + self.confusion * (in_play - 1.0))
-        mis = hand & ~drop & (x[:, humans.MISPASS_U] < p_mis)
-        p_hes = _sigmoid(self.hes_logit + self.fatigue_rate * np.minimum(self.fatigue, humans.FATIGUE_CAP))
-        hes = hand & ~drop & ~mis & (x[:, humans.HESITATE_U] < p_hes)
+        mis = hand & ~drop & (x[:, humans.MISPASS_U] < self.p_mis[rows, in_play])
+        hes = hand & ~drop & ~mis & (x[:, humans.HESITATE_U] < self.p_hes[rows, self.fatigue])
         return drop, mis, hes, x[:, humans.DISLIKE_U]
 
     def _update_observation(self, hand, act, outcome, pr, pa, pslot, pcompleted, refuse) -> None:

@@ -7,7 +7,8 @@ posterior over the rest from everything it saw on the task, within and across ep
   drop, mis-pass and hesitation (or their absence) seen (the formulas of `humans.py`).
 - h2: exact over the episode's order (every permutation of the sub-goals) jointly with the
   disliked color (none, or one of the colors a need offers as a choice), pickiness at the prior
-  mean; across episodes, exact over (order, other order) pairs with loyalty on a grid, from the
+  mean; across episodes, exact over (order, other order) pairs with loyalty on a 5-point grid over
+  the prior's range, from the
   posteriors of the episodes' orders, which gives the next episode's order prior.
 
 It acts greedily on the posterior: each legal color scores E[placed] / E[steps] under the
@@ -30,7 +31,6 @@ from hhrc_suite.tasks.game import DROPPED, MISPASSED, PLACED, REFUSED, WAIT
 from hhrc_suite.tasks.spec import COLOR_INDEX, MAX_COLORS
 
 WAIT_LOOKAHEAD = 3
-LOYALTY_GRID = np.linspace(0.55, 0.975, 5)
 
 
 class BeliefPolicy:
@@ -81,7 +81,8 @@ class BeliefPolicy:
         post = np.stack(self.episode_orders)  # (E, m): each episode's posterior over its order
         prior = np.zeros(m)
         total = 0.0
-        for q in LOYALTY_GRID:
+        lo, hi = self.dist.loyalty_range
+        for q in np.linspace(lo, hi, 7)[1:-1]:
             # like[e, M, A] = sum_o post[e, o] (q [o = M] + (1 - q) [o = A])
             like = q * post[:, :, None] + (1 - q) * post[:, None, :]
             joint = np.prod(like, axis=0)
@@ -112,6 +113,7 @@ class BeliefPolicy:
         self.h2_orders = [o for o in self.orders for _ in self.dislikes]
         self.h2_dislike = [d for _ in self.orders for d in self.dislikes]
         self.h2_w = (order_p[:, None] * dis_p[None, :]).ravel()
+        self._episode_order_prior = order_p
 
     def _dislike_marginal(self) -> np.ndarray:
         return getattr(self, "_dis_post", self.dislike_prior)
@@ -123,7 +125,9 @@ class BeliefPolicy:
         m, k = len(self.orders), len(self.dislikes)
         w = self.h2_w.reshape(m, k)
         w = w / w.sum() if w.sum() > 0 else np.full((m, k), 1.0 / (m * k))
-        self.episode_orders.append(w.sum(axis=1))
+        # the episode's own evidence about its order: posterior / prior (the prior holds the past episodes)
+        like = np.where(self._episode_order_prior > 0, w.sum(axis=1) / np.maximum(self._episode_order_prior, 1e-300), 0.0)
+        self.episode_orders.append(like / like.sum() if like.sum() > 0 else np.full(m, 1.0 / m))
         self._dis_post = w.sum(axis=0)
 
     # ---- scoring --------------------------------------------------------------------------

@@ -94,9 +94,9 @@ class TaskDistribution:
     bands: tuple[float, float] = (0.6, 1.2)
     fatigue_train_max: float = 0.75
     # h2's traits
-    loyalty_range: tuple[float, float] = (0.55, 1.0)
-    dislike_prob: float = 0.7
-    pickiness_range: tuple[float, float] = (0.4, 0.9)
+    loyalty_range: tuple[float, float] = (0.5, 0.75)
+    dislike_prob: float = 0.9
+    pickiness_range: tuple[float, float] = (0.6, 0.95)
     extra: dict = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:

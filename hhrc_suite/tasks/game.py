@@ -60,6 +60,10 @@ class Decision:
     dislike: bool = False
 
 
+_DROP, _MISPASS = Decision(drop=True), Decision(mispass=True)
+_DECISIONS = {(h, d): Decision(hesitate=h, dislike=d) for h in (False, True) for d in (False, True)}
+
+
 def is_generous(spec: TaskSpec) -> bool:
     """True if no order of valid placements can make the structure unfinishable.
 
@@ -98,6 +102,10 @@ class Game:
         self._legacy = profile.is_legacy and spec.h2 is None
         self._extra = None if self._legacy else humans.extra_uniforms(np.asarray(uniforms[: spec.horizon]))
         self.order = self._episode_order(order)
+        if self._extra is not None:  # plain lists and rate tables: a step reads them a few times
+            self._extra = [list(map(float, row)) for row in self._extra]
+        self._p_mis = [humans.mispass_probability(profile, n) for n in range(MAX_COLORS + 1)]
+        self._p_hes = [humans.hesitate_probability(profile, f) for f in range(humans.FATIGUE_CAP + 1)]
         self._need_masks = [
             [sum(1 << COLOR_INDEX[c] for c in nd.colors) for nd in sg.needs] for sg in spec.subgoals
         ]
@@ -128,7 +136,7 @@ class Game:
                 raise ValueError(f"order: must be a permutation of the sub-goals, got {order}")
             return order
         h2 = self.spec.h2
-        if h2 is not None and self._extra[humans.ORDER_COIN, 0] >= h2.loyalty:
+        if h2 is not None and self._extra[humans.ORDER_COIN][0] >= h2.loyalty:
             return tuple(index[name] for name in h2.alt_order)
         return self.spec.order_indices
 
@@ -267,8 +275,8 @@ class Game:
         self._check_handover(action)
         p = self.profile
         p_drop = humans.drop_probability(p, action, self.last_color)
-        p_mis = humans.mispass_probability(p, self.colors_in_play())
-        p_hes = humans.hesitate_probability(p, self.fatigue)
+        p_mis = self._p_mis[self.colors_in_play()]
+        p_hes = self._p_hes[self.fatigue]
         p_dis = self._dislike[action] if self.place_target(action) >= 0 else 0.0
         out = [(p_drop, Decision(drop=True)), ((1 - p_drop) * p_mis, Decision(mispass=True))]
         rest = (1 - p_drop) * (1 - p_mis)
@@ -281,35 +289,39 @@ class Game:
         """The decision this episode's numbers make at the current step (legacy tasks: the drop test only)."""
         u = self._uniforms[self.t]
         if humans.h1_drops(self.profile, color, self.last_color, u):
-            return Decision(drop=True)
+            return _DROP
         if self._legacy:
-            return Decision()
-        x, p = self._extra[:, self.t], self.profile
-        if x[humans.MISPASS_U] < humans.mispass_probability(p, self.colors_in_play()):
-            return Decision(mispass=True)
-        hesitate = bool(x[humans.HESITATE_U] < humans.hesitate_probability(p, self.fatigue))
-        return Decision(hesitate=hesitate, dislike=bool(x[humans.DISLIKE_U] < self._dislike[color]))
+            return _DECISIONS[False, False]
+        x, t = self._extra, self.t
+        if x[humans.MISPASS_U][t] < self._p_mis[self.colors_in_play()]:
+            return _MISPASS
+        hesitate = x[humans.HESITATE_U][t] < self._p_hes[self.fatigue]
+        dislike = x[humans.DISLIKE_U][t] < self._dislike[color]
+        return _DECISIONS[hesitate, dislike]
 
     def step(self, action: int) -> tuple[float, Event]:
         """Hand over a block of color `action` (or WAIT); return Eq. (1)'s reward and what happened."""
         if action == WAIT:
             return self.wait()
         self._check_handover(action)
-        return self.resolve(action, self._draw(action))
+        return self._apply(action, self._draw(action))
 
     def resolve(self, action: int, decision: Decision) -> tuple[float, Event]:
         """Apply `action` with the humans' `decision` (one of `branches(action)`); return reward and event."""
         if action == WAIT:
             return self.wait()
         self._check_handover(action)
-        color = action
+        return self._apply(action, decision)
+
+    def _apply(self, color: int, decision: Decision) -> tuple[float, Event]:
         self.fatigue = min(self.fatigue + 1, humans.FATIGUE_CAP)
         if decision.drop:
             event = Event(self.t + 1, color, DROPPED)
             reward = self._charge(1)
         elif decision.mispass:
+            t0 = self.t
             reward = self._charge(2)
-            event = Event(self.t, color, MISPASSED, steps=2)
+            event = Event(self.t, color, MISPASSED, steps=self.t - t0)
         else:
             t0 = self.t
             reward = self._charge(2 if decision.hesitate else 1)

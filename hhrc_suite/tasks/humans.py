@@ -43,7 +43,7 @@ h2 (takes blocks from h1 and builds its sub-goals, one at a time, in its order)
 Randomness: one uniform number in [0, 1) per step is drawn when an episode starts
 (`draw_episode_uniforms`, from the humans' own generator, exactly as before the new humans:
 so legacy tasks consume randomness the same way). The new mistakes' numbers (`extra_uniforms`)
-are derived from those by seeding a generator with their bits, so no body draws anything more.
+are a fixed hash of those numbers' bits, so no body draws anything more.
 """
 
 from __future__ import annotations
@@ -120,7 +120,20 @@ def draw_episode_uniforms(rng: np.random.Generator, horizon: int) -> np.ndarray:
     return rng.random(horizon)
 
 
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+
+
 def extra_uniforms(uniforms: np.ndarray) -> np.ndarray:
-    """(4, len(uniforms)) further numbers for the new mistakes and h2's order coin, derived from `uniforms`."""
-    bits = np.frombuffer(np.ascontiguousarray(uniforms, dtype=np.float64).tobytes(), dtype=np.uint32)
-    return np.random.default_rng(bits).random((4, len(uniforms)))
+    """(..., 4, H) further numbers in [0, 1) for the new mistakes and h2's order coin, from `uniforms` (..., H).
+
+    Row j at step t is SplitMix64's finaliser applied to the bits of uniforms[t] plus (j + 1) times
+    the golden-ratio constant: a fixed function of the episode's numbers (so no body draws more),
+    vectorised over any leading axes (the batched body derives all its slots at once).
+    """
+    bits = np.ascontiguousarray(uniforms, dtype=np.float64).view(np.uint64)
+    z = bits[..., None, :] + _GOLDEN * np.arange(1, 5, dtype=np.uint64)[:, None]
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    z = z ^ (z >> np.uint64(31))
+    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))

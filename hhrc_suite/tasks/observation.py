@@ -200,6 +200,7 @@ class ObservationTracker:
         self.obs = encode(game, self.need_colors, L)
         self._horizon = np.float32(game.spec.horizon)
         self._slot_step = np.float32(1.0 / L.MAX_SUBGOALS)
+        self._time_idx, self._refused0 = (L.TIME, L.ELAPSED, L.FATIGUE), L.REFUSED.start
         last = _last_handover(game)
         # indices of the one-hot entries of the last handover now set in obs
         self._shown = () if last is None else self._last_indices(last)
@@ -246,16 +247,17 @@ class ObservationTracker:
             for i in self._shown:
                 obs[i] = 1.0
         # a refusal changes the candidates only the first time a color is refused (per sub-goal)
-        newly_refused = event.outcome == 2 and obs[L.REFUSED.start + event.color] == 0.0
+        newly_refused = event.outcome == 2 and obs[self._refused0 + event.color] == 0.0
         if newly_refused:  # refused (game.REFUSED)
-            obs[L.REFUSED.start + event.color] = 1.0
+            obs[self._refused0 + event.color] = 1.0
         if event.subgoal >= 0:  # placed: one block left the pool and filled one need
             self._placed(event)
         if newly_refused or event.subgoal >= 0:  # refusal flags or sub-goal table changed
             obs[L.CANDIDATE_FIT] = self._candidate_fit()
-        obs[L.TIME] = np.float32(game.t) / self._horizon
-        obs[L.ELAPSED] = np.float32(game.t - game.k_start) / self._horizon
-        obs[L.FATIGUE] = np.float32(game.fatigue / FATIGUE_CAP)
+        i_t, i_e, i_f = self._time_idx
+        obs[i_t] = np.float32(game.t) / self._horizon
+        obs[i_e] = np.float32(game.t - game.k_start) / self._horizon
+        obs[i_f] = np.float32(game.fatigue / FATIGUE_CAP)
         return obs.copy()
 
     def _placed(self, event) -> None:

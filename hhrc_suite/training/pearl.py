@@ -54,6 +54,9 @@ from hhrc_suite.training.encoder import (
 )
 from hhrc_suite.training.sac import DiscreteSAC
 
+__all__ = ["ARCHITECTURE_FIELDS", "CHECKPOINT_FORMAT", "CheckpointError", "IterationAborted", "PearlTrainer",
+           "default_env_factory"]  # the checkpoint names stay importable from here
+
 
 class IterationAborted(Exception):
     """``train_iteration(stop=...)`` was told to stop; the trainer is mid-iteration and must be discarded."""

@@ -108,7 +108,9 @@ def per_task_meta_test(checkpoint: str | Path, tasks: Sequence[Any], backend: st
         def new_actor():
             return actor.remote(checkpoint, tasks[0], backend, settings, rollouts)
 
-        pool = [new_actor() for _ in range(min(workers, len(tasks)))]
+        # no more actors than CPUs: an actor waiting for a CPU that the others hold would never start
+        cpus = int(ray.cluster_resources().get("CPU", workers))
+        pool = [new_actor() for _ in range(max(1, min(workers, len(tasks), cpus)))]
 
         def replace_dead(retry):  # a fresh actor (a new process, its own environment) takes the slot
             if retry.worker_died:

@@ -3,7 +3,9 @@
     python benchmarks/hidden_part_matters.py [--tasks 300] [--episodes 10] [--split train]
 
 For each task: the mean return of the random policy (R), of each heuristic that
-ignores the hidden part, and of the oracle told h1's profile and h2's order (O).
+ignores the hidden part, of the greedy oracle, and the exact oracle's expected return (O,
+`planner.expected_optimal_return`, told h1's profile, h2's traits and each episode's order).
+The issue-12 measurements on the test region are in `humans_matter.py`.
 A policy's normalised score on a task is (return - R) / (O - R) (tasks where
 O - R < 0.5 are left out of the mean and counted). The number that
 matters is what the *best* heuristic loses: 1 - its mean normalised score.
@@ -19,6 +21,7 @@ import numpy as np
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from hhrc_suite.tasks import TaskDistribution, baseline_policies, theoretical_max
 from hhrc_suite.tasks.episode import mean_return
+from hhrc_suite.tasks.planner import expected_optimal_return
 from hhrc_suite.tasks.scoring import MIN_RANGE, iqm_normalized_score, mean_normalized_score
 
 
@@ -31,6 +34,8 @@ def measure(n_tasks: int, episodes: int, split: str, seed: int = 0) -> dict:
         for name, policy in policies.items():
             # the same humans' seed for every policy on a task: common random numbers
             returns[name][i] = mean_return(spec, policy, episodes, seed=1000 + i)
+    returns["greedy-oracle"] = returns.pop("oracle")
+    returns["oracle"] = np.array([expected_optimal_return(spec) for spec in tasks])
     rand, oracle = returns["random"], returns["oracle"]
     scores = {name: mean_normalized_score(r, rand, oracle) for name, r in returns.items()}
     iqm = {name: iqm_normalized_score(r, rand, oracle) for name, r in returns.items()}
@@ -56,7 +61,7 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=10)
-    parser.add_argument("--split", default="train", choices=["train", "heldout"])
+    parser.add_argument("--split", default="train", choices=["train", "validation", "test", "heldout"])
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     result = measure(args.tasks, args.episodes, args.split)

@@ -9,6 +9,8 @@ return of the oracle (told both), of the best heuristic (told neither), and of t
 color, the heuristic's rule) and "profile-known" is the heuristic with its tie-break chosen from
 h1's true profile (repeat if h1 drops less on repeats). Whichever half-oracle closes the gap is
 what a learner must infer from context; this is the measurement behind the slot-structured latent.
+With the new humans (issue 12: several h1 mistakes, h2 traits), `humans_matter.py` measures the
+half-oracles properly (a posterior over the part not told) against the exact oracle.
 """
 
 from __future__ import annotations

@@ -1,0 +1,49 @@
+"""The Bayes-adaptive reference learns the hidden part across episodes; the half-oracles hold the truth."""
+
+import numpy as np
+
+from hhrc_suite.tasks import TaskDistribution, TaskSpec
+from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief
+from hhrc_suite.tasks.rng import make_rngs
+
+
+def test_order_memory_concentrates_on_h2s_two_orders():
+    dist = TaskDistribution.default()
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/five-part-house.json")
+    ba = BeliefPolicy(dist, "test", seed=0)
+    ba.set_task(spec)
+    rngs = make_rngs(1)
+    idx = {o: i for i, o in enumerate(ba.orders)}
+    pair = [idx[spec.order_indices], idx[tuple(spec.subgoal_index[n] for n in spec.h2.alt_order)]]
+    first = ba._order_prior()[pair].sum()
+    for _ in range(5):
+        play_with_belief(spec, ba, rngs.humans, rngs.layout)
+    assert first < 0.05 and ba._order_prior()[pair].sum() > 0.8  # 120 orders a priori, two after five episodes
+    ba.set_task(spec)  # a new task forgets
+    assert ba._order_prior()[pair].sum() == first
+
+
+def test_h1_particles_move_towards_the_truth():
+    dist = TaskDistribution.default()
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/tired-helper.json")  # fatigue 1.3, far above the prior
+    ba = BeliefPolicy(dist, "test", seed=0)
+    ba.set_task(spec)
+    fatigue = np.array([p.fatigue for p in ba.profiles])
+    prior_mean = fatigue.mean()
+    rngs = make_rngs(2)
+    for _ in range(4):
+        play_with_belief(spec, ba, rngs.humans, rngs.layout)
+    assert abs(ba._h1_weights() @ fatigue - spec.h1.fatigue) < abs(prior_mean - spec.h1.fatigue)
+
+
+def test_half_oracles_hold_the_part_they_are_told():
+    dist = TaskDistribution.default()
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/picky-builder.json")
+    h1 = BeliefPolicy(dist, "test", told=("h1",), carry=False)
+    h1.set_task(spec)
+    assert h1.profiles == [spec.h1] and h1.name == "half-oracle-h1"
+    h2 = BeliefPolicy(dist, "test", told=("h2",), carry=False)
+    h2.set_task(spec)
+    rngs = make_rngs(3)
+    play_with_belief(spec, h2, rngs.humans, rngs.layout)
+    assert len(h2.h2_orders) == 1 and h2.pickiness == spec.h2.pickiness

@@ -419,7 +419,8 @@ def golden_cases() -> list[dict]:
 
 
 def play_golden(task, seed, actions=None, policy=None, max_steps=10) -> list[dict]:
-    """Play hhrc/Build-v0: the given actions, or a policy's (recorded); one dict per step."""
+    """Play hhrc/Build-v0: the given actions, or a policy's (recorded); one dict per step. (The
+    observation is the core's encoding, held to the symbolic body's by the parity tests, not here.)"""
     env = gym.make("hhrc/Build-v0", task=task)
     try:
         o, info = env.reset(seed=seed)
@@ -435,7 +436,6 @@ def play_golden(task, seed, actions=None, policy=None, max_steps=10) -> list[dic
                 "action": a, "reward": float(r), "outcome": info["outcome"],
                 "physical_failure": info["physical_failure"], "terminated": bool(term), "truncated": bool(trunc),
                 "control_steps": phys["control_steps"], "failures": list(phys["failures"]),
-                "obs_sum": float(np.asarray(o, np.float64).sum()),
                 "blocks_pos": [round(float(x), 9) for x in env.unwrapped.sim_env.blocks_pos().ravel()],
             })
             if term or trunc:

@@ -177,6 +177,19 @@ def test_cycle_finder_finds_a_cycle():
     assert import_cycles({"a": {"b"}, "b": set()}) == []
 
 
+def test_no_module_imports_a_private_name():
+    bad = []
+    for mod, path in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module != "__future__":
+                bad += [f"{mod}: from {'.' * node.level}{node.module or ''} import {a.name}"
+                        for a in node.names if a.name.startswith("_") and not a.name.startswith("__")]
+            elif isinstance(node, ast.Import):
+                bad += [f"{mod}: import {a.name}" for a in node.names
+                        if any(p.startswith("_") and not p.startswith("__") for p in a.name.split("."))]
+    assert bad == [], "\n".join(bad)
+
+
 LIMIT_FILE, LIMIT_FUNCTION = 500, 80
 
 

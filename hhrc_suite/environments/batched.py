@@ -27,6 +27,7 @@ from hhrc_suite.tasks.game import DROPPED, MISPASSED, N_ACTIONS, PLACED, REFUSED
 from hhrc_suite.tasks.observation import COUNT_SCALE, SLOT_FEATURES, ObsLayout, candidate_fit, color_summaries, need_color_matrix
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, MAX_NEEDS_PER_SUBGOAL, TaskSpec
+from hhrc_suite.tasks.truncation import truncation_charge
 
 
 
@@ -217,7 +218,10 @@ class BatchedBuildEnv:
         self.last_outcome = np.where(hand, outcome, self.last_outcome)
         self.last_hesitated = np.where(hand, hes, self.last_hesitated)
         self.terminated |= active & (self.position >= self.n_sub)
-        self.truncated |= active & ~self.terminated & (self.t >= self.horizon)
+        cut = active & ~self.terminated & (self.t >= self.horizon)
+        self.truncated |= cut
+        # failures never pay (tasks/truncation.py): the shared rule, 0 at the horizon
+        reward = reward + np.where(cut, truncation_charge(self.t, self.k_start, self.position, self.horizon), 0.0)
         self._update_observation(hand, act, outcome, rows[place], act[place], cur[place], completed[place], refuse)
         return self._obs.copy(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
 

@@ -27,7 +27,10 @@ never hidden and never a hang (every loop has a step budget):
   h1, so the step is an idle step of the core (``Game.idle``: Eq. (1) still charges it); the
   policy may retry. A block left in h1's palm without a counted hand-over is put back by h1.
 - a block knocked off the table or out of the robot's reach (``block_out_of_reach:block3``), or
-  the simulation went unstable (``unstable``): the episode ends, ``truncated=True``.
+  the simulation went unstable (``unstable``): the episode ends, ``truncated=True``, and the step's
+  reward includes the charge for the work left undone (``info["truncation_charge"]``, the rule of
+  :mod:`hhrc_suite.tasks.truncation`: Eq. (1) of every remaining step of the horizon at the current
+  sub-goal's rate), so a physical failure never raises a return.
 
 ``info["physics"]`` has the primitive results (reason, steps), control steps, sim time and the
 failures that HHRCBuild recorded (e.g. ``placed_off_slot``).
@@ -47,6 +50,7 @@ from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import WAIT
 from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
+from hhrc_suite.tasks.truncation import game_truncation_charge
 
 HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to finish
 SETTLE_BUDGET = 30  # control steps to wait for blocks to come to rest
@@ -358,10 +362,14 @@ class BuildEnv(BuildSymbolicEnv):
             self._truncate_reason = "block_out_of_reach:" + ",".join(e.blocks[i].name for i in lost)
         if self._truncate_reason:
             failure = self._truncate_reason
-        self._return += reward
         terminated = self.game.finished
         truncated = not terminated and (self.game.t >= self._spec.horizon or self._truncate_reason is not None)
+        # failures never pay: an episode cut short is charged the rest of its horizon (tasks/truncation.py)
+        charge = game_truncation_charge(self.game) if truncated else 0.0
+        reward += charge
+        self._return += reward
         info = self._info(event)
+        info["truncation_charge"] = charge
         info["illegal_action"] = illegal
         info["physical_failure"] = failure
         info["physics"] = self._physics_info(prims, t0)

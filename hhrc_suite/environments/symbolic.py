@@ -28,6 +28,7 @@ from hhrc_suite.tasks.observation import ObservationTracker, ObsLayout, layout_f
 from hhrc_suite.tasks.reward import theoretical_max
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_NAMES, MAX_COLORS, TaskSpec
+from hhrc_suite.tasks.truncation import game_truncation_charge
 
 OBS_HIGH = 2.0  # open counts of a sub-goal can reach 2 x MAX_BLOCKS_PER_COLOR / 8
 
@@ -119,9 +120,11 @@ class BuildSymbolicEnv(gym.Env):
             reward, event = self.game.idle(action)
         else:
             reward, event = self.game.step(action)
-        self._return += reward
         terminated = self.game.finished
         truncated = not terminated and self.game.t >= self._spec.horizon
+        if truncated:  # failures never pay (tasks/truncation.py): 0 at the horizon, the rule shared by every body
+            reward += game_truncation_charge(self.game)
+        self._return += reward
         info = self._info(event)
         info["illegal_action"] = illegal
         return self._tracker.update(event), reward, terminated, truncated, info

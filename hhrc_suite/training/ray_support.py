@@ -42,6 +42,9 @@ def start_ray(num_cpus: int | None = None, address: str | None = None, quiet: bo
     if address:
         ray.init(address=address, log_to_driver=not quiet)
     else:
+        # Ray starts its workers at nice +15: on a busy machine they would lose the CPU that the same
+        # work run serially in this process gets. Workers here run at the command's own priority.
+        os.environ.setdefault("RAY_worker_niceness", "0")
         ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=not quiet)
     return ray
 

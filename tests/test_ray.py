@@ -14,11 +14,12 @@ ray = pytest.importorskip("ray", reason="ray is not installed (pip install -e '.
 pytest.importorskip("rliable", reason="rliable is not installed (pip install -e '.[test]'): Ray tests skipped")
 
 from hhrc_suite.tasks import TaskDistribution  # noqa: E402
-from hhrc_suite.training import ray_support  # noqa: E402
+from hhrc_suite.training import cli, ray_support  # noqa: E402
 from hhrc_suite.training.config import PearlConfig  # noqa: E402
 from hhrc_suite.training.experiment import quick_config  # noqa: E402
 from hhrc_suite.training.pearl import PearlTrainer  # noqa: E402
 from hhrc_suite.training.ray_eval import per_task_meta_test  # noqa: E402
+from hhrc_suite.training.scores import EVAL_SEED  # noqa: E402
 from hhrc_suite.training.sweep import SweepSpec, main as sweep_main, parse_grid, run_sweep  # noqa: E402
 
 # the tiniest run that still has a PEARL evaluation row, baselines and a final meta-test
@@ -69,6 +70,19 @@ def test_parallel_meta_test_equals_serial_even_with_a_worker_killed(local_ray, c
     assert len(parallel["retries"]) == 1 and parallel["retries"][0]["worker_died"]
     other = per_task_meta_test(path, tasks, settings=settings, seed=8, workers=1)
     assert not np.array_equal(other["returns"], serial["returns"])  # the seed does drive the draws
+
+
+def test_hhrc_eval_workers_gives_the_per_task_returns(checkpoint, tmp_path):
+    """The command line's plumbing (Ray itself is tested above, through the same function)."""
+    path, _ = checkpoint
+    out = tmp_path / "eval.json"
+    assert cli.eval_main([str(path), "--n-tasks", "2", "--workers", "1", "--temperature", "1", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert result["executor"] == "serial" and result["workers"] == 1 and result["random_streams"] == "per task"
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 2, "heldout")  # a bare checkpoint's
+    serial = per_task_meta_test(path, tasks, settings={"eval_temperature": 1.0}, seed=EVAL_SEED, workers=1)
+    assert result["per_task_final_return"] == serial["returns"][:, -1].tolist()
+    assert cli.eval_main([str(path), "--workers", "0"]) == 2
 
 
 def test_without_ray_the_same_evaluation_runs_serially_and_says_so(monkeypatch, checkpoint, capsys):

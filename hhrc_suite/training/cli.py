@@ -134,6 +134,10 @@ def eval_main(argv=None) -> int:
     parser.add_argument("--posterior-mean", action="store_true",
                         help="after the first episode, act on the posterior mean of z rather than a sample "
                              "(default: the checkpoint's eval_posterior_mean)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="meta-test the tasks over N Ray workers, each task on its own random streams (the "
+                             "same returns for any N; serially without ray installed). Physics is always task by task")
+    parser.add_argument("--address", help="with --workers: join this Ray cluster (default: Ray on this machine)")
     args = parser.parse_args(argv)
     from hhrc_suite.training.evaluation import evaluate_checkpoint
 
@@ -143,7 +147,7 @@ def eval_main(argv=None) -> int:
                                       ("eval_posterior_mean", args.posterior_mean or None),
                                       ("eval_temperature", args.temperature)) if v is not None}
         result = evaluate_checkpoint(args.target, args.backend, args.split, args.n_tasks, args.rollouts, args.seed,
-                                     meta_test_settings=settings)
+                                     meta_test_settings=settings, workers=args.workers, address=args.address)
     except input_errors() as err:
         print(f"hhrc-eval: error: {err}", file=sys.stderr)
         return 2
@@ -155,6 +159,9 @@ def eval_main(argv=None) -> int:
         print(f"  {key}: {result[key]:.2f}")
     if "physical_failures" in result:
         print(f"  physical failures: {result['physical_failures']}")
+    if "executor" in result:
+        retried = f", {len(result['retries'])} task(s) retried after a worker died" if result["retries"] else ""
+        print(f"  per-task random streams, {result['executor']} over {result['workers']} worker(s){retried}")
     out = args.out or (args.target / f"eval_{args.backend}_{args.split}.json" if args.target.is_dir() else None)
     if out:
         Path(out).write_text(json.dumps(result, indent=1, default=float))

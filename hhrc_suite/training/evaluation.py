@@ -2,7 +2,9 @@
 
 Both backends run the trainer's own `meta_test`; only the environment factory
 differs: the batched numpy body for "symbolic", one `hhrc/Build-v0` (MuJoCo)
-environment per task behind `GymEnvsAsBatch` for "physics".
+environment per task behind `GymEnvsAsBatch` for "physics". The physics body, and
+either body with ``workers`` given, meta-test task by task on random streams of each
+task's own (`ray_eval`): the same returns in this process or over Ray workers.
 """
 
 from __future__ import annotations
@@ -43,15 +45,20 @@ def resolve_target(target: Path) -> tuple[Path, Path | None]:
 
 
 def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout", n_tasks: int | None = None,
-                        rollouts: int = 1, seed: int = 0, meta_test_settings: dict | None = None) -> dict:
+                        rollouts: int = 1, seed: int = 0, meta_test_settings: dict | None = None,
+                        workers: int | None = None, address: str | None = None) -> dict:
     """Meta-test a checkpoint. ``meta_test_settings``: PearlConfig fields that change how it acts at
-    meta-test and not what was trained (``config.META_TEST_FIELDS``); the others keep the checkpoint's."""
+    meta-test and not what was trained (``config.META_TEST_FIELDS``); the others keep the checkpoint's.
+    ``workers``: meta-test the tasks over that many Ray workers (serially without ray), ``address``
+    a Ray cluster to join."""
     if backend not in ("symbolic", "physics"):
         raise ConfigError(f"backend: 'symbolic' or 'physics', got {backend!r}")
     if n_tasks is not None and (isinstance(n_tasks, bool) or not isinstance(n_tasks, int) or n_tasks < 1):
         raise ConfigError(f"n_tasks: must be an integer >= 1 (or None for all), got {n_tasks!r}")
     if isinstance(rollouts, bool) or not isinstance(rollouts, int) or rollouts < 1:
         raise ConfigError(f"rollouts: must be an integer >= 1, got {rollouts!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ConfigError(f"workers: must be an integer >= 1, got {workers!r}")
     settings = dict(meta_test_settings or {})
     if set(settings) - META_TEST_FIELDS:
         raise ConfigError(f"meta_test_settings: unknown {sorted(set(settings) - META_TEST_FIELDS)} "
@@ -76,15 +83,16 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
     trainer = PearlTrainer.from_checkpoint(ckpt, tasks[:1])
     if settings:
         trainer.cfg = dataclasses.replace(trainer.cfg, **settings)  # validated by PearlConfig.__post_init__
-    built = []  # the physics envs the trainer asked for: the last one holds the failure report
+    per_task = None
+    if backend == "physics" or workers is not None:
+        # each task on its own streams from (seed, task index): the same returns for any number of
+        # workers; the symbolic body without workers stays batched, as in training
+        from hhrc_suite.training.ray_eval import FixedReturns, per_task_meta_test
 
-    def physics(tasks_, seed_):
-        built.append(physics_env_factory(tasks_, seed_))
-        return built[-1]
-
-    if backend == "physics":
-        trainer.set_env_factory(physics)
-    scores = meta_test_scores(trainer, tasks, baselines, rollouts)
+        per_task = per_task_meta_test(ckpt, tasks, backend, settings, rollouts, EVAL_SEED, workers or 1, address)
+        scores = meta_test_scores(FixedReturns(per_task["returns"]), tasks, baselines, rollouts)
+    else:
+        scores = meta_test_scores(trainer, tasks, baselines, rollouts)
     result = {
         "backend": backend,
         "split": split,
@@ -101,10 +109,12 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         "oracle_return": float(np.mean(baselines["oracle"])),
         "theoretical_max": float(np.mean(baselines["theoretical_max"])),
     }
+    result["random_streams"] = "per task" if per_task else "batched"
+    if per_task is not None:
+        result.update(executor=per_task["executor"], workers=per_task["workers"], retries=per_task["retries"])
     if backend == "physics":
-        env = built[-1]
-        reasons = [reason for _, _, reason in env.physical_failures]
+        reasons = per_task["physical_failures"]
         result["physical_failures"] = {r: reasons.count(r) for r in sorted(set(reasons))}
-        result["high_level_steps"] = env.steps_taken
-        result["physical_failures_per_step"] = len(reasons) / max(env.steps_taken, 1)
+        result["high_level_steps"] = per_task["high_level_steps"]
+        result["physical_failures_per_step"] = len(reasons) / max(per_task["high_level_steps"], 1)
     return result

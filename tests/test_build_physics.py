@@ -399,6 +399,8 @@ def test_async_vector_env_two_processes():  # ~5 s
 # Recorded with `python tests/test_build_physics.py --record` before the environment refactor (23e43aa),
 # then re-recorded with --rerecord by the pre-refactor environment code on the other areas' code of
 # 31d1733 (the controllers' split changed control steps); the refactored code reproduced it exactly.
+# Re-recorded (--rerecord) for issue 10: forearms collide, the humans wait for the gripper to leave,
+# h2 takes the block touching it, turned to its faces, and the robot releases it 9 mm above the palm.
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

@@ -59,3 +59,52 @@ def test_forced_truncation_never_scores_above_the_symbolic_episode():
     finally:
         phys.close()
         sym.close()
+
+
+def test_human_robot_contact_is_a_safety_event_with_its_force():
+    import robosuite
+
+    from hhrc_suite.controllers import ArmHandle
+
+    env = robosuite.make("HHRCBuild", robots="Panda", task=spare_task(), seed=0)
+    try:
+        env.reset()
+        hold = np.zeros(env.action_dim)
+        _, _, _, info = env.step(hold)
+        assert info["safety_events"] == [] and env.safety_events == []
+        eef = ArmHandle(env).eef_pos
+        env.h1.teleport(eef + np.array([0.0, 0.0, -0.005]), env.h1.target_quat)  # palm between the fingers
+        env.sim.forward()  # contacts and their forces, as after a physics step
+        events, deepest = env.contact_monitor.scan()
+        assert events and all(ev["hand"] == "h1" and ev["robot_geom"] for ev in events), events
+        assert max(ev["force_n"] for ev in events) > 0 and deepest > 0
+    finally:
+        env.close()
+
+
+def test_every_change_of_holder_touches_and_no_weld_holds_across_a_gap():
+    """An oracle episode of a two-block task: robot -> h1 and h1 -> h2 for each block, each with the
+    receiving hand touching the block (distance <= 0) and pressing on it; no control step with a
+    block welded to a hand it does not touch; no human-robot contact."""
+    task = TaskSpec(
+        "tiny", {"red": 1, "blue": 1},
+        (Subgoal("base", (Need(("red",), 1),)), Subgoal("top", (Need(("blue",), 1),))),
+        ("top", "base"), 6, H1Profile(0.0, 0.0),
+    )
+    env = gym.make("hhrc/Build-v0", task=task)
+    try:
+        o, info = env.reset(seed=0)
+        policy, rng = OraclePolicy(), np.random.default_rng(0)
+        policy.reset()
+        term = trunc = False
+        while not (term or trunc):
+            o, r, term, trunc, info = env.step(policy.act(o, info["action_mask"], rng, game=env.unwrapped.game))
+        e = env.unwrapped.sim_env
+        assert term and e.physical_failures == []
+        moves = [(t["from"], t["to"]) for t in e.transfers]
+        assert moves.count(("robot", "h1")) == 2 and moves.count(("h1", "h2")) == 2, moves
+        assert all(t["gap_m"] <= 0.0 and t["force_n"] > 0.0 for t in e.transfers), e.transfers
+        assert e.weld_log["steps"] > 0 and e.weld_log["no_contact"] == 0
+        assert e.safety_events == []
+    finally:
+        env.close()

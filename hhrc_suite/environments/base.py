@@ -26,6 +26,7 @@ from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from hhrc_suite.controllers.model_fixes import apply_model_fixes
 from hhrc_suite.environments.arm_homing import joint_pd_torques
+from hhrc_suite.environments.contacts import ContactMonitor
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.scene import HHRCScene
 
@@ -113,6 +114,8 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
     def _setup_references(self):
         super()._setup_references()
         self.scene.setup_references(self.sim)
+        hands = {name: d.hand_body_id for name, d in self.scene.drivers.items()}
+        self.contact_monitor = ContactMonitor(self.sim, self.robots[0].robot_model.root_body, hands)
 
     def place_blocks(self) -> None:
         """Put the blocks where the placement initializer samples them."""

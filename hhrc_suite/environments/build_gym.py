@@ -63,6 +63,10 @@ PICK_BUDGET = 160
 # block 1.5-2 cm off-center along the closing axis (the descent overshot, or a finger nudged it),
 # pushed by the first pad toward the other, was a pick:grasp_failed)
 CLOSE_STEPS = 16
+# block bottom above h1's palm when the gripper opens: at the primitive's 6 mm the finger tips
+# touched h1's palm and index finger (human-robot contacts up to 93 N in an oracle episode); from
+# 12 mm the falling block pressed 3.4 mm into the palm
+RELEASE_HEIGHT = 0.009
 HOME_JOINT_SPEED = 0.08  # rad a control step: peak-ish speed of the arm's joint-space return home
 # footprint of the Panda hand + link 7 (the parts at h1's finger height while the gripper is over a
 # block) around the grip site, in m along the fingers' closing axis and across it (to its left)
@@ -142,6 +146,7 @@ class BuildEnv(BuildSymbolicEnv):
         self.sim_env.start_episode(self.game, self._rngs.layout)
         self._truncate_reason = None
         self._failures_seen = 0
+        self._safety_seen = self._steps_seen = 0
         self._failed_picks: dict[int, tuple[int, np.ndarray]] = {}  # block -> (failed tries, xy then)
         from hhrc_suite.controllers import ArmHandle
 
@@ -161,6 +166,9 @@ class BuildEnv(BuildSymbolicEnv):
             "step_sim_time": float(e.cur_time - start_time) if start_time is not None else 0.0,
             "control_steps": int(e.timestep),
             "failures": list(e.physical_failures[self._failures_seen :]),
+            # human-robot contacts (each with its force) and the deepest penetration during this step
+            "safety_events": list(e.safety_events[self._safety_seen :]),
+            "max_penetration_m": float(max(e.penetrations[self._steps_seen :], default=0.0)),
             "block_state": e.block_state.copy(),
         }
 
@@ -296,7 +304,7 @@ class BuildEnv(BuildSymbolicEnv):
         prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error}
         if r.success:
             r = hand_over(
-                e, e.handover_target(), obj=block, yaw=e.handover_yaw(),
+                e, e.handover_target(), obj=block, yaw=e.handover_yaw(), release_height=RELEASE_HEIGHT,
                 received=lambda: len(e.game_log) > n_log,
             )
             prims["hand_over"] = {"reason": r.reason, "steps": r.steps}
@@ -376,6 +384,7 @@ class BuildEnv(BuildSymbolicEnv):
         if failure is None and info["physics"]["failures"]:
             info["physical_failure"] = info["physics"]["failures"][0]
         self._failures_seen = len(e.physical_failures)
+        self._safety_seen, self._steps_seen = len(e.safety_events), len(e.penetrations)
         return self._tracker.update(event), reward, terminated, truncated, info
 
     def render(self):

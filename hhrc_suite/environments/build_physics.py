@@ -27,6 +27,7 @@ from robosuite.utils.observables import Observable, sensor
 
 from hhrc_suite.environments.base import HHRCEnv
 from hhrc_suite.environments.block_state import BLOCK_STATE_NAMES, IN_H1, LOST, ROBOT_SIDE
+from hhrc_suite.environments.contacts import gap_and_force, geom_ids
 from hhrc_suite.environments.failures import UNSTABLE, fallen_blocks, out_of_reach, sim_is_unstable
 from hhrc_suite.environments.human_acts import act_out, return_script
 from hhrc_suite.environments.human_scripts import HumanScript
@@ -148,6 +149,11 @@ class HHRCBuild(HHRCEnv):
         self.physical_failures: list[str] = []
         self.game_log: list = []  # (reward, event, block) of every game step resolved physically
         self.game_log_steps: list[int] = []  # the control step (``timestep``) each was resolved in
+        self.safety_events: list[dict] = []  # human-robot contacts (environments/contacts.py), with "step"
+        self.penetrations: list[float] = []  # deepest contact penetration (m) after each control step
+        self.deepest_contact = (0.0, "", "")  # the episode's deepest: (m, geom, geom)
+        self.transfers: list[dict] = []  # every change of holder, with the receiving hand's gap and force
+        self.weld_log = {"steps": 0, "no_contact": 0, "palm_down": 0}  # control steps a hand held a block
 
     # ---- tasks ----------------------------------------------------------------------------------
     colors_of = staticmethod(colors_of)
@@ -227,9 +233,40 @@ class HHRCBuild(HHRCEnv):
     def report_failure(self, reason: str) -> None:
         self.physical_failures.append(reason)
 
+    def robot_distance(self, point) -> float:
+        """Smallest distance (m) from ``point`` to the center of any geom of the robot."""
+        xpos = self.sim.data.geom_xpos[self.contact_monitor.robot_geom]
+        return float(np.min(np.linalg.norm(xpos - np.asarray(point), axis=1)))
+
+    def hand_touch(self, hand: str, i: int) -> tuple[float, float]:
+        """(gap in m, normal contact force in N) between ``hand`` and block ``i`` now (gap <= 0: touching)."""
+        drv = self.scene.drivers[hand]
+        return gap_and_force(self.sim, geom_ids(self.sim, drv.hand_geoms), geom_ids(self.sim, self.blocks[i].contact_geoms))
+
+    def hand_touches(self, hand: str, i: int) -> bool:
+        return self.hand_touch(hand, i)[0] <= 0.0
+
+    def hand_takes(self, hand: str, i: int, source: str) -> None:
+        """A change of holder: block ``i`` to ``hand`` (from ``source``); the receiving hand's gap
+        and contact force at the switch are logged in ``transfers``."""
+        drv = self.scene.drivers[hand]
+        gap, force = self.hand_touch(hand, i)
+        self.transfers.append({"step": int(self.timestep), "block": int(i), "from": source, "to": hand,
+                               "gap_m": gap, "force_n": force, "palm_up": bool(drv.hand_xmat[2, 2] > 0)})
+        drv.grasp(self.blocks[i].name)
+
+    def _log_welds(self) -> None:
+        for name, drv in self.scene.drivers.items():
+            if drv.holding is None:
+                continue
+            i = [b.name for b in self.blocks].index(drv.holding)
+            self.weld_log["steps"] += 1
+            self.weld_log["no_contact"] += int(not self.hand_touches(name, i))
+            self.weld_log["palm_down"] += int(drv.hand_xmat[2, 2] < 0)
+
     def start_return(self, i: int) -> None:
         """h1 holds a block it got without a handover being counted and puts it back (no game step)."""
-        self.h1.grasp(self.blocks[i].name)
+        self.hand_takes("h1", i, "table")
         self.block_state[i] = IN_H1
         self.script = return_script(self, i)
 
@@ -324,7 +361,7 @@ class HHRCBuild(HHRCEnv):
                 continue
             if self.robot_grasps(i) or not self.scene.block_resting_in_hand(self, i, "h1"):
                 continue
-            self.h1.grasp(self.blocks[i].name)
+            self.hand_takes("h1", i, "robot")
             self.block_state[i] = IN_H1
             color = int(self.block_color_ids[i])
             if self.game.pool[color] <= 0:  # cannot happen while blocks are tracked; report, don't hide
@@ -344,13 +381,27 @@ class HHRCBuild(HHRCEnv):
             self.block_state[i] = LOST
             self.report_failure(f"block_off_table:{self.blocks[i].name}")
 
+    def _check_contacts(self) -> list[dict]:
+        events, deepest = self.contact_monitor.scan()
+        for ev in events:
+            ev["step"] = int(self.timestep)
+        self.safety_events.extend(events)
+        self.penetrations.append(deepest)
+        if deepest > self.deepest_contact[0]:
+            self.deepest_contact = self.contact_monitor.deepest_pair()
+        return events
+
     def _post_action(self, action):
         self._check_sim()
+        events = self._check_contacts()
+        self._log_welds()
         self._detect_handover()
         reward, done, info = super()._post_action(action)
         done = done or (self.game is not None and self.game.finished and not self.humans_busy and not self.ignore_done)
         self.done = done
         info["physical_failures"] = list(self.physical_failures)
+        info["safety_events"] = events
+        info["penetration_m"] = self.penetrations[-1]
         if self.on_control_step is not None:
             self.on_control_step(self)
         return reward, done, info

@@ -1,15 +1,18 @@
 """What the hands of ``HHRCBuild`` do for each outcome the game core decides.
 
-- PLACED: h1 carries the block to the pass point; h2 comes palm-down from above, takes it (weld
-  switch), carries it to its build slot ``event.build_slot`` and sets it down there;
+- PLACED: h1 carries the block to the pass point; h2 comes palm-down from above, turned to the
+  block's faces, until its palm touches the block, takes it (``env.hand_takes``: weld on, gap and
+  force logged), then h1 lets go; h2 carries it to its build slot ``event.build_slot`` and sets it
+  down there;
 - REFUSED: h1 turns its hand over and sets the block down on a free spot of the robot's area;
 - DROPPED: h1 turns its hand over above a free spot and lets go from ``DROP_HEIGHT``: the block
   falls and lies where it lands (the robot picks it from there);
 - MISPASSED: for now acted like a refusal (the block goes back to the robot's side); a hesitation
   is only the core's time charge. Their own acts are issue 10's work.
 
-Each act is a :class:`~hhrc_suite.environments.human_scripts.HumanScript` over the env's public
-interface (hands, blocks, ``block_state``, ``report_failure``).
+Every act first waits for the gripper to let go and leave h1's space (``robot_let_go``). Each act
+is a :class:`~hhrc_suite.environments.human_scripts.HumanScript` over the env's public interface
+(hands, blocks, ``block_state``, ``hand_takes``, ``report_failure``).
 """
 
 from __future__ import annotations
@@ -29,6 +32,21 @@ DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropp
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
 FLIP_Z = TABLE_TOP_Z + 0.20  # m, h1's hand origin at least this high while it turns palm up over the blocks
 SLOT_TOLERANCE = 0.015  # m, a placed block's center within this of its slot (xy)
+ROBOT_CLEAR = 0.15  # m, every robot geom's center this far from h1's palm before the humans move
+LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
+
+
+H2_TURN_BIAS = np.deg2rad(-30.0)  # the block comes at 45 deg to h2's rest yaw: h2 turns to h1's yaw (the other way its fingers cut 15 mm into h1's thumb)
+
+
+def face_aligned_yaw(block_xmat, near: float) -> float:
+    """The yaw of the upright block's faces (a multiple of 90 deg off its x axis) nearest ``near``:
+    a palm-down hand at that yaw has the block square under its palm, fingers and thumb clear of its
+    corners (at 45 deg the thumb cut 12 mm into the block)."""
+    x = np.asarray(block_xmat).reshape(3, 3)[:, 0]
+    psi = float(np.arctan2(x[1], x[0]))
+    k = np.round((near - psi) / (np.pi / 2))
+    return psi + k * np.pi / 2
 
 
 def rotation(quat) -> np.ndarray:
@@ -42,7 +60,8 @@ def hand_origin_for(env, hand: str, block: int, block_center, quat) -> np.ndarra
 
 
 def robot_let_go(env, i: int):
-    return lambda: not env.robot_touches(i)
+    """The gripper let go of block ``i`` and left h1's space (no human moves into the robot's way)."""
+    return lambda: not env.robot_touches(i) and env.robot_distance(env.h1.palm_pos) > ROBOT_CLEAR
 
 
 def put_down_script(env, i: int, spot_xy, drop: bool, name: str) -> HumanScript:
@@ -67,7 +86,7 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str) -> HumanScript:
         return np.array([p[0], p[1], max(p[2] + 0.07, FLIP_Z)])
 
     stages = [
-        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=30),
+        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=LET_GO_WAIT),
         Stage("lift", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.07]), q_up, 8)}),
         Stage("turn_over", {"h1": lambda: (hand_origin_for(env, "h1", i, over, q_down), q_down, 20)}),
     ]
@@ -89,21 +108,25 @@ def place_script(env, i: int, slot: int) -> HumanScript:
     """h1 brings block ``i`` to the pass point; h2 takes it from above and sets it in ``slot``."""
     h1, h2, name = env.h1, env.h2, env.blocks[i].name
     q1_up = yaw_quat(H1_YAW)
-    q2_up, q2_down = yaw_quat(H2_YAW), palm_down_quat(H2_YAW)
+    q2_up = yaw_quat(H2_YAW)
+    pose = {"q2_down": palm_down_quat(H2_YAW)}  # h2's palm-down grip, aligned with the block's faces at the pass
     home1, rest2 = np.array(HANDOVER_POS, float), np.array(H2_REST_POS, float)
     slot_pos = env.slot_positions[slot]
-    grip_gap = BLOCK_HALF_SIZE + PALM_TOP_Z + 0.003  # h2's origin above the block center when it takes it
+    # h2's origin above the block center when it takes it: 0.5 mm into the block top, so the palm
+    # touches it (a palm 3 mm above it took the block across a gap; 2 mm into it pressed 6 mm deep)
+    grip_gap = BLOCK_HALF_SIZE + PALM_TOP_Z - 0.0005
 
     def above_block(h):
-        return lambda: (env.scene.block_pos(i) + np.array([0, 0, grip_gap + h]), q2_down, 16 if h > 0 else 8)
+        return lambda: (env.scene.block_pos(i) + np.array([0, 0, grip_gap + h]), pose["q2_down"], 16 if h > 0 else 8)
 
     def h2_over_pass():
+        pose["q2_down"] = palm_down_quat(face_aligned_yaw(env.scene.block_xmat(i), H2_YAW + H2_TURN_BIAS))
         c = PASS_POS + rotation(q1_up) @ h1.hold_offset(name)
-        return (c + np.array([0, 0, grip_gap + 0.06]), q2_down, 16)
+        return (c + np.array([0, 0, grip_gap + 0.06]), pose["q2_down"], 16)
 
-    def take():
+    def take():  # h2 holds before h1 lets go: the block always has a holder touching it
+        env.hand_takes("h2", i, "h1")
         h1.release(name)
-        h2.grasp(name)
         env.block_state[i] = IN_H2
 
     def set_down():
@@ -118,16 +141,16 @@ def place_script(env, i: int, slot: int) -> HumanScript:
     over = slot_pos + np.array([0, 0, CARRY_HEIGHT])
     at = slot_pos + np.array([0, 0, 0.002])
     stages = [
-        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=30),
+        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=LET_GO_WAIT),
         Stage("to_pass", {"h1": lambda: (PASS_POS, q1_up, 16), "h2": h2_over_pass}),
-        Stage("h2_reaches", {"h2": above_block(0.0)}),
+        Stage("h2_reaches", {"h2": above_block(0.0)}, until=lambda: env.hand_touches("h2", i), max_wait=6),
         Stage("take", then=take, min_wait=1),
-        Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), q2_down, 6),
+        Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6),
                            "h1": lambda: (home1, q1_up, 16)}),
-        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over, q2_down), q2_down, 16)}),
-        Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, q2_down), q2_down, 10)}),
+        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over, pose["q2_down"]), pose["q2_down"], 16)}),
+        Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, pose["q2_down"]), pose["q2_down"], 10)}),
         Stage("set_down", then=set_down, min_wait=1),
-        Stage("rise", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), q2_down, 6)}),
+        Stage("rise", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6)}),
         Stage("rest", {"h2": lambda: (rest2, q2_up, 14), "h1": lambda: (home1, q1_up, 2)}, then=check),
     ]
     return HumanScript("place", stages, block=i)

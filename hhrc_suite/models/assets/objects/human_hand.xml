@@ -1,7 +1,8 @@
 <mujoco model="hhrc_human_hand">
   <!-- A human right hand, palm up, fingers along +x, thumb on the -y side.
        Frame: origin at the palm center; the palm's top surface is at z = +0.011.
-       Collision geoms (group 0): palm, fingers, thumb. Visual only (group 1): forearm, wrist, palm pads.
+       Collision geoms (group 0): palm, fingers, thumb, wrist, forearm (light: the hand is carried by its weld).
+       Visual only (group 1): palm pads, sleeve.
        The hand is a dynamic body (free joint added by HumanHandObject) with gravity compensation,
        meant to be welded to an invisible mocap target that is moved every control step. -->
   <worldbody>
@@ -25,8 +26,8 @@
         <geom name="thumb2" type="capsule" fromto="0.0320 -0.0740 0.0160 0.0500 -0.0780 0.0320" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" rgba="0.93 0.75 0.62 1"/>
         <geom name="heel_pad" type="ellipsoid" size="0.030 0.036 0.012" pos="-0.030 0.004 -0.001" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.93 0.75 0.62 1"/>
         <geom name="thenar_pad" type="ellipsoid" size="0.030 0.016 0.012" pos="-0.016 -0.030 0.000" euler="0 0 -0.5" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.93 0.75 0.62 1"/>
-        <geom name="wrist" type="capsule" fromto="-0.050 0 -0.004 -0.085 0 -0.010" size="0.030" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.93 0.75 0.62 1"/>
-        <geom name="forearm" type="capsule" fromto="-0.085 0 -0.010 -0.330 0 -0.060" size="0.034" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.93 0.75 0.62 1"/>
+        <geom name="wrist" type="capsule" fromto="-0.050 0 -0.004 -0.085 0 -0.010" size="0.030" group="0" mass="0.02" friction="1.0 0.005 0.0001" condim="4" rgba="0.93 0.75 0.62 1"/>
+        <geom name="forearm" type="capsule" fromto="-0.085 0 -0.010 -0.330 0 -0.060" size="0.034" group="0" mass="0.05" friction="1.0 0.005 0.0001" condim="4" rgba="0.93 0.75 0.62 1"/>
         <geom name="sleeve" type="cylinder" fromto="-0.250 0 -0.044 -0.340 0 -0.062" size="0.042" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.25 0.35 0.55 1"/>
         <site name="palm_site" pos="0 0 0.011" size="0.004" rgba="0 0 0 0"/>
       </body>

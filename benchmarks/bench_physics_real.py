@@ -1,0 +1,128 @@
+"""Is the physics body real? Oracle and random episodes of hhrc/Build-v0 against the symbolic body.
+
+    nice -n 10 .venv/bin/python benchmarks/bench_physics_real.py --tasks 20 --out benchmarks/results/physics_real.json
+
+Per episode (task k of the default distribution's ``--split`` sampled with ``--task-seed``, seed k):
+physics and symbolic returns with the same policy and seed, whether physics truncated (and its
+charge), physical failures per step, human-robot contacts (safety events, force), the deepest
+contact penetration over all control steps, every change of holder (robot -> h1, h1 -> h2) with
+the receiving hand's distance to the block and its contact force at the switch, control steps a
+block spent welded to a hand without touching it, and under a palm facing down, wall time.
+Results are rewritten after every episode (a cut-short run keeps what it measured).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import gymnasium as gym
+import numpy as np
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+
+import hhrc_suite  # noqa: F401  (registers the environments)
+from hhrc_suite.tasks.distribution import TaskDistribution
+from hhrc_suite.tasks.policies import OraclePolicy, RandomPolicy
+
+POLICIES = {"oracle": OraclePolicy, "random": RandomPolicy}
+
+
+def play(env, policy, seed):
+    o, info = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    policy.reset()
+    steps, failures, trunc_phys, charge = 0, 0, False, 0.0
+    term = trunc = False
+    while not (term or trunc):
+        a = policy.act(o, info["action_mask"], rng, game=env.unwrapped.game)
+        o, r, term, trunc, info = env.step(a)
+        steps += 1
+        if info.get("physical_failure") is not None:
+            failures += 1
+        charge += info.get("truncation_charge", 0.0)
+        trunc_phys = trunc_phys or (trunc and info.get("truncation_charge", 0.0) != 0.0)
+    return {"return": float(info["episode_return"]), "steps": steps, "failure_steps": failures,
+            "truncated_by_physics": bool(trunc_phys), "truncation_charge": float(charge),
+            "terminated": bool(term)}
+
+
+def physics_metrics(env) -> dict:
+    e = env.unwrapped.sim_env
+    transfers = list(getattr(e, "transfers", []))
+    weld = getattr(e, "weld_log", {"steps": 0, "no_contact": 0, "palm_down": 0})
+    return {
+        "safety_events": len(e.safety_events),
+        "safety_max_force_n": float(max((ev["force_n"] for ev in e.safety_events), default=0.0)),
+        "safety_pairs": sorted({f"{ev['human_geom']}|{ev['robot_geom']}" for ev in e.safety_events}),
+        "max_penetration_m": float(max(e.penetrations, default=0.0)),
+        "deepest_contact": list(e.deepest_contact),
+        "transfers": len(transfers),
+        "transfers_with_gap": sum(1 for t in transfers if t["gap_m"] > 0.0),
+        "max_transfer_gap_m": float(max((t["gap_m"] for t in transfers), default=0.0)),
+        "weld_steps": int(weld["steps"]), "weld_steps_no_contact": int(weld["no_contact"]),
+        "weld_steps_palm_down": int(weld["palm_down"]),
+        "physical_failures": list(e.physical_failures),
+    }
+
+
+def summarize(rows) -> dict:
+    out = {}
+    for pol in sorted({r["policy"] for r in rows}):
+        rs = [r for r in rows if r["policy"] == pol]
+        ph = np.array([r["physics"]["return"] for r in rs])
+        sy = np.array([r["symbolic"]["return"] for r in rs])
+        rel = np.abs(ph - sy) / np.maximum(np.abs(sy), 1e-9)
+        steps = sum(r["physics"]["steps"] for r in rs)
+        out[pol] = {
+            "episodes": len(rs),
+            "mean_return_physics": float(ph.mean()), "mean_return_symbolic": float(sy.mean()),
+            "mean_return_rel_diff": float(abs(ph.mean() - sy.mean()) / max(abs(sy.mean()), 1e-9)),
+            "episodes_within_5pct": int((rel <= 0.05).sum()),
+            "truncated_above_symbolic": int(sum(1 for r in rs if r["physics"]["truncated_by_physics"]
+                                                and r["physics"]["return"] > r["symbolic"]["return"] + 1e-9)),
+            "failure_steps_per_step": sum(r["physics"]["failure_steps"] for r in rs) / max(steps, 1),
+            "safety_events": sum(r["metrics"]["safety_events"] for r in rs),
+            "max_penetration_m": max(r["metrics"]["max_penetration_m"] for r in rs),
+            "transfers": sum(r["metrics"]["transfers"] for r in rs),
+            "transfers_with_gap": sum(r["metrics"]["transfers_with_gap"] for r in rs),
+            "weld_steps": sum(r["metrics"]["weld_steps"] for r in rs),
+            "weld_steps_no_contact": sum(r["metrics"]["weld_steps_no_contact"] for r in rs),
+            "weld_steps_palm_down": sum(r["metrics"]["weld_steps_palm_down"] for r in rs),
+            "max_wall_s": max(r["wall_s"] for r in rs), "mean_wall_s": float(np.mean([r["wall_s"] for r in rs])),
+        }
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--tasks", type=int, default=20)
+    ap.add_argument("--task-seed", type=int, default=0)
+    ap.add_argument("--split", default="train")
+    ap.add_argument("--policies", default="oracle,random")
+    ap.add_argument("--out", default="benchmarks/results/physics_real.json")
+    args = ap.parse_args(argv)
+    dist = TaskDistribution.default()
+    rng = np.random.default_rng(args.task_seed)
+    tasks = [dist.sample(rng, args.split) for _ in range(args.tasks)]
+    rows = []
+    for k, task in enumerate(tasks):
+        for pol in args.policies.split(","):
+            sym = gym.make("hhrc/BuildSymbolic-v0", task=task)
+            s = play(sym, POLICIES[pol](), seed=k)
+            sym.close()
+            phys = gym.make("hhrc/Build-v0", task=task)
+            t0 = time.perf_counter()
+            p = play(phys, POLICIES[pol](), seed=k)
+            wall = time.perf_counter() - t0
+            m = physics_metrics(phys)
+            phys.close()
+            rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
+                         "metrics": m, "wall_s": wall})
+            print(k, pol, p, s["return"], {key: m[key] for key in ("safety_events", "max_penetration_m",
+                  "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down")}, f"{wall:.1f}s", flush=True)
+            report({"command": " ".join(["bench_physics_real.py"] + (argv or [])), "machine": "2-core CPU box, no GPU",
+                    "args": vars(args), "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes",))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,99 @@
+"""Contact monitoring: human-robot contacts as safety events, and the deepest penetration.
+
+Read from MuJoCo's contact list after the last physics substep of every control step (what the
+simulation shows at the control rate). A *safety event* is a contact between any geom of a human
+hand (palm, fingers, thumb, wrist, forearm) and any geom of the robot (arm, gripper, mount), with
+its normal force (``mujoco.mj_contactForce``) in newtons and its penetration in metres.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+
+def subtree_geoms(model, root_body_id: int) -> np.ndarray:
+    """Ids of every geom on a body whose tree root (child of the world) is ``root_body_id``'s root."""
+    root = model.body_rootid[root_body_id]
+    return np.flatnonzero(model.body_rootid[model.geom_bodyid] == root)
+
+
+class ContactMonitor:
+    """Per control step: human-robot contacts (safety events) and the deepest penetration.
+
+    Args:
+        sim: robosuite's sim.
+        robot_root_body (str): the robot's root body (``robot_model.root_body``).
+        hand_bodies (dict): hand name -> body id of that hand.
+    """
+
+    def __init__(self, sim, robot_root_body: str, hand_bodies: dict):
+        m = sim.model._model
+        self.sim = sim
+        self.robot_geom = np.zeros(m.ngeom, bool)
+        self.robot_geom[subtree_geoms(m, m.body(robot_root_body).id)] = True
+        self.hand_of_geom = np.full(m.ngeom, -1)
+        self.hand_names = list(hand_bodies)
+        for k, b in enumerate(hand_bodies.values()):
+            self.hand_of_geom[m.geom_bodyid == b] = k
+        self._f6 = np.zeros(6)
+
+    def scan(self) -> tuple[list[dict], float]:
+        """(safety events now, deepest penetration now in m, >= 0)."""
+        m, d = self.sim.model._model, self.sim.data._data
+        n = d.ncon
+        if n == 0:
+            return [], 0.0
+        g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+        dist = d.contact.dist[:n]
+        deepest = float(max(0.0, -dist.min()))
+        h1, h2 = self.hand_of_geom[g1], self.hand_of_geom[g2]
+        hit = ((h1 >= 0) & self.robot_geom[g2]) | ((h2 >= 0) & self.robot_geom[g1])
+        events = []
+        for i in np.flatnonzero(hit):
+            mujoco.mj_contactForce(m, d, int(i), self._f6)
+            hand, robot = (g1[i], g2[i]) if h1[i] >= 0 else (g2[i], g1[i])
+            events.append({
+                "hand": self.hand_names[self.hand_of_geom[hand]],
+                "human_geom": mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(hand)),
+                "robot_geom": mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(robot)),
+                "force_n": float(abs(self._f6[0])),
+                "penetration_m": float(max(0.0, -dist[i])),
+            })
+        return events, deepest
+
+    def deepest_pair(self) -> tuple[float, str, str]:
+        """The deepest contact now: (penetration m, geom name, geom name); (0, '', '') with none."""
+        m, d = self.sim.model._model, self.sim.data._data
+        n = d.ncon
+        if n == 0:
+            return 0.0, "", ""
+        i = int(np.argmin(d.contact.dist[:n]))
+        name = lambda g: mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, int(g)) or f"geom{int(g)}"  # noqa: E731
+        return float(max(0.0, -d.contact.dist[i])), name(d.contact.geom1[i]), name(d.contact.geom2[i])
+
+
+def geom_ids(sim, names) -> list[int]:
+    return [sim.model.geom_name2id(n) for n in names]
+
+
+def gap_and_force(sim, geoms_a, geoms_b, distmax: float = 0.1) -> tuple[float, float]:
+    """(smallest signed distance in m between two geom sets, capped at ``distmax``; total normal
+    contact force in N between them now). A distance <= 0 means they touch."""
+    m, d = sim.model._model, sim.data._data
+    gap = distmax
+    for a in geoms_a:
+        for b in geoms_b:
+            gap = min(gap, float(mujoco.mj_geomDistance(m, d, int(a), int(b), distmax, None)))
+    n = d.ncon
+    if n == 0:
+        return gap, 0.0
+    sa, sb = set(int(g) for g in geoms_a), set(int(g) for g in geoms_b)
+    g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+    force, f6 = 0.0, np.zeros(6)
+    for i in range(n):
+        x, y = int(g1[i]), int(g2[i])
+        if (x in sa and y in sb) or (x in sb and y in sa):
+            mujoco.mj_contactForce(m, d, i, f6)
+            force += abs(float(f6[0]))
+    return gap, force

@@ -116,3 +116,18 @@ def test_closing_on_nothing_stops_when_the_fingers_stop(lift_env):
     assert res.reason == "grasp_failed"
     # ended by the fingers stopping (about the measured closing time), not by the 100-step budget
     assert res.info["phase_steps"]["close"] <= spec.close_steps + 5, (res.info, spec)
+
+
+def test_stall_rule_spares_a_wrist_still_turning():
+    """hhrc/Build-v0 near h1 (two-towers, seed 0, 5th pick): over the block at a high clearance the wrist
+    turns 1 rad while the turn swings the grip site 5 to 53 mm off its target. Position alone made no
+    progress over the 16-step window (the 4af311d rule ended that approach as pick:timeout); the turn
+    did, so it is no stall. The same positions with the orientation stuck are one."""
+    from hhrc_suite.controllers.runner import STALL_WINDOW, Runner
+
+    k = 2 * STALL_WINDOW + 1
+    errors = list(np.interp(np.arange(k), [0, 4, 8, 12, 16], [0.0536, 0.005, 0.0226, 0.0388, 0.052]))
+    turning = list(np.linspace(0.99, 0.049, k))
+    assert not Runner.stalled(errors, turning, pos_tol=0.02)
+    assert Runner.stalled(errors, [0.049] * k, pos_tol=0.02)
+    assert not Runner.stalled(errors[:-1], [0.049] * (k - 1), pos_tol=0.02)  # window not full yet

@@ -36,6 +36,7 @@ def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--results", default="benchmarks/results/humans_matter.json")
     parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--top", type=int, default=0, help="only the K largest margins per policy (0: all)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     data = json.loads(open(args.results).read())
@@ -43,8 +44,13 @@ def main(argv=None) -> dict:
     oracle = np.array(per["oracle"])
     dist = TaskDistribution.default()
     tasks = dist.sample_many(np.random.default_rng(0), len(oracle), data["split"])
-    flagged = [(n, i) for n in per if n != "oracle" for i in np.flatnonzero(np.array(per[n]) > oracle + 1e-9)
-               if per[n][i] > oracle[i]]
+    flagged = []
+    for n in per:
+        if n == "oracle":
+            continue
+        margin = np.array(per[n]) - oracle
+        over = [int(i) for i in np.argsort(-margin) if margin[i] > 1e-9]
+        flagged += [(n, i) for i in (over[: args.top] if args.top else over)]
     out = {"episodes": args.episodes, "checked": 0, "confirmed": [], "worst_margin_in_se": None}
     worst = -np.inf
     for name, i in flagged:
@@ -52,6 +58,7 @@ def main(argv=None) -> dict:
         z = (r.mean() - oracle[i]) / (r.std(ddof=1) / np.sqrt(len(r)) + 1e-12)
         worst = max(worst, z)
         out["checked"] += 1
+        print(f"{name} task {i}: mean {r.mean():.3f} oracle {oracle[i]:.3f} z {z:.2f}", flush=True)
         if z > 1.96:
             out["confirmed"].append({"policy": name, "task": int(i), "mean": float(r.mean()), "oracle": float(oracle[i])})
     out["worst_margin_in_se"] = round(float(worst), 2)

@@ -23,6 +23,9 @@ class PearlConfig:
     torch_num_threads: int = 1
 
     # --- networks ---
+    # "structured" (the project's PEARL) or "paper" (flat latent, plain MLPs); ExperimentConfig's
+    # --set pearl.variant=... applies the preset (experiment.VARIANTS), validate() checks it holds.
+    variant: str = "structured"
     # "color_equivariant": weights shared over colors (networks.ColorEquivariantNet); "mlp": a plain MLP
     architecture: str = "color_equivariant"
     film: bool = True  # color_equivariant only: FiLM gains from the global features and z on the per-color ones
@@ -106,6 +109,10 @@ class PearlConfig:
         device(p + "device", self.device, require_available=False)
         integer(p + "torch_num_threads", self.torch_num_threads, 0)
         choice(p + "architecture", self.architecture, ("color_equivariant", "mlp"))
+        choice(p + "variant", self.variant, ("structured", "paper"))
+        if self.variant == "paper" and (self.architecture != "mlp" or self.slot_latent_dim != 0):
+            raise ConfigError("pearl.variant=paper is PEARL as published: it needs pearl.architecture=mlp and "
+                              f"pearl.slot_latent_dim=0 (got {self.architecture!r}, {self.slot_latent_dim})")
         self.hidden_sizes = widths(p + "hidden_sizes", self.hidden_sizes,
                                    max_len=2 if self.architecture == "color_equivariant" else None)
         self.encoder_hidden_sizes = widths(p + "encoder_hidden_sizes", self.encoder_hidden_sizes)

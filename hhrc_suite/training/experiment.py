@@ -34,30 +34,47 @@ from hhrc_suite.training.scores import CONTEXT_EPISODES
 from hhrc_suite.training.validation import boolean, device, integer, number
 
 __all__ = ["CONTEXT_EPISODES", "ConfigError", "ExperimentConfig", "best_heuristic", "evaluate_baselines",
-           "load_tasks", "machine_description", "quick_config", "sample_tasks", "save_tasks"]
+           "VARIANTS", "load_tasks", "machine_description", "quick_config", "sample_tasks", "save_tasks"]
+
+
+# `pearl.variant` presets. "structured": the project's PEARL (color-equivariant heads with FiLM, the
+# slot latent that reads h2's order). "paper": PEARL as Rakelly et al. ran it: a flat latent from a
+# generic MLP over (s, a, r, s'), plain MLP actor and critics, nothing task-specific in the networks
+# (the observation itself still carries the env's hand-built candidate-fit features).
+VARIANTS = {
+    "structured": dict(variant="structured", architecture="color_equivariant", hidden_sizes=(64,), film=True,
+                       slot_latent_dim=2, num_grad_steps_per_iteration=100),
+    "paper": dict(variant="paper", architecture="mlp", hidden_sizes=(128, 128), film=False, slot_latent_dim=0,
+                  num_grad_steps_per_iteration=100),
+}
 
 
 @dataclass
 class ExperimentConfig:
     seed: int = 0  # tasks, baselines, networks: everything derives from it
     n_train_tasks: int = 150  # meta-training tasks, from the "train" split of TaskDistribution.default()
-    n_heldout_tasks: int = 40  # meta-test tasks from the held-out region
+    n_heldout_tasks: int = 40  # meta-test tasks from the test region ("heldout" in file and key names)
+    n_validation_tasks: int = 40  # tasks of the validation region: hyperparameters are chosen on these only
     n_eval_train_tasks: int = 40  # training tasks meta-tested at each evaluation
-    iterations: int = 100  # PEARL meta-training iterations (fewer if time_budget_s runs out first)
-    eval_every: int = 10  # iterations between evaluations (and checkpoints)
-    sac_iterations: int = 100  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
+    # Validation and test tasks come from this seed, the same for every training seed: scores of
+    # several seeds are then a (runs x tasks) matrix for rliable's stratified bootstrap.
+    eval_task_seed: int = 2026
+    # A fixed schedule (the run's length does not depend on the machine): 10 x 100 gradient steps,
+    # 4.6 min on an idle 2-core box (docs/training.md); evaluated at iteration 0 and after each iteration.
+    iterations: int = 10  # PEARL meta-training iterations (fewer only if a time_budget_s runs out first)
+    eval_every: int = 1  # iterations between evaluations (and checkpoints); iteration 0 is always evaluated
+    sac_iterations: int = 10  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
     baseline_episodes: int = 10  # episodes per task for the random/heuristic/oracle baselines
     eval_rollouts: int = 2  # rollouts per context step in the final meta-test
-    # Wall-clock budget of the whole run in seconds (0: none). Training stops early when it is
-    # spent, keeping time for the final meta-test.
-    time_budget_s: float = 840.0
+    # Wall-clock budget of the whole run in seconds (0: none, the default: a budget makes where training
+    # stops depend on the machine). Training stops early when it is spent, keeping time for the meta-test.
+    time_budget_s: float = 0.0
     # Train the non-adaptive SAC in a second thread while PEARL trains (torch releases the GIL in its ops,
     # so on two cores both get the whole budget; docs/log.md). False: SAC first, in sac_time_fraction of it.
     parallel_baseline: bool = True
     sac_time_fraction: float = 0.2
     # The experiment's networks: color-equivariant, with the slot latent that reads h2's order (docs/log.md).
-    pearl: PearlConfig = field(default_factory=lambda: PearlConfig(architecture="color_equivariant", hidden_sizes=(64,),
-                                                                   film=True, slot_latent_dim=2))
+    pearl: PearlConfig = field(default_factory=lambda: PearlConfig(**VARIANTS["structured"]))
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -89,7 +106,8 @@ class ExperimentConfig:
     def validate(self) -> None:
         """Every field, the PEARL section included; raises ConfigError naming it (``config.<name>``)."""
         integer("config.seed", self.seed, 0, 2**31 - 1)
-        for name in ("n_train_tasks", "n_heldout_tasks", "n_eval_train_tasks", "eval_every",
+        integer("config.eval_task_seed", self.eval_task_seed, 0, 2**31 - 1)
+        for name in ("n_train_tasks", "n_heldout_tasks", "n_validation_tasks", "n_eval_train_tasks", "eval_every",
                      "baseline_episodes", "eval_rollouts"):
             integer(f"config.{name}", getattr(self, name), 1)
         if self.n_eval_train_tasks > self.n_train_tasks:
@@ -121,6 +139,13 @@ class ExperimentConfig:
     def with_overrides(self, overrides: list[str]) -> "ExperimentConfig":
         """Apply `key=value` strings (`pearl.kl_lambda=1.0`); values are parsed as JSON."""
         d = self.to_dict()
+        # a variant preset first, so that the other --set pairs may still change its fields
+        for item in overrides:
+            key, _, raw = item.partition("=")
+            if key == "pearl.variant":
+                if raw not in VARIANTS:
+                    raise ConfigError(f"--set pearl.variant: one of {sorted(VARIANTS)}, got {raw!r}")
+                d["pearl"].update(VARIANTS[raw])
         for item in overrides:
             if "=" not in item:
                 raise ConfigError(f"--set {item!r}: expected key=value")
@@ -143,7 +168,7 @@ class ExperimentConfig:
 def quick_config(seed: int = 0) -> ExperimentConfig:
     """A tiny run for tests and smoke checks (well under a minute on two cores)."""
     return ExperimentConfig(
-        seed=seed, n_train_tasks=8, n_heldout_tasks=6, n_eval_train_tasks=6, iterations=6, eval_every=3,
+        seed=seed, n_train_tasks=8, n_heldout_tasks=6, n_validation_tasks=4, n_eval_train_tasks=6, iterations=6, eval_every=3,
         sac_iterations=3, baseline_episodes=4, eval_rollouts=1,
         time_budget_s=0.0,
         pearl=PearlConfig(seed=seed, architecture="mlp", num_grad_steps_per_iteration=40, meta_batch_size=4, batch_size=64,
@@ -155,10 +180,11 @@ def quick_config(seed: int = 0) -> ExperimentConfig:
 # ---- tasks and baselines --------------------------------------------------------------------------
 def sample_tasks(cfg: ExperimentConfig) -> dict[str, list[TaskSpec]]:
     dist = TaskDistribution.default()
-    rng = np.random.default_rng(cfg.seed)
+    rng, eval_rng = np.random.default_rng(cfg.seed), np.random.default_rng(cfg.eval_task_seed)
     return {
         "train": dist.sample_many(rng, cfg.n_train_tasks, "train"),
-        "heldout": dist.sample_many(rng, cfg.n_heldout_tasks, "heldout"),
+        "heldout": dist.sample_many(eval_rng, cfg.n_heldout_tasks, "test"),
+        "validation": dist.sample_many(eval_rng, cfg.n_validation_tasks, "validation"),
     }
 
 

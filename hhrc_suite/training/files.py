@@ -51,7 +51,8 @@ def to_json(data: Any) -> str:
 
 
 METRIC_FIELDS = ("phase", "iteration", "env_steps", "wall_s", "train_return", "heldout_return", "train_score",
-                 "heldout_score", "collect_return", "critic_loss", "actor_loss", "alpha", "entropy", "q_mean", "kl")
+                 "heldout_score", "collect_return", "critic_loss", "actor_loss", "alpha", "entropy", "q_mean", "kl",
+                 "validation_return", "validation_score")
 
 
 class RunFolderError(ValueError):

@@ -25,12 +25,10 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from hhrc_suite.tasks.scoring import iqm_normalized_score
 from hhrc_suite.training import checkpoint
 from hhrc_suite.training.experiment import (
     ConfigError,
     ExperimentConfig,
-    best_heuristic,
     evaluate_baselines,
     load_tasks,
     machine_description,
@@ -42,6 +40,7 @@ from hhrc_suite.training.files import RunFolder, RunFolderError
 from hhrc_suite.training.pearl import IterationAborted, PearlTrainer
 from hhrc_suite.training.scores import EVAL_SEED, meta_test_scores
 from hhrc_suite.training.signals import StopRequests
+from hhrc_suite.training.summary import final_summary, write_meta_test
 
 STATE_VERSION = 2
 WALL_CLOCK_KEYS = ("wall_time_s", "machine", "run_dir")  # summary keys that differ between equal runs
@@ -183,9 +182,11 @@ class Experiment:
         if self.folder.file("baselines.json").exists():
             return self.folder.read_json("baselines.json")
         fault_point("baselines")
-        seed = self.cfg.seed * 7919
-        baselines = {"train": evaluate_baselines(self.eval_train, self.cfg.baseline_episodes, seed=seed + 1),
-                     "heldout": evaluate_baselines(self.tasks["heldout"], self.cfg.baseline_episodes, seed=seed + 50_000)}
+        seed, episodes = self.cfg.seed * 7919, self.cfg.baseline_episodes
+        baselines = {"train": evaluate_baselines(self.eval_train, episodes, seed=seed + 1),
+                     "heldout": evaluate_baselines(self.tasks["heldout"], episodes, seed=seed + 50_000)}
+        if self.tasks.get("validation"):
+            baselines["validation"] = evaluate_baselines(self.tasks["validation"], episodes, seed=seed + 90_000)
         self.folder.write_json("baselines.json", baselines)
         return baselines
 
@@ -216,7 +217,8 @@ class Experiment:
         pearl_deadline = self.started + 0.93 * budget
         sac_deadline = pearl_deadline if cfg.parallel_baseline else self.started + cfg.sac_time_fraction * budget
         sac_cfg = dataclasses.replace(cfg.pearl, latent_dim=0, seed=cfg.pearl.seed + 1)  # z = None: no encoder
-        plans = {"sac": (sac_cfg, cfg.sac_iterations, lambda it: it == cfg.sac_iterations, sac_deadline),
+        plans = {"sac": (sac_cfg, cfg.sac_iterations, lambda it: it % cfg.eval_every == 0 or it == cfg.sac_iterations,
+                         sac_deadline),
                  "pearl": (cfg.pearl, cfg.iterations, lambda it: it % cfg.eval_every == 0 or it == cfg.iterations,
                            pearl_deadline)}
         for name in LEARNERS:
@@ -294,6 +296,8 @@ class Experiment:
         bar = tqdm(total=learner.total, initial=trainer.iteration, desc=learner.name, unit="it",
                    disable=not self.progress, dynamic_ncols=True, position=position)
         stats: dict = {}
+        if trainer.iteration == 0 and not any(r["iteration"] == 0 for r in learner.rows + learner.pending):
+            self._evaluate(learner, stats)  # Fig. 3 starts from the untrained policy
         try:
             while trainer.iteration < learner.total and not learner.stopped_by_budget:
                 if self.failed.is_set() or self.stops.soft.is_set():
@@ -336,12 +340,16 @@ class Experiment:
         trainer = learner.trainer
         held = meta_test_scores(trainer, self.tasks["heldout"], self.baselines["heldout"], 1)
         train = meta_test_scores(trainer, self.eval_train, self.baselines["train"], 1)
+        extra = {}
+        if "validation" in self.baselines:
+            val = meta_test_scores(trainer, self.tasks["validation"], self.baselines["validation"], 1)
+            extra = {"validation_return": val["final_return"], "validation_score": val["score"]}
         trainer.reset_envs()
         row = {
             "phase": learner.name, "iteration": trainer.iteration, "env_steps": trainer.env_steps,
             "wall_s": round(time.perf_counter() - self.started, 1),
             "train_return": train["final_return"], "heldout_return": held["final_return"],
-            "train_score": train["score"], "heldout_score": held["score"],
+            "train_score": train["score"], "heldout_score": held["score"], **extra,
             **{k: float(v) for k, v in stats.items() if k not in ("iteration", "env_steps")},
         }
         learner.pending.append(row)
@@ -355,7 +363,8 @@ class Experiment:
     def _summary(self) -> dict:
         pearl, sac = self.learners["pearl"].trainer, self.learners["sac"].trainer
         flags = {f"{n}_stopped_by_budget": self.learners[n].stopped_by_budget for n in LEARNERS}
-        summary = final_summary(self.cfg, pearl, sac, self.tasks, self.baselines, self.eval_train, flags)
+        summary, per_task = final_summary(self.cfg, pearl, sac, self.tasks, self.baselines, self.eval_train, flags)
+        write_meta_test(self.folder, per_task)
         summary["resumed_from"] = self.state["resumes"]
         summary["wall_time_s"] = round(time.perf_counter() - self.started, 1)
         summary["machine"] = machine_description()
@@ -403,45 +412,3 @@ def run_experiment(cfg: ExperimentConfig | None, run_dir: str | Path, resume: bo
     (``ExperimentConfig.runtime_fields``). ``overwrite``: a finished run redoes its final meta-test.
     """
     return Experiment(cfg, run_dir, resume, device, progress, overwrite).run()
-
-
-def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: dict) -> dict:
-    held = meta_test_scores(pearl, tasks["heldout"], baselines["heldout"], cfg.eval_rollouts)
-    train = meta_test_scores(pearl, eval_train, baselines["train"], cfg.eval_rollouts)
-    sac_held = meta_test_scores(sac, tasks["heldout"], baselines["heldout"], cfg.eval_rollouts)
-    sac_train = meta_test_scores(sac, eval_train, baselines["train"], cfg.eval_rollouts)
-    b_held = baselines["heldout"]
-    heuristic = best_heuristic(b_held)
-    oracle, rand, sac_ret = float(np.mean(b_held["oracle"])), float(np.mean(b_held["random"])), sac_held["final_return"]
-    gap = oracle - sac_ret
-    return {
-        # the contract (issue #4)
-        "heldout_return": held["final_return"],
-        "train_return": train["final_return"],
-        "theoretical_max": float(np.mean(b_held["theoretical_max"])),
-        "oracle_return": oracle,
-        "non_adaptive_return": sac_ret,
-        "random_return": rand,
-        "heldout_normalized_score": held["score"],
-        # more
-        "train_normalized_score": train["score"],
-        "heldout_normalized_score_mean": held["score_mean"],
-        "train_normalized_score_mean": train["score_mean"],
-        "non_adaptive_normalized_score": sac_held["score"],
-        "non_adaptive_train_return": sac_train["final_return"],
-        "heuristic_return": float(np.mean(b_held[heuristic])),
-        "heuristic_name": heuristic,
-        "heuristic_normalized_score": iqm_normalized_score(b_held[heuristic], b_held["random"], b_held["oracle"]),
-        "gap_closed": (held["final_return"] - sac_ret) / gap if abs(gap) > 1e-9 else float("nan"),
-        "train_minus_heldout_score": train["score"] - held["score"],
-        "adaptation": {
-            "heldout_return": held["curve"], "train_return": train["curve"],
-            "heldout_score": held["score_curve"], "train_score": train["score_curve"],
-            "non_adaptive_heldout_return": sac_held["curve"],
-        },
-        "n_train_tasks": len(tasks["train"]), "n_heldout_tasks": len(tasks["heldout"]),
-        "pearl_iterations": pearl.iteration, "pearl_env_steps": pearl.env_steps,
-        "sac_iterations": sac.iteration, "seed": cfg.seed,
-        "stopped_by_budget": bool(state_flags.get("pearl_stopped_by_budget") or state_flags.get("sac_stopped_by_budget")),
-        "score_aggregate": "interquartile mean of per-task scores (rliable); *_mean keys hold plain means",
-    }

@@ -5,7 +5,8 @@
 Per episode (task k of the default distribution's ``--split`` sampled with ``--task-seed``, seed k):
 physics and symbolic returns with the same policy and seed, whether physics truncated (and its
 charge), physical failures per step, human-robot contacts (safety events, force), the deepest
-contact penetration over all control steps, every change of holder (robot -> h1, h1 -> h2) with
+contact penetration over all control steps, the sub-goal state read from the physics against the
+core's, finished parts still standing after 1 s of sim time (arm held still), every change of holder (robot -> h1, h1 -> h2) with
 the receiving hand's distance to the block and its contact force at the switch, control steps a
 block spent welded to a hand without touching it, and under a palm facing down, wall time.
 Results are rewritten after every episode (a cut-short run keeps what it measured).
@@ -46,8 +47,21 @@ def play(env, policy, seed):
             "terminated": bool(term)}
 
 
+def stand_for(e, seconds: float = 1.0) -> list[bool]:
+    """Hold the arm still (gripper open) for ``seconds`` of sim time; then, per finished sub-goal,
+    whether all its blocks still rest stacked where they belong."""
+    hold = np.zeros(e.action_dim)
+    hold[-1] = -1.0
+    for _ in range(int(round(seconds * e.control_freq))):
+        e.step(hold)
+    return e.parts_standing()
+
+
 def physics_metrics(env) -> dict:
     e = env.unwrapped.sim_env
+    g = e.game
+    core = [sg.size - sum(r) for sg, r in zip(g.spec.subgoals, g.remaining)]
+    built = e.subgoals_built()
     transfers = list(getattr(e, "transfers", []))
     weld = getattr(e, "weld_log", {"steps": 0, "no_contact": 0, "palm_down": 0})
     return {
@@ -62,6 +76,8 @@ def physics_metrics(env) -> dict:
         "weld_steps": int(weld["steps"]), "weld_steps_no_contact": int(weld["no_contact"]),
         "weld_steps_palm_down": int(weld["palm_down"]),
         "physical_failures": list(e.physical_failures),
+        "subgoals_built": built, "subgoals_core": core, "built_agrees": built == core,
+        "finished_parts": int(sum(g.done)), "parts_standing_after_1s": int(sum(stand_for(e))),
     }
 
 
@@ -88,6 +104,9 @@ def summarize(rows) -> dict:
             "weld_steps": sum(r["metrics"]["weld_steps"] for r in rs),
             "weld_steps_no_contact": sum(r["metrics"]["weld_steps_no_contact"] for r in rs),
             "weld_steps_palm_down": sum(r["metrics"]["weld_steps_palm_down"] for r in rs),
+            "built_agrees_episodes": sum(1 for r in rs if r["metrics"]["built_agrees"]),
+            "finished_parts": sum(r["metrics"]["finished_parts"] for r in rs),
+            "parts_standing_after_1s": sum(r["metrics"]["parts_standing_after_1s"] for r in rs),
             "max_wall_s": max(r["wall_s"] for r in rs), "mean_wall_s": float(np.mean([r["wall_s"] for r in rs])),
         }
     return out
@@ -119,7 +138,8 @@ def main(argv=None):
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
                          "metrics": m, "wall_s": wall})
             print(k, pol, p, s["return"], {key: m[key] for key in ("safety_events", "max_penetration_m",
-                  "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down")}, f"{wall:.1f}s", flush=True)
+                  "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "built_agrees",
+                  "finished_parts", "parts_standing_after_1s")}, f"{wall:.1f}s", flush=True)
             report({"command": " ".join(["bench_physics_real.py"] + (argv or [])), "machine": "2-core CPU box, no GPU",
                     "args": vars(args), "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes",))
 

@@ -82,6 +82,10 @@ def run_parity(task, seed, policy, max_steps=None, rng_seed=0):
             assert np.array_equal(o, o2), (n, a, info["outcome"], info2["outcome"])
             assert r == r2 and term == term2 and trunc == trunc2
             assert np.array_equal(info["action_mask"], info2["action_mask"])
+            if not failures:  # sub-goal state read from the physics (stacked blocks at rest) == the core's
+                g = phys.unwrapped.game
+                core = [sg.size - sum(r) for sg, r in zip(g.spec.subgoals, g.remaining)]
+                assert info["physics"]["subgoals_built"] == core, (n, info["physics"]["subgoals_built"], core)
             n += 1
             if term or trunc or (max_steps and n >= max_steps):
                 break
@@ -144,7 +148,7 @@ def test_layout_is_seeded_by_the_layout_rng():
 def test_task_from_name_and_rebuild():
     env = robosuite.make("HHRCBuild", robots="Panda", task="two-towers", seed=0)
     env.reset()
-    assert len(env.blocks) == 8 and env.n_slots == 5
+    assert len(env.blocks) == 8 and env.n_slots == 3  # one place (a tower) per sub-goal
     env.set_task(tiny_task())
     obs = env.reset()
     assert len(env.blocks) == 2 and obs["blocks_pos"].shape == (6,)
@@ -181,10 +185,12 @@ def test_parity_tiny_task_oracle():
         assert env.game.finished and env.sim_env._check_success()
         placed = env.sim_env.block_state == PLACED_STATE
         assert placed.all()
-        # each block in its slot
-        for j, (_, event, blk) in enumerate(env.sim_env.game_log):
-            p = env.sim_env.scene.block_pos(blk)
-            assert np.linalg.norm(p[:2] - env.sim_env.slot_positions[event.build_slot][:2]) < 0.015
+        # each block on its sub-goal's part, at the place of the sub-goal's rank in h2's order
+        e = env.sim_env
+        for _, event, blk in e.game_log:
+            place = env.game.order.index(event.subgoal)
+            assert np.linalg.norm(e.scene.block_pos(blk)[:2] - e.slot_positions[place][:2]) < 0.015
+        assert e.subgoals_built() == [1, 1] and all(e.parts_standing())
 
 
 def test_illegal_action_semantics_match():

@@ -106,5 +106,11 @@ def test_every_change_of_holder_touches_and_no_weld_holds_across_a_gap():
         assert all(t["gap_m"] <= 0.0 and t["force_n"] > 0.0 for t in e.transfers), e.transfers
         assert e.weld_log["steps"] > 0 and e.weld_log["no_contact"] == 0
         assert e.safety_events == []
+        assert e.subgoals_built() == [1, 1]
+        hold = np.zeros(e.action_dim)
+        hold[-1] = -1.0
+        for _ in range(e.control_freq):  # 1 s of sim time: the parts still stand
+            e.step(hold)
+        assert e.parts_standing() == [True, True]
     finally:
         env.close()

@@ -170,6 +170,7 @@ class BuildEnv(BuildSymbolicEnv):
             "safety_events": list(e.safety_events[self._safety_seen :]),
             "max_penetration_m": float(max(e.penetrations[self._steps_seen :], default=0.0)),
             "block_state": e.block_state.copy(),
+            "subgoals_built": e.subgoals_built(),  # per sub-goal: blocks resting stacked where they belong
         }
 
     def _failed_tries(self, i: int, pos) -> int:

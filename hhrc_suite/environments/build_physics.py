@@ -26,7 +26,7 @@ import numpy as np
 from robosuite.utils.observables import Observable, sensor
 
 from hhrc_suite.environments.base import HHRCEnv
-from hhrc_suite.environments.block_state import BLOCK_STATE_NAMES, IN_H1, LOST, ROBOT_SIDE
+from hhrc_suite.environments.block_state import BLOCK_STATE_NAMES, IN_H1, LOST, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.contacts import gap_and_force, geom_ids
 from hhrc_suite.environments.failures import UNSTABLE, fallen_blocks, out_of_reach, sim_is_unstable
 from hhrc_suite.environments.human_acts import act_out, return_script
@@ -38,8 +38,14 @@ from hhrc_suite.environments.layout import (
     in_reach,
     layout_half_extent,
 )
-from hhrc_suite.models.arenas import ROBOT_BLOCK_AREA_CENTER, TABLE_FULL_SIZE, TABLE_TOP_Z, build_slot_positions
-from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
+from hhrc_suite.models.arenas import (
+    ROBOT_BLOCK_AREA_CENTER,
+    TABLE_FULL_SIZE,
+    TABLE_TOP_Z,
+    build_slot_positions,
+    part_block_position,
+)
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
 from hhrc_suite.models.scene import HHRCScene
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
@@ -49,6 +55,9 @@ from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, TaskSpec
 
 HANDOVER_RADIUS = 0.06  # m: a block this close to h1's palm may be a delivery (then checked physically)
+HOME_KEEP_CLEAR = 0.14  # m (xy): h1's hand and forearm this far from the gripper's home over a spot
+PART_XY_TOL = 0.015  # m: a block of a part this close (xy) to its place in the tower rests where it belongs
+PART_Z_TOL = 0.01  # m: ... and this close in height
 
 
 def colors_of(spec: TaskSpec) -> list[str]:
@@ -152,6 +161,7 @@ class HHRCBuild(HHRCEnv):
         self.safety_events: list[dict] = []  # human-robot contacts (environments/contacts.py), with "step"
         self.penetrations: list[float] = []  # deepest contact penetration (m) after each control step
         self.deepest_contact = (0.0, "", "")  # the episode's deepest: (m, geom, geom)
+        self.part_blocks: list[list[int]] = [[] for _ in self.task_spec.subgoals]  # blocks h2 set on each part
         self.transfers: list[dict] = []  # every change of holder, with the receiving hand's gap and force
         self.weld_log = {"steps": 0, "no_contact": 0, "palm_down": 0}  # control steps a hand held a block
 
@@ -162,7 +172,7 @@ class HHRCBuild(HHRCEnv):
         self.block_colors = colors_of(self.task_spec)
         self.block_color_ids = np.array([COLOR_INDEX[c] for c in self.block_colors], dtype=int)
         self.block_state = np.zeros(len(self.block_colors), dtype=int)
-        self.n_slots = self.task_spec.min_steps
+        self.n_slots = len(self.task_spec.subgoals)  # one place per part (a tower per sub-goal)
         self.slot_positions = build_slot_positions(self.n_slots)
         return HHRCScene(self.block_colors, n_build_slots=self.n_slots, table_full_size=table_full_size,
                          table_friction=table_friction)
@@ -172,7 +182,7 @@ class HHRCBuild(HHRCEnv):
         from hhrc_suite.environments.symbolic import as_spec
 
         spec = as_spec(task)
-        same = colors_of(spec) == self.block_colors and spec.min_steps == self.n_slots
+        same = colors_of(spec) == self.block_colors and len(spec.subgoals) == self.n_slots
         self.task_spec = spec
         self._profile = None
         if not same:
@@ -224,7 +234,10 @@ class HHRCBuild(HHRCEnv):
         """A spot (x, y) of the robot's block area clear of every other robot-side block and of h1's hand."""
         pos = self.blocks_pos()
         others = [pos[j][:2] for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
-        return free_spot(self._layout_rng, others)
+        # h1's hand and forearm clear of the gripper's home: the arm goes home while h1 puts the block
+        # down (its hand rising by the gripper after a drop: 34 contacts in an oracle episode; its
+        # forearm passing under it: 21)
+        return free_spot(self._layout_rng, others, avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR))
 
     @property
     def humans_busy(self) -> bool:
@@ -232,6 +245,40 @@ class HHRCBuild(HHRCEnv):
 
     def report_failure(self, reason: str) -> None:
         self.physical_failures.append(reason)
+
+    # ---- the structure: a tower per sub-goal, at the place of its rank in h2's order ----------------
+    def reserve_part_place(self, subgoal: int, i: int) -> np.ndarray:
+        """Where h2 sets block ``i`` on the part of ``subgoal``: on top of its tower (center, world m)."""
+        place = self.game.order.index(subgoal)
+        target = part_block_position(self.slot_positions[place], len(self.part_blocks[subgoal]))
+        self.part_blocks[subgoal].append(int(i))
+        return target
+
+    def part_block_target(self, subgoal: int, level: int) -> np.ndarray:
+        return part_block_position(self.slot_positions[self.game.order.index(subgoal)], level)
+
+    def tallest_part(self) -> int:
+        return max((len(b) for b in self.part_blocks), default=0)
+
+    def block_rests_at(self, i: int, target) -> bool:
+        """Block ``i`` upright with its center at ``target`` (xy within the slot tolerance, z within 1 cm)."""
+        p = self.scene.block_pos(i)
+        return (np.linalg.norm(p[:2] - target[:2]) <= PART_XY_TOL and abs(p[2] - target[2]) <= PART_Z_TOL
+                and block_is_upright(self.scene.block_xmat(i)))
+
+    def subgoals_built(self) -> list[int]:
+        """Per sub-goal (spec order): blocks resting stacked where they belong, read from the physics."""
+        out = []
+        for s, blocks in enumerate(self.part_blocks):
+            out.append(sum(1 for k, i in enumerate(blocks)
+                           if self.block_state[i] == PLACED_STATE and self.block_rests_at(i, self.part_block_target(s, k))))
+        return out
+
+    def parts_standing(self) -> list[bool]:
+        """Per sub-goal the core counts as done: every one of its blocks rests where it belongs."""
+        built = self.subgoals_built()
+        return [built[s] == len(self.part_blocks[s]) == self.task_spec.subgoals[s].size
+                for s in range(len(self.part_blocks)) if self.game is not None and self.game.done[s]]
 
     def robot_distance(self, point) -> float:
         """Smallest distance (m) from ``point`` to the center of any geom of the robot."""
@@ -291,6 +338,8 @@ class HHRCBuild(HHRCEnv):
             self.place_blocks()
         self.scene.reset_hands()
         self.sim.forward()
+        arm = self.robots[0].arms[0]
+        self.home_eef_pos = np.array(self.sim.data.site_xpos[self.robots[0].eef_site_id[arm]])
 
     def _setup_observables(self):
         observables = super()._setup_observables()

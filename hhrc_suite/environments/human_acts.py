@@ -2,8 +2,9 @@
 
 - PLACED: h1 carries the block to the pass point; h2 comes palm-down from above, turned to the
   block's faces, until its palm touches the block, takes it (``env.hand_takes``: weld on, gap and
-  force logged), then h1 lets go; h2 carries it to its build slot ``event.build_slot`` and sets it
-  down there;
+  force logged), then h1 lets go; h2 carries it over the towers and sets it on top of the tower of
+  its sub-goal (``env.reserve_part_place``: one tower per sub-goal, at the place of its rank in
+  h2's order);
 - REFUSED: h1 turns its hand over and sets the block down on a free spot of the robot's area;
 - DROPPED: h1 turns its hand over above a free spot and lets go from ``DROP_HEIGHT``: the block
   falls and lies where it lands (the robot picks it from there);
@@ -23,7 +24,7 @@ from robosuite.utils.transform_utils import convert_quat, quat2mat
 from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
-from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
 from hhrc_suite.tasks.game import DROPPED, MISPASSED, PLACED, REFUSED
 
@@ -31,11 +32,11 @@ PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the 
 DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropped block
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
 FLIP_Z = TABLE_TOP_Z + 0.20  # m, h1's hand origin at least this high while it turns palm up over the blocks
-SLOT_TOLERANCE = 0.015  # m, a placed block's center within this of its slot (xy)
 ROBOT_CLEAR = 0.15  # m, every robot geom's center this far from h1's palm before the humans move
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
 
+H2_RISE = 0.12  # m, h2 rises this far off a tower before it turns palm up and goes to rest
 H2_TURN_BIAS = np.deg2rad(-30.0)  # the block comes at 45 deg to h2's rest yaw: h2 turns to h1's yaw (the other way its fingers cut 15 mm into h1's thumb)
 
 
@@ -97,6 +98,8 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str) -> HumanScript:
         # up high before turning palm up: mid-turn the thumb and fingers reach ~8 cm below the
         # hand's origin, and turning while moving home swept blocks out of the block area
         Stage("rise", {"h1": lambda: (high_over(), q_down, 10)}),
+        # back over its own side before turning palm up: turning by the gripper's home, h1's thumb hit it
+        Stage("back", {"h1": lambda: (np.array([home[0], home[1], max(h1.target_pos[2], FLIP_Z)]), q_down, 12)}),
         Stage("turn_up", {"h1": lambda: (h1.target_pos.copy(), q_up, 10)}),
         Stage("return", {"h1": lambda: (home, q_up, 14)},
               until=lambda: env.blocks_speed() < 0.02, max_wait=30, then=settled_check),
@@ -104,14 +107,15 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str) -> HumanScript:
     return HumanScript(name, stages, block=i)
 
 
-def place_script(env, i: int, slot: int) -> HumanScript:
-    """h1 brings block ``i`` to the pass point; h2 takes it from above and sets it in ``slot``."""
+def place_script(env, i: int, target) -> HumanScript:
+    """h1 brings block ``i`` to the pass point; h2 takes it from above and sets it with its center
+    at ``target`` (on the table or on top of its part's tower)."""
     h1, h2, name = env.h1, env.h2, env.blocks[i].name
     q1_up = yaw_quat(H1_YAW)
     q2_up = yaw_quat(H2_YAW)
     pose = {"q2_down": palm_down_quat(H2_YAW)}  # h2's palm-down grip, aligned with the block's faces at the pass
     home1, rest2 = np.array(HANDOVER_POS, float), np.array(H2_REST_POS, float)
-    slot_pos = env.slot_positions[slot]
+    slot_pos = np.asarray(target, float)
     # h2's origin above the block center when it takes it: 0.5 mm into the block top, so the palm
     # touches it (a palm 3 mm above it took the block across a gap; 2 mm into it pressed 6 mm deep)
     grip_gap = BLOCK_HALF_SIZE + PALM_TOP_Z - 0.0005
@@ -134,10 +138,12 @@ def place_script(env, i: int, slot: int) -> HumanScript:
         env.block_state[i] = PLACED_STATE
 
     def check():
-        p = env.scene.block_pos(i)
-        if np.linalg.norm(p[:2] - slot_pos[:2]) > SLOT_TOLERANCE or not block_is_upright(env.scene.block_xmat(i)):
+        if not env.block_rests_at(i, slot_pos):
             env.report_failure(f"placed_off_slot:{name}")
 
+    # over the place high enough to clear every tower on the way, then down onto this one
+    high = TABLE_TOP_Z + BLOCK_HALF_SIZE + 2 * BLOCK_HALF_SIZE * env.tallest_part() + CARRY_HEIGHT
+    over_high = np.array([slot_pos[0], slot_pos[1], max(high, slot_pos[2] + CARRY_HEIGHT)])
     over = slot_pos + np.array([0, 0, CARRY_HEIGHT])
     at = slot_pos + np.array([0, 0, 0.002])
     stages = [
@@ -147,10 +153,12 @@ def place_script(env, i: int, slot: int) -> HumanScript:
         Stage("take", then=take, min_wait=1),
         Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6),
                            "h1": lambda: (home1, q1_up, 16)}),
-        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over, pose["q2_down"]), pose["q2_down"], 16)}),
+        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]), pose["q2_down"], 16)}),
+        Stage("over_part", {"h2": lambda: (hand_origin_for(env, "h2", i, over, pose["q2_down"]), pose["q2_down"], 6)}),
         Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, pose["q2_down"]), pose["q2_down"], 10)}),
         Stage("set_down", then=set_down, min_wait=1),
-        Stage("rise", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6)}),
+        # well above the towers before turning palm up: mid-turn the fingers reach ~8 cm below the hand
+        Stage("rise", {"h2": lambda: (h2.target_pos + np.array([0, 0, H2_RISE]), pose["q2_down"], 8)}),
         Stage("rest", {"h2": lambda: (rest2, q2_up, 14), "h1": lambda: (home1, q1_up, 2)}, then=check),
     ]
     return HumanScript("place", stages, block=i)
@@ -164,7 +172,7 @@ def return_script(env, i: int) -> HumanScript:
 def act_out(env, i: int, event) -> HumanScript:
     """The script that acts out the game's ``event`` for block ``i`` (now in h1's hand)."""
     if event.outcome == PLACED:
-        return place_script(env, i, event.build_slot)
+        return place_script(env, i, env.reserve_part_place(event.subgoal, i))
     if event.outcome == REFUSED:
         return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse")
     if event.outcome == DROPPED:

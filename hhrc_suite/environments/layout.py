@@ -34,6 +34,7 @@ H1_FORWARD = np.array([np.cos(H1_YAW), np.sin(H1_YAW)])
 H1_LEFT = np.array([-np.sin(H1_YAW), np.cos(H1_YAW)])
 H1_FINGERTIPS = tuple(np.array(HANDOVER_POS[:2]) + 0.11 * H1_FORWARD + s * 0.03 * H1_LEFT for s in (-1.0, 1.0))
 H1_KEEP_OUT = 0.075  # m, block center to h1's fingertip segment
+FOREARM_LENGTH = 0.36  # m, h1's palm center to its elbow
 
 
 def h1_fingertip_distance(xy) -> float:
@@ -141,9 +142,20 @@ def layout_half_extent(n_blocks: int, spacing: float) -> np.ndarray:
     return np.array(ROBOT_BLOCK_AREA_HALF) * np.array([min(scale, 1.4), min(scale, 1.6)]) - BLOCK_HALF_SIZE
 
 
-def free_spot(rng: np.random.Generator, others) -> np.ndarray:
-    """A spot (x, y) of the robot's block area at least ``MIN_SPACING`` from every point of ``others``
-    and clear of h1's hand; the best of ``FREE_SPOT_TRIES`` draws when none is (budgeted)."""
+def forearm_clearance(spot_xy, point_xy) -> float:
+    """Distance (m, xy) from ``point_xy`` to h1's hand and forearm while its hand is over ``spot_xy``
+    (h1's yaw is fixed: the forearm runs from the hand away from the fingers, ``FOREARM_LENGTH`` long)."""
+    a = np.asarray(spot_xy, float)[:2]
+    b = a - FOREARM_LENGTH * H1_FORWARD
+    p = np.asarray(point_xy, float)[:2]
+    t = float(np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
+    return float(np.linalg.norm(p - (a + t * (b - a))))
+
+
+def free_spot(rng: np.random.Generator, others, avoid=None) -> np.ndarray:
+    """A spot (x, y) of the robot's block area at least ``MIN_SPACING`` from every point of ``others``,
+    clear of h1's hand and (``avoid``: (xy, radius)) with h1's hand and forearm over it at least
+    ``radius`` from ``xy``; the best of ``FREE_SPOT_TRIES`` draws when none is (budgeted)."""
     center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
     half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE
     best, best_d = center, -1.0
@@ -152,6 +164,8 @@ def free_spot(rng: np.random.Generator, others) -> np.ndarray:
         if near_h1_hand(xy):
             continue
         d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
+        if avoid is not None:  # as far inside the disc counts as that much too close to a block
+            d = min(d, forearm_clearance(xy, avoid[0]) - avoid[1] + MIN_SPACING)
         if d > best_d:
             best, best_d = xy, d
         if d >= MIN_SPACING:

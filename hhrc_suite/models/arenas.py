@@ -7,7 +7,8 @@ Layout (world frame, meters; table top at z = 0.8, table center at x = y = 0):
 - handover spot: ``HANDOVER_POS`` is h1's palm center (hand frame origin), 14 cm above the
   table, palm surface 1.1 cm higher (orange disk below it marks the spot);
 - h2's build area (green patch) at ``BUILD_AREA_CENTER``, out of the robot's reach, with one
-  marked slot per block of the structure (darker squares, ``build_slot_positions``).
+  marked place per part of the structure (a tower per sub-goal; darker squares,
+  ``build_slot_positions``); ``part_block_position`` gives the k-th block of a part.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ H2_REST_POS = (0.20, 0.14, 0.96)  # h2's hand, waiting beside its build area
 H2_YAW = np.deg2rad(-155.0)
 
 BUILD_AREA_CENTER = (0.27, 0.38)
-BUILD_SLOT_PITCH = 0.065  # m between slot centers
+BUILD_SLOT_PITCH = 0.11  # m between the places of two parts (h2's palm-down hand fits between towers)
 BUILD_SLOTS_PER_ROW = 4
 
 
@@ -55,6 +56,13 @@ def build_slot_positions(n_slots: int, center=BUILD_AREA_CENTER) -> np.ndarray:
     return pos
 
 
+def part_block_position(floor_pos, level: int) -> np.ndarray:
+    """Center of the ``level``-th block (0: on the table) of a tower standing on ``floor_pos``."""
+    p = np.array(floor_pos, float)
+    p[2] = TABLE_TOP_Z + BLOCK_HALF_SIZE + 2 * BLOCK_HALF_SIZE * int(level)
+    return p
+
+
 def look_at_xyaxes(pos, target, up=(0.0, 0.0, 1.0)) -> np.ndarray:
     """MuJoCo camera ``xyaxes`` for a camera at ``pos`` looking at ``target``."""
     pos, target, up = (np.asarray(v, float) for v in (pos, target, up))
@@ -70,7 +78,7 @@ class HHRCArena(TableArena):
     """Table arena with the robot's block area, the handover spot and h2's build area.
 
     Args:
-        n_build_slots (int): slots to mark in the build area (one per block of the structure).
+        n_build_slots (int): places to mark in the build area (one per part, i.e. sub-goal).
         table_full_size, table_friction, table_offset: as in robosuite's TableArena.
         handover_pos (3-tuple): h1's palm center at the handover (marks the spot on the table).
     """

@@ -105,6 +105,42 @@ class Tally:
         }
 
 
+def build_episodes(arms, n_tasks: int, max_steps: int, seed: int) -> dict:
+    """hhrc/Build-v0 with each arm: the oracle on ``n_tasks`` tasks of the default distribution (the same
+    tasks and seeds for every arm), ``max_steps`` decisions at most; physical failures per step by cause."""
+    import gymnasium as gym
+    from hhrc_suite.tasks.distribution import TaskDistribution
+    from hhrc_suite.tasks.policies import OraclePolicy
+
+    rng = np.random.default_rng(seed)
+    tasks = [TaskDistribution.default().sample(rng) for _ in range(n_tasks)]
+    out = {}
+    for robot in arms:
+        steps, fails, causes, t0 = 0, 0, Counter(), time.time()
+        for k, task in enumerate(tasks):
+            env = gym.make("hhrc/Build-v0", task=task, robot=robot)
+            try:
+                o, info = env.reset(seed=seed + k)
+                policy = OraclePolicy()
+                policy.reset()
+                prng = np.random.default_rng(seed + k)
+                for _ in range(max_steps):
+                    a = int(policy.act(o, info["action_mask"], prng, game=env.unwrapped.game))
+                    o, r, term, trunc, info = env.step(a)
+                    steps += 1
+                    for f in info["physics"]["failures"]:
+                        fails += 1
+                        causes[str(f)] += 1
+                    if term or trunc:
+                        break
+            finally:
+                env.close()
+        out[robot] = {"steps": steps, "physical_failures": fails, "failures_per_step": fails / max(1, steps),
+                      "causes": dict(causes), "wall_s": time.time() - t0}
+        print(f"Build-v0 {robot:8s} {fails} failures in {steps} steps {dict(causes)}", flush=True)
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--lift", type=int, default=200, help="Lift layouts per arm")
@@ -114,6 +150,8 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=10, help="episodes come in this many rounds over all (task, arm)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None)
+    ap.add_argument("--build", type=int, default=0, help="hhrc/Build-v0 oracle tasks per arm (after the rounds)")
+    ap.add_argument("--build-steps", type=int, default=10, help="decisions per Build-v0 episode at most")
     args = ap.parse_args(argv)
     sizes = {"Lift": args.lift, "HHRCHandover": args.handover, "Stack": args.stack}
     tallies = {(t, a): Tally(t, a, args.seed) for t, n in sizes.items() if n > 0 for a in args.arms}
@@ -129,6 +167,10 @@ def main(argv=None):
             print(f"round {k} {task:13s} {robot:8s} {r['success']}/{r['n']} failures {r['failures']} steps (mean/max) {st}",
                   flush=True)
         res["rounds_done"] = k + 1
+        if args.out:
+            report(res, args.out, leave_out=("arms",))
+    if args.build > 0:
+        res["build"] = build_episodes(args.arms, args.build, args.build_steps, args.seed)
         if args.out:
             report(res, args.out, leave_out=("arms",))
     return res

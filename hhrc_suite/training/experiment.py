@@ -43,9 +43,9 @@ __all__ = ["CONTEXT_EPISODES", "ConfigError", "ExperimentConfig", "best_heuristi
 # (the observation itself still carries the env's hand-built candidate-fit features).
 VARIANTS = {
     "structured": dict(variant="structured", architecture="color_equivariant", hidden_sizes=(64,), film=True,
-                       slot_latent_dim=2, num_grad_steps_per_iteration=100),
+                       slot_latent_dim=2, num_grad_steps_per_iteration=40),
     "paper": dict(variant="paper", architecture="mlp", hidden_sizes=(128, 128), film=False, slot_latent_dim=0,
-                  num_grad_steps_per_iteration=100),
+                  num_grad_steps_per_iteration=40),
 }
 
 
@@ -55,16 +55,16 @@ class ExperimentConfig:
     n_train_tasks: int = 150  # meta-training tasks, from the "train" split of TaskDistribution.default()
     n_heldout_tasks: int = 40  # meta-test tasks from the test region ("heldout" in file and key names)
     n_validation_tasks: int = 40  # tasks of the validation region: hyperparameters are chosen on these only
-    n_eval_train_tasks: int = 40  # training tasks meta-tested at each evaluation
+    n_eval_train_tasks: int = 20  # training tasks meta-tested at each evaluation
     # Validation and test tasks come from this seed, the same for every training seed: scores of
     # several seeds are then a (runs x tasks) matrix for rliable's stratified bootstrap.
     eval_task_seed: int = 2026
-    # A fixed schedule (the run's length does not depend on the machine): 10 x 100 gradient steps,
+    # A fixed schedule (the run's length does not depend on the machine): 10 x 40 gradient steps (sized so that 5 seeds of two variants fit an afternoon on the shared box),
     # 4.6 min on an idle 2-core box (docs/training.md); evaluated at iteration 0 and after each iteration.
     iterations: int = 10  # PEARL meta-training iterations (fewer only if a time_budget_s runs out first)
     eval_every: int = 1  # iterations between evaluations (and checkpoints); iteration 0 is always evaluated
     sac_iterations: int = 10  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
-    baseline_episodes: int = 10  # episodes per task for the random/heuristic/oracle baselines
+    baseline_episodes: int = 4  # episodes per task for the random/heuristic/oracle baselines
     eval_rollouts: int = 2  # rollouts per context step in the final meta-test
     # Wall-clock budget of the whole run in seconds (0: none, the default: a budget makes where training
     # stops depend on the machine). Training stops early when it is spent, keeping time for the meta-test.

@@ -1,0 +1,82 @@
+"""FLOPs and FLOP rate of one PEARL gradient step against a dense MLP update in the same run.
+
+    python benchmarks/bench_grad_step.py [--steps 30] [--variant structured|paper] [--threads 1]
+        [--out benchmarks/results/bench_grad_step.json]
+
+FLOPs are counted with `torch.utils.flop_counter.FlopCounterMode` (forward and backward of one
+step of the experiment's default config: meta-batch 8 x 128 transitions, context 8 x 64). The rate
+is FLOPs / median seconds per step. The reference: an MLP (obs_dim -> 256 -> 256 -> n_actions)
+trained with Adam on 1,024 rows, the same thread count, timed in the same process, alternating with
+the PEARL steps so that both see the same load. ratio = PEARL rate / reference rate (issue 13: >= 0.6).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+import numpy as np
+import torch
+from torch.utils.flop_counter import FlopCounterMode
+
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from hhrc_suite.training.experiment import VARIANTS, ExperimentConfig, machine_description, sample_tasks
+from hhrc_suite.training.loop import seeded_trainer
+
+
+def flops(fn) -> int:
+    with FlopCounterMode(display=False) as counter:
+        fn()
+    return int(counter.get_total_flops())
+
+
+def dense_reference(obs_dim: int, n_actions: int, rows: int = 1024):
+    net = torch.nn.Sequential(torch.nn.Linear(obs_dim, 256), torch.nn.ReLU(), torch.nn.Linear(256, 256),
+                              torch.nn.ReLU(), torch.nn.Linear(256, n_actions))
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    x, y = torch.randn(rows, obs_dim), torch.randn(rows, n_actions)
+
+    def step():
+        loss = ((net(x) - y) ** 2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return step
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=30)
+    parser.add_argument("--variant", default="structured", choices=sorted(VARIANTS))
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--out", default="benchmarks/results/bench_grad_step.json")
+    args = parser.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    cfg = ExperimentConfig(n_train_tasks=16, n_eval_train_tasks=16).with_overrides([f"pearl.variant={args.variant}"])
+    pcfg = dataclasses.replace(cfg.pearl, num_grad_steps_per_iteration=1, torch_num_threads=args.threads)
+    trainer = seeded_trainer(pcfg, sample_tasks(cfg)["train"])
+    trainer.train_iteration()  # fills the buffers
+    obs_dim, n_actions = trainer.obs_dim, trainer.n_actions
+    ref = dense_reference(obs_dim, n_actions)
+    pearl_step = trainer.gradient_step
+    f_pearl, f_ref = flops(pearl_step), flops(ref)
+    for _ in range(3):
+        pearl_step(), ref()
+    t_pearl, t_ref = [], []
+    for _ in range(args.steps):  # alternate so that both see the same load
+        t0 = time.perf_counter(); pearl_step(); t_pearl.append(time.perf_counter() - t0)
+        t0 = time.perf_counter(); ref(); t_ref.append(time.perf_counter() - t0)
+    sp, sr = float(np.median(t_pearl)), float(np.median(t_ref))
+    result = {
+        "variant": args.variant, "threads": args.threads, "steps": args.steps, "machine": machine_description(),
+        "pearl_flops_per_step": f_pearl, "pearl_seconds_per_step": sp, "pearl_gflops": f_pearl / sp / 1e9,
+        "reference_flops_per_step": f_ref, "reference_seconds_per_step": sr, "reference_gflops": f_ref / sr / 1e9,
+    }
+    result["ratio"] = result["pearl_gflops"] / result["reference_gflops"]
+    report(result, args.out)
+    return result
+
+
+if __name__ == "__main__":
+    main()

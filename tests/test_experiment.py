@@ -198,3 +198,36 @@ def test_configs_from_before_eval_temperature_map_deterministic_eval():
     assert PearlConfig.from_dict({"deterministic_eval": False}).eval_temperature == 1.0
     with pytest.raises(ValueError, match="eval_temperature"):
         PearlConfig(eval_temperature=-1.0)
+
+
+def test_two_runs_of_one_config_give_the_same_summary(quick_run, tmp_path):
+    """The fixed schedule: no wall-clock budget, so the same config and seed train the same."""
+    from hhrc_suite.training.loop import WALL_CLOCK_KEYS
+
+    run, first = quick_run
+    second = run_experiment(quick_config(seed=0), tmp_path / "again", progress=False)
+    drop = set(WALL_CLOCK_KEYS) | {"resumed_from"}
+    assert {k: v for k, v in first.items() if k not in drop} == {k: v for k, v in second.items() if k not in drop}
+    assert (run / "meta_test.json").read_text() == (tmp_path / "again" / "meta_test.json").read_text()
+
+
+def test_default_schedule_is_fixed_and_evaluated_from_iteration_0(quick_run):
+    cfg = ExperimentConfig()
+    assert cfg.time_budget_s == 0 and cfg.iterations // cfg.eval_every + 1 >= 10
+    run, summary = quick_run
+    rows = [line.split(",") for line in (run / "metrics.csv").read_text().splitlines()[1:]]
+    for phase in ("pearl", "sac"):
+        iterations = [int(r[1]) for r in rows if r[0] == phase]
+        assert iterations[0] == 0 and iterations == sorted(iterations)
+    assert set(summary) >= {"validation_return", "heldout_cumulative_return", "intervals"}
+    iv = summary["intervals"]["heldout"]["cumulative"]
+    assert iv["iqm_ci"][0] <= iv["iqm"] <= iv["iqm_ci"][1]
+
+
+def test_paper_variant_is_flat_and_generic():
+    cfg = ExperimentConfig().with_overrides(["pearl.variant=paper"])
+    assert (cfg.pearl.architecture, cfg.pearl.slot_latent_dim, cfg.pearl.film) == ("mlp", 0, False)
+    with pytest.raises(ValueError, match="pearl.variant=paper"):
+        ExperimentConfig().with_overrides(["pearl.variant=paper", "pearl.slot_latent_dim=2"])
+    with pytest.raises(ValueError, match="pearl.variant"):
+        ExperimentConfig().with_overrides(["pearl.variant=fancy"])

@@ -32,11 +32,15 @@ def plot_fig3(rows: list[dict], summary: dict, path: Path, baselines: dict) -> N
     ``baselines`` is the run's baselines.json ({"train": ..., "heldout": ...}).
     """
     pearl = [r for r in rows if r["phase"] == "pearl"]
+    sac = [r for r in rows if r["phase"] == "sac"]  # evaluated on the same schedule since issue 13
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), sharey=True)
     for ax, split, title in ((axes[0], "train", "training tasks"), (axes[1], "heldout", "held-out tasks")):
         if pearl:
             ax.plot([r["env_steps"] for r in pearl], [r[f"{split}_return"] for r in pearl], "o-", color="C0",
                     label="PEARL")
+        if len(sac) > 1:
+            ax.plot([r["env_steps"] for r in sac], [r[f"{split}_return"] for r in sac], "s-", color="C3",
+                    alpha=0.7, label="non-adaptive SAC")
         for label, value, color, style in _split_lines(summary, baselines, split):
             ax.axhline(value, color=color, linestyle=style, label=label)
         ax.set_title(f"meta-test on {title}")

@@ -3,8 +3,9 @@
     python benchmarks/bench_symbolic.py [--seconds 3] [--batch 8192] [--out results.json]
 
 Single environment: `gym.make("hhrc/BuildSymbolic-v0")` against
-`gym.make("CartPole-v1")`, both with gymnasium's default wrappers, random legal
-actions drawn in advance. Goal: one hhrc step costs no more than 3 CartPole
+`gym.make("CartPole-v1")`, both with gymnasium's default wrappers (and the raw
+`BuildSymbolicEnv` class beside them), random legal actions from numbers drawn in
+advance (in blocks of 200), resets included. Goal: one hhrc step costs no more than 3 CartPole
 steps. Batched body: task-steps per second (one step of one task of the
 batch). Goal: at least 1,000,000 on two cores.
 """
@@ -12,6 +13,7 @@ batch). Goal: at least 1,000,000 on two cores.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -21,17 +23,19 @@ import numpy as np
 import hhrc_suite  # noqa: F401
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from hhrc_suite.environments.batched import BatchedBuildEnv
+from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks import TaskDistribution
 
 
 def steps_per_second(env, seconds: float, legal_actions) -> float:
+    """Steps per second of `env` with resets; the actions' randomness is drawn in advance, in blocks."""
     env.reset(seed=0)
     steps, start = 0, time.perf_counter()
     rng = np.random.default_rng(0)
     info = {}
     while time.perf_counter() - start < seconds:
-        for _ in range(200):
-            action = legal_actions(env, rng, info)
+        for u in rng.random(200).tolist():
+            action = legal_actions(env, u, info)
             _, _, term, trunc, info = env.step(action)
             steps += 1
             if term or trunc:
@@ -39,15 +43,17 @@ def steps_per_second(env, seconds: float, legal_actions) -> float:
     return steps / (time.perf_counter() - start)
 
 
-def cartpole_action(env, rng, info):
-    return int(rng.integers(2))
+def cartpole_action(env, u, info):
+    return int(u < 0.5)
 
 
-def hhrc_action(env, rng, info):
+def hhrc_action(env, u, info):
+    """A uniformly random legal action (info's mask), from the pre-drawn number u."""
     mask = info.get("action_mask")
     if mask is None:
         mask = env.unwrapped.game.legal_mask()
-    return int(rng.choice(np.flatnonzero(mask)))
+    legal = np.flatnonzero(mask)
+    return int(legal[int(u * len(legal))])
 
 
 _BATCHED = {}
@@ -83,21 +89,27 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     # Interleaved rounds: the machine's speed drifts (other jobs, frequency), so each ratio compares
     # measurements taken back to back, and the median over rounds is reported.
-    carts, hhrcs, batches = [], [], []
+    carts, hhrcs, raws, batches = [], [], [], []
     cart_env, hhrc_env = gym.make("CartPole-v1"), gym.make("hhrc/BuildSymbolic-v0")
+    raw_env = BuildSymbolicEnv()  # the class without gym.make's wrappers (OrderEnforcing)
     per_round = args.seconds / args.rounds
     for _ in range(args.rounds):
         carts.append(steps_per_second(cart_env, per_round, cartpole_action))
         hhrcs.append(steps_per_second(hhrc_env, per_round, hhrc_action))
+        raws.append(steps_per_second(raw_env, per_round, hhrc_action))
         batches.append(batched_task_steps_per_second(args.batch, per_round))
     costs = np.array(carts) / np.array(hhrcs)
+    raw_costs = np.array(carts) / np.array(raws)
     cart, hhrc, batched = float(np.median(carts)), float(np.median(hhrcs)), float(np.median(batches))
     result = {
-        "machine": f"{platform.machine()} {platform.processor() or ''} cores={__import__('os').cpu_count()}".strip(),
+        "machine": f"{platform.machine()} {platform.processor() or ''} cores={os.cpu_count()}".strip(),
         "cartpole_steps_per_s": round(cart),
         "symbolic_steps_per_s": round(hhrc),
         "symbolic_cost_in_cartpole_steps": round(float(np.median(costs)), 2),
         "symbolic_cost_range": [round(float(costs.min()), 2), round(float(costs.max()), 2)],
+        "raw_class_cost_in_cartpole_steps": round(float(np.median(raw_costs)), 2),
+        "raw_class_cost_range": [round(float(raw_costs.min()), 2), round(float(raw_costs.max()), 2)],
+        "load_average": [round(x, 2) for x in os.getloadavg()],
         "rounds": args.rounds,
         "batched_task_steps_per_s": round(batched),
         "batched_vs_cartpole": round(batched / cart, 1),

@@ -73,6 +73,7 @@ class BuildSymbolicEnv(gym.Env):
         self._spec: TaskSpec | None = spec
         self._profile = None
         self.game: Game | None = None
+        self._max_of: TaskSpec | None = None  # the spec self._theoretical_max belongs to
 
     # ---- tasks (Meta-World style) ---------------------------------------------------------
     def set_task(self, task: TaskSpec | str | Path) -> None:
@@ -108,33 +109,36 @@ class BuildSymbolicEnv(gym.Env):
         self.game = Game(spec, self._profile, humans.draw_episode_uniforms(self._rngs.humans, spec.horizon))
         self._tracker = ObservationTracker(self.game, self.layout)
         self._return = 0.0
-        self._theoretical_max = theoretical_max(spec)
+        if self._max_of is not spec:  # a fixed task keeps its value over resets
+            self._theoretical_max, self._max_of = theoretical_max(spec), spec
         return self._tracker.obs.copy(), self._info(None)
 
     def step(self, action):
-        if self.game is None:
+        game = self.game
+        if game is None:
             raise RuntimeError("step: call reset() first")
         action = int(action)
-        illegal = not (action == WAIT or (0 <= action < MAX_COLORS and self.game.pool[action] > 0))
+        illegal = not (action == WAIT or (0 <= action < MAX_COLORS and game.pool[action] > 0))
         if illegal and not self.strict:
-            reward, event = self.game.idle(action)
+            reward, event = game.idle(action)
         else:
-            reward, event = self.game.step(action)
-        terminated = self.game.finished
-        truncated = not terminated and self.game.t >= self._spec.horizon
+            reward, event = game.step(action)
+        terminated = game.finished
+        truncated = not terminated and game.t >= self._spec.horizon
         if truncated:  # failures never pay (tasks/truncation.py): 0 at the horizon, the rule shared by every body
-            reward += game_truncation_charge(self.game)
+            reward += game_truncation_charge(game)
         self._return += reward
         info = self._info(event)
         info["illegal_action"] = illegal
         return self._tracker.update(event), reward, terminated, truncated, info
 
     def _info(self, event) -> dict:
+        game = self.game
         info = {
-            "action_mask": self.game.legal_mask(),
+            "action_mask": game.legal_mask(),
             "task": self._spec.name,
-            "t": self.game.t,
-            "subgoals_done": int(self.game.position),
+            "t": game.t,
+            "subgoals_done": int(game.position),
             "episode_return": self._return,
             "theoretical_max": self._theoretical_max,
         }

@@ -62,6 +62,15 @@ class Decision:
 
 _DROP, _MISPASS = Decision(drop=True), Decision(mispass=True)
 _DECISIONS = {(h, d): Decision(hesitate=h, dislike=d) for h in (False, True) for d in (False, True)}
+_new = object.__new__
+
+
+def _event(t, color, outcome, subgoal=-1, need=-1, build_slot=-1, completed=False, hesitated=False, steps=1) -> Event:
+    """`Event(...)` without the frozen dataclass's per-field `object.__setattr__` (3x cheaper; a step makes one)."""
+    event = _new(Event)
+    event.__dict__.update(t=t, color=color, outcome=outcome, subgoal=subgoal, need=need, build_slot=build_slot,
+                          completed_subgoal=completed, hesitated=hesitated, steps=steps)
+    return event
 
 
 def is_generous(spec: TaskSpec) -> bool:
@@ -98,18 +107,18 @@ class Game:
         self.spec = spec
         self.profile = profile
         self.h2 = spec.h2
-        self._uniforms = [float(u) for u in uniforms]
+        uniforms = np.asarray(uniforms, dtype=np.float64)
+        self._uniforms = uniforms.tolist()
         self._legacy = profile.is_legacy and spec.h2 is None
-        self._extra = None if self._legacy else humans.extra_uniforms(np.asarray(uniforms[: spec.horizon]))
+        # plain lists and rate tables: a step reads them a few times
+        self._extra = None if self._legacy else humans.extra_uniforms(uniforms[: spec.horizon]).tolist()
         self.order = self._episode_order(order)
-        if self._extra is not None:  # plain lists and rate tables: a step reads them a few times
-            self._extra = [list(map(float, row)) for row in self._extra]
-        self._p_mis = [humans.mispass_probability(profile, n) for n in range(MAX_COLORS + 1)]
-        self._p_hes = [humans.hesitate_probability(profile, f) for f in range(humans.FATIGUE_CAP + 1)]
+        self._p_mis = humans.mispass_table(profile, MAX_COLORS)
+        self._p_hes = humans.hesitate_table(profile)
         self._need_masks = [
             [sum(1 << COLOR_INDEX[c] for c in nd.colors) for nd in sg.needs] for sg in spec.subgoals
         ]
-        self._dislike = [humans.dislike_probability(spec.h2, c) for c in COLOR_NAMES]
+        self._dislike = humans.dislike_table(spec.h2, COLOR_NAMES)
         self._check_feasibility = not is_generous(spec)
         self.pool = [0] * MAX_COLORS
         for color, n in spec.blocks.items():
@@ -193,7 +202,7 @@ class Game:
 
     def colors_in_play(self) -> int:
         """Colors with a block on the robot's side (h1's mis-pass rate grows with it)."""
-        return sum(1 for n in self.pool if n > 0)
+        return MAX_COLORS - self.pool.count(0)  # counts are never negative
 
     def waiting_matters(self) -> bool:
         """Whether WAIT can ever help: only where h1's hesitations grow with fatigue."""
@@ -250,7 +259,7 @@ class Game:
         if self.over:
             raise RuntimeError("idle: the episode is over; reset first")
         reward = self._charge(1)
-        event = Event(self.t, color, NONE)
+        event = _event(self.t, color, NONE)
         self.events.append(event)
         return reward, event
 
@@ -261,7 +270,7 @@ class Game:
         return reward, self.events[-1]
 
     def _check_handover(self, color: int) -> None:
-        if self.over:
+        if self.position >= len(self.order) or self.t >= self.spec.horizon:  # self.over, inlined
             raise RuntimeError("step: the episode is over; reset first")
         if not (0 <= color < MAX_COLORS) or self.pool[color] <= 0:
             legal = [COLOR_NAMES[c] for c in range(MAX_COLORS) if self.pool[c] > 0] + ["wait"]
@@ -287,13 +296,14 @@ class Game:
 
     def _draw(self, color: int) -> Decision:
         """The decision this episode's numbers make at the current step (legacy tasks: the drop test only)."""
-        u = self._uniforms[self.t]
-        if humans.h1_drops(self.profile, color, self.last_color, u):
+        t, last, p = self.t, self.last_color, self.profile
+        # humans.h1_drops, inlined: drop_switch after another color, else drop_repeat
+        if self._uniforms[t] < (p.drop_switch if last != humans.NO_COLOR and color != last else p.drop_repeat):
             return _DROP
         if self._legacy:
             return _DECISIONS[False, False]
-        x, t = self._extra, self.t
-        if x[humans.MISPASS_U][t] < self._p_mis[self.colors_in_play()]:
+        x = self._extra
+        if x[humans.MISPASS_U][t] < self._p_mis[MAX_COLORS - self.pool.count(0)]:
             return _MISPASS
         hesitate = x[humans.HESITATE_U][t] < self._p_hes[self.fatigue]
         dislike = x[humans.DISLIKE_U][t] < self._dislike[color]
@@ -316,12 +326,12 @@ class Game:
     def _apply(self, color: int, decision: Decision) -> tuple[float, Event]:
         self.fatigue = min(self.fatigue + 1, humans.FATIGUE_CAP)
         if decision.drop:
-            event = Event(self.t + 1, color, DROPPED)
+            event = _event(self.t + 1, color, DROPPED)
             reward = self._charge(1)
         elif decision.mispass:
             t0 = self.t
             reward = self._charge(2)
-            event = Event(self.t, color, MISPASSED, steps=self.t - t0)
+            event = _event(self.t, color, MISPASSED, steps=self.t - t0)
         else:
             t0 = self.t
             reward = self._charge(2 if decision.hesitate else 1)
@@ -335,13 +345,13 @@ class Game:
         need = self.place_target(color)
         if need < 0 or decision.dislike:
             self.refused[color] = True
-            return Event(self.t, color, REFUSED, hesitated=decision.hesitate, steps=steps)
+            return _event(self.t, color, REFUSED, hesitated=decision.hesitate, steps=steps)
         slot = self.current_slot
         self.pool[color] -= 1
         self._mask[color] = self.pool[color] > 0
         self.remaining[slot][need] -= 1
         completed = not any(self.remaining[slot])
-        event = Event(self.t, color, PLACED, slot, need, self.placed_blocks, completed, decision.hesitate, steps)
+        event = _event(self.t, color, PLACED, slot, need, self.placed_blocks, completed, decision.hesitate, steps)
         self.placed_blocks += 1
         if completed:
             self.done[slot] = True

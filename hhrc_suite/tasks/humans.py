@@ -99,6 +99,29 @@ def dislike_probability(traits: H2Traits | None, color_name: str) -> float:
     return float(traits.pickiness)
 
 
+def mispass_table(profile: H1Profile, max_in_play: int) -> list[float]:
+    """`mispass_probability(profile, n)` for n = 0..max_in_play (the same floats: the logit is taken once)."""
+    if profile.mispass == 0.0:
+        return [0.0] * (max_in_play + 1)
+    base, rate = _logit(profile.mispass), profile.confusion
+    return [_sigmoid(base + rate * (n - 1)) for n in range(max_in_play + 1)]
+
+
+def hesitate_table(profile: H1Profile) -> list[float]:
+    """`hesitate_probability(profile, f)` for f = 0..FATIGUE_CAP."""
+    if profile.hesitate == 0.0:
+        return [0.0] * (FATIGUE_CAP + 1)
+    base, rate = _logit(profile.hesitate), profile.fatigue
+    return [_sigmoid(base + rate * f) for f in range(FATIGUE_CAP + 1)]
+
+
+def dislike_table(traits: H2Traits | None, color_names) -> list[float]:
+    """`dislike_probability(traits, c)` for each color name of `color_names`."""
+    if traits is None or not traits.disliked:
+        return [0.0] * len(color_names)
+    return [dislike_probability(traits, c) for c in color_names]
+
+
 def h2_choose_need(remaining: list[int], need_masks: list[int], color: int) -> int:
     """Index of the open need of the current sub-goal that takes `color`, or -1.
 
@@ -122,6 +145,8 @@ def draw_episode_uniforms(rng: np.random.Generator, horizon: int) -> np.ndarray:
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+_OFFSETS = _GOLDEN * np.arange(1, 5, dtype=np.uint64)[:, None]  # (j + 1) * golden, one row per j
+_S30, _S27, _S31, _S11 = (np.uint64(k) for k in (30, 27, 31, 11))
 
 
 def extra_uniforms(uniforms: np.ndarray) -> np.ndarray:
@@ -132,8 +157,8 @@ def extra_uniforms(uniforms: np.ndarray) -> np.ndarray:
     vectorised over any leading axes (the batched body derives all its slots at once).
     """
     bits = np.ascontiguousarray(uniforms, dtype=np.float64).view(np.uint64)
-    z = bits[..., None, :] + _GOLDEN * np.arange(1, 5, dtype=np.uint64)[:, None]
-    z = (z ^ (z >> np.uint64(30))) * _M1
-    z = (z ^ (z >> np.uint64(27))) * _M2
-    z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+    z = bits[..., None, :] + _OFFSETS
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    z = z ^ (z >> _S31)
+    return (z >> _S11).astype(np.float64) * (1.0 / (1 << 53))

@@ -106,40 +106,92 @@ def need_color_matrix(spec, layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
 
 
 def encode(game, need_colors: np.ndarray | None = None, layout: ObsLayout | None = None) -> np.ndarray:
-    """Observation of a `Game` (see module docstring)."""
+    """Observation of a `Game` (see module docstring).
+
+    Built as a Python list and converted once: on one observation that costs a fraction of numpy's
+    per-call overhead. Every entry is a ratio of small integers (or 0/1), computed in double and
+    rounded to float32 once, which is the float32 result (division is correctly rounded either way).
+    `need_colors` is accepted for compatibility; the spec's needs are read directly.
+    """
     spec = game.spec
     L = layout_for(spec, layout)
-    if need_colors is None:
-        need_colors = need_color_matrix(spec, L)
-    obs = np.zeros(L.OBS_DIM, dtype=np.float32)
-    obs[L.POOL] = np.asarray(game.pool, dtype=np.float32) / COUNT_SCALE
+    obs = [0.0] * L.OBS_DIM
+    for c, n in enumerate(game.pool):
+        obs[c] = n / COUNT_SCALE
+    accepts = [_slot_accepts(game, s) for s in range(len(spec.subgoals))]
+    open_, started = _open_started(game)
+    fits, n_open = [0.0] * MAX_COLORS, [0] * MAX_COLORS
     for s, sg in enumerate(spec.subgoals):
         base = L.SLOTS.start + s * SLOT_FEATURES
         remaining = game.remaining[s]
         open_total = sum(remaining)
         obs[base] = 1.0
         obs[base + 1] = 1.0 if game.done[s] else 0.0
-        obs[base + 2] = np.float32(sg.size - open_total) / np.float32(sg.size)
+        obs[base + 2] = (sg.size - open_total) / sg.size
         obs[base + 3] = open_total / COUNT_SCALE
-        accept = np.zeros(MAX_COLORS, dtype=np.float32)
-        for k, left in enumerate(remaining):
-            accept += need_colors[s, k] * np.float32(left)
-        obs[base + 4 : base + SLOT_FEATURES] = accept / np.float32(COUNT_SCALE)
+        for c, count in accepts[s].items():
+            obs[base + 4 + c] = count / COUNT_SCALE
+            if s in open_:
+                n_open[c] += 1
+                if s in started:
+                    fits[c] = 1.0
     last = _last_handover(game)
     if last is not None:
-        obs[L.LAST_COLOR.start + last.color] = 1.0
-        if last.outcome <= 3:
-            obs[L.LAST_OUTCOME.start + last.outcome - 1] = 1.0
-        obs[L.LAST_MISHAP.start] = float(last.outcome == 4)
-        obs[L.LAST_MISHAP.start + 1] = float(last.hesitated)
-    horizon = np.float32(spec.horizon)
-    obs[L.TIME] = np.float32(game.t) / horizon
-    obs[L.ELAPSED] = np.float32(game.t - game.k_start) / horizon
-    color_summaries(obs, L)
-    obs[L.REFUSED] = np.asarray(game.refused, dtype=np.float32)
-    obs[L.CANDIDATE_FIT] = candidate_fit(obs, L)
-    obs[L.FATIGUE] = np.float32(game.fatigue / FATIGUE_CAP)
-    return obs
+        for i in _last_indices(L, last):
+            obs[i] = 1.0
+    obs[L.TIME] = game.t / spec.horizon
+    obs[L.ELAPSED] = (game.t - game.k_start) / spec.horizon
+    obs[L.FITS_STARTED] = fits
+    obs[L.OPEN_ACCEPTING] = [n / L.MAX_SUBGOALS for n in n_open]
+    obs[L.REFUSED] = [1.0 if r else 0.0 for r in game.refused]
+    obs[L.CANDIDATE_FIT] = _candidate_fit_lists(game, accepts, open_, started)
+    obs[L.FATIGUE] = game.fatigue / FATIGUE_CAP
+    return np.array(obs, dtype=np.float32)
+
+
+def _slot_accepts(game, s: int) -> dict[int, int]:
+    """{color: open count of the needs of sub-goal s that accept it}, colors with a positive count only."""
+    out: dict[int, int] = {}
+    for nd, left in zip(game.spec.subgoals[s].needs, game.remaining[s]):
+        if left > 0:
+            for c in nd.colors:
+                i = COLOR_INDEX[c]
+                out[i] = out.get(i, 0) + left
+    return out
+
+
+def _open_started(game) -> tuple[list[int], list[int]]:
+    """Sub-goals not done, and those of them with a block placed (what h2 visibly builds)."""
+    open_ = [s for s in range(len(game.spec.subgoals)) if not game.done[s]]
+    started = [s for s in open_ if sum(game.remaining[s]) < game.spec.subgoals[s].size]
+    return open_, started
+
+
+def _candidate_fit_lists(game, accepts, open_, started) -> list[float]:
+    """`candidate_fit` from the game's own lists (`accepts[s]`: the colors slot s accepts)."""
+    if started:
+        candidates = started
+    else:
+        refused = {c for c in range(MAX_COLORS) if game.refused[c]}
+        candidates = [s for s in open_ if not refused.intersection(accepts[s])] or open_
+    fit = [0.0] * MAX_COLORS
+    for s in candidates:
+        for c in accepts[s]:
+            fit[c] += 1.0
+    n = max(len(candidates), 1)
+    return [f / n for f in fit]
+
+
+def _last_indices(L: ObsLayout, event) -> tuple:
+    """Indices of the one-hot entries that show `event` as the last handover."""
+    idx = [L.LAST_COLOR.start + event.color]
+    if event.outcome <= 3:
+        idx.append(L.LAST_OUTCOME.start + event.outcome - 1)
+    if event.outcome == 4:
+        idx.append(L.LAST_MISHAP.start)
+    if event.hesitated:
+        idx.append(L.LAST_MISHAP.start + 1)
+    return tuple(idx)
 
 
 def _last_handover(game):
@@ -192,87 +244,91 @@ class ObservationTracker:
     def __init__(self, game, layout: ObsLayout | None = None):
         self.game = game
         self.layout = L = layout_for(game.spec, layout)
-        self.need_colors = need_color_matrix(game.spec, L)
         self._need_color_ids = [
             [[COLOR_INDEX[c] for c in nd.colors] for nd in sg.needs] for sg in game.spec.subgoals
         ]
         self._sizes = [sg.size for sg in game.spec.subgoals]
-        self.obs = encode(game, self.need_colors, L)
-        self._horizon = np.float32(game.spec.horizon)
+        self.obs = encode(game, None, L)
+        self._horizon = game.spec.horizon
         self._slot_step = np.float32(1.0 / L.MAX_SUBGOALS)
+        self._count_step = np.float32(1.0 / COUNT_SCALE)
         self._time_idx, self._refused0 = (L.TIME, L.ELAPSED, L.FATIGUE), L.REFUSED.start
+        self._pool0, self._slots0, self._open0 = L.POOL.start, L.SLOTS.start, L.OPEN_ACCEPTING.start
+        self._indices: dict[tuple, tuple] = {}  # (color, outcome, hesitated) -> one-hot entries
         last = _last_handover(game)
         # indices of the one-hot entries of the last handover now set in obs
-        self._shown = () if last is None else self._last_indices(last)
+        self._shown = () if last is None else _last_indices(L, last)
+
+    @property
+    def need_colors(self) -> np.ndarray:
+        """(S, MAX_NEEDS, MAX_COLORS) 0/1 of the game's spec (`need_color_matrix`)."""
+        return need_color_matrix(self.game.spec, self.layout)
 
     def _last_indices(self, event) -> tuple:
-        L = self.layout
-        idx = [L.LAST_COLOR.start + event.color]
-        if event.outcome <= 3:
-            idx.append(L.LAST_OUTCOME.start + event.outcome - 1)
-        if event.outcome == 4:
-            idx.append(L.LAST_MISHAP.start)
-        if event.hesitated:
-            idx.append(L.LAST_MISHAP.start + 1)
-        return tuple(idx)
+        key = (event.color, event.outcome, event.hesitated)
+        idx = self._indices.get(key)
+        if idx is None:
+            idx = self._indices[key] = _last_indices(self.layout, event)
+        return idx
 
     def _candidate_fit(self) -> list[float]:
         """`candidate_fit` from the game's own lists: a few dozen Python operations, which on one
         observation cost less than numpy's per-call overhead (this runs on most steps)."""
-        game = self.game
+        game, ids, sizes = self.game, self._need_color_ids, self._sizes
+        remaining, done = game.remaining, game.done
         accepts = [
-            {c for k, left in enumerate(game.remaining[s]) if left > 0 for c in self._need_color_ids[s][k]}
-            for s in range(len(self._sizes))
+            {c for k, left in enumerate(remaining[s]) if left > 0 for c in ids[s][k]} for s in range(len(sizes))
         ]
-        open_ = [s for s in range(len(self._sizes)) if not game.done[s]]
-        started = [s for s in open_ if sum(game.remaining[s]) < self._sizes[s]]
-        if started:
-            candidates = started
-        else:
-            refused = {c for c in range(MAX_COLORS) if game.refused[c]}
-            candidates = [s for s in open_ if not accepts[s] & refused] or open_
-        fit = [0.0] * MAX_COLORS
-        for s in candidates:
-            for c in accepts[s]:
-                fit[c] += 1.0
-        n = max(len(candidates), 1)
-        return [f / n for f in fit]
+        open_ = [s for s in range(len(sizes)) if not done[s]]
+        started = [s for s in open_ if sum(remaining[s]) < sizes[s]]
+        return _candidate_fit_lists(game, accepts, open_, started)
 
     def update(self, event) -> np.ndarray:
-        game, obs, L = self.game, self.obs, self.layout
-        if event.outcome:  # a handover happened (a wait or an idle step leaves the last one shown)
-            for i in self._shown:
-                obs[i] = 0.0
-            self._shown = self._last_indices(event)
-            for i in self._shown:
-                obs[i] = 1.0
-        # a refusal changes the candidates only the first time a color is refused (per sub-goal)
-        newly_refused = event.outcome == 2 and obs[self._refused0 + event.color] == 0.0
-        if newly_refused:  # refused (game.REFUSED)
-            obs[self._refused0 + event.color] = 1.0
-        if event.subgoal >= 0:  # placed: one block left the pool and filled one need
-            self._placed(event)
-        if newly_refused or event.subgoal >= 0:  # refusal flags or sub-goal table changed
-            obs[L.CANDIDATE_FIT] = self._candidate_fit()
+        game, obs = self.game, self.obs
+        outcome = event.outcome
+        changed = False  # refusal flags or sub-goal table changed: the candidates may have
+        if outcome:  # a handover happened (a wait or an idle step leaves the last one shown)
+            shown = self._last_indices(event)
+            if shown != self._shown:
+                for i in self._shown:
+                    obs[i] = 0.0
+                for i in shown:
+                    obs[i] = 1.0
+                self._shown = shown
+            if outcome == 2:  # refused: changes the candidates only the first time a color is refused (per sub-goal)
+                i = self._refused0 + event.color
+                if obs[i] == 0.0:
+                    obs[i] = 1.0
+                    changed = True
+            elif event.subgoal >= 0:  # placed: one block left the pool and filled one need
+                self._placed(event)
+                changed = True
+        if changed:
+            obs[self.layout.CANDIDATE_FIT] = self._candidate_fit()
+        # t / horizon in double, rounded once to float32: the float32 quotient (see `encode`)
         i_t, i_e, i_f = self._time_idx
-        obs[i_t] = np.float32(game.t) / self._horizon
-        obs[i_e] = np.float32(game.t - game.k_start) / self._horizon
-        obs[i_f] = np.float32(game.fatigue / FATIGUE_CAP)
+        t = game.t
+        obs[i_t] = t / self._horizon
+        obs[i_e] = (t - game.k_start) / self._horizon
+        obs[i_f] = game.fatigue / FATIGUE_CAP
         return obs.copy()
 
     def _placed(self, event) -> None:
         game, obs, L = self.game, self.obs, self.layout
         s, k, c = event.subgoal, event.need, event.color
-        obs[L.POOL.start + c] = game.pool[c] / COUNT_SCALE
-        base = L.SLOTS.start + s * SLOT_FEATURES
+        obs[self._pool0 + c] = game.pool[c] / COUNT_SCALE
+        base = self._slots0 + s * SLOT_FEATURES
         open_total = sum(game.remaining[s])
+        size = self._sizes[s]
         obs[base + 1] = 1.0 if game.done[s] else 0.0
-        obs[base + 2] = np.float32(self._sizes[s] - open_total) / np.float32(self._sizes[s])
+        obs[base + 2] = (size - open_total) / size
         obs[base + 3] = open_total / COUNT_SCALE
+        step = self._count_step
         for color in self._need_color_ids[s][k]:
-            obs[base + 4 + color] -= np.float32(1.0 / COUNT_SCALE)
-            if obs[base + 4 + color] <= 0:  # slot s no longer accepts this color
-                obs[L.OPEN_ACCEPTING.start + color] -= self._slot_step
+            left = obs[base + 4 + color] - step  # float32, as the entry itself
+            obs[base + 4 + color] = left
+            if left <= 0:  # slot s no longer accepts this color
+                obs[self._open0 + color] -= self._slot_step
         if event.completed_subgoal:
             obs[L.REFUSED] = 0.0
             obs[L.FITS_STARTED] = 0.0

@@ -71,6 +71,23 @@ def test_width_check_and_blocked():
 # ---- slow: the full sweep ---------------------------------------------------------------------
 
 
+def test_an_elbow_at_its_limit_short_of_a_via_point_fails_fast():
+    """HHRCHandover, IIWA, seed 0: the block lies 36 cm from the base; the elbow reaches its -2.09 rad
+    limit 2.3-2.6 cm short of the high point over it (via tolerance 2 cm). That used to run out the
+    whole budget (timeout at 79 steps); near the target only a joint at its limit is a block."""
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+
+    env = robosuite.make("HHRCHandover", robots="IIWA", seed=0)
+    try:
+        apply_model_fixes(env)
+        env.reset()
+        res = pick(env, env.scene.block_pos(0), obj=env.block)
+        assert res.reason == "blocked" and res.info["joint_limit"], res
+        assert res.steps <= 40, res
+    finally:
+        env.close()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", ARMS)
 def test_stack(robot):

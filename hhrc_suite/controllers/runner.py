@@ -123,9 +123,14 @@ class Runner:
     def blocked(self, errors: list[float], pos_tol: float, ignore=()) -> bool:
         """No progress over the last STALL_WINDOW steps, away from the target, while a contact or a
         joint limit holds the arm (its commanded torque is cancelled)."""
-        if len(errors) <= STALL_WINDOW or errors[-1] <= 2 * pos_tol:
+        if len(errors) <= STALL_WINDOW or errors[-1] <= pos_tol:
             return False
         if errors[-1 - STALL_WINDOW] - errors[-1] >= STALL_PROGRESS:
+            return False
+        if errors[-1] <= 2 * pos_tol:  # close to the target only a joint at its limit is a block
+            if self.arm.at_joint_limit():
+                self.info["contacts"], self.info["joint_limit"] = [], True
+                return True
             return False
         contacts = self.arm.robot_contacts(ignore)
         if self.held is not None and self.held.known and self.held.rests_on_something(self.arm):

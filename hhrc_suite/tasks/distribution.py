@@ -27,6 +27,7 @@ pays (large fatigue) the best behaviour differs from most training tasks'.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 from dataclasses import dataclass, field
@@ -57,6 +58,16 @@ def _logit(p: float) -> float:
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-x))
+
+
+@functools.lru_cache(maxsize=16)
+def _mvn_factors(mean: tuple, std: tuple, corr: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """Cholesky factor of diag(std) corr diag(std) and the mean, as arrays (cached: a reset samples a task)."""
+    d = np.diag(np.asarray(std, dtype=float))
+    chol = np.linalg.cholesky(d @ np.asarray(corr, dtype=float) @ d)
+    mean = np.array(mean, dtype=float)
+    chol.flags.writeable = mean.flags.writeable = False
+    return chol, mean
 
 
 def canonical_split(split: str) -> str:
@@ -153,8 +164,8 @@ class TaskDistribution:
 
     def sample_profile(self, rng: np.random.Generator, split: str = "train") -> H1Profile:
         split = canonical_split(split)
-        chol = np.linalg.cholesky(self.profile_cov)
-        mean = np.asarray(self.profile_mean, dtype=float)
+        corr = tuple(map(tuple, self.profile_corr))
+        chol, mean = _mvn_factors(tuple(self.profile_mean), tuple(self.profile_std), corr)
         for _ in range(10_000):
             profile = self.profile_from_vector(mean + chol @ rng.standard_normal(6))
             if self.region(profile).split("-")[0] == split:
@@ -201,7 +212,8 @@ class TaskDistribution:
             else:  # one color only
                 needs = [Need((a,), int(rng.integers(1, 4)))]
             if n_sub > 1 and rng.random() < self.share_prob:
-                other = int(rng.choice([o for o in range(n_sub) if o != s]))
+                others = [o for o in range(n_sub) if o != s]
+                other = others[int(rng.integers(len(others)))]  # what rng.choice(others) draws, without its overhead
                 first = needs[0]
                 shared = own[other][0]
                 if shared not in first.colors:

@@ -258,6 +258,8 @@ class ObservationTracker:
         last = _last_handover(game)
         # indices of the one-hot entries of the last handover now set in obs
         self._shown = () if last is None else _last_indices(L, last)
+        # h2 visibly builds a sub-goal (one has blocks, not done): then it alone is the candidate
+        self._building = bool(_open_started(game)[1])
 
     @property
     def need_colors(self) -> np.ndarray:
@@ -299,10 +301,16 @@ class ObservationTracker:
                 i = self._refused0 + event.color
                 if obs[i] == 0.0:
                     obs[i] = 1.0
-                    changed = True
+                    changed = not self._building  # refusals rule out candidates only while none is started
             elif event.subgoal >= 0:  # placed: one block left the pool and filled one need
                 self._placed(event)
-                changed = True
+                L = self.layout
+                if event.completed_subgoal:
+                    self._building = False
+                    changed = True
+                else:  # blocks go only to h2's current sub-goal: it is the one started, the only candidate
+                    self._building = True
+                    obs[L.CANDIDATE_FIT] = obs[L.FITS_STARTED]
         if changed:
             obs[self.layout.CANDIDATE_FIT] = self._candidate_fit()
         # t / horizon in double, rounded once to float32: the float32 quotient (see `encode`)

@@ -52,7 +52,7 @@ def hhrc_action(env, u, info):
     mask = info.get("action_mask")
     if mask is None:
         mask = env.unwrapped.game.legal_mask()
-    legal = np.flatnonzero(mask)
+    legal = mask.nonzero()[0]
     return int(legal[int(u * len(legal))])
 
 

@@ -107,22 +107,23 @@ class Game:
         self.spec = spec
         self.profile = profile
         self.h2 = spec.h2
+        self.pool = [0] * MAX_COLORS
+        for color, n in spec.blocks.items():
+            self.pool[COLOR_INDEX[color]] = n
         uniforms = np.asarray(uniforms, dtype=np.float64)
         self._uniforms = uniforms.tolist()
         self._legacy = profile.is_legacy and spec.h2 is None
         # plain lists and rate tables: a step reads them a few times
         self._extra = None if self._legacy else humans.extra_uniforms(uniforms[: spec.horizon]).tolist()
         self.order = self._episode_order(order)
-        self._p_mis = humans.mispass_table(profile, MAX_COLORS)
+        # colors in play only fall during an episode: the table stops at the start's count
+        self._p_mis = humans.mispass_table(profile, MAX_COLORS - self.pool.count(0))
         self._p_hes = humans.hesitate_table(profile)
         self._need_masks = [
             [sum(1 << COLOR_INDEX[c] for c in nd.colors) for nd in sg.needs] for sg in spec.subgoals
         ]
         self._dislike = humans.dislike_table(spec.h2, COLOR_NAMES)
         self._check_feasibility = not is_generous(spec)
-        self.pool = [0] * MAX_COLORS
-        for color, n in spec.blocks.items():
-            self.pool[COLOR_INDEX[color]] = n
         self._mask = np.array([n > 0 for n in self.pool] + [True], dtype=bool)  # kept in step with pool
         self.remaining = [[nd.count for nd in sg.needs] for sg in spec.subgoals]
         self.done = [False] * len(spec.subgoals)
@@ -313,7 +314,8 @@ class Game:
         """Hand over a block of color `action` (or WAIT); return Eq. (1)'s reward and what happened."""
         if action == WAIT:
             return self.wait()
-        self._check_handover(action)
+        if not (0 <= action < MAX_COLORS and self.pool[action] > 0) or self.over:
+            self._check_handover(action)  # raises, naming the problem
         return self._apply(action, self._draw(action))
 
     def resolve(self, action: int, decision: Decision) -> tuple[float, Event]:

@@ -290,7 +290,7 @@ class ObservationTracker:
         outcome = event.outcome
         changed = False  # refusal flags or sub-goal table changed: the candidates may have
         if outcome:  # a handover happened (a wait or an idle step leaves the last one shown)
-            shown = self._last_indices(event)
+            shown = self._indices.get((event.color, outcome, event.hesitated)) or self._last_indices(event)
             if shown != self._shown:
                 for i in self._shown:
                     obs[i] = 0.0

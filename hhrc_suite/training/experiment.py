@@ -59,8 +59,9 @@ class ExperimentConfig:
     # Validation and test tasks come from this seed, the same for every training seed: scores of
     # several seeds are then a (runs x tasks) matrix for rliable's stratified bootstrap.
     eval_task_seed: int = 2026
-    # A fixed schedule (the run's length does not depend on the machine): 10 x 40 gradient steps (sized so that 5 seeds of two variants fit an afternoon on the shared box),
-    # 4.6 min on an idle 2-core box (docs/training.md); evaluated at iteration 0 and after each iteration.
+    # A fixed schedule (the run's length does not depend on the machine): 10 x 40 gradient steps,
+    # evaluated at iteration 0 and after each iteration. Measured on a shared 2-core box (load 8 to 14):
+    # 23 min (structured), 10 min (paper); and far too short to train on this game (docs/log.md).
     iterations: int = 10  # PEARL meta-training iterations (fewer only if a time_budget_s runs out first)
     eval_every: int = 1  # iterations between evaluations (and checkpoints); iteration 0 is always evaluated
     sac_iterations: int = 10  # non-adaptive discrete SAC baseline iterations (latent_dim=0)

@@ -121,7 +121,7 @@ def eval_main(argv=None) -> int:
     )
     parser.add_argument("target", type=Path, metavar="RUN_OR_CHECKPOINT")
     parser.add_argument("--backend", choices=["symbolic", "physics"], default="symbolic")
-    parser.add_argument("--split", choices=["heldout", "train"], default="heldout")
+    parser.add_argument("--split", choices=["heldout", "validation", "train"], default="heldout")
     parser.add_argument("--n-tasks", type=int, default=None, help="first N tasks of the split (default: all)")
     parser.add_argument("--rollouts", type=int, default=1, help="rollouts per context step")
     parser.add_argument("--seed", type=int, default=0, help="tasks' seed when the target is a bare checkpoint")

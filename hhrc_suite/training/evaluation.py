@@ -69,8 +69,8 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         baselines = None
         if (run / "baselines.json").exists():
             saved = json.loads((run / "baselines.json").read_text())
-            key = "heldout" if split == "heldout" else "train"
-            if len(saved[key]["oracle"]) >= min(len(tasks), n_tasks or len(tasks)):
+            key = split if split in ("heldout", "validation") else "train"
+            if key in saved and len(saved[key]["oracle"]) >= min(len(tasks), n_tasks or len(tasks)):
                 baselines = saved[key]
     else:
         tasks = TaskDistribution.default().sample_many(np.random.default_rng(seed), n_tasks or 20, split)

@@ -159,6 +159,9 @@ def place_script(env, i: int, target) -> HumanScript:
         Stage("set_down", then=set_down, min_wait=1),
         # well above the towers before turning palm up: mid-turn the fingers reach ~8 cm below the hand
         Stage("rise", {"h2": lambda: (h2.target_pos + np.array([0, 0, H2_RISE]), pose["q2_down"], 8)}),
+        # over to its rest spot at that height, then palm up and down: turning and descending on the way,
+        # its fingers knocked over the towers it passed (in place order, the earlier ones are on the way)
+        Stage("away", {"h2": lambda: (np.array([rest2[0], rest2[1], h2.target_pos[2]]), pose["q2_down"], 12)}),
         Stage("rest", {"h2": lambda: (rest2, q2_up, 14), "h1": lambda: (home1, q1_up, 2)}, then=check),
     ]
     return HumanScript("place", stages, block=i)

@@ -33,7 +33,7 @@ ROBOT_BLOCK_AREA_HALF = (0.09, 0.18)
 
 HANDOVER_POS = (0.08, -0.20, 0.94)  # h1's hand frame origin (palm center) at the handover
 H1_YAW = np.deg2rad(160.0)  # h1's fingers point back toward the robot, a little inward
-H2_REST_POS = (0.20, 0.14, 0.96)  # h2's hand, waiting beside its build area
+H2_REST_POS = (0.22, 0.06, 1.00)  # h2's hand, waiting beside its build area (its forearm clear of the towers)
 H2_YAW = np.deg2rad(-155.0)
 
 BUILD_AREA_CENTER = (0.27, 0.38)

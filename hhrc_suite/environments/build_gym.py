@@ -49,8 +49,7 @@ from hhrc_suite.environments.layout import h1_fingertip_distance
 from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import WAIT
-from hhrc_suite.tasks.spec import MAX_COLORS, TaskSpec
-from hhrc_suite.tasks.truncation import game_truncation_charge
+from hhrc_suite.tasks.spec import TaskSpec
 
 HUMAN_BUDGET = 400  # control steps the arm waits at most for the humans to finish
 SETTLE_BUDGET = 30  # control steps to wait for blocks to come to rest
@@ -343,50 +342,38 @@ class BuildEnv(BuildSymbolicEnv):
             failure = None
         return (reward, event), prims, failure
 
-    # ---- gymnasium API -----------------------------------------------------------------------------
-    def step(self, action):
-        if self.game is None:
-            raise RuntimeError("step: call reset() first")
-        action = int(action)
-        illegal = not (action == WAIT or (0 <= action < MAX_COLORS and self.game.pool[action] > 0))
-        e = self.sim_env
-        t0 = e.cur_time
-        prims: dict = {}
-        failure = None
+    # ---- hooks of BuildSymbolicEnv's template step -------------------------------------------------
+    def _play(self, action: int, illegal: bool):
+        """The step in MuJoCo: WAIT and illegal actions move nothing; a color is picked and handed to h1."""
+        self._step_start, self._prims, self._failure = self.sim_env.cur_time, {}, None
         if illegal and not self.strict:
-            reward, event = self.game.idle(action)
-        elif illegal or action == WAIT:
-            reward, event = self.game.step(action)  # WAIT: nothing moves; illegal: IllegalActionError
-        else:
-            got, prims, failure = self._act(action)
-            if got is None:
-                reward, event = self.game.idle(action)
-            else:
-                reward, event = got
-        # end of episode on a lost block or a broken simulation
+            return self.game.idle(action)
+        if illegal or action == WAIT:
+            return self.game.step(action)  # WAIT: nothing moves; illegal: IllegalActionError
+        got, self._prims, self._failure = self._act(action)
+        return self.game.idle(action) if got is None else got
+
+    def _cut_short(self) -> bool:
+        """End of episode on a lost block or a broken simulation."""
+        e = self.sim_env
         lost = e.blocks_out_of_reach()
         if "unstable" in e.physical_failures[self._failures_seen :]:
             self._truncate_reason = "unstable"
         elif lost:
             self._truncate_reason = "block_out_of_reach:" + ",".join(e.blocks[i].name for i in lost)
         if self._truncate_reason:
-            failure = self._truncate_reason
-        terminated = self.game.finished
-        truncated = not terminated and (self.game.t >= self._spec.horizon or self._truncate_reason is not None)
-        # failures never pay: an episode cut short is charged the rest of its horizon (tasks/truncation.py)
-        charge = game_truncation_charge(self.game) if truncated else 0.0
-        reward += charge
-        self._return += reward
-        info = self._info(event)
-        info["truncation_charge"] = charge
-        info["illegal_action"] = illegal
-        info["physical_failure"] = failure
-        info["physics"] = self._physics_info(prims, t0)
-        if failure is None and info["physics"]["failures"]:
+            self._failure = self._truncate_reason
+        return self._truncate_reason is not None
+
+    def _add_step_info(self, info: dict, truncation_charge: float) -> None:
+        e = self.sim_env
+        info["truncation_charge"] = truncation_charge
+        info["physical_failure"] = self._failure
+        info["physics"] = self._physics_info(self._prims, self._step_start)
+        if self._failure is None and info["physics"]["failures"]:
             info["physical_failure"] = info["physics"]["failures"][0]
         self._failures_seen = len(e.physical_failures)
         self._safety_seen, self._steps_seen = len(e.safety_events), len(e.penetrations)
-        return self._tracker.update(event), reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode != "rgb_array" or self.sim_env is None:

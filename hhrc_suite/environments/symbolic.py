@@ -114,23 +114,38 @@ class BuildSymbolicEnv(gym.Env):
         return self._tracker.obs.copy(), self._info(None)
 
     def step(self, action):
+        """A template step: `_play` carries the action out, the rules score it; a body extends the hooks."""
         game = self.game
         if game is None:
             raise RuntimeError("step: call reset() first")
         action = int(action)
         illegal = not (action == WAIT or (0 <= action < MAX_COLORS and game.pool[action] > 0))
-        if illegal and not self.strict:
-            reward, event = game.idle(action)
-        else:
-            reward, event = game.step(action)
+        reward, event = self._play(action, illegal)
+        cut_short = self._cut_short()
         terminated = game.finished
-        truncated = not terminated and game.t >= self._spec.horizon
+        truncated = not terminated and (game.t >= self._spec.horizon or cut_short)
+        charge = 0.0
         if truncated:  # failures never pay (tasks/truncation.py): 0 at the horizon, the rule shared by every body
-            reward += game_truncation_charge(game)
+            charge = game_truncation_charge(game)
+            reward += charge
         self._return += reward
         info = self._info(event)
         info["illegal_action"] = illegal
+        self._add_step_info(info, charge)
         return self._tracker.update(event), reward, terminated, truncated, info
+
+    def _play(self, action: int, illegal: bool):
+        """Carry the action out and return the game's (reward, event); a non-strict illegal action only costs time."""
+        if illegal and not self.strict:
+            return self.game.idle(action)
+        return self.game.step(action)
+
+    def _cut_short(self) -> bool:
+        """Whether the body ended the episode before the rules did (never, in the symbolic body)."""
+        return False
+
+    def _add_step_info(self, info: dict, truncation_charge: float) -> None:
+        """What a body reports about a step beyond the rules' info (nothing, in the symbolic body)."""
 
     def _info(self, event) -> dict:
         game = self.game

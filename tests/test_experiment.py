@@ -169,9 +169,12 @@ def test_metrics_csv_has_one_schema(quick_run):
     assert {r["phase"] for r in rows} == {"sac", "pearl"}
     for r in rows:
         assert None not in r  # no row longer than the header
-        float(r["heldout_score"]), float(r["alpha"])
-    assert all(r["kl"] == "" for r in rows if r["phase"] == "sac")
-    assert all(float(r["kl"]) >= 0 for r in rows if r["phase"] == "pearl")
+        float(r["heldout_score"]), float(r["validation_score"])
+    trained = [r for r in rows if r["iteration"] != "0"]  # iteration 0: evaluated before any update, no losses
+    assert all(r["alpha"] == r["kl"] == "" for r in rows if r["iteration"] == "0")
+    assert all(float(r["alpha"]) > 0 for r in trained)
+    assert all(r["kl"] == "" for r in trained if r["phase"] == "sac")
+    assert all(float(r["kl"]) >= 0 for r in trained if r["phase"] == "pearl")
 
 
 def test_time_budget_stops_training_and_still_summarises(tmp_path):

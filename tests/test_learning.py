@@ -50,8 +50,9 @@ def test_slot_latent_pearl_reads_h2s_order_from_context():
                       batch_size=64, context_batch_size=16, num_tasks_per_collect=6, actor_lr=1e-3, critic_lr=1e-3,
                       encoder_lr=1e-3, alpha_lr=1e-3, torch_num_threads=1)
     trainer = PearlTrainer(cfg, tasks)
-    for _ in range(12):
+    # 20 iterations, not 12: with WAIT as a ninth action the curve was -9.3 after 12 and -6.4 to -5.6 after 16 to 24
+    for _ in range(20):
         trainer.train_iteration()
     curve = trainer.meta_test(tasks, 3, 2, seed=1).mean(axis=0)
-    # oracle -9.0 (6 steps, no refusal); heuristic -12.0 (expected 1 refusal on the first sub-goal, 0.5 on the second)
+    # oracle -5.5 (6 steps, no refusal); heuristic -9.65 (refusals while it finds h2's first and second sub-goal)
     assert curve[-1] > heuristic + 0.5 * (oracle - heuristic), (curve, heuristic, oracle)

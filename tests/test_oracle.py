@@ -104,13 +104,16 @@ def test_order_prior_is_h2s_coin():
 
 
 def check_nothing_beats(tasks, episodes):
+    # paired with the exact oracle's own episodes (same humans' numbers): see test_oracle_optimality.py
+    from hhrc_suite.tasks.planner import beats_oracle, oracle_returns
+
     policies = {"random": RandomPolicy(), "greedy-oracle": OraclePolicy(), **context_free_policies()}
     for i, spec in enumerate(tasks):
-        value = expected_optimal_return(spec)
+        paired = oracle_returns(spec, episodes, 500 + i)
         for name, policy in policies.items():
             rngs = make_rngs(500 + i)
             r = np.array([play(spec, policy, rngs.humans, rngs.layout) for _ in range(episodes)])
-            assert r.mean() <= value + 1.96 * r.std(ddof=1) / np.sqrt(episodes) + 1e-9, (i, name)
+            assert not beats_oracle(r, paired)[1], (i, name)
 
 
 def test_nothing_beats_the_exact_oracle_on_a_few_tasks():

@@ -252,6 +252,62 @@ def expected_optimal_return(spec: TaskSpec, profile: H1Profile | None = None) ->
     return total
 
 
+def oracle_returns(spec: TaskSpec, episodes: int, seed: int, oracle: ExactOraclePolicy | None = None) -> np.ndarray:
+    """The exact oracle's returns on the episodes `make_rngs(seed)` gives: the same humans' numbers (and
+    so the same order coins) as any policy played with that seed, episode for episode."""
+    from hhrc_suite.tasks.episode import play
+    from hhrc_suite.tasks.rng import make_rngs
+
+    oracle = oracle or ExactOraclePolicy()
+    rngs = make_rngs(seed)
+    return np.array([play(spec, oracle, rngs.humans, rngs.layout) for _ in range(episodes)])
+
+
+def beats_oracle(returns, paired_oracle_returns, z: float = 1.96) -> tuple[float, bool]:
+    """(margin in standard errors, beats?) of a policy over the exact oracle, paired episode by episode.
+
+    E[oracle return] is known exactly, so `value + mean(returns - paired)` estimates the policy's
+    expected return without the variance the two share (h2's order coin alone can move a return by
+    hundreds); the policy beats the oracle where that difference exceeds `z` standard errors.
+    """
+    d = np.asarray(returns, dtype=float) - np.asarray(paired_oracle_returns, dtype=float)
+    se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0.0
+    margin = d.mean() / se if se > 0 else (np.inf if d.mean() > 1e-9 else 0.0)
+    return float(margin), bool(d.mean() > z * se + 1e-9)
+
+
+def policy_value(spec: TaskSpec, choose, profile: H1Profile | None = None) -> float:
+    """Exact expected return of a policy that reads only the game's state, over h2's order coin.
+
+    `choose(game)` lists the actions the policy picks among uniformly at random (for example
+    `OraclePolicy().best_actions`); it must depend on nothing but `game.key()`. Expectimax over the
+    Game's own `branches` / `resolve`, memoised on the key: no Monte-Carlo error, so "does this
+    policy beat the exact oracle" gets an exact answer.
+    """
+    from hhrc_suite.tasks.game import Game
+
+    profile = profile or spec.h1
+    total = 0.0
+    for weight, order in order_prior(spec):
+        memo: dict[tuple, float] = {}
+
+        def value(game) -> float:
+            key = game.key()
+            if key not in memo:
+                acts = choose(game) if not game.over else []
+                q = 0.0
+                for a in acts:
+                    for prob, decision in game.branches(a):
+                        child = game.fork()
+                        reward, _ = child.resolve(a, decision)
+                        q += prob * (reward + value(child))
+                memo[key] = q / len(acts) if acts else 0.0
+            return memo[key]
+
+        total += weight * value(Game(spec, profile, np.zeros(spec.horizon), order=order))
+    return total
+
+
 class TablePlanner:
     """`ExactPlanner`'s values, by backward induction over time with numpy, for the whole task at once.
 

@@ -97,6 +97,11 @@ class OraclePolicy:
     def act(self, obs, mask, rng, game=None) -> int:
         if game is None:
             raise ValueError("game: the oracle is told the hidden part and needs the true game state")
+        return int(rng.choice(self.best_actions(game, mask)))
+
+    def best_actions(self, game, mask=None) -> list[int]:
+        """The colors `act` chooses among at random (`planner.policy_value` evaluates it exactly)."""
+        mask = game.legal_mask() if mask is None else mask
         legal = np.flatnonzero(mask[:MAX_COLORS])
         best_value, best = -1.0, []
         for c in legal:
@@ -109,7 +114,7 @@ class OraclePolicy:
                 best_value, best = value, [int(c)]
             elif abs(value - best_value) <= 1e-12:
                 best.append(int(c))
-        return int(rng.choice(best))
+        return best
 
     def _best_next(self, game, color: int) -> float:
         """Best placement probability at the next step, if `color` is placed now (asked of a copy)."""

@@ -1,10 +1,11 @@
-"""How the meta-test action temperature changes the held-out score of trained policies.
+"""How the meta-test action temperature changes the validation score of trained policies.
 
     python benchmarks/eval_temperature.py RUN [RUN ...] [--temperatures 1 0.3 0.1 0] [--prior-mean] [--posterior-mean]
-                                          [--out benchmarks/results/eval_temperature.json]
+                                          [--split validation] [--out benchmarks/results/eval_temperature.json]
 
 For each run folder, meta-tests its PEARL checkpoint (pearl.pt) and its
-non-adaptive SAC (sac.pt) on the run's held-out tasks at each temperature
+non-adaptive SAC (sac.pt, where the run trained one) on the run's validation tasks (the
+region every choice is made on; `--split heldout` reads the test region, for reports only) at each temperature
 (actions ~ softmax(logits / T) over legal actions; T = 0 is the argmax), with
 the run's own baselines and the same humans' seed as the main job. This is the
 measurement behind `PearlConfig.eval_temperature` (and, with the flags, `eval_prior_mean`
@@ -26,17 +27,18 @@ from hhrc_suite.training.pearl import PearlTrainer
 
 
 def scores_at(run: Path, checkpoint: str, temperatures, rollouts: int, posterior_mean: bool = False,
-              prior_mean: bool = False) -> dict:
-    tasks = load_tasks(run / "tasks.json")["heldout"]
-    baselines = json.loads((run / "baselines.json").read_text())["heldout"]
+              prior_mean: bool = False, split: str = "validation") -> dict:
+    tasks = load_tasks(run / "tasks.json")[split]
+    baselines = json.loads((run / "baselines.json").read_text())[split]
     trainer = PearlTrainer.from_checkpoint(run / checkpoint, tasks[:1])
     out = {}
     for temperature in temperatures:
         trainer.cfg = dataclasses.replace(trainer.cfg, eval_temperature=float(temperature),
                                           eval_posterior_mean=posterior_mean, eval_prior_mean=prior_mean)
         s = meta_test_scores(trainer, tasks, baselines, rollouts)
-        out[str(temperature)] = {"heldout_score": s["score"], "heldout_score_mean": s["score_mean"],
-                                 "heldout_return": s["final_return"], "return_curve": s["curve"]}
+        out[str(temperature)] = {"score": s["score"], "score_mean": s["score_mean"],
+                                 "final_return": s["final_return"], "cumulative_return": float(np.sum(s["curve"])),
+                                 "return_curve": s["curve"]}
     return out
 
 
@@ -47,24 +49,31 @@ def main(argv=None) -> dict:
     parser.add_argument("--rollouts", type=int, default=2, help="rollouts per context step (the main job's: 2)")
     parser.add_argument("--posterior-mean", action="store_true", help="act on the posterior mean of z")
     parser.add_argument("--prior-mean", action="store_true", help="first episode: act on z = 0, not a prior sample")
+    parser.add_argument("--split", choices=["validation", "heldout"], default="validation",
+                        help="tasks to score on (choose on validation; heldout is the test region)")
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/eval_temperature.json"))
     args = parser.parse_args(argv)
-    result: dict = {"temperatures": args.temperatures, "posterior_mean": args.posterior_mean,
+    result: dict = {"split": args.split, "temperatures": args.temperatures, "posterior_mean": args.posterior_mean,
                     "prior_mean": args.prior_mean, "runs": {}}
     for run in args.runs:
-        if not (run / "pearl.pt").exists() or not (run / "sac.pt").exists():
-            raise SystemExit(f"{run}: needs pearl.pt and sac.pt (a finished hhrc-train run folder)")
+        if not (run / "pearl.pt").exists():
+            raise SystemExit(f"{run}: needs pearl.pt (a finished hhrc-train run folder)")
+        ckpts = [c for c in ("pearl.pt", "sac.pt") if (run / c).exists()]
         result["runs"][str(run)] = {ckpt: scores_at(run, ckpt, args.temperatures, args.rollouts, args.posterior_mean,
-                                                          args.prior_mean)
-                                    for ckpt in ("pearl.pt", "sac.pt")}
+                                                    args.prior_mean, args.split)
+                                    for ckpt in ckpts}
     for ckpt in ("pearl.pt", "sac.pt"):
         result[ckpt] = {}
         for temperature in args.temperatures:
-            s = [r[ckpt][str(temperature)]["heldout_score"] for r in result["runs"].values()]
-            agg = {"mean": float(np.mean(s)), "std": float(np.std(s, ddof=1)) if len(s) > 1 else 0.0, "per_run": s}
+            runs = [r[ckpt][str(temperature)] for r in result["runs"].values() if ckpt in r]
+            if not runs:
+                continue
+            s, cum = [r["score"] for r in runs], [r["cumulative_return"] for r in runs]
+            agg = {"mean": float(np.mean(s)), "std": float(np.std(s, ddof=1)) if len(s) > 1 else 0.0, "per_run": s,
+                   "cumulative_return_mean": float(np.mean(cum))}
             result[ckpt][str(temperature)] = agg
-            print(f"{ckpt:9s} T={temperature:<4} held-out IQM score {agg['mean']:.3f} +- {agg['std']:.3f}  "
-                  f"({', '.join(f'{x:.3f}' for x in s)})")
+            print(f"{ckpt:9s} T={temperature:<4} {args.split} IQM score {agg['mean']:.3f} +- {agg['std']:.3f}  "
+                  f"({', '.join(f'{x:.3f}' for x in s)}); cumulative return {agg['cumulative_return_mean']:.1f}")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=1))
     return result

@@ -11,6 +11,7 @@ changes (as Meta-World ships ML10 and ML45). Load one with `load_suite("hhrc-v1"
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from pathlib import Path
 
@@ -25,6 +26,12 @@ SIZES = {"train": 150, "validation": 40, "test": 200}
 
 def available_suites() -> list[str]:
     return sorted(p.stem for p in SUITE_DIR.glob("*.json"))
+
+
+@functools.lru_cache(maxsize=None)
+def suite_sizes(name: str) -> dict[str, int]:
+    """Tasks per split of a shipped suite."""
+    return {split: len(tasks) for split, tasks in load_suite(name).items()}
 
 
 def load_suite(name: str) -> dict[str, list[TaskSpec]]:

@@ -19,7 +19,7 @@ from hhrc_suite.tasks import TaskDistribution
 from hhrc_suite.training.config import META_TEST_FIELDS, ConfigError
 from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
 from hhrc_suite.training.pearl import PearlTrainer
-from hhrc_suite.training.scores import EVAL_SEED, meta_test_scores
+from hhrc_suite.training.scores import EVAL_SEED, meta_test_scores, oracle_reference
 
 
 def physics_env_factory(tasks, seed):
@@ -106,7 +106,8 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         "normalized_score": scores["score"],
         "per_task_final_return": scores["returns"][:, -1].tolist(),
         "random_return": float(np.mean(baselines["random"])),
-        "oracle_return": float(np.mean(baselines["oracle"])),
+        "oracle_return": float(np.mean(oracle_reference(baselines))),
+        "greedy_oracle_return": float(np.mean(baselines["oracle"])),
         "theoretical_max": float(np.mean(baselines["theoretical_max"])),
     }
     result["random_streams"] = "per task" if per_task else "batched"

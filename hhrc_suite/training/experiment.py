@@ -43,28 +43,31 @@ __all__ = ["CONTEXT_EPISODES", "ConfigError", "ExperimentConfig", "best_heuristi
 # (the observation itself still carries the env's hand-built candidate-fit features).
 VARIANTS = {
     "structured": dict(variant="structured", architecture="color_equivariant", hidden_sizes=(64,), film=True,
-                       slot_latent_dim=2, num_grad_steps_per_iteration=40),
+                       slot_latent_dim=2, num_grad_steps_per_iteration=100),
     "paper": dict(variant="paper", architecture="mlp", hidden_sizes=(128, 128), film=False, slot_latent_dim=0,
-                  num_grad_steps_per_iteration=40),
+                  num_grad_steps_per_iteration=100),
 }
 
 
 @dataclass
 class ExperimentConfig:
-    seed: int = 0  # tasks, baselines, networks: everything derives from it
-    n_train_tasks: int = 150  # meta-training tasks, from the "train" split of TaskDistribution.default()
+    seed: int = 0  # baselines, networks, data collection (and the tasks when suite is "")
+    # Tasks: the first n_* of each split of this shipped suite (tasks/suites/, the same for every seed,
+    # so that runs stay comparable); "" draws them from TaskDistribution.default() instead.
+    suite: str = "hhrc-v1"
+    n_train_tasks: int = 150  # meta-training tasks, from the "train" split
     n_heldout_tasks: int = 40  # meta-test tasks from the test region ("heldout" in file and key names)
     n_validation_tasks: int = 40  # tasks of the validation region: hyperparameters are chosen on these only
     n_eval_train_tasks: int = 20  # training tasks meta-tested at each evaluation
-    # Validation and test tasks come from this seed, the same for every training seed: scores of
-    # several seeds are then a (runs x tasks) matrix for rliable's stratified bootstrap.
+    # Without a suite, validation and test tasks come from this seed, the same for every training seed:
+    # scores of several seeds are then a (runs x tasks) matrix for rliable's stratified bootstrap.
     eval_task_seed: int = 2026
-    # A fixed schedule (the run's length does not depend on the machine): 10 x 40 gradient steps,
-    # evaluated at iteration 0 and after each iteration. Measured on a shared 2-core box (load 8 to 14):
-    # 23 min (structured), 10 min (paper); and far too short to train on this game (docs/log.md).
-    iterations: int = 10  # PEARL meta-training iterations (fewer only if a time_budget_s runs out first)
-    eval_every: int = 1  # iterations between evaluations (and checkpoints); iteration 0 is always evaluated
-    sac_iterations: int = 10  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
+    # A fixed schedule (the run's length does not depend on the machine): 30 x 100 gradient steps,
+    # evaluated at iteration 0 and every 3 iterations (11 points), chosen on the validation region;
+    # timings and the runs behind the choice in docs/log.md.
+    iterations: int = 30  # PEARL meta-training iterations (fewer only if a time_budget_s runs out first)
+    eval_every: int = 3  # iterations between evaluations (and checkpoints); iteration 0 is always evaluated
+    sac_iterations: int = 30  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
     baseline_episodes: int = 4  # episodes per task for the random/heuristic/oracle baselines
     eval_rollouts: int = 2  # rollouts per context step in the final meta-test
     # Wall-clock budget of the whole run in seconds (0: none, the default: a budget makes where training
@@ -91,6 +94,8 @@ class ExperimentConfig:
         if unknown:
             raise ConfigError(f"config: unknown field {unknown[0]!r} (known: {sorted(names)})")
         kw = dict(d)
+        if "suite" not in kw and names - {"suite"} <= set(kw):
+            kw["suite"] = ""  # a whole config.json written before suites: its tasks were drawn, not a suite's
         pearl = kw.pop("pearl", {})
         if not isinstance(pearl, dict):
             raise ConfigError("config.pearl: expected an object of PearlConfig fields")
@@ -108,6 +113,7 @@ class ExperimentConfig:
         """Every field, the PEARL section included; raises ConfigError naming it (``config.<name>``)."""
         integer("config.seed", self.seed, 0, 2**31 - 1)
         integer("config.eval_task_seed", self.eval_task_seed, 0, 2**31 - 1)
+        _check_suite(self)
         for name in ("n_train_tasks", "n_heldout_tasks", "n_validation_tasks", "n_eval_train_tasks", "eval_every",
                      "baseline_episodes", "eval_rollouts"):
             integer(f"config.{name}", getattr(self, name), 1)
@@ -179,7 +185,29 @@ def quick_config(seed: int = 0) -> ExperimentConfig:
 
 
 # ---- tasks and baselines --------------------------------------------------------------------------
+def _check_suite(cfg: ExperimentConfig) -> None:
+    if not isinstance(cfg.suite, str):
+        raise ConfigError(f"config.suite: expected a suite name or \"\", got {cfg.suite!r}")
+    if not cfg.suite:
+        return
+    from hhrc_suite.tasks.suites import available_suites, suite_sizes
+
+    if cfg.suite not in available_suites():
+        raise ConfigError(f"config.suite: {cfg.suite!r} is not shipped (available: {available_suites()}, "
+                          "or \"\" to sample tasks)")
+    sizes = suite_sizes(cfg.suite)
+    for name, split in (("n_train_tasks", "train"), ("n_validation_tasks", "validation"), ("n_heldout_tasks", "test")):
+        if getattr(cfg, name) > sizes[split]:
+            raise ConfigError(f"config.{name} ({getattr(cfg, name)}) exceeds suite {cfg.suite!r}'s {sizes[split]} "
+                              f"{split} tasks")
+
+
 def sample_tasks(cfg: ExperimentConfig) -> dict[str, list[TaskSpec]]:
+    """The run's tasks: the first n_* of the suite's splits, or drawn from the default distribution."""
+    if cfg.suite:
+        suite = TaskDistribution.suite(cfg.suite)
+        return {"train": suite["train"][:cfg.n_train_tasks], "heldout": suite["test"][:cfg.n_heldout_tasks],
+                "validation": suite["validation"][:cfg.n_validation_tasks]}
     dist = TaskDistribution.default()
     rng, eval_rng = np.random.default_rng(cfg.seed), np.random.default_rng(cfg.eval_task_seed)
     return {
@@ -213,11 +241,15 @@ def best_heuristic(baselines: dict[str, list[float]]) -> str:
 
 
 def evaluate_baselines(tasks: list[TaskSpec], episodes: int, seed: int) -> dict[str, list[float]]:
-    """Mean return per task of each baseline policy, plus the theoretical maximum."""
+    """Mean return per task of each baseline policy, the exact oracle's expected return (the 1.0 of
+    normalised scores; "oracle" is the greedy two-step planner) and the theoretical maximum."""
+    from hhrc_suite.tasks.oracle_values import exact_oracle_values
+
     out: dict[str, list[float]] = {name: [] for name in baseline_policies()}
     for i, spec in enumerate(tasks):
         for name, policy in baseline_policies().items():
             out[name].append(mean_return(spec, policy, episodes, seed=seed + i))
+    out["exact_oracle"] = exact_oracle_values(tasks)
     out["theoretical_max"] = [theoretical_max(t) for t in tasks]
     return out
 

@@ -4,7 +4,9 @@
 the validation region, on which hyperparameters are chosen. ``*cumulative*``: the sum of the returns
 of the four meta-test episodes (after 0, 1, 2, 3 context episodes), what a user of the policy gets
 while it adapts. ``intervals``: IQM, mean (with 95% stratified bootstrap intervals) and bottom
-quartile of the per-task scores normalised from random (0) to the greedy oracle (1), this run alone.
+quartile of the per-task scores normalised from random (0) to the exact oracle (1), this run alone.
+``oracle_return`` is the exact oracle's expected return (the greedy planner's is ``greedy_oracle_return``;
+runs whose baselines.json predates the exact oracle keep the greedy one in both).
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ import numpy as np
 
 from hhrc_suite.tasks.scoring import iqm_normalized_score, normalized_scores
 from hhrc_suite.training.experiment import best_heuristic
-from hhrc_suite.training.scores import meta_test_scores
+from hhrc_suite.training.scores import meta_test_scores, oracle_reference
 
 __all__ = ["final_summary", "write_meta_test"]
 
@@ -24,9 +26,10 @@ def _intervals(returns: np.ndarray, base: dict) -> dict:
     except ImportError:  # rliable is an optional dependency (the test and ray extras)
         return {"error": "rliable not installed: pip install rliable"}
     out = {}
-    for name, values, lo, hi in (("final", returns[:, -1], base["random"], base["oracle"]),
+    top = oracle_reference(base)
+    for name, values, lo, hi in (("final", returns[:, -1], base["random"], top),
                                  ("cumulative", returns.sum(axis=1), 4 * np.asarray(base["random"]),
-                                  4 * np.asarray(base["oracle"]))):
+                                  4 * np.asarray(top))):
         scores = normalized_scores(values, lo, hi)
         try:
             out[name] = aggregate(scores[None, :])
@@ -49,7 +52,7 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: di
     sac_train = _split(sac, eval_train, baselines["train"], cfg.eval_rollouts)
     b_held = baselines["heldout"]
     heuristic = best_heuristic(b_held)
-    oracle, rand, sac_ret = float(np.mean(b_held["oracle"])), float(np.mean(b_held["random"])), sac_held["final_return"]
+    oracle, rand, sac_ret = float(np.mean(oracle_reference(b_held))), float(np.mean(b_held["random"])), sac_held["final_return"]
     gap = oracle - sac_ret
     summary = {
         # the contract (issue #4); heldout = the test region
@@ -68,7 +71,8 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: di
         "non_adaptive_train_return": sac_train["final_return"],
         "heuristic_return": float(np.mean(b_held[heuristic])),
         "heuristic_name": heuristic,
-        "heuristic_normalized_score": iqm_normalized_score(b_held[heuristic], b_held["random"], b_held["oracle"]),
+        "heuristic_normalized_score": iqm_normalized_score(b_held[heuristic], b_held["random"], oracle_reference(b_held)),
+        "greedy_oracle_return": float(np.mean(b_held["oracle"])),
         "gap_closed": (held["final_return"] - sac_ret) / gap if abs(gap) > 1e-9 else float("nan"),
         "train_minus_heldout_score": train["score"] - held["score"],
         "heldout_cumulative_return": held["cumulative"],

@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hhrc_suite.tasks.scoring import normalized_scores  # noqa: E402
+from hhrc_suite.training.scores import oracle_reference  # noqa: E402
 
 KEYS = ("heldout_normalized_score", "train_normalized_score", "gap_closed", "heldout_return", "train_return",
         "oracle_return", "non_adaptive_return", "random_return", "theoretical_max", "heuristic_return",
@@ -37,7 +38,7 @@ def task_scores(run_dir: str) -> np.ndarray:
     returns = read_json(run / EVAL_FILE)["per_task_final_return"]
     base = read_json(run / "baselines.json")["heldout"]
     n = len(returns)
-    return normalized_scores(returns, base["random"][:n], base["oracle"][:n])
+    return normalized_scores(returns, base["random"][:n], oracle_reference(base)[:n])
 
 
 def _finite_iqm_mean(x: np.ndarray) -> np.ndarray:

@@ -138,8 +138,9 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     refs = json.loads(args.refs.read_text())
     default, paper = load_runs(args.root, "default"), load_runs(args.root, "paper")
+    # paper runs train no SAC of their own (headline_runs.sh: sac_iterations=0): one non-adaptive SAC, the default's
     learners = {"structured PEARL (default)": (default, "pearl"), "paper PEARL": (paper, "pearl"),
-                "non-adaptive SAC (default nets)": (default, "sac"), "non-adaptive SAC (paper nets)": (paper, "sac")}
+                "non-adaptive SAC": (default, "sac")}
     learners = {k: v for k, v in learners.items() if v[0]}
     result = {"seeds": {"default": [r.name for r in default], "paper": [r.name for r in paper]}}
     for split, key in SPLITS.items():

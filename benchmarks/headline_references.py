@@ -2,9 +2,10 @@
 
     python benchmarks/headline_references.py [--episodes 8] [--sequences 4] [--out benchmarks/results/headline_references.json]
 
-The tasks are those every default run meta-tests on (`sample_tasks` of `ExperimentConfig()`: drawn
-from `eval_task_seed`, the same for every training seed). Per task: the exact oracle's expected
-return (`expected_optimal_return`, the 1.0 of normalised scores), random (the 0.0), every
+The tasks are those every default run meta-tests on (`sample_tasks` of `ExperimentConfig()`: the first
+40 validation and test tasks of the shipped suite hhrc-v1, the same for every training seed). Per task:
+the exact oracle's expected return (`expected_optimal_return`, through the shipped cache
+`tasks.oracle_values`; the 1.0 of normalised scores), random (the 0.0), every
 context-free heuristic (the best, by mean return over the split, is the headline's 0), and the
 Bayes-adaptive reference (`BeliefPolicy` carried across 4 episodes: its returns after 0..3 context
 episodes; `--sequences` runs per task), all with the same humans' seed per task.
@@ -21,7 +22,7 @@ from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as
 from hhrc_suite.tasks import RandomPolicy, TaskDistribution
 from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief
 from hhrc_suite.tasks.episode import play
-from hhrc_suite.tasks.planner import expected_optimal_return
+from hhrc_suite.tasks.oracle_values import exact_oracle_values
 from hhrc_suite.tasks.policies import context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.training.experiment import ExperimentConfig, sample_tasks
@@ -48,11 +49,11 @@ def references(tasks, split: str, episodes: int, sequences: int) -> dict:
     out = {"exact_oracle": [], "random": [], "bayes_adaptive": [], **{n: [] for n in cf}}
     for i, spec in enumerate(tasks):
         s = 1000 + i
-        out["exact_oracle"].append(float(expected_optimal_return(spec)))
         out["random"].append(mc(spec, RandomPolicy(), episodes, s))
         for name, policy in cf.items():
             out[name].append(mc(spec, policy, episodes, s))
         out["bayes_adaptive"].append(bayes_curve(spec, dist, split, sequences, s))
+    out["exact_oracle"] = exact_oracle_values(tasks)
     best = max(cf, key=lambda n: np.mean(out[n]))
     out["best_context_free_name"] = best
     out["best_context_free"] = out[best]
@@ -68,7 +69,7 @@ def main(argv=None) -> dict:
     cfg = ExperimentConfig()
     tasks = sample_tasks(cfg)
     t0 = time.time()
-    result = {"eval_task_seed": cfg.eval_task_seed, "episodes": args.episodes, "sequences": args.sequences,
+    result = {"suite": cfg.suite, "eval_task_seed": cfg.eval_task_seed, "episodes": args.episodes, "sequences": args.sequences,
               "test": references(tasks["heldout"], "test", args.episodes, args.sequences),
               "validation": references(tasks["validation"], "validation", args.episodes, args.sequences)}
     result["seconds"] = round(time.time() - t0, 1)

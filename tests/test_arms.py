@@ -68,6 +68,41 @@ def test_width_check_and_blocked():
         env.close()
 
 
+def _step_response(env, steps: int = 4) -> float:
+    """Share of a fixed 3 cm goal step along +x the grip site covers in ``steps`` control steps."""
+    from hhrc_suite.controllers.primitives import ArmHandle, rot_error
+
+    h = ArmHandle(env)
+    p0, m0 = h.eef_pos, h.eef_mat
+    goal = p0 + np.array([0.03, 0.0, 0.0])
+    for _ in range(steps):
+        env.step(h.action(goal - h.eef_pos, rot_error(m0, h.eef_mat), -1.0))
+    return float((h.eef_pos - p0)[0] / 0.03)
+
+
+def test_primitives_run_the_osc_coupled_and_restore_it():
+    """robosuite's default OSC scales force and torque apart (uncouple_pos_ori): the IIWA's grip site,
+    far from its wrist, then covers under half of a 3 cm step in 4 control steps, where a critically
+    damped kp=150 covers 70%. Coupled, it does; a primitive runs it so and gives the setting back."""
+    env = _make("Lift", "IIWA", seed=1)
+    try:
+        c = env.robots[0].part_controllers["right"]
+        assert c.uncoupling  # robosuite's default
+        slow = _step_response(env)
+        env.reset()  # a hard reset makes new controllers
+        c = env.robots[0].part_controllers["right"]
+        seen = []
+        here = np.array(env.sim.data.site_xpos[env.robots[0].eef_site_id["right"]])
+        reach(env, here + np.array([0.0, 0.0, 0.03]), max_steps=3, pos_tol=1e-4, on_step=lambda o: seen.append(c.uncoupling))
+        assert seen and not any(seen) and c.uncoupling, seen
+        env.reset()
+        env.robots[0].part_controllers["right"].uncoupling = False
+        fast = _step_response(env)
+        assert slow < 0.5 < 0.65 < fast, (slow, fast)
+    finally:
+        env.close()
+
+
 # ---- slow: the full sweep ---------------------------------------------------------------------
 
 

@@ -130,6 +130,22 @@ class ArmHandle:
         return bool(np.any(limited & ((q <= lim[:, 0] + margin) | (q >= lim[:, 1] - margin))))
 
     # ---- actions ------------------------------------------------------------------------------
+    def couple_pos_ori(self, coupled: Optional[bool] = True) -> Optional[bool]:
+        """Set whether the OSC scales its wrench by the full operational-space inertia (True) or by the
+        translational and rotational ones apart (robosuite's default ``uncouple_pos_ori``); returns the
+        previous setting (None: the controller has no such switch; ``coupled=None`` changes nothing).
+        Apart, the cross inertia between the grip site's translation and rotation is left in: a grip
+        site far from the wrist in a stretched pose then moves 2-4 times slower than kp says (the
+        IIWA over h1's palm: 28% of a fixed 3 cm step after 4 control steps; the Panda 48%; coupled
+        both 70%, as a critically damped kp=150 gives) and a servo tuned on one arm overshoots on another."""
+        c = self.controller
+        if not hasattr(c, "uncoupling"):
+            return None
+        old = not bool(c.uncoupling)
+        if coupled is not None:
+            c.uncoupling = not coupled
+        return old
+
     def action(self, dpos: np.ndarray, drot: np.ndarray, grip: float) -> np.ndarray:
         """Env action for a world-frame position / axis-angle delta (m, rad) and a gripper command."""
         if self.controller.input_ref_frame == "base" and self.controller.origin_ori is not None:

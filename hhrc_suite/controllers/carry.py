@@ -13,6 +13,8 @@ from hhrc_suite.controllers.runner import HoldWatch, Runner, Target
 
 FREE_RISE = 0.02  # m: the gripper rises this much after opening, off the released object
 LANDED = 0.02  # m: a carried object this close above its target height, touching a surface, has landed
+FUNNEL = 2.0  # m of height per m of xy error: the object comes down onto the target only as it lines up over it
+LANDED_XY = 0.008  # m: ... and this close to the target in xy (not landed on the receiver's wrist beside it)
 
 
 def _carry_and_release(
@@ -68,8 +70,10 @@ def _carry_and_release(
         return run.result(reason, err)
     # 3) down to the release height
     # done early once the object rests at its target height (on a surface a little higher than planned)
-    landed = (lambda: tgt.pos[2] <= target_pos[2] + LANDED and tgt.rests_on_something(h)) if tgt.known else None
-    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried, ignore=held, done=landed)
+    landed = (lambda: tgt.pos[2] <= target_pos[2] + LANDED and np.linalg.norm(tgt.pos[:2] - target_pos[:2]) <= LANDED_XY
+              and tgt.rests_on_something(h)) if tgt.known else None
+    aim = _funnel(h, tgt, target_pos, goal, pos_tol, clearance)
+    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried, ignore=held, done=landed, aim=aim)
     if reason != OK:
         return run.result(reason, err)
     # 4) open, holding still
@@ -79,6 +83,23 @@ def _carry_and_release(
     if settle is not None and settle_steps > 0 and not settle():
         run.hold(goal + np.array([0, 0, FREE_RISE]), mat, -1.0, settle_steps, "settle", until=settle)
     return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
+
+
+def _funnel(h: ArmHandle, tgt: Target, target_pos, goal, pos_tol: float, clearance: float):
+    """The lowering servo's aim: the grip-site point that puts the object, as it sits in the gripper now,
+    over the target, raised FUNNEL x its xy error (beyond ``pos_tol``): an object that overshoots
+    comes down beside the target only once back over it (the IIWA's overshoot of 1-2 cm put the
+    block onto h1's wrist)."""
+
+    def aim() -> np.ndarray:
+        g = np.array(goal, float)
+        if tgt.known:
+            g[:2] = target_pos[:2] - np.clip(tgt.pos[:2] - h.eef_pos[:2], -0.02, 0.02)
+        off = float(np.linalg.norm(g[:2] - h.eef_pos[:2]))
+        g[2] += min(FUNNEL * max(0.0, off - pos_tol), clearance)
+        return g
+
+    return aim
 
 
 def _release(run: Runner, h: ArmHandle, tgt: Target, goal, mat, open_steps: int) -> str:

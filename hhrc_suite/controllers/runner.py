@@ -105,6 +105,8 @@ class Runner:
         self.phase_steps: dict[str, int] = {}
         self.info: dict = {}
         self.held: Optional[Target] = None  # a carried object whose contacts can block the motion too
+        # the same task-space response on every arm while a primitive runs (restored by result())
+        self.was_coupled = arm.couple_pos_ori(True)
 
     @property
     def left(self) -> int:
@@ -153,7 +155,7 @@ class Runner:
               budget: Optional[int] = None, check: Optional[Callable[[], Optional[str]]] = None,
               gain: Optional[float] = None, damping: Optional[float] = None, max_speed: Optional[float] = None,
               settle_speed: Optional[float] = None, done: Optional[Callable[[], bool]] = None,
-              ignore=()) -> tuple[str, float]:
+              ignore=(), aim: Optional[Callable[[], np.ndarray]] = None) -> tuple[str, float]:
         """Drive the grip site to (pos, mat) with a PD law on the achieved pose; returns
         (reason, final position error).
 
@@ -162,6 +164,8 @@ class Runner:
         ``pos_tol`` / ``ori_tol`` and (if ``settle_speed``) moving slower than that (m a step),
         or as soon as ``done()`` (if given) holds; ``blocked`` when it stalls against a contact
         (contacts with the geoms in ``ignore``, e.g. a carried object, do not count).
+        ``aim()``: the point steered at this step (e.g. a descent funnel; default ``pos``); progress and
+        arrival are measured to ``pos``.
         """
         limit = self.left if budget is None else min(budget, self.left)
         gain = SERVO_GAIN if gain is None else gain
@@ -190,7 +194,8 @@ class Runner:
                 self.info["stalled"] = True  # no contact, no progress (out of reach, a singularity): fail fast
                 return TIMEOUT, errors[-1]
             limit -= 1
-            dpos = gain * ep - damping * vp
+            ea = ep if aim is None else aim() - p
+            dpos = gain * ea - damping * vp
             if max_speed is not None and np.linalg.norm(dpos) > max_speed:
                 dpos *= max_speed / np.linalg.norm(dpos)
             drot = ROT_GAIN * er - ROT_DAMPING * vr
@@ -235,5 +240,6 @@ class Runner:
         return TIMEOUT
 
     def result(self, reason: str, err: float = float("nan"), **info) -> PrimitiveResult:
+        self.arm.couple_pos_ori(self.was_coupled)
         info = {**self.info, **info, "phase_steps": dict(self.phase_steps)}
         return PrimitiveResult(reason == OK, self.steps, reason, err, self.obs, info)

@@ -135,3 +135,56 @@ def test_color_equivariant_widths_are_used_or_refused():
     with pytest.raises(ConfigError, match="pearl.hidden_sizes"):
         PearlConfig(architecture="color_equivariant", hidden_sizes=(8, 8, 8))
     PearlConfig(architecture="mlp", hidden_sizes=(8, 8, 8))  # an MLP takes any depth
+
+
+# ---- the fused color layers against the formula they implement -----------------------------------
+def reference_color_net(net: ColorEquivariantNet, x: torch.Tensor) -> torch.Tensor:
+    """ColorEquivariantNet's formula in plain autograd ops (its docstring), for the fused version to match."""
+    obs, latent = x[..., : net.obs_dim].detach(), x[..., net.obs_dim :]
+    color_x = obs[..., net.color_index]
+    shared = [obs[..., net.global_index], latent[..., : net.flat_latent]]
+    if net.slots is not None:
+        fit, pooled = net.slots(obs, latent[..., net.flat_latent :])
+        color_x = torch.cat([color_x, fit], dim=-1)
+        shared.append(pooled)
+    shared = torch.cat(shared, dim=-1)
+    per_color = net.color_in(color_x)
+    if net.gain is not None:
+        per_color = per_color * (1.0 + net.gain(shared).unsqueeze(-2))
+    h = torch.relu(per_color + net.global_in(shared).unsqueeze(-2))
+    h = torch.relu(net.mix(h) + net.pool(h.mean(dim=-2)).unsqueeze(-2))
+    out = net.out(h).squeeze(-1)
+    if net.extra_out is not None:
+        out = torch.cat([out, net.extra_out(h.mean(dim=-2))], dim=-1)
+    return out
+
+
+@pytest.mark.parametrize("film, use_slots, widths, extra", [(True, True, (16,), 1), (False, False, (12, 8), 0),
+                                                            (True, False, (8, 12), 2)])
+def test_fused_color_layers_match_the_formula_and_its_gradients(film, use_slots, widths, extra):
+    torch.manual_seed(1)
+    slots = slot_attention(2) if use_slots else None
+    latent = 3 + (slots.latent_size if slots is not None else 0)
+    net = ColorEquivariantNet(ob.OBS_DIM, latent, ob.color_feature_index(), ob.global_feature_index(), widths,
+                              film=film, slots=slots, extra_actions=extra)
+    if film:
+        torch.nn.init.normal_(net.gain.weight, std=0.3)
+    rng = np.random.default_rng(4)
+    obs = torch.as_tensor(random_slot_obs(rng, 2 * 7))
+    z = torch.as_tensor(rng.standard_normal((2, latent)).astype(np.float32)).requires_grad_(True)
+    # rows (tasks, batch) with one latent per task, as PEARL's meta-batch
+    x = torch.cat([obs.view(2, 7, -1), z.unsqueeze(1).expand(2, 7, latent)], dim=-1)
+    weights = torch.randn(2, 7, ob.MAX_COLORS + extra)
+    params = [p for p in net.parameters() if p.requires_grad]
+    want = reference_color_net(net, x)
+    want_grads = torch.autograd.grad((want * weights).sum(), [z, *params], allow_unused=True)
+    got = net(x)
+    got_grads = torch.autograd.grad((got * weights).sum(), [z, *params], allow_unused=True)
+    torch.testing.assert_close(got, want, rtol=1e-5, atol=1e-6)
+    for (name, _), g, w in zip([("z", None), *net.named_parameters()], got_grads, want_grads):
+        if w is None:
+            assert g is None or g.abs().max() == 0, name
+        else:
+            torch.testing.assert_close(g, w, rtol=1e-4, atol=1e-5, msg=lambda m: f"{name}: {m}")
+    with torch.no_grad():  # the forward-only path (in place) gives the same values
+        torch.testing.assert_close(net(x), got, rtol=0, atol=0)

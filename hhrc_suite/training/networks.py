@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 
@@ -22,6 +23,14 @@ def mlp(in_dim: int, out_dim: int, hidden_sizes: Sequence[int]) -> nn.Sequential
     return nn.Sequential(*layers)
 
 
+def broadcast_latent(z: torch.Tensor, obs: torch.Tensor) -> torch.Tensor:
+    """z (fewer leading dimensions than obs, e.g. one z per task (T, L) for obs (T, B, D)) expanded
+    (a view) to one row per observation: (*obs.shape[:-1], L)."""
+    while z.dim() < obs.dim():
+        z = z.unsqueeze(-2)
+    return z.expand(*obs.shape[:-1], z.shape[-1])
+
+
 def with_latent(obs: torch.Tensor, z: torch.Tensor | None) -> torch.Tensor:
     """Concatenate a task latent to the observation; ``z=None`` returns ``obs`` unchanged.
 
@@ -30,17 +39,16 @@ def with_latent(obs: torch.Tensor, z: torch.Tensor | None) -> torch.Tensor:
     """
     if z is None:
         return obs
-    while z.dim() < obs.dim():
-        z = z.unsqueeze(-2)
-    z = z.expand(*obs.shape[:-1], z.shape[-1])
-    return torch.cat([obs, z], dim=-1)
+    return torch.cat([obs, broadcast_latent(z, obs)], dim=-1)
 
 
 def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """target <- (1 - tau) * target + tau * source, parameter by parameter."""
+    targets, sources = list(target.parameters()), list(source.parameters())
+    if len(targets) != len(sources):
+        raise ValueError(f"polyak_update: target has {len(targets)} parameters, source {len(sources)}")
     with torch.no_grad():
-        for tp, sp in zip(target.parameters(), source.parameters(), strict=True):
-            tp.lerp_(sp, tau)
+        torch._foreach_lerp_(targets, sources, tau)  # one op for all parameters
 
 
 class ColorEquivariantNet(nn.Module):
@@ -90,26 +98,124 @@ class ColorEquivariantNet(nn.Module):
         # actions after the colors (the game's WAIT): read from the color-pooled features
         self.extra_out = nn.Linear(width2, extra_actions) if extra_actions else None
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        # Only the latent may carry a gradient (PEARL's encoder); cutting it from the observation
-        # spares the backward pass of the gathers below.
-        obs, latent = x[..., : self.obs_dim].detach(), x[..., self.obs_dim :]
-        color_x = obs[..., self.color_index]
-        shared = [obs[..., self.global_index], latent[..., : self.flat_latent]]
+    def observation_features(self, obs: torch.Tensor) -> tuple:
+        """What the net reads from the observation alone: (color features (..., C, F), global features,
+        slot status or None). Nets over the same layout may share it (the actor and the critics do)."""
+        obs = obs.detach()  # only the latent carries a gradient (PEARL's encoder): the gathers need no backward
+        status = None
         if self.slots is not None:
-            fit, pooled = self.slots(obs, latent[..., self.flat_latent :])
+            status = slot_status(obs, self.slots.status_index, self.slots.accept_index, self.slots.refused_index)
+        return obs[..., self.color_index], obs[..., self.global_index], status
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.forward_parts(self.observation_features(x[..., : self.obs_dim]), x[..., self.obs_dim :])
+
+    def forward_parts(self, features: tuple, latent: torch.Tensor) -> torch.Tensor:
+        """`forward` on ``observation_features(obs)`` and the latent (..., latent_dim) of each row."""
+        color_x, glob_x, status = features
+        shared = [glob_x, latent[..., : self.flat_latent]]
+        if self.slots is not None:
+            fit, pooled = self.slots(None, latent[..., self.flat_latent :], status)
             color_x = torch.cat([color_x, fit], dim=-1)
             shared.append(pooled)
         shared = torch.cat(shared, dim=-1)
-        per_color = self.color_in(color_x)
+        # The per-row terms of layer 1, color_in's bias folded in: (A x_c + b) * g + B s = A x_c * g + (B s + b * g)
+        glob = F.linear(shared, self.global_in.weight)
         if self.gain is not None:
-            per_color = per_color * (1.0 + self.gain(shared).unsqueeze(-2))
-        h = torch.relu(per_color + self.global_in(shared).unsqueeze(-2))
-        h = torch.relu(self.mix(h) + self.pool(h.mean(dim=-2)).unsqueeze(-2))
-        out = self.out(h).squeeze(-1)
+            g = 1.0 + F.linear(shared, self.gain.weight)
+            c1 = torch.addcmul(glob, g, self.color_in.bias)
+        else:
+            g, c1 = None, glob + self.color_in.bias
+        lead, (n_colors, n_feat) = color_x.shape[:-2], color_x.shape[-2:]
+        flat = lambda t: None if t is None else t.reshape(-1, t.shape[-1])  # noqa: E731
+        out, pooled_h = color_layers(color_x.reshape(-1, n_colors, n_feat), flat(g), flat(c1), self.color_in.weight,
+                                     self.mix.weight, self.pool.weight, self.mix.bias, self.out.weight, self.out.bias)
+        out = out.view(*lead, n_colors)
         if self.extra_out is not None:
-            out = torch.cat([out, self.extra_out(h.mean(dim=-2))], dim=-1)
+            out = torch.cat([out, self.extra_out(pooled_h.view(*lead, -1))], dim=-1)
         return out
+
+
+def color_layers(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b) -> tuple[torch.Tensor, torch.Tensor]:
+    """The per-color part of `ColorEquivariantNet` over rows R: xc (R, C, F), g and c1 (R, W) (g None: no FiLM)
+    -> per-color outputs (R, C) and the color mean of the second layer (R, W2).
+
+    The (R, C, W) tensors dominate the cost, in memory traffic rather than FLOPs: `ColorLayers` computes
+    them with in-place ops and a hand-written backward (about half the passes of autograd's); without
+    a gradient the forward alone runs.
+    """
+    args = (xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b)
+    if torch.is_grad_enabled() and any(t is not None and t.requires_grad for t in args):
+        return ColorLayers.apply(*args)
+    return color_layers_forward(*args, keep=False)[0]
+
+
+def color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b, keep: bool):
+    """h1 = relu(A x_c * g + c1), h2 = relu(M h1_c + P mean_c h1 + m), out_c = w . h2_c + b (see
+    ColorEquivariantNet). Returns ((out, mean_c h2), saved) with saved = (P x_c, h1, mean_c h1, h2) when
+    ``keep`` (for the backward), else None and everything done in place."""
+    R, C, F_ = xc.shape
+    W, W2 = color_w.shape[0], mix_w.shape[0]
+    pre = torch.mm(xc.reshape(R * C, F_), color_w.t()).view(R, C, W)
+    if g is None:
+        h1 = pre.add_(c1.unsqueeze(1))  # pre is not needed by the backward without FiLM
+        pre = None
+    else:  # the same kernel either way, so that acting and learning see the same values
+        h1 = torch.addcmul(c1.unsqueeze(1), pre, g.unsqueeze(1), out=None if keep else pre)
+    h1 = h1.relu_()
+    m1 = h1.sum(dim=1).mul_(1.0 / C)
+    c2 = torch.addmm(mix_b, m1, pool_w.t())
+    h2 = torch.mm(h1.view(R * C, W), mix_w.t()).view(R, C, W2).add_(c2.unsqueeze(1)).relu_()
+    m2 = h2.sum(dim=1).mul_(1.0 / C)
+    out = torch.addmm(out_b, h2.view(R * C, W2), out_w.t()).view(R, C)
+    return (out, m2), ((pre, h1, m1, h2) if keep else None)
+
+
+def relu_grad_(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
+    """grad <- grad * (out > 0) in place, for out = relu(.) (aten's kernel: a bool mask is far slower on CPU)."""
+    return torch.ops.aten.threshold_backward.grad_input(grad, out, 0.0, grad_input=grad)
+
+
+class ColorLayers(torch.autograd.Function):
+    """`color_layers_forward` with its backward written out, reusing buffers in place."""
+
+    @staticmethod
+    def forward(ctx, xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b):
+        (out, m2), (pre, h1, m1, h2) = color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b,
+                                                            keep=True)
+        ctx.save_for_backward(xc, g, pre, h1, m1, h2, color_w, mix_w, pool_w, out_w)
+        return out, m2
+
+    @staticmethod
+    def backward(ctx, d_out, d_m2):
+        xc, g, pre, h1, m1, h2, color_w, mix_w, pool_w, out_w = ctx.saved_tensors
+        R, C, W = h1.shape
+        W2 = h2.shape[-1]
+        need = ctx.needs_input_grad
+        d_out = d_out.contiguous()
+        d_out_w = torch.mm(d_out.view(1, R * C), h2.view(R * C, W2))
+        d_out_b = d_out.sum().view(1)
+        # d h2 = d_out_c w + d(mean h2) / C, then through the relu; its color sum is d(c2)
+        dm2 = torch.zeros(R, W2, dtype=h2.dtype, device=h2.device) if d_m2 is None else d_m2 * (1.0 / C)
+        dq = torch.addcmul(dm2.unsqueeze(1), d_out.unsqueeze(-1), out_w.view(1, 1, W2))
+        relu_grad_(dq, h2)
+        d_c2 = dq.sum(dim=1)
+        d_mix_w = torch.mm(dq.view(R * C, W2).t(), h1.view(R * C, W))
+        d_pool_w = torch.mm(d_c2.t(), m1)
+        d_mix_b = d_c2.sum(dim=0)
+        dh1 = torch.mm(dq.view(R * C, W2), mix_w).view(R, C, W)
+        relu_grad_(dh1.add_(torch.mm(d_c2, pool_w).mul_(1.0 / C).unsqueeze(1)), h1)  # d(mean h1), then the relu
+        d_c1 = dh1.sum(dim=1)
+        d_g = None
+        if g is not None:
+            if need[1]:
+                buf = dq if W2 == W else None  # dq is spent: reuse its memory
+                d_g = torch.mul(dh1, pre, out=buf).sum(dim=1) if buf is not None else (dh1 * pre).sum(dim=1)
+            dh1.mul_(g.unsqueeze(1))
+        d_pre = dh1.view(R * C, W)
+        d_color_w = torch.mm(d_pre.t(), xc.reshape(R * C, -1))
+        d_xc = torch.mm(d_pre, color_w).view(xc.shape) if need[0] else None
+        return d_xc, d_g, d_c1, d_color_w, d_mix_w, d_pool_w, d_mix_b, d_out_w, d_out_b
 
 
 class SlotAttention(nn.Module):
@@ -137,10 +243,12 @@ class SlotAttention(nn.Module):
         self.embed = nn.Linear(self.status_index.shape[1] + 2 + self.slot_latent_dim, self.width)
         self.score = nn.Linear(self.width, self.heads)
 
-    def forward(self, obs: torch.Tensor, slot_z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """obs (..., D), slot_z (..., S * k) -> fit (..., C, heads), pooled (..., width)."""
-        status, accepts, open_, started, ruled_out = slot_status(obs, self.status_index, self.accept_index,
-                                                                 self.refused_index)
+    def forward(self, obs: torch.Tensor | None, slot_z: torch.Tensor, status: tuple | None = None):
+        """obs (..., D), slot_z (..., S * k) -> fit (..., C, heads), pooled (..., width).
+        ``status``: ``slot_status(obs, ...)`` computed already (then obs is not read)."""
+        if status is None:
+            status = slot_status(obs, self.status_index, self.accept_index, self.refused_index)
+        status, accepts, open_, started, ruled_out = status
         z = slot_z.reshape(*slot_z.shape[:-1], self.n_slots, self.slot_latent_dim)
         e = torch.relu(self.embed(torch.cat([status, started, ruled_out, z], dim=-1)))  # (..., S, W)
         logits = self.score(e).masked_fill(open_ == 0, -1e9)  # (..., S, H)

@@ -22,7 +22,14 @@ import torch
 from torch import nn
 
 from hhrc_suite.training.config import PearlConfig
-from hhrc_suite.training.networks import ColorEquivariantNet, SlotAttention, mlp, polyak_update, with_latent
+from hhrc_suite.training.networks import (
+    ColorEquivariantNet,
+    SlotAttention,
+    broadcast_latent,
+    mlp,
+    polyak_update,
+    with_latent,
+)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -116,11 +123,12 @@ class DiscreteSAC(nn.Module):
         self.q2_target = copy.deepcopy(self.q2).requires_grad_(False)
         self.log_alpha = nn.Parameter(torch.tensor(math.log(cfg.initial_alpha), dtype=torch.float32))
         self.to(cfg.device)
-        # foreach=True: one fused kernel per optimizer step (on CPU torch otherwise loops per tensor)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, foreach=True)
+        # fused=True: one kernel per optimizer step (foreach Adam reads each parameter's step count back
+        # as a Python float, 120 syncs a PEARL step; the loop per tensor is slower still)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=cfg.actor_lr, fused=True)
         critic_params = [*self.q1.parameters(), *self.q2.parameters()]
-        self.critic_opt = torch.optim.Adam(critic_params, lr=cfg.critic_lr, foreach=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr, foreach=True)
+        self.critic_opt = torch.optim.Adam(critic_params, lr=cfg.critic_lr, fused=True)
+        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=cfg.alpha_lr, fused=True)
 
     def _network(self) -> nn.Module:
         cfg = self.cfg
@@ -148,9 +156,23 @@ class DiscreteSAC(nn.Module):
 
     # --- acting ---------------------------------------------------------------------------------
 
-    def policy(self, obs: torch.Tensor, mask: torch.Tensor, z: torch.Tensor | None = None):
+    def features(self, obs: torch.Tensor):
+        """What every network of this agent reads from ``obs`` alone, computed once and shared by the
+        actor and the critics (the color-equivariant nets' gathers; the observation itself for an MLP)."""
+        if isinstance(self.actor, ColorEquivariantNet):
+            return self.actor.observation_features(obs)
+        return obs
+
+    def evaluate(self, net: nn.Module, obs: torch.Tensor, z: torch.Tensor | None, features=None) -> torch.Tensor:
+        """``net(with_latent(obs, z))`` for one of this agent's networks; ``features``: ``self.features(obs)``."""
+        if not isinstance(net, ColorEquivariantNet):
+            return net(with_latent(obs, z))
+        latent = obs[..., :0] if z is None else broadcast_latent(z, obs)
+        return net.forward_parts(self.features(obs) if features is None else features, latent)
+
+    def policy(self, obs: torch.Tensor, mask: torch.Tensor, z: torch.Tensor | None = None, features=None):
         """(probs, log_probs) over actions, masked."""
-        return masked_log_softmax(self.actor(with_latent(obs, z)), mask)
+        return masked_log_softmax(self.evaluate(self.actor, obs, z, features), mask)
 
     @torch.no_grad()
     def act(
@@ -169,7 +191,7 @@ class DiscreteSAC(nn.Module):
         """
         if temperature < 0:
             raise ValueError(f"temperature must be >= 0, got {temperature}")
-        logits = self.actor(with_latent(obs, z))
+        logits = self.evaluate(self.actor, obs, z)
         if deterministic or temperature == 0:
             probs, _ = masked_log_softmax(logits, mask)
             return probs.argmax(dim=-1)  # illegal actions have probability 0 < any legal one
@@ -179,25 +201,27 @@ class DiscreteSAC(nn.Module):
 
     # --- learning -------------------------------------------------------------------------------
 
-    def critic_loss(self, batch: dict[str, torch.Tensor], z: torch.Tensor | None = None):
+    def critic_loss(self, batch: dict[str, torch.Tensor], z: torch.Tensor | None = None, features=None):
         """Twin-Q TD loss. Gradient flows into ``z`` (PEARL trains its encoder this way).
 
+        ``features``: ``(self.features(obs), self.features(next_obs))`` when the caller has them.
         Returns ``(loss, q_min)`` where ``q_min = min(Q1, Q2)(s, .)`` detached, for the actor.
         """
         cfg = self.cfg
         z_d = None if z is None else z.detach()
+        obs, next_obs = batch["obs"], batch["next_obs"]
+        obs_f, next_f = (self.features(obs), self.features(next_obs)) if features is None else features
         with torch.no_grad():
             done = batch["done"].to(torch.float32)
             # Terminal next states may carry an empty mask; their value is multiplied by (1 - d) = 0.
             next_mask = batch["next_mask"] | batch["done"].bool().unsqueeze(-1)
-            next_probs, next_log_probs = self.policy(batch["next_obs"], next_mask, z_d)
-            next_in = with_latent(batch["next_obs"], z_d)
+            next_probs, next_log_probs = self.policy(next_obs, next_mask, z_d, next_f)
             y = soft_critic_target(
                 cfg.reward_scale * batch["reward"], done, next_probs, next_log_probs,
-                self.q1_target(next_in), self.q2_target(next_in), self.alpha, cfg.gamma,
+                self.evaluate(self.q1_target, next_obs, z_d, next_f), self.evaluate(self.q2_target, next_obs, z_d, next_f),
+                self.alpha, cfg.gamma,
             )
-        obs_in = with_latent(batch["obs"], z)
-        q1_all, q2_all = self.q1(obs_in), self.q2(obs_in)
+        q1_all, q2_all = self.evaluate(self.q1, obs, z, obs_f), self.evaluate(self.q2, obs, z, obs_f)
         a = batch["action"].unsqueeze(-1)
         q1 = q1_all.gather(-1, a).squeeze(-1)
         q2 = q2_all.gather(-1, a).squeeze(-1)
@@ -205,12 +229,12 @@ class DiscreteSAC(nn.Module):
         return loss, torch.min(q1_all, q2_all).detach()
 
     def actor_and_temperature_loss(
-        self, batch: dict[str, torch.Tensor], q_min: torch.Tensor, z: torch.Tensor | None = None
+        self, batch: dict[str, torch.Tensor], q_min: torch.Tensor, z: torch.Tensor | None = None, features=None
     ):
         """Actor loss (alpha fixed) and temperature loss (policy fixed); ``z`` is detached here."""
         z_d = None if z is None else z.detach()
         mask = batch["mask"]
-        probs, log_probs = self.policy(batch["obs"], mask, z_d)
+        probs, log_probs = self.policy(batch["obs"], mask, z_d, features)
         a_loss = actor_loss_fn(probs, log_probs, q_min, self.alpha.detach())
         ent = entropy(probs, log_probs)
         t_ent = target_entropy(mask, self.cfg.target_entropy_ratio)
@@ -226,7 +250,8 @@ class DiscreteSAC(nn.Module):
     ) -> dict[str, torch.Tensor]:
         """One gradient step: critic (+ extra loss, e.g. PEARL's KL, into ``extra_optimizers``),
         then actor, then temperature, then Polyak-average the target critics."""
-        critic_loss, q_min = self.critic_loss(batch, z)
+        obs_f, next_f = self.features(batch["obs"]), self.features(batch["next_obs"])
+        critic_loss, q_min = self.critic_loss(batch, z, (obs_f, next_f))
         total = critic_loss if critic_extra_loss is None else critic_loss + critic_extra_loss
         self.critic_opt.zero_grad(set_to_none=True)
         for opt in extra_optimizers:
@@ -236,7 +261,7 @@ class DiscreteSAC(nn.Module):
         for opt in extra_optimizers:
             opt.step()
 
-        a_loss, t_loss, ent = self.actor_and_temperature_loss(batch, q_min, z)
+        a_loss, t_loss, ent = self.actor_and_temperature_loss(batch, q_min, z, obs_f)
         self.actor_opt.zero_grad(set_to_none=True)
         a_loss.backward()
         self.actor_opt.step()

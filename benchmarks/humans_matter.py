@@ -9,8 +9,10 @@ greedy oracle, the half-oracles told only h1's parameters / only h2's traits (`B
 no memory across episodes) and the Bayes-adaptive reference after 0, 1, 2, 3 context episodes
 (the same `BeliefPolicy` learning across 4 episodes; `--sequences` runs of them per task).
 Gaps are means over tasks: gap = oracle - best context-free (best by mean return over the tasks).
-Every Monte-Carlo mean is also checked against the exact oracle: a policy "beats" it on a task
-when its mean exceeds the oracle's value by more than 1.96 standard errors.
+Every Monte-Carlo mean is also checked against the exact oracle, paired: the exact oracle's own
+policy plays the same episodes (the same humans' numbers, so the same order coins), and a policy
+"beats" it on a task when its mean return minus the oracle's on those episodes exceeds 1.96 standard
+errors of that difference (`planner.beats_oracle`; an unpaired check is fooled by the order coin).
 """
 
 from __future__ import annotations
@@ -22,9 +24,9 @@ import numpy as np
 
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from hhrc_suite.tasks import RandomPolicy, TaskDistribution
-from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief
+from hhrc_suite.tasks.bayes import RULE, SAMPLES, BeliefPolicy, play_with_belief
 from hhrc_suite.tasks.episode import play
-from hhrc_suite.tasks.planner import expected_optimal_return
+from hhrc_suite.tasks.planner import ExactOraclePolicy, Rules, beats_oracle, order_prior
 from hhrc_suite.tasks.policies import OraclePolicy, context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
 
@@ -41,49 +43,62 @@ def belief_runs(spec, policy: BeliefPolicy, episodes: int, seed: int) -> np.ndar
     return np.array([play_with_belief(spec, policy, rngs.humans, rngs.layout) for _ in range(episodes)])
 
 
-def measure(n_tasks: int, episodes: int, split: str, sequences: int, seed: int = 0, out=None) -> dict:
+def task_runs(spec, i: int, dist, split: str, episodes: int, sequences: int, rule: str, samples: int):
+    """{policy: returns} and {policy: the exact oracle's returns on the same humans' numbers} on one task."""
+    s = 1000 + i  # the same humans' seed for every policy on a task: common random numbers
+    oracle = ExactOraclePolicy()
+    runs = {"random": mc(spec, RandomPolicy(), episodes, s), "greedy-oracle": mc(spec, OraclePolicy(), episodes, s)}
+    for name, policy in context_free_policies().items():
+        runs[name] = mc(spec, policy, episodes, s)
+    for told in ("h1", "h2"):
+        half = BeliefPolicy(dist, split, told=(told,), carry=False, seed=i, rule=rule, samples=samples)
+        runs[f"half-oracle-{told}"] = belief_runs(spec, half, episodes, s)
+    same = mc(spec, oracle, episodes, s)
+    paired = {n: same for n in runs}
+    ba = BeliefPolicy(dist, split, seed=i, rule=rule, samples=samples)
+    seeds = [s + 7919 * (j + 1) for j in range(sequences)]
+    seqs = np.stack([belief_runs(spec, ba, 4, q) for q in seeds])
+    seqs_oracle = np.stack([mc(spec, oracle, 4, q) for q in seeds])
+    for k in range(4):
+        runs[f"bayes-adaptive-{k}"], paired[f"bayes-adaptive-{k}"] = seqs[:, k], seqs_oracle[:, k]
+    value = sum(w * oracle.planner(spec, spec.h1, order).value(Rules(spec, spec.h1, order).start())
+                for w, order in order_prior(spec))
+    return runs, paired, value
+
+
+def measure(n_tasks: int, episodes: int, split: str, sequences: int, seed: int = 0, out=None, rule: str = RULE,
+            samples: int = SAMPLES) -> dict:
     dist = TaskDistribution.default()
     tasks = dist.sample_many(np.random.default_rng(seed), n_tasks, split)
     cf = context_free_policies()
     names = ["random", *cf, "greedy-oracle", "half-oracle-h1", "half-oracle-h2"] + [f"bayes-adaptive-{k}" for k in range(4)]
     ret = {n: np.zeros(n_tasks) for n in names}
-    se = {n: np.zeros(n_tasks) for n in names}
+    z = {n: np.zeros(n_tasks) for n in names}  # margin over the exact oracle, in paired standard errors
     oracle = np.zeros(n_tasks)
     t0 = time.time()
     for i, spec in enumerate(tasks):
-        s = 1000 + i  # the same humans' seed for every policy on a task: common random numbers
-        oracle[i] = expected_optimal_return(spec)
-        runs = {"random": mc(spec, RandomPolicy(), episodes, s), "greedy-oracle": mc(spec, OraclePolicy(), episodes, s)}
-        for name, policy in cf.items():
-            runs[name] = mc(spec, policy, episodes, s)
-        for told in ("h1", "h2"):
-            half = BeliefPolicy(dist, split, told=(told,), carry=False, seed=i)
-            runs[f"half-oracle-{told}"] = belief_runs(spec, half, episodes, s)
-        ba = BeliefPolicy(dist, split, seed=i)
-        seqs = np.stack([belief_runs(spec, ba, 4, s + 7919 * (j + 1)) for j in range(sequences)])
-        for k in range(4):
-            runs[f"bayes-adaptive-{k}"] = seqs[:, k]
+        runs, paired, oracle[i] = task_runs(spec, i, dist, split, episodes, sequences, rule, samples)
         for name, r in runs.items():
-            ret[name][i], se[name][i] = r.mean(), r.std(ddof=1) / np.sqrt(len(r)) if len(r) > 1 else 0.0
+            ret[name][i], z[name][i] = r.mean(), beats_oracle(r, paired[name])[0]
         if (i + 1) % 20 == 0 and out:  # a partial result survives an interrupted run
-            part = {n: v[: i + 1] for n, v in ret.items()}, {n: v[: i + 1] for n, v in se.items()}
-            report(summarise(tasks[: i + 1], *part, oracle[: i + 1], cf, episodes, sequences, time.time() - t0),
-                   out, leave_out=tuple(summarise.__code__.co_varnames[:0]) + ("per_task", "mean_return",
-                                                                                 "tasks_where_a_policy_beats_the_exact_oracle_beyond_95pct_mc_error"))
-    return summarise(tasks, ret, se, oracle, cf, episodes, sequences, time.time() - t0)
+            part = {n: v[: i + 1] for n, v in ret.items()}, {n: v[: i + 1] for n, v in z.items()}
+            report(summarise(tasks[: i + 1], *part, oracle[: i + 1], cf, episodes, sequences, time.time() - t0,
+                             rule, samples), out, leave_out=("per_task", "mean_return"))
+    return summarise(tasks, ret, z, oracle, cf, episodes, sequences, time.time() - t0, rule, samples)
 
 
-def summarise(tasks, ret, se, oracle, cf, episodes, sequences, seconds) -> dict:
+def summarise(tasks, ret, z, oracle, cf, episodes, sequences, seconds, rule, samples) -> dict:
     rand = ret["random"]
     mean = {n: float(v.mean()) for n, v in ret.items()}
     best_cf = max(cf, key=lambda n: mean[n])
     O, R, B = float(oracle.mean()), mean["random"], mean[best_cf]
     gap = O - B
     closed = lambda n: (mean[n] - B) / gap  # noqa: E731
-    beats = {n: int(np.sum(ret[n] - oracle > 1.96 * np.maximum(se[n], 1e-12))) for n in ret}
+    beats = {n: int(np.sum(z[n] > 1.96)) for n in ret}
     return {
         "split": tasks[0].meta.get("split"), "tasks": len(tasks), "episodes_per_task": episodes,
-        "bayes_sequences_per_task": sequences, "seconds": round(seconds, 1),
+        "bayes_sequences_per_task": sequences, "bayes_rule": rule, "bayes_samples": samples,
+        "seconds": round(seconds, 1),
         "regions": {r: sum(t.meta.get("region") == r for t in tasks) for r in ("test", "test-extrapolation")},
         "mean_return": {"exact-oracle": round(O, 3), **{n: round(v, 3) for n, v in mean.items()}},
         "best_context_free": best_cf,
@@ -93,6 +108,7 @@ def summarise(tasks, ret, se, oracle, cf, episodes, sequences, seconds) -> dict:
                                                          *[f"bayes-adaptive-{k}" for k in range(4)])},
         "bayes_adaptive_3_minus_1_share_of_gap": round((mean["bayes-adaptive-3"] - mean["bayes-adaptive-1"]) / gap, 3),
         "tasks_where_a_policy_beats_the_exact_oracle_beyond_95pct_mc_error": beats,
+        "largest_margin_over_the_exact_oracle_in_paired_se": {n: round(float(v.max()), 2) for n, v in z.items()},
         "per_task": {"oracle": oracle.round(4).tolist(), **{n: v.round(4).tolist() for n, v in ret.items()}},
     }
 
@@ -103,9 +119,12 @@ def main(argv=None) -> dict:
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--sequences", type=int, default=4)
     parser.add_argument("--split", default="test", choices=["train", "validation", "test"])
+    parser.add_argument("--rule", default=RULE, choices=["plan", "greedy"], help="the Bayes-adaptive reference's rule")
+    parser.add_argument("--samples", type=int, default=SAMPLES, help="posterior samples it plans on (rule plan)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
-    result = measure(args.tasks, args.episodes, args.split, args.sequences, out=args.out)
+    result = measure(args.tasks, args.episodes, args.split, args.sequences, out=args.out, rule=args.rule,
+                     samples=args.samples)
     report(result, args.out, leave_out=("per_task",))
     return result
 

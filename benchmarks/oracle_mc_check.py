@@ -1,67 +1,90 @@
-"""Second look at every (policy, task) that `humans_matter.py` flagged as beating the exact oracle.
+"""Does anything beat the exact oracle? Every policy `humans_matter.py` runs, on `--tasks` sampled tasks.
 
-    python benchmarks/oracle_mc_check.py [--results benchmarks/results/humans_matter.json] [--episodes 300]
+    python benchmarks/oracle_mc_check.py [--tasks 100] [--episodes 40] [--sequences 4] [--split test] [--out FILE]
 
-Returns are heavy-tailed (a bad run of mis-passes can cost 100+), so 8 episodes can show a
-standard error near zero; each flagged pair is rerun with `--episodes` fresh episodes and counts as
-beating the oracle only if it still exceeds the oracle's exact value by more than 1.96 standard errors.
+- The greedy oracle reads only the game's state: its expected return is computed exactly
+  (`planner.policy_value`, expectimax over the Game's own branches) and compared with the exact
+  oracle's value (`planner.expected_optimal_return`): no Monte-Carlo error at all.
+- Every other policy (random, the context-free heuristics, the half-oracles, the Bayes-adaptive
+  reference after 0..3 context episodes) is checked paired: the exact oracle's own policy plays the
+  same episodes (the same humans' numbers, so the same order coins) and a policy beats it on a task
+  where its mean return minus the oracle's exceeds 1.96 standard errors of that difference
+  (`planner.beats_oracle`). An unpaired check (mean against the exact value, the returns' own
+  standard error) once "confirmed" the greedy oracle above the exact one on task 133 of the test
+  region, from 150 episodes that drew h2's other order 35 times instead of about 56 (returns -57 vs -350).
+Tasks: the default distribution's `--split`, seed 0 (the first `--tasks` of humans_matter's list).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import time
 
 import numpy as np
 
 from common import report  # noqa: E402
 from humans_matter import belief_runs, mc  # noqa: E402
 from hhrc_suite.tasks import RandomPolicy, TaskDistribution
-from hhrc_suite.tasks.bayes import BeliefPolicy
+from hhrc_suite.tasks.bayes import RULE, SAMPLES, BeliefPolicy
+from hhrc_suite.tasks.planner import ExactOraclePolicy, beats_oracle, expected_optimal_return, policy_value
 from hhrc_suite.tasks.policies import OraclePolicy, context_free_policies
 
 
-def runs(name, spec, dist, i, episodes, seed):
-    if name.startswith("half-oracle-"):
-        return belief_runs(spec, BeliefPolicy(dist, "test", told=(name.split("-")[-1],), carry=False, seed=i), episodes, seed)
-    if name.startswith("bayes-adaptive-"):
-        k = int(name.split("-")[-1])  # the (k+1)-th episode of fresh 4-episode sequences
-        ba = BeliefPolicy(dist, "test", seed=i)
-        return np.array([belief_runs(spec, ba, k + 1, seed + 7919 * j)[k] for j in range(episodes)])
-    policy = {"random": RandomPolicy(), "greedy-oracle": OraclePolicy(), **context_free_policies()}[name]
-    return mc(spec, policy, episodes, seed)
+def paired_runs(spec, i, dist, split, episodes, sequences, rule, samples):
+    """{policy: (returns, the exact oracle's returns on the same episodes)} for every MC-checked policy."""
+    s = 90_000 + i
+    oracle = ExactOraclePolicy()
+    same = mc(spec, oracle, episodes, s)
+    out = {"random": (mc(spec, RandomPolicy(), episodes, s), same)}
+    for name, policy in context_free_policies().items():
+        out[name] = (mc(spec, policy, episodes, s), same)
+    for told in ("h1", "h2"):
+        half = BeliefPolicy(dist, split, told=(told,), carry=False, seed=i, rule=rule, samples=samples)
+        out[f"half-oracle-{told}"] = (belief_runs(spec, half, episodes, s), same)
+    ba = BeliefPolicy(dist, split, seed=i, rule=rule, samples=samples)
+    seeds = [s + 7919 * (j + 1) for j in range(sequences)]
+    seqs = np.stack([belief_runs(spec, ba, 4, q) for q in seeds])
+    seqs_oracle = np.stack([mc(spec, oracle, 4, q) for q in seeds])
+    for k in range(4):
+        out[f"bayes-adaptive-{k}"] = (seqs[:, k], seqs_oracle[:, k])
+    return out
 
 
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--results", default="benchmarks/results/humans_matter.json")
-    parser.add_argument("--episodes", type=int, default=300)
-    parser.add_argument("--top", type=int, default=0, help="only the K largest margins per policy (0: all)")
+    parser.add_argument("--tasks", type=int, default=100)
+    parser.add_argument("--episodes", type=int, default=40, help="episodes per context-free policy and half-oracle")
+    parser.add_argument("--sequences", type=int, default=4, help="4-episode Bayes-adaptive runs per task")
+    parser.add_argument("--split", default="test", choices=["train", "validation", "test"])
+    parser.add_argument("--rule", default=RULE, choices=["plan", "greedy"])
+    parser.add_argument("--samples", type=int, default=SAMPLES)
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
-    data = json.loads(open(args.results).read())
-    per = data["per_task"]
-    oracle = np.array(per["oracle"])
     dist = TaskDistribution.default()
-    tasks = dist.sample_many(np.random.default_rng(0), len(oracle), data["split"])
-    flagged = []
-    for n in per:
-        if n == "oracle":
-            continue
-        margin = np.array(per[n]) - oracle
-        over = [int(i) for i in np.argsort(-margin) if margin[i] > 1e-9]
-        flagged += [(n, i) for i in (over[: args.top] if args.top else over)]
-    out = {"episodes": args.episodes, "checked": 0, "confirmed": [], "worst_margin_in_se": None}
-    worst = -np.inf
-    for name, i in flagged:
-        r = runs(name, tasks[i], dist, int(i), args.episodes, 90_000 + int(i))
-        z = (r.mean() - oracle[i]) / (r.std(ddof=1) / np.sqrt(len(r)) + 1e-12)
-        worst = max(worst, z)
-        out["checked"] += 1
-        print(f"{name} task {i}: mean {r.mean():.3f} oracle {oracle[i]:.3f} z {z:.2f}", flush=True)
-        if z > 1.96:
-            out["confirmed"].append({"policy": name, "task": int(i), "mean": float(r.mean()), "oracle": float(oracle[i])})
-    out["worst_margin_in_se"] = round(float(worst), 2)
+    tasks = dist.sample_many(np.random.default_rng(0), args.tasks, args.split)
+    greedy = OraclePolicy()
+    worst: dict[str, float] = {}
+    beaten: list[dict] = []
+    t0 = time.time()
+    for i, spec in enumerate(tasks):
+        value = expected_optimal_return(spec)
+        g = policy_value(spec, greedy.best_actions)
+        worst["greedy-oracle (exact)"] = max(worst.get("greedy-oracle (exact)", -np.inf), g - value)
+        if g > value + 1e-9:
+            beaten.append({"policy": "greedy-oracle (exact)", "task": i, "value": g, "oracle": value})
+        for name, (r, paired) in paired_runs(spec, i, dist, args.split, args.episodes, args.sequences,
+                                             args.rule, args.samples).items():
+            z, beats = beats_oracle(r, paired)
+            worst[name] = max(worst.get(name, -np.inf), z)
+            if beats:
+                beaten.append({"policy": name, "task": i, "margin_in_se": round(z, 2),
+                               "estimate": float(value + (r - paired).mean()), "oracle": value})
+        print(f"task {i}: {time.time() - t0:.0f} s, beaten so far {len(beaten)}", flush=True)
+    out = {"split": args.split, "tasks": args.tasks, "episodes": args.episodes, "bayes_sequences": args.sequences,
+           "bayes_rule": args.rule, "bayes_samples": args.samples, "seconds": round(time.time() - t0, 1),
+           "beaten": beaten,
+           "worst_margin": {"greedy-oracle (exact), return units": round(worst.pop("greedy-oracle (exact)"), 4),
+                            **{f"{n}, paired se": round(v, 2) for n, v in worst.items()}}}
     report(out, args.out)
     return out
 

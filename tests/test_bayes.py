@@ -33,7 +33,7 @@ def test_h1_particles_move_towards_the_truth():
     rngs = make_rngs(2)
     for _ in range(4):
         play_with_belief(spec, ba, rngs.humans, rngs.layout)
-    assert abs(ba._h1_weights() @ fatigue - spec.h1.fatigue) < abs(prior_mean - spec.h1.fatigue)
+    assert abs(ba.h1_weights() @ fatigue - spec.h1.fatigue) < abs(prior_mean - spec.h1.fatigue)
 
 
 def test_half_oracles_hold_the_part_they_are_told():
@@ -47,3 +47,26 @@ def test_half_oracles_hold_the_part_they_are_told():
     rngs = make_rngs(3)
     play_with_belief(spec, h2, rngs.humans, rngs.layout)
     assert len(h2.h2_orders) == 1 and h2.pickiness == spec.h2.pickiness
+
+
+def test_told_everything_the_planning_rule_plays_as_the_exact_oracle():
+    from hhrc_suite.tasks.planner import oracle_returns
+
+    dist = TaskDistribution.default()
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/confused-helper.json")
+    both = BeliefPolicy(dist, "test", told=("h1", "h2"), carry=False, rule="plan")
+    rngs = make_rngs(4)
+    both.set_task(spec)
+    r = np.array([play_with_belief(spec, both, rngs.humans, rngs.layout) for _ in range(30)])
+    d = r - oracle_returns(spec, 30, 4)
+    assert abs(d.mean()) <= 2 * d.std(ddof=1) / np.sqrt(len(d)) + 1e-9
+
+
+def test_the_rule_is_named_and_checked():
+    import pytest
+
+    dist = TaskDistribution.default()
+    assert BeliefPolicy(dist, rule="greedy").name == "bayes-adaptive-greedy"
+    assert BeliefPolicy(dist, told=("h2",), rule="plan").name == "half-oracle-h2"
+    with pytest.raises(ValueError, match="rule"):
+        BeliefPolicy(dist, rule="qmdp?")

@@ -28,19 +28,25 @@ import numpy as np
 
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.game import DROPPED, MISPASSED, PLACED, REFUSED, WAIT
+from hhrc_suite.tasks.posterior_planning import PosteriorPlanning
 from hhrc_suite.tasks.spec import COLOR_INDEX, MAX_COLORS
 
 WAIT_LOOKAHEAD = 3
+RULE, SAMPLES = "plan", 1  # the reference's rule (chosen on the validation region, benchmarks/humans_matter.py)
 
 
 class BeliefPolicy:
     def __init__(self, distribution, split: str = "test", told: tuple[str, ...] = (), particles: int = 64,
-                 carry: bool = True, seed: int = 0, pickiness: float | None = None):
+                 carry: bool = True, seed: int = 0, pickiness: float | None = None, rule: str = RULE,
+                 samples: int = SAMPLES):
+        if rule not in ("plan", "greedy"):
+            raise ValueError(f"rule: 'plan' (the exact planner on posterior samples) or 'greedy', got {rule!r}")
         self.dist, self.split, self.told, self.carry = distribution, split, tuple(told), carry
-        self.n_particles, self.seed = particles, seed
+        self.n_particles, self.seed, self.rule = particles, seed, rule
         lo, hi = distribution.pickiness_range
         self.pickiness_prior = (lo + hi) / 2 if pickiness is None else pickiness
-        self.name = "bayes-adaptive" if not told else "half-oracle-" + "+".join(told)
+        self.name = ("bayes-adaptive" if not told else "half-oracle-" + "+".join(told)) + ("-greedy" if rule == "greedy" else "")
+        self.plan = PosteriorPlanning(samples) if rule == "plan" else None
         self.spec = None
 
     # ---- a new task --------------------------------------------------------------------------
@@ -64,6 +70,8 @@ class BeliefPolicy:
         self.dislike_prior = np.array([1 - pd] + [pd / len(choice)] * len(choice)) if choice else np.ones(1)
         self.episode_orders: list[np.ndarray] = []  # per finished episode: posterior over its order
         self.needs = [[(sum(1 << COLOR_INDEX[c] for c in nd.colors)) for nd in sg.needs] for sg in spec.subgoals]
+        if self.plan is not None:
+            self.plan.reset_task(spec)
 
     def _h1_tables(self) -> None:
         P, F = len(self.profiles), humans.FATIGUE_CAP
@@ -131,7 +139,8 @@ class BeliefPolicy:
         self._dis_post = w.sum(axis=0)
 
     # ---- scoring --------------------------------------------------------------------------
-    def _h1_weights(self) -> np.ndarray:
+    def h1_weights(self) -> np.ndarray:
+        """Posterior weights of the h1 particles (`profiles`)."""
         w = np.exp(self.h1_logw - self.h1_logw.max())
         return w / w.sum()
 
@@ -157,7 +166,13 @@ class BeliefPolicy:
             raise ValueError("game: the belief policy reads the game's visible state and, where told, its hidden part")
         if not self._game_started:
             self._start_episode(game)
-        w1 = self._h1_weights()
+            if self.plan is not None:
+                self.plan.start_episode(self, rng)
+        if self.plan is not None:
+            action = self.plan.act(self, game, mask, rng)
+            if action is not None:
+                return action
+        w1 = self.h1_weights()
         f = min(game.fatigue, humans.FATIGUE_CAP)
         in_play = game.colors_in_play()
         p_mis = self.p_mis[:, in_play]

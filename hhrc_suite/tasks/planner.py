@@ -24,7 +24,8 @@ TIE = 1e-9  # q-values closer than this count as equal (ties are broken at rando
 class Rules:
     """One task's dynamics for one h1 profile and one h2 order, over `Game.key()` states."""
 
-    def __init__(self, spec: TaskSpec, profile: H1Profile, order=None):
+    def __init__(self, spec: TaskSpec, profile: H1Profile, order=None, all_waits: bool = False):
+        # all_waits: WAIT in every state (a planner for a hypothesis meets states another h1 reached by waiting)
         self.spec, self.profile = spec, profile
         index = spec.subgoal_index
         order = spec.order if order is None else order
@@ -46,7 +47,7 @@ class Rules:
         p = profile
         self.uses_last = p.drop_repeat != p.drop_switch
         self.uses_fatigue = bool(p.hesitate and p.fatigue)
-        self.waiting_matters = bool(p.hesitate and p.fatigue > 0)
+        self.waiting_matters = bool(p.hesitate and p.fatigue > 0) or all_waits
         self._hes = [humans.hesitate_probability(p, f) for f in range(humans.FATIGUE_CAP + 1)]
         self._mis = [humans.mispass_probability(p, n) for n in range(MAX_COLORS + 1)]
 

@@ -8,12 +8,17 @@ step of the experiment's default config: meta-batch 8 x 128 transitions, context
 is FLOPs / median seconds per step. The reference: an MLP (obs_dim -> 256 -> 256 -> n_actions)
 trained with Adam on 1,024 rows, the same thread count, timed in the same process, alternating with
 the PEARL steps so that both see the same load. ratio = PEARL rate / reference rate (issue 13: >= 0.6).
+
+On a shared box the wall-clock ratio also measures how often the longer step is preempted, so the
+same ratio from the thread's CPU time (``time.thread_time``) is reported beside it (``ratio_cpu``),
+with the load average at the start.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import time
 
 import numpy as np
@@ -63,17 +68,26 @@ def main(argv=None) -> dict:
     f_pearl, f_ref = flops(pearl_step), flops(ref)
     for _ in range(3):
         pearl_step(), ref()
-    t_pearl, t_ref = [], []
+    wall = {"pearl": [], "ref": []}
+    cpu = {"pearl": [], "ref": []}
+    load = os.getloadavg()[0]
     for _ in range(args.steps):  # alternate so that both see the same load
-        t0 = time.perf_counter(); pearl_step(); t_pearl.append(time.perf_counter() - t0)
-        t0 = time.perf_counter(); ref(); t_ref.append(time.perf_counter() - t0)
-    sp, sr = float(np.median(t_pearl)), float(np.median(t_ref))
+        for name, fn in (("pearl", pearl_step), ("ref", ref)):
+            w0, c0 = time.perf_counter(), time.thread_time()
+            fn()
+            wall[name].append(time.perf_counter() - w0)
+            cpu[name].append(time.thread_time() - c0)
+    sp, sr = float(np.median(wall["pearl"])), float(np.median(wall["ref"]))
+    cp, cr = float(np.median(cpu["pearl"])), float(np.median(cpu["ref"]))
     result = {
         "variant": args.variant, "threads": args.threads, "steps": args.steps, "machine": machine_description(),
+        "load_average_1min": load,
         "pearl_flops_per_step": f_pearl, "pearl_seconds_per_step": sp, "pearl_gflops": f_pearl / sp / 1e9,
         "reference_flops_per_step": f_ref, "reference_seconds_per_step": sr, "reference_gflops": f_ref / sr / 1e9,
+        "pearl_cpu_seconds_per_step": cp, "reference_cpu_seconds_per_step": cr,
     }
     result["ratio"] = result["pearl_gflops"] / result["reference_gflops"]
+    result["ratio_cpu"] = (f_pearl / cp) / (f_ref / cr)
     report(result, args.out)
     return result
 

@@ -161,7 +161,14 @@ def reference_color_net(net: ColorEquivariantNet, x: torch.Tensor) -> torch.Tens
 
 @pytest.mark.parametrize("film, use_slots, widths, extra", [(True, True, (16,), 1), (False, False, (12, 8), 0),
                                                             (True, False, (8, 12), 2)])
-def test_fused_color_layers_match_the_formula_and_its_gradients(film, use_slots, widths, extra):
+@pytest.mark.parametrize("chunk_bytes", [None, 1500])  # 1500: chunks of 2 or 3 rows (14 = 4 x 3 + 2)
+def test_fused_color_layers_match_the_formula_and_its_gradients(film, use_slots, widths, extra, chunk_bytes,
+                                                                monkeypatch):
+    from hhrc_suite.training import networks
+
+    if chunk_bytes is not None:
+        monkeypatch.setattr(networks, "CHUNK_BYTES", chunk_bytes)
+        assert len(networks.row_chunks(14, ob.MAX_COLORS * max(widths))) >= 3
     torch.manual_seed(1)
     slots = slot_attention(2) if use_slots else None
     latent = 3 + (slots.latent_size if slots is not None else 0)

@@ -150,25 +150,49 @@ def color_layers(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b) -> tupl
     return color_layers_forward(*args, keep=False)[0]
 
 
+# Rows per chunk of the color layers: a (rows, C, W) float32 chunk of about 256 KB, so that the few
+# a chunk needs stay in a core's L2 cache; whole (R, C, W) tensors (2 MB a net at the default batch)
+# go through memory at every elementwise pass, which made those passes most of a gradient step.
+CHUNK_BYTES = 256 * 1024
+
+
+def row_chunks(rows: int, per_row: int) -> list[slice]:
+    step = max(1, CHUNK_BYTES // (4 * per_row))
+    return [slice(r, min(rows, r + step)) for r in range(0, rows, step)]
+
+
 def color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b, keep: bool):
     """h1 = relu(A x_c * g + c1), h2 = relu(M h1_c + P mean_c h1 + m), out_c = w . h2_c + b (see
-    ColorEquivariantNet). Returns ((out, mean_c h2), saved) with saved = (P x_c, h1, mean_c h1, h2) when
-    ``keep`` (for the backward), else None and everything done in place."""
+    ColorEquivariantNet), chunk by chunk of rows. Returns ((out, mean_c h2), saved) with saved =
+    (A x_c or None without FiLM, h1, mean_c h1, h2) when ``keep`` (for the backward), else None."""
     R, C, F_ = xc.shape
     W, W2 = color_w.shape[0], mix_w.shape[0]
-    pre = torch.mm(xc.reshape(R * C, F_), color_w.t()).view(R, C, W)
-    if g is None:
-        h1 = pre.add_(c1.unsqueeze(1))  # pre is not needed by the backward without FiLM
-        pre = None
-    else:  # the same kernel either way, so that acting and learning see the same values
-        h1 = torch.addcmul(c1.unsqueeze(1), pre, g.unsqueeze(1), out=None if keep else pre)
-    h1 = h1.relu_()
-    m1 = h1.sum(dim=1).mul_(1.0 / C)
-    c2 = torch.addmm(mix_b, m1, pool_w.t())
-    h2 = torch.mm(h1.view(R * C, W), mix_w.t()).view(R, C, W2).add_(c2.unsqueeze(1)).relu_()
-    m2 = h2.sum(dim=1).mul_(1.0 / C)
-    out = torch.addmm(out_b, h2.view(R * C, W2), out_w.t()).view(R, C)
-    return (out, m2), ((pre, h1, m1, h2) if keep else None)
+    chunks = row_chunks(R, C * max(W, W2))
+    n_max = chunks[0].stop if chunks else 0
+    out, m1, m2 = xc.new_empty(R, C), xc.new_empty(R, W), xc.new_empty(R, W2)
+    if keep:
+        h1_all, h2_all = xc.new_empty(R, C, W), xc.new_empty(R, C, W2)
+        pre_all = xc.new_empty(R, C, W) if g is not None else h1_all  # without FiLM pre becomes h1 in place
+    else:  # one set of chunk buffers, reused
+        h1_all, h2_all = xc.new_empty(n_max, C, W), xc.new_empty(n_max, C, W2)
+        pre_all = h1_all
+    for sl in chunks:
+        n = sl.stop - sl.start
+        bsl = sl if keep else slice(0, n)
+        pre = torch.mm(xc[sl].reshape(n * C, F_), color_w.t(), out=pre_all[bsl].view(n * C, W)).view(n, C, W)
+        if g is None:
+            h1 = pre.add_(c1[sl].unsqueeze(1))
+        else:
+            h1 = torch.addcmul(c1[sl].unsqueeze(1), pre, g[sl].unsqueeze(1), out=h1_all[bsl])
+        h1.relu_()
+        torch.sum(h1, dim=1, out=m1[sl]).mul_(1.0 / C)
+        c2 = torch.addmm(mix_b, m1[sl], pool_w.t())
+        h2 = torch.mm(h1.view(n * C, W), mix_w.t(), out=h2_all[bsl].view(n * C, W2)).view(n, C, W2)
+        h2.add_(c2.unsqueeze(1)).relu_()
+        torch.sum(h2, dim=1, out=m2[sl]).mul_(1.0 / C)
+        torch.addmm(out_b, h2.view(n * C, W2), out_w.t(), out=out[sl].view(n * C, 1))
+    saved = (pre_all if g is not None else None, h1_all, m1, h2_all) if keep else None
+    return (out, m2), saved
 
 
 def relu_grad_(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
@@ -177,7 +201,7 @@ def relu_grad_(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
 
 
 class ColorLayers(torch.autograd.Function):
-    """`color_layers_forward` with its backward written out, reusing buffers in place."""
+    """`color_layers_forward` with its backward written out, chunk by chunk, in reused buffers."""
 
     @staticmethod
     def forward(ctx, xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b):
@@ -190,32 +214,50 @@ class ColorLayers(torch.autograd.Function):
     def backward(ctx, d_out, d_m2):
         xc, g, pre, h1, m1, h2, color_w, mix_w, pool_w, out_w = ctx.saved_tensors
         R, C, W = h1.shape
-        W2 = h2.shape[-1]
+        W2, F_ = h2.shape[-1], xc.shape[-1]
         need = ctx.needs_input_grad
         d_out = d_out.contiguous()
-        d_out_w = torch.mm(d_out.view(1, R * C), h2.view(R * C, W2))
-        d_out_b = d_out.sum().view(1)
-        # d h2 = d_out_c w + d(mean h2) / C, then through the relu; its color sum is d(c2)
-        dm2 = torch.zeros(R, W2, dtype=h2.dtype, device=h2.device) if d_m2 is None else d_m2 * (1.0 / C)
-        dq = torch.addcmul(dm2.unsqueeze(1), d_out.unsqueeze(-1), out_w.view(1, 1, W2))
-        relu_grad_(dq, h2)
-        d_c2 = dq.sum(dim=1)
-        d_mix_w = torch.mm(dq.view(R * C, W2).t(), h1.view(R * C, W))
-        d_pool_w = torch.mm(d_c2.t(), m1)
-        d_mix_b = d_c2.sum(dim=0)
-        dh1 = torch.mm(dq.view(R * C, W2), mix_w).view(R, C, W)
-        relu_grad_(dh1.add_(torch.mm(d_c2, pool_w).mul_(1.0 / C).unsqueeze(1)), h1)  # d(mean h1), then the relu
-        d_c1 = dh1.sum(dim=1)
-        d_g = None
-        if g is not None:
-            if need[1]:
-                buf = dq if W2 == W else None  # dq is spent: reuse its memory
-                d_g = torch.mul(dh1, pre, out=buf).sum(dim=1) if buf is not None else (dh1 * pre).sum(dim=1)
-            dh1.mul_(g.unsqueeze(1))
-        d_pre = dh1.view(R * C, W)
-        d_color_w = torch.mm(d_pre.t(), xc.reshape(R * C, -1))
-        d_xc = torch.mm(d_pre, color_w).view(xc.shape) if need[0] else None
-        return d_xc, d_g, d_c1, d_color_w, d_mix_w, d_pool_w, d_mix_b, d_out_w, d_out_b
+        dm2 = xc.new_zeros(R, W2) if d_m2 is None else d_m2 * (1.0 / C)
+        grads = {"out_w": xc.new_zeros(1, W2), "mix_w": xc.new_zeros(W2, W), "color_w": xc.new_zeros(W, F_),
+                 "c2": xc.new_empty(R, W2), "c1": xc.new_empty(R, W),
+                 "g": xc.new_empty(R, W) if g is not None and need[1] else None,
+                 "xc": xc.new_empty(R, C, F_) if need[0] else None}
+        chunks = row_chunks(R, C * max(W, W2))
+        n_max = chunks[0].stop if chunks else 0
+        bufs = (xc.new_empty(n_max, C, W2), xc.new_empty(n_max, C, W))
+        for sl in chunks:
+            color_layers_backward_chunk(sl, grads, bufs, d_out, dm2, (xc, g, pre, h1, h2),
+                                        (color_w, mix_w, pool_w, out_w))
+        d_pool_w = torch.mm(grads["c2"].t(), m1)
+        return (grads["xc"], grads["g"], grads["c1"], grads["color_w"], grads["mix_w"], d_pool_w,
+                grads["c2"].sum(dim=0), grads["out_w"], d_out.sum().view(1))
+
+
+def color_layers_backward_chunk(sl: slice, grads: dict, bufs: tuple, d_out, dm2, saved: tuple, weights: tuple) -> None:
+    """One chunk of rows of `ColorLayers.backward`: fills grads' per-row entries, adds to its weight grads."""
+    xc, g, pre, h1, h2 = saved
+    color_w, mix_w, pool_w, out_w = weights
+    n, C, W, W2 = sl.stop - sl.start, h1.shape[1], h1.shape[2], h2.shape[2]
+    h1, h2 = h1[sl], h2[sl]
+    acc = grads["out_w"]  # addmm(out=) adds in place and counts as a matmul (addmm_ escapes FlopCounterMode)
+    torch.addmm(acc, d_out[sl].reshape(1, n * C), h2.reshape(n * C, W2), out=acc)
+    # d h2 = d_out_c w + d(mean h2) / C, then through the relu; its color sum is d(c2)
+    dq = torch.addcmul(dm2[sl].unsqueeze(1), d_out[sl].unsqueeze(-1), out_w.view(1, 1, W2), out=bufs[0][:n])
+    relu_grad_(dq, h2)
+    d_c2 = torch.sum(dq, dim=1, out=grads["c2"][sl])
+    torch.addmm(grads["mix_w"], dq.view(n * C, W2).t(), h1.reshape(n * C, W), out=grads["mix_w"])
+    dh1 = torch.mm(dq.view(n * C, W2), mix_w, out=bufs[1][:n].view(n * C, W)).view(n, C, W)
+    relu_grad_(dh1.add_(torch.mm(d_c2, pool_w).mul_(1.0 / C).unsqueeze(1)), h1)  # d(mean h1), then the relu
+    torch.sum(dh1, dim=1, out=grads["c1"][sl])
+    if g is not None:
+        if grads["g"] is not None:  # dq is spent: its buffer holds the product when the widths agree
+            prod = torch.mul(dh1, pre[sl], out=bufs[0][:n]) if W2 == W else dh1 * pre[sl]
+            torch.sum(prod, dim=1, out=grads["g"][sl])
+        dh1.mul_(g[sl].unsqueeze(1))
+    d_pre = dh1.view(n * C, W)
+    torch.addmm(grads["color_w"], d_pre.t(), xc[sl].reshape(n * C, -1), out=grads["color_w"])
+    if grads["xc"] is not None:
+        torch.mm(d_pre, color_w, out=grads["xc"][sl].view(n * C, -1))
 
 
 class SlotAttention(nn.Module):

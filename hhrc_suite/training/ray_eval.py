@@ -116,7 +116,9 @@ def per_task_meta_test(checkpoint: str | Path, tasks: Sequence[Any], backend: st
             if retry.worker_died:
                 pool[retry.slot] = new_actor()
 
-        done = run_jobs(ray, range(len(tasks)), lambda i, slot: pool[slot].run.remote(tasks[i], i, seed),
+        # longest tasks first (horizon ~ handovers): a long task started last would leave the other workers idle
+        order = sorted(range(len(tasks)), key=lambda i: -tasks[i].horizon)
+        done = run_jobs(ray, order, lambda i, slot: pool[slot].run.remote(tasks[i], i, seed),
                         slots=len(pool), max_retries=max_retries, on_retry=replace_dead)
         if done.failed:
             raise RuntimeError(f"meta-test: tasks {sorted(done.failed)} lost their worker {max_retries + 1} times: "

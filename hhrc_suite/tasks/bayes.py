@@ -32,7 +32,7 @@ from hhrc_suite.tasks.posterior_planning import PosteriorPlanning
 from hhrc_suite.tasks.spec import COLOR_INDEX, MAX_COLORS
 
 WAIT_LOOKAHEAD = 3
-RULE, SAMPLES = "plan", 1  # the reference's rule (chosen on the validation region, benchmarks/humans_matter.py)
+RULE, SAMPLES = "greedy", 1  # the default rule: "plan" is not yet shown better on the validation region (docs/game.md)
 
 
 class BeliefPolicy:

@@ -298,3 +298,24 @@ def test_discrete_sac_learns_masked_chain():
     assert greedy.shape == (2, 1)
     assert greedy.mean() >= 4.0, greedy  # optimum 4.5
     assert sampled.mean() > random_return + 1.0, sampled
+
+
+def test_structured_agent_keeps_its_checkpoint_keys_and_reloads_the_same_q_values():
+    """Checkpoints name the networks actor, q1, q2, q1_target, q2_target (pearl.pt files written before
+    the fused color layers load as they are): a state dict moved to a fresh agent gives the same Q values."""
+    cfg = PearlConfig(architecture="color_equivariant", hidden_sizes=(16,), film=True, slot_latent_dim=2)
+    from hhrc_suite.tasks import observation as ob
+
+    torch.manual_seed(0)
+    a = DiscreteSAC(ob.OBS_DIM, ob.MAX_COLORS + 1, cfg)
+    torch.manual_seed(1)
+    b = DiscreteSAC(ob.OBS_DIM, ob.MAX_COLORS + 1, cfg)
+    state = a.state_dict()
+    assert {k.split(".")[0] for k in state} == {"actor", "q1", "q2", "q1_target", "q2_target", "log_alpha"}
+    b.load_state_dict(state)
+    obs = torch.rand(3, 5, ob.OBS_DIM)
+    z = torch.randn(3, cfg.z_dim)
+    with torch.no_grad():
+        for net in ("q1", "q2", "q1_target", "actor"):
+            torch.testing.assert_close(b.evaluate(getattr(b, net), obs, z), a.evaluate(getattr(a, net), obs, z),
+                                       rtol=0, atol=0)

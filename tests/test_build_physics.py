@@ -169,7 +169,7 @@ def test_delivered_block_is_refused_and_put_back(build_env):
     assert env.block_state[i] == IN_H1 and env.humans_busy
     hold = np.zeros(env.action_dim)
     hold[-1] = -1.0
-    for _ in range(200):  # budgeted: the script ends well before
+    for _ in range(400):  # budgeted: the script ends well before (h1 waits up to 2 x 60 steps for the arm to go home, which it does not here)
         env.step(hold)
         if not env.humans_busy:
             break
@@ -407,6 +407,8 @@ def test_async_vector_env_two_processes():  # ~5 s
 # 31d1733 (the controllers' split changed control steps); the refactored code reproduced it exactly.
 # Re-recorded (--rerecord) for issue 10: forearms collide, the humans wait for the gripper to leave,
 # h2 takes the block touching it, turned to its faces, and the robot releases it 9 mm above the palm.
+# Re-recorded for issue 10 (second session): blocks turned for finger room at layout, put-backs with
+# room for the fingers, h1 turns its hand over only over its own side (see docs/physics.md).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 
@@ -453,12 +455,16 @@ def play_golden(task, seed, actions=None, policy=None, max_steps=10) -> list[dic
         env.close()
 
 
-def record_golden(replay: bool = False) -> None:
+def record_golden(replay: bool = False, only=()) -> None:
     """Write the trace: the policies' actions (``--record``), or the stored actions replayed on the
-    current code (``--rerecord``, after a deliberate change of behaviour elsewhere)."""
-    stored = json.loads(GOLDEN.read_text()) if replay else {}
+    current code (``--rerecord``, after a deliberate change of behaviour elsewhere); ``only``: the
+    names of the cases to re-record (the others are kept as stored)."""
+    stored = json.loads(GOLDEN.read_text()) if replay or only else {}
     out = {}
     for case in golden_cases():
+        if only and case["name"] not in only:
+            out[case["name"]] = stored[case["name"]]
+            continue
         if replay:
             actions = [s["action"] for s in stored[case["name"]]["steps"]]
             steps = play_golden(case["task"], case["seed"], actions=actions)
@@ -493,5 +499,5 @@ def test_golden_physics_trace(name):
 if __name__ == "__main__":
     import sys
 
-    if "--record" in sys.argv or "--rerecord" in sys.argv:
-        record_golden(replay="--rerecord" in sys.argv)
+    if "--record" in sys.argv or "--rerecord" in sys.argv:  # optional case names after the flag
+        record_golden(replay="--rerecord" in sys.argv, only=[a for a in sys.argv[1:] if not a.startswith("--")])

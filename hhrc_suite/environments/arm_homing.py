@@ -20,11 +20,14 @@ def joint_pd_torques(sim, robot, target) -> None:
     act = robot._ref_arm_joint_actuator_indexes
     d = sim.data
     err = np.asarray(target, float) - d.qpos[qi]
-    m = np.zeros((sim.model.nv, sim.model.nv))
-    mujoco.mj_fullM(sim.model._model, m, d._data.qM)
-    mass = m[np.ix_(vi, vi)]
     kp, kd = JOINT_KP, 2.0 * np.sqrt(JOINT_KP)
-    torque = mass @ (kp * err - kd * d.qvel[vi]) + d.qfrc_bias[vi]
+    # M[arm, arm] @ acc as (M @ v)[arm] with v zero off the arm (mj_mulM: the full nv x nv matrix of
+    # mj_fullM, ~120 dofs with the blocks and hands, cost 1.5 ms a substep)
+    v = np.zeros(sim.model.nv)
+    v[vi] = kp * err - kd * d.qvel[vi]
+    res = np.zeros(sim.model.nv)
+    mujoco.mj_mulM(sim.model._model, d._data, res, v)
+    torque = res[vi] + d.qfrc_bias[vi]
     lo, hi = sim.model.actuator_ctrlrange[act].T
     d.ctrl[act] = np.clip(torque, lo, hi)
 

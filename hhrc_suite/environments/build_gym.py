@@ -45,7 +45,11 @@ import numpy as np
 from hhrc_suite.environments.arm_homing import HomingRamp
 from hhrc_suite.environments.base import check_robots
 from hhrc_suite.environments.block_state import ROBOT_SIDE
+from hhrc_suite.environments.grasp_room import block_square, finger_room, rect_corners
+from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.environments.layout import h1_fingertip_distance
+from hhrc_suite.models.arenas import H1_YAW, HANDOVER_POS
+from hhrc_suite.models.hands import yaw_quat
 from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import WAIT
@@ -71,9 +75,14 @@ HOME_JOINT_SPEED = 0.08  # rad a control step: peak-ish speed of the arm's joint
 # block) around the grip site, in m along the fingers' closing axis and across it (to its left)
 HAND_ALONG = np.linspace(-0.10, 0.10, 9)
 HAND_ACROSS = np.array([-0.065, -0.04, -0.015, 0.01])
-CRAMPED = 0.01  # m: grasp clearance below which a pick mostly fails (the fingers or hand hit something)
+CRAMPED = 0.002  # m: finger room below which a pick mostly fails (an open finger lands on a neighbour)
+ROOMY = 0.04  # m: room (fingers, hand to h1's fingers) beyond which the smaller wrist turn is preferred
+H1_GEOM_HALF = 0.012  # m: h1's hand geoms as squares this big around their centers (finger room)
 MOVED = 0.015  # m: a block whose pick failed counts as a new try once it lies this far from where it was
 NEAR_H1 = 0.12  # m: blocks this close to h1's fingertips are approached from above h1's hand ...
+H1_STEPS_BACK = 0.09  # m: for a block this close to h1's fingertips h1 draws its hand back while the robot picks
+H1_BACK_OFFSET = np.array([0.12 * np.cos(np.deg2rad(-20.0)), 0.12 * np.sin(np.deg2rad(-20.0)), 0.04])  # along its forearm, up
+H1_BACK_RISE = 0.10  # m: the gripper rises this far before h1's hand comes back (its fingers hit the gripper's hand)
 HIGH_CLEAR = 0.16  # m: ... this high over the block (at the usual 6 cm the hand swept into h1's fingers)
 
 
@@ -130,7 +139,9 @@ class BuildEnv(BuildSymbolicEnv):
             has_offscreen_renderer=offscreen,
             use_camera_obs=False,
             render_camera=self.camera,
-            **self.robosuite_kwargs,
+            # the game's observation comes from the core; robosuite's object sensors (game encoding,
+            # block states) recomputed every control step cost ~5% of an episode for nothing
+            **({"use_object_obs": False} | self.robosuite_kwargs),
         )
         self.sim_env.on_control_step = self._control_step_hook
 
@@ -198,12 +209,13 @@ class BuildEnv(BuildSymbolicEnv):
                 best, best_key = int(i), key
         return best
 
-    def _grasp_yaw(self, i: int) -> tuple[float, float]:
+    def _grasp_yaw(self, i: int, other: bool = False) -> tuple[float, float]:
         """Grasp yaw for block ``i``: of the cube's two distinct face-aligned grasps, each taken with
         the smaller wrist turn from the gripper's yaw (the wrist starts from home every step), the
         one whose open fingers and hand keep the most room to the other blocks and to h1's fingers
         (the hand is long along its closing axis: sideways it would knock a neighbour or catch on
-        h1's hand while lifting)."""
+        h1's hand while lifting). ``other``: the other of the two (a retry after a failed pick: the
+        same grasp from the same spot failed the same way again and again)."""
         from hhrc_suite.controllers import fold_yaw, object_yaw
 
         e, h = self.sim_env, self._arm
@@ -216,10 +228,11 @@ class BuildEnv(BuildSymbolicEnv):
         off = float(np.arctan2(pl[1] - pr[1], pl[0] - pr[0])) - h.yaw()
         pos = e.blocks_pos()
         c = pos[i][:2]
-        obstacles = [pos[j][:2] for j in range(len(pos)) if j != i and e.block_state[j] == ROBOT_SIDE and pos[j][2] < 0.9]
+        squares = [block_square(pos[j], e.scene.block_xmat(j)) for j in range(len(pos))
+                   if j != i and e.block_state[j] == ROBOT_SIDE and pos[j][2] < 0.9]
         h1_geoms = np.array([d.geom_xpos[m.geom_name2id(n)][:2] for n in e.h1.hand_geoms])
-        obstacles += list(h1_geoms)
-        best, best_key, best_clear = base, None, 0.0
+        squares += [rect_corners(g, [1.0, 0.0], H1_GEOM_HALF, H1_GEOM_HALF) for g in h1_geoms]
+        options = []
         # the two-finger grasp is symmetric under a half turn: base + 90 deg and base - 90 deg are the
         # same grasp, so of those only the smaller wrist turn counts (<= 90 deg; the larger one, up
         # to 135 deg, drove the Panda's joint 7 into its limit, the OSC then swung the whole arm
@@ -228,18 +241,19 @@ class BuildEnv(BuildSymbolicEnv):
         alt = base + (np.pi / 2 if turn0 <= 0 else -np.pi / 2)
         for yaw in (base, alt):
             a = np.array([np.cos(yaw + off), np.sin(yaw + off)])
-            pts = [c + t * a for t in (-0.10, -0.06, 0.06, 0.10)]
-            clear = min((np.linalg.norm(p - o) for p in pts for o in obstacles), default=1.0)
+            # the open fingers' footprints against the neighbours' (and h1's hand geoms')
+            clear = finger_room(c, a, squares)
             # the hand and the last link over the block at h1's finger height: a rectangle off-center
             # to one side of the closing axis (h1's fingers next to it stop the approach: pick:timeout)
             b = np.array([-a[1], a[0]])
             foot = c + HAND_ALONG[:, None, None] * a + HAND_ACROSS[None, :, None] * b
             h1_clear = float(np.min(np.linalg.norm(foot.reshape(-1, 1, 2) - h1_geoms[None], axis=2))) if len(h1_geoms) else 1.0
-            clear = min(clear, h1_clear)
-            key = min(clear, 0.05) - 0.001 * (yaw != base)  # beyond 5 cm room is enough: prefer less wrist turn
-            if best_key is None or key > best_key:
-                best, best_key, best_clear = yaw, key, clear
-        return float(best), float(best_clear)
+            clear = min(clear, h1_clear - H1_GEOM_HALF)
+            key = min(clear, ROOMY) - 0.001 * (yaw != base)  # beyond ROOMY room is enough: prefer less wrist turn
+            options.append((key, float(yaw), float(clear)))
+        options.sort(reverse=True)
+        _, yaw, clear = options[1 if other else 0]
+        return yaw, clear
 
     def _block_info(self, i: int) -> dict:
         """Where block ``i`` lies when the robot goes for it (for failure diagnosis)."""
@@ -270,6 +284,19 @@ class BuildEnv(BuildSymbolicEnv):
             e.arm_joint_target = None
         return n
 
+    def _h1_steps_back(self, back: bool) -> bool:
+        """h1 draws its waiting hand back (``back``) out of the robot's way, or returns to the handover
+        pose (a block lying under h1's fingers: the gripper's hand hit them, pick:blocked every try)."""
+        e = self.sim_env
+        pose = np.array(HANDOVER_POS, float) + (H1_BACK_OFFSET if back else 0.0)
+        e.script = HumanScript("h1_steps_back" if back else "h1_returns",
+                               [Stage("move", {"h1": lambda: (pose, yaw_quat(H1_YAW), 12)})])
+        n = 0
+        while e.humans_busy and n < 40:
+            e.step(self._arm.action(np.zeros(3), np.zeros(3), 1.0 if not back else -1.0))
+            n += 1
+        return True
+
     def _arm_home(self) -> bool:
         e = self.sim_env
         return (float(np.linalg.norm(self._home - self._arm.eef_pos)) < 0.03
@@ -296,12 +323,18 @@ class BuildEnv(BuildSymbolicEnv):
         block = e.blocks[i]
         prims["block"] = self._block_info(i)
         xy0 = e.scene.block_pos(i)[:2].copy()
-        yaw, clear = self._grasp_yaw(i)
-        prims["block"]["clearance_m"] = clear
+        retry = self._failed_tries(i, xy0) % 2 == 1
+        yaw, clear = self._grasp_yaw(i, other=retry)
+        prims["block"].update(clearance_m=clear, other_grasp=retry)
         high = h1_fingertip_distance(xy0) < NEAR_H1
+        away = h1_fingertip_distance(xy0) < H1_STEPS_BACK and self._h1_steps_back(True)
         r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET, close_steps=CLOSE_STEPS,
                  **({"clear_height": HIGH_CLEAR} if high else {}))
-        prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error}
+        if away:  # the gripper (with the block) up out of the way of h1's fingers, then h1 comes back
+            prims["clear_h1"] = {"reason": retreat(e, height=H1_BACK_RISE, grip=1.0 if r.success else -1.0, max_steps=15).reason}
+            self._h1_steps_back(False)
+        prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error,
+                         **{k: r.info[k] for k in ("contacts", "joint_limit", "stalled", "phase_steps") if k in r.info}}
         if r.success:
             r = hand_over(
                 e, e.handover_target(), obj=block, yaw=e.handover_yaw(), release_height=RELEASE_HEIGHT,

@@ -29,6 +29,7 @@ from hhrc_suite.environments.base import HHRCEnv
 from hhrc_suite.environments.block_state import BLOCK_STATE_NAMES, IN_H1, LOST, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.contacts import gap_and_force, geom_ids
 from hhrc_suite.environments.failures import UNSTABLE, fallen_blocks, out_of_reach, sim_is_unstable
+from hhrc_suite.environments.grasp_room import block_square
 from hhrc_suite.environments.human_acts import act_out, return_script
 from hhrc_suite.environments.human_scripts import HumanScript
 from hhrc_suite.environments.layout import (
@@ -39,6 +40,7 @@ from hhrc_suite.environments.layout import (
     layout_half_extent,
 )
 from hhrc_suite.models.arenas import (
+    H1_YAW,
     ROBOT_BLOCK_AREA_CENTER,
     TABLE_FULL_SIZE,
     TABLE_TOP_Z,
@@ -233,11 +235,22 @@ class HHRCBuild(HHRCEnv):
     def free_spot(self, exclude: int) -> np.ndarray:
         """A spot (x, y) of the robot's block area clear of every other robot-side block and of h1's hand."""
         pos = self.blocks_pos()
-        others = [pos[j][:2] for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
+        near = [j for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
+        others = [pos[j][:2] for j in near]
+        squares = [block_square(pos[j], self.scene.block_xmat(j)) for j in near if pos[j][2] < TABLE_TOP_Z + 0.1]
         # h1's hand and forearm clear of the gripper's home: the arm goes home while h1 puts the block
         # down (its hand rising by the gripper after a drop: 34 contacts in an oracle episode; its
-        # forearm passing under it: 21)
-        return free_spot(self._layout_rng, others, avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR))
+        # forearm passing under it: 21); room for the robot's fingers around the block (a put-back
+        # squeezed between neighbours was picked with pick:blocked again and again)
+        half = layout_half_extent(len(self.block_colors), self.layout_spacing)
+        return free_spot(self._layout_rng, others, avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR), half=half,
+                         room=(H1_YAW, squares))
+
+    def arm_at_home(self) -> bool:
+        """The gripper is back at its home pose (within 3 cm), above every path the humans take."""
+        arm = self.robots[0].arms[0]
+        eef = self.sim.data.site_xpos[self.robots[0].eef_site_id[arm]]
+        return float(np.linalg.norm(eef - self.home_eef_pos)) < 0.03
 
     @property
     def humans_busy(self) -> bool:

@@ -5,11 +5,14 @@
   force logged), then h1 lets go; h2 carries it over the towers and sets it on top of the tower of
   its sub-goal (``env.reserve_part_place``: one tower per sub-goal, at the place of its rank in
   h2's order);
-- REFUSED: h1 turns its hand over and sets the block down on a free spot of the robot's area;
-- DROPPED: h1 turns its hand over above a free spot and lets go from ``DROP_HEIGHT``: the block
-  falls and lies where it lands (the robot picks it from there);
-- MISPASSED: for now acted like a refusal (the block goes back to the robot's side); a hesitation
-  is only the core's time charge. Their own acts are issue 10's work.
+- REFUSED: h1 turns its hand over (over its own side, high) and sets the block down on a free spot
+  of the robot's area, crossing it palm down under the gripper waiting at home;
+- DROPPED: the same, but h1 lets go from ``DROP_HEIGHT``: the block falls and lies where it lands
+  (the robot picks it from there);
+- MISPASSED: h1 sets the block at the wrong place, h2 hands it back to h1, h1 puts it back on the
+  robot's side (:mod:`~hhrc_suite.environments.human_mispass`);
+- a hesitation (``event.hesitated``, then PLACED or REFUSED): h1 first holds the block back, drawn
+  in toward itself, for ``HESITATE_HOLD`` control steps.
 
 Every act first waits for the gripper to let go and leave h1's space (``robot_let_go``). Each act
 is a :class:`~hhrc_suite.environments.human_scripts.HumanScript` over the env's public interface
@@ -33,6 +36,7 @@ DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropp
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
 FLIP_Z = TABLE_TOP_Z + 0.20  # m, h1's hand origin at least this high while it turns palm up over the blocks
 ROBOT_CLEAR = 0.15  # m, every robot geom's center this far from h1's palm before the humans move
+HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitates
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
 
@@ -65,11 +69,23 @@ def robot_let_go(env, i: int):
     return lambda: not env.robot_touches(i) and env.robot_distance(env.h1.palm_pos) > ROBOT_CLEAR
 
 
-def put_down_script(env, i: int, spot_xy, drop: bool, name: str) -> HumanScript:
-    """h1 turns its hand over above ``spot_xy`` and sets block ``i`` down (or lets it fall)."""
+def hesitation_stages(env) -> list[Stage]:
+    """h1 holds the block back for a while (the core's extra step of a hesitation): it draws its hand
+    in toward itself and a little up, and waits there, palm up, before it goes on."""
+    h1 = env.h1
+    back = np.array([-np.cos(H1_YAW), -np.sin(H1_YAW), 0.0]) * 0.05 + np.array([0.0, 0.0, 0.03])
+    return [Stage("hesitate", {"h1": lambda: (h1.target_pos + back, yaw_quat(H1_YAW), 8)}, min_wait=HESITATE_HOLD)]
+
+
+def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool = False) -> HumanScript:
+    """h1 sets block ``i`` down at ``spot_xy`` (or lets it fall from ``DROP_HEIGHT``). It turns its
+    hand over and back up only over its own side, high (mid-turn its thumb and fingers reach ~8 cm
+    below the hand: turning over the blocks swept them away, turning by the gripper's home hit it),
+    and crosses the robot's area palm down at carry height, under the gripper waiting at home."""
     h1 = env.h1
     q_up, q_down = yaw_quat(H1_YAW), palm_down_quat(H1_YAW)
     home = np.array(HANDOVER_POS, float)
+    high = np.array([home[0], home[1], FLIP_Z])
     bottom = DROP_HEIGHT if drop else 0.003
     over = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + max(CARRY_HEIGHT, bottom)])
     at = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + bottom])
@@ -82,32 +98,37 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str) -> HumanScript:
         if env.scene.block_pos(i)[2] < TABLE_TOP_Z - 0.02:
             env.report_failure(f"block_off_table:{env.blocks[i].name}")
 
-    def high_over():
-        p = h1.target_pos
-        return np.array([p[0], p[1], max(p[2] + 0.07, FLIP_Z)])
+    def low_at_own_side():  # down to carry height over its own side (nothing lies there)
+        o = hand_origin_for(env, "h1", i, over, q_down)
+        return np.array([home[0], home[1], o[2]]), q_down, 10
 
+    let_go_and_home = robot_let_go(env, i)
     stages = [
-        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=LET_GO_WAIT),
-        Stage("lift", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.07]), q_up, 8)}),
-        Stage("turn_over", {"h1": lambda: (hand_origin_for(env, "h1", i, over, q_down), q_down, 20)}),
+        # h1 rises from where the gripper just left: it waits until the arm is home (rising while the
+        # gripper retreated above it, its hand hit the gripper's fingers: up to 45 N)
+        Stage("robot_lets_go", until=lambda: let_go_and_home() and env.arm_at_home(), min_wait=3, max_wait=LET_GO_WAIT),
+        Stage("lift", {"h1": lambda: (high, q_up, 10)}),
+        Stage("turn_over", {"h1": lambda: (high, q_down, 14)}),
+        Stage("lower_own_side", {"h1": low_at_own_side}, until=env.arm_at_home, max_wait=LET_GO_WAIT),
+        Stage("carry", {"h1": lambda: (hand_origin_for(env, "h1", i, over, q_down), q_down, 16)}),
     ]
     if not drop:
-        stages.append(Stage("lower", {"h1": lambda: (hand_origin_for(env, "h1", i, at, q_down), q_down, 10)}))
+        stages.append(Stage("lower", {"h1": lambda: (hand_origin_for(env, "h1", i, at, q_down), q_down, 8)}))
     stages += [
         Stage("let_go", then=let_go, min_wait=1),
-        # up high before turning palm up: mid-turn the thumb and fingers reach ~8 cm below the
-        # hand's origin, and turning while moving home swept blocks out of the block area
-        Stage("rise", {"h1": lambda: (high_over(), q_down, 10)}),
-        # back over its own side before turning palm up: turning by the gripper's home, h1's thumb hit it
-        Stage("back", {"h1": lambda: (np.array([home[0], home[1], max(h1.target_pos[2], FLIP_Z)]), q_down, 12)}),
-        Stage("turn_up", {"h1": lambda: (h1.target_pos.copy(), q_up, 10)}),
-        Stage("return", {"h1": lambda: (home, q_up, 14)},
+        Stage("rise", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.03]), q_down, 5)}),
+        Stage("back", {"h1": lambda: (np.array([home[0], home[1], h1.target_pos[2]]), q_down, 16)}),
+        Stage("up_own_side", {"h1": lambda: (high, q_down, 8)}),
+        Stage("turn_up", {"h1": lambda: (high, q_up, 12)}),
+        Stage("return", {"h1": lambda: (home, q_up, 8)},
               until=lambda: env.blocks_speed() < 0.02, max_wait=30, then=settled_check),
     ]
+    if hesitate:
+        stages[1:1] = hesitation_stages(env)
     return HumanScript(name, stages, block=i)
 
 
-def place_script(env, i: int, target) -> HumanScript:
+def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
     """h1 brings block ``i`` to the pass point; h2 takes it from above and sets it with its center
     at ``target`` (on the table or on top of its part's tower)."""
     h1, h2, name = env.h1, env.h2, env.blocks[i].name
@@ -164,6 +185,8 @@ def place_script(env, i: int, target) -> HumanScript:
         Stage("away", {"h2": lambda: (np.array([rest2[0], rest2[1], h2.target_pos[2]]), pose["q2_down"], 12)}),
         Stage("rest", {"h2": lambda: (rest2, q2_up, 14), "h1": lambda: (home1, q1_up, 2)}, then=check),
     ]
+    if hesitate:
+        stages[1:1] = hesitation_stages(env)
     return HumanScript("place", stages, block=i)
 
 
@@ -175,12 +198,14 @@ def return_script(env, i: int) -> HumanScript:
 def act_out(env, i: int, event) -> HumanScript:
     """The script that acts out the game's ``event`` for block ``i`` (now in h1's hand)."""
     if event.outcome == PLACED:
-        return place_script(env, i, env.reserve_part_place(event.subgoal, i))
+        return place_script(env, i, env.reserve_part_place(event.subgoal, i), hesitate=event.hesitated)
     if event.outcome == REFUSED:
-        return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse")
+        return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse", hesitate=event.hesitated)
     if event.outcome == DROPPED:
         return put_down_script(env, i, env.free_spot(i), drop=True, name="drop")
-    if event.outcome == MISPASSED:  # the block goes back to the robot's side, as the core says
-        return put_down_script(env, i, env.free_spot(i), drop=False, name="mispass")
+    if event.outcome == MISPASSED:  # to the wrong place, handed back by h2, then to the robot's side
+        from hhrc_suite.environments.human_mispass import mispass_script  # (it builds on this module)
+
+        return mispass_script(env, i, env.free_spot(i))
     raise ValueError(f"event outcome {event.outcome_name!r}: nothing to act out")
 

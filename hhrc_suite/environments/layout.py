@@ -11,6 +11,7 @@ from collections import OrderedDict
 import numpy as np
 from robosuite.utils.placement_samplers import ObjectPositionSampler
 
+from hhrc_suite.environments.grasp_room import best_grasp_room, rect_corners, roomiest_yaw
 from hhrc_suite.models.arenas import (
     H1_YAW,
     HANDOVER_POS,
@@ -21,6 +22,7 @@ from hhrc_suite.models.arenas import (
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 
 MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
+ROOM_NEEDED = 0.005  # m, room a free spot leaves the robot's open fingers (environments/grasp_room.py)
 FREE_SPOT_TRIES = 300
 # where the robot can still pick a block: (x range, y range) in world m, z below top + this
 REACH_X = (-0.40, 0.06)
@@ -105,9 +107,23 @@ class BlockLayoutSampler(ObjectPositionSampler):
             points.append(best)
         n_fixed = len(points) - len(placed)
         xy = self._spread(np.array(points, float).reshape(-1, 2), n_fixed)[n_fixed:]
-        for (name, (_, quat, obj)), p in zip(list(placed.items()), xy):
+        yaws = self._roomy_yaws(xy, [float(2 * np.arctan2(q[3], q[0])) for _, q, _ in placed.values()])
+        for (name, (_, _, obj)), p, yaw in zip(list(placed.items()), xy, yaws):
+            quat = np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
             placed[name] = ((float(p[0]), float(p[1]), self.z), quat, obj)
         return placed
+
+    @staticmethod
+    def _roomy_yaws(xy: np.ndarray, yaws: list[float], passes: int = 2) -> list[float]:
+        """Each block turned (deterministically, in order) to the yaw that leaves the robot's open
+        fingers the most room between its neighbours: at random yaws 7.5 cm apart, a neighbour in a
+        finger's way stopped the descent or the closing (pick:blocked / grasp_failed)."""
+        yaws = list(yaws)
+        for _ in range(passes):
+            for k in range(len(xy)):
+                others = [block_square_at(xy[j], yaws[j]) for j in range(len(xy)) if j != k]
+                yaws[k] = roomiest_yaw(xy[k], others, start=yaws[k])
+        return yaws
 
     def _spread(self, p: np.ndarray, n_fixed: int, iters: int = 300) -> np.ndarray:
         """Push points closer than ``spacing`` apart (the first ``n_fixed`` stay), within the
@@ -152,20 +168,29 @@ def forearm_clearance(spot_xy, point_xy) -> float:
     return float(np.linalg.norm(p - (a + t * (b - a))))
 
 
-def free_spot(rng: np.random.Generator, others, avoid=None) -> np.ndarray:
-    """A spot (x, y) of the robot's block area at least ``MIN_SPACING`` from every point of ``others``,
-    clear of h1's hand and (``avoid``: (xy, radius)) with h1's hand and forearm over it at least
-    ``radius`` from ``xy``; the best of ``FREE_SPOT_TRIES`` draws when none is (budgeted)."""
+def block_square_at(xy, yaw: float) -> np.ndarray:
+    """Footprint corners of an upright cube at ``xy`` whose faces are at ``yaw``."""
+    return rect_corners(xy, [np.cos(yaw), np.sin(yaw)], BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
+
+
+def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None) -> np.ndarray:
+    """A spot (x, y) of the robot's block area (half extents ``half``, default the blue patch) at least
+    ``MIN_SPACING`` from every point of ``others``, clear of h1's hand, (``avoid``: (xy, radius)) with
+    h1's hand and forearm over it at least ``radius`` from ``xy``, and (``room``: (face yaw, neighbour
+    footprints)) with ``ROOM_NEEDED`` for the robot's open fingers around a block set there at that
+    yaw; the best of ``FREE_SPOT_TRIES`` draws when none is (budgeted)."""
     center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
-    half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE
+    half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE if half is None else np.asarray(half, float)
     best, best_d = center, -1.0
     for _ in range(FREE_SPOT_TRIES):
         xy = center + rng.uniform(-1.0, 1.0, 2) * half
-        if near_h1_hand(xy):
+        if near_h1_hand(xy) or not in_reach([xy[0], xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE]):
             continue
         d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
         if avoid is not None:  # as far inside the disc counts as that much too close to a block
             d = min(d, forearm_clearance(xy, avoid[0]) - avoid[1] + MIN_SPACING)
+        if room is not None and d >= MIN_SPACING:  # as much short of finger room: that much too close
+            d = min(d, best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED + MIN_SPACING)
         if d > best_d:
             best, best_d = xy, d
         if d >= MIN_SPACING:

@@ -1,0 +1,96 @@
+"""Room for the robot's open fingers around a block: 2-D footprints on the table plane.
+
+A top-down grasp of a cube on the table puts two open fingers beside it, along the gripper's closing
+axis. A neighbouring block inside a finger's footprint stops the descent (``pick:blocked``) or the
+closing (``pick:grasp_failed``). The footprint is the Panda finger's collision box measured in the
+grip-site frame with the gripper open (``FINGER_ALONG`` from the pad center along the closing axis,
+``FINGER_ACROSS`` half-width across it); neighbours are squares at their own yaw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
+
+FINGER_ALONG = (0.0316, 0.0675)  # m, a finger's extent along the closing axis from the pad center (open)
+FINGER_ACROSS = 0.011  # m, half its width across that axis
+# a neighbour whose center is farther than this from the grasp center cannot touch a finger
+REACH = float(np.hypot(FINGER_ALONG[1], FINGER_ACROSS) + np.sqrt(2) * BLOCK_HALF_SIZE + 0.005)
+
+
+def rect_corners(center, axis, half_along: float, half_across: float) -> np.ndarray:
+    """The 4 corners (4, 2) of a rectangle centered at ``center``, its first axis along ``axis``."""
+    a = np.asarray(axis, float) / max(float(np.linalg.norm(axis)), 1e-12)
+    b = np.array([-a[1], a[0]])
+    c = np.asarray(center, float)[:2]
+    return np.array([c + sa * half_along * a + sb * half_across * b for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
+
+
+def block_square(center, xmat) -> np.ndarray:
+    """Footprint of an upright cube (corners, (4, 2)) from its center and rotation matrix."""
+    x = np.asarray(xmat, float).reshape(3, 3)[:2, 0]
+    if np.linalg.norm(x) < 1e-6:  # lying on a side: its x axis is vertical, use y
+        x = np.asarray(xmat, float).reshape(3, 3)[:2, 1]
+    return rect_corners(center, x, BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
+
+
+def rect_gaps(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """Signed distances (m) of many rectangle pairs (corners in order), ``pa``, ``pb`` of shape (n, 4, 2) ->
+    (n,): > 0 apart (the nearest vertex-to-edge distance), <= 0 overlapping (minus the smallest overlap
+    along the rectangles' axes)."""
+    edges = np.concatenate([pa[:, 1:3] - pa[:, 0:2], pb[:, 1:3] - pb[:, 0:2]], axis=1)  # (n, 4, 2): both rects' axes
+    normal = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+    proj_a = np.einsum("nkd,njd->nkj", normal, pa)
+    proj_b = np.einsum("nkd,njd->nkj", normal, pb)
+    overlap = np.minimum(proj_a.max(-1) - proj_b.min(-1), proj_b.max(-1) - proj_a.min(-1))  # (n, 4)
+    apart = np.full(len(pa), np.inf)
+    for p_set, q in ((pa, pb), (pb, pa)):  # vertex-to-edge distances, both ways
+        q0, q1 = q, np.roll(q, -1, axis=1)
+        ab = q1 - q0  # (n, 4, 2)
+        ap = p_set[:, :, None, :] - q0[:, None, :, :]  # (n, 4 vertices, 4 edges, 2)
+        t = np.clip(np.einsum("nvek,nek->nve", ap, ab) / np.maximum(np.einsum("nek,nek->ne", ab, ab), 1e-18)[:, None], 0, 1)
+        d = np.linalg.norm(ap - t[..., None] * ab[:, None], axis=-1)
+        apart = np.minimum(apart, d.min(axis=(1, 2)))
+    return np.where((overlap <= 0).any(axis=1), apart, -overlap.min(axis=1))
+
+
+def finger_room(center, closing_dir, neighbours) -> float:
+    """Smallest gap (m) between the two open fingers of a grasp centered at ``center`` with closing
+    axis ``closing_dir`` (world xy) and the neighbours' footprints (list of corner arrays)."""
+    return float(finger_rooms(center, [closing_dir], neighbours)[0])
+
+
+def finger_rooms(center, closing_dirs, neighbours) -> np.ndarray:
+    """:func:`finger_room` for several closing axes at once (an array, one room per axis)."""
+    c = np.asarray(center, float)[:2]
+    near = [n for n in neighbours if np.linalg.norm(n.mean(axis=0) - c) < REACH]
+    if not near:
+        return np.ones(len(closing_dirs))
+    mid, half = 0.5 * (FINGER_ALONG[0] + FINGER_ALONG[1]), 0.5 * (FINGER_ALONG[1] - FINGER_ALONG[0])
+    fingers = []
+    for a in closing_dirs:
+        a = np.asarray(a, float)[:2] / max(float(np.linalg.norm(np.asarray(a, float)[:2])), 1e-12)
+        fingers += [rect_corners(c + s * mid * a, a, half, FINGER_ACROSS) for s in (-1.0, 1.0)]
+    f = np.repeat(np.array(fingers), len(near), axis=0)
+    nb = np.tile(np.array(near), (len(fingers), 1, 1))
+    return rect_gaps(f, nb).reshape(len(closing_dirs), -1).min(axis=1)
+
+
+def axis(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw), np.sin(yaw)])
+
+
+def best_grasp_room(center, face_yaw: float, neighbours) -> float:
+    """Finger room of the better of a cube's two face-aligned grasps (closing across its faces)."""
+    return float(finger_rooms(center, [axis(face_yaw), axis(face_yaw + np.pi / 2)], neighbours).max())
+
+
+def roomiest_yaw(center, neighbours, n: int = 9, start: float = 0.0, tol: float = 0.001) -> float:
+    """The face yaw that leaves a cube at ``center`` the most finger room: ``start`` unless one of ``n``
+    in [0, 90 deg) gives more than ``tol`` more (a block with room enough keeps its yaw)."""
+    yaws = np.concatenate([[start], np.arange(n) * (np.pi / 2) / n])
+    rooms = finger_rooms(center, [axis(y + k * np.pi / 2) for y in yaws for k in (0, 1)], neighbours)
+    best = rooms.reshape(n + 1, 2).max(axis=1)
+    return float(start if best[0] >= best.max() - tol else yaws[int(np.argmax(best))])

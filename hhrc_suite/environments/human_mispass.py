@@ -1,0 +1,98 @@
+"""The act of a mis-pass: h1 sets the block where h2 did not want it, h2 hands it back.
+
+h1 carries the block to the pass point, turns its hand over there (high, nothing below) and sets the
+block on the table at ``MISPASS_SPOT``, between the two humans, away from h2's towers. h2 comes down
+palm first onto it until its palm touches it, takes it (``env.hand_takes``, from the table) and sets
+it down in front of h1 (``BACK_SPOT``); h1, palm down, takes it from there the same way and puts it
+back on the robot's side as after a refusal (the carry of
+:func:`~hhrc_suite.environments.human_acts.put_down_script`), as the core says (the block goes back
+to the robot's side; 2 steps). No block goes from palm to palm: lowered by one hand onto the other's
+palm, it was pressed 27-29 mm into it before the contact stopped the motion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hhrc_suite.environments.block_state import IN_H1, IN_H2
+from hhrc_suite.environments.human_acts import (
+    CARRY_HEIGHT,
+    FLIP_Z,
+    LET_GO_WAIT,
+    PASS_POS,
+    face_aligned_yaw,
+    hand_origin_for,
+    put_down_script,
+    robot_let_go,
+)
+from hhrc_suite.environments.human_scripts import HumanScript, Stage
+from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
+from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
+
+MISPASS_SPOT = (0.22, -0.12)  # m (world xy): the wrong place, on the table between h1 and h2
+BACK_SPOT = (0.13, -0.12)  # m: where h2 sets it back down, in front of h1
+H2_TAKE_GAP = BLOCK_HALF_SIZE + PALM_TOP_Z - 0.0005  # a palm-down hand's origin over a block's center: palm 0.5 mm into its top
+
+
+def mispass_script(env, i: int, spot_xy) -> HumanScript:
+    """Block ``i`` (in h1's palm) goes to the wrong place; h2 takes it from there and sets it down in
+    front of h1; h1, palm down, takes it from the table and puts it back at ``spot_xy`` (robot's side).
+    Every change of holder is a palm coming down onto the block until it touches it."""
+    h1, h2, name = env.h1, env.h2, env.blocks[i].name
+    q1_up, q1_down = yaw_quat(H1_YAW), palm_down_quat(H1_YAW)
+    q2_up = yaw_quat(H2_YAW)
+    pose = {"q2": palm_down_quat(H2_YAW), "q1": q1_down}
+    z_on_table = TABLE_TOP_Z + BLOCK_HALF_SIZE + 0.003
+    high1 = np.array([PASS_POS[0], PASS_POS[1], FLIP_Z])
+    own_high = np.array([HANDOVER_POS[0], HANDOVER_POS[1], FLIP_Z])
+    wrong = np.array([MISPASS_SPOT[0], MISPASS_SPOT[1], z_on_table])
+    back_at = np.array([BACK_SPOT[0], BACK_SPOT[1], z_on_table])
+    rest2 = np.array(H2_REST_POS, float)
+
+    def over_block(hand, dz, steps):  # palm down over the block lying on the table, turned to its faces
+        def move():
+            yaw = H2_YAW if hand == "h2" else H1_YAW
+            pose["q2" if hand == "h2" else "q1"] = q = palm_down_quat(face_aligned_yaw(env.scene.block_xmat(i), yaw))
+            return env.scene.block_pos(i) + np.array([0, 0, H2_TAKE_GAP + dz]), q, steps
+        return move
+
+    def carried(hand, center, steps):
+        key = "q2" if hand == "h2" else "q1"
+        return lambda: (hand_origin_for(env, hand, i, center, pose[key]), pose[key], steps)
+
+    def set_on_table(hand, state):
+        def act():
+            env.scene.drivers[hand].release(name)
+            env.block_state[i] = state
+        return act
+
+    def takes(hand):
+        return lambda: env.hand_takes(hand, i, "table")
+
+    up = np.array([0, 0, CARRY_HEIGHT])
+    stages = [
+        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=LET_GO_WAIT),
+        Stage("to_pass", {"h1": lambda: (high1, q1_up, 16)}),
+        Stage("turn_over", {"h1": lambda: (high1, q1_down, 14)}),
+        Stage("carry", {"h1": carried("h1", wrong + up, 14)}),
+        Stage("set_wrong", {"h1": carried("h1", wrong, 8)}),
+        Stage("h1_lets_go", then=set_on_table("h1", IN_H2), min_wait=2),
+        # one hand at a time over the block: h1 up and back over its own side, then h2 comes
+        Stage("h1_rises", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.08]), q1_down, 8)}),
+        Stage("h1_back", {"h1": lambda: (own_high, q1_down, 12), "h2": over_block("h2", 0.06, 14)}),
+        Stage("h2_reaches", {"h2": over_block("h2", 0.0, 8)}, until=lambda: env.hand_touches("h2", i), max_wait=6),
+        Stage("h2_takes", then=takes("h2"), min_wait=1),
+        Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.05]), pose["q2"], 6)}),
+        Stage("h2_hands_back", {"h2": carried("h2", back_at + up, 10)}),
+        Stage("h2_sets_down", {"h2": carried("h2", back_at, 8)}),
+        Stage("h2_lets_go", then=set_on_table("h2", IN_H1), min_wait=2),
+        Stage("h2_rises", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.10]), pose["q2"], 8)}),
+        Stage("h2_rest", {"h2": lambda: (rest2, q2_up, 14), "h1": over_block("h1", 0.06, 14)}),
+        Stage("h1_reaches", {"h1": over_block("h1", 0.0, 8)}, until=lambda: env.hand_touches("h1", i), max_wait=6),
+        Stage("h1_takes", then=takes("h1"), min_wait=1),
+        Stage("h1_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), pose["q1"], 6)}),
+    ]
+    # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up
+    back = put_down_script(env, i, spot_xy, drop=False, name="mispass").stages
+    return HumanScript("mispass", stages + back[[st.name for st in back].index("carry"):], block=i)

@@ -1,0 +1,112 @@
+"""Room for the robot's fingers (layout, put-back spots, grasp yaw) and the humans' acts of the new
+mistakes (hesitation, mis-pass) in hhrc/Build-v0."""
+
+import numpy as np
+import pytest
+
+import gymnasium as gym
+import hhrc_suite  # noqa: F401  (registers the environments)
+from hhrc_suite.environments import layout
+from hhrc_suite.environments.block_state import ROBOT_SIDE
+from hhrc_suite.environments.grasp_room import best_grasp_room, finger_room, rect_corners, rect_gaps
+from hhrc_suite.models.arenas import ROBOT_BLOCK_AREA_CENTER
+from hhrc_suite.tasks.spec import COLOR_INDEX, H1Profile, Need, Subgoal, TaskSpec
+
+
+def square(xy, yaw=0.0, half=0.0225):
+    return rect_corners(xy, [np.cos(yaw), np.sin(yaw)], half, half)
+
+
+def test_rect_gaps_apart_touching_and_overlapping():
+    a = square([0.0, 0.0])
+    got = rect_gaps(np.array([a, a, a, a]), np.array([square([0.05, 0]), square([0.045, 0]), square([0.04, 0]),
+                                                       square([0.06, 0.06], np.pi / 4)]))
+    assert got[0] == pytest.approx(0.005)
+    assert got[1] == pytest.approx(0.0, abs=1e-12)
+    assert got[2] == pytest.approx(-0.005)
+    # a diamond's edge x + y = 0.12 - 0.0225 sqrt(2) faces the square's corner (0.0225, 0.0225)
+    assert got[3] == pytest.approx((0.12 - 0.0225 * np.sqrt(2) - 0.045) / np.sqrt(2), abs=1e-9)
+
+
+def test_a_neighbour_along_the_closing_axis_blocks_the_fingers_across_it_does_not():
+    """Neighbour 7.5 cm away (the layout's spacing): on the closing axis an open finger lands on it."""
+    nb = [square([0.075, 0.0])]
+    assert finger_room([0, 0], [1, 0], nb) < 0
+    assert finger_room([0, 0], [0, 1], nb) > 0.03
+    assert best_grasp_room([0, 0], 0.0, nb) == pytest.approx(finger_room([0, 0], [0, 1], nb))
+
+
+def crowded_layout(turn: bool, n=16, seed=3):
+    from types import SimpleNamespace
+
+    objs = [SimpleNamespace(name=f"b{i}") for i in range(n)]
+    s = layout.BlockLayoutSampler("t", objs, ROBOT_BLOCK_AREA_CENTER, layout.layout_half_extent(n, 0.075), z=0.8225,
+                                  spacing=0.075, rng=np.random.default_rng(seed), keep_out=layout.away_from_h1_hand)
+    if not turn:
+        s._roomy_yaws = lambda xy, yaws: yaws  # the random yaws the sampler drew
+    placed = list(s.sample().values())
+    xy = [np.array(p[:2]) for p, _, _ in placed]
+    yaws = [2 * np.arctan2(q[3], q[0]) for _, q, _ in placed]
+    sq = [layout.block_square_at(p, y) for p, y in zip(xy, yaws)]
+    return [best_grasp_room(xy[k], yaws[k], sq[:k] + sq[k + 1:]) for k in range(n)]
+
+
+def test_layout_turns_blocks_so_the_fingers_have_room():
+    """Same positions, random yaws vs turned ones: fewer blocks without room for the open fingers."""
+    random_room, turned_room = np.array(crowded_layout(False)), np.array(crowded_layout(True))
+    assert (turned_room < 0.002).sum() < (random_room < 0.002).sum()
+    assert np.median(turned_room) > np.median(random_room)
+
+
+def test_free_spot_leaves_room_for_the_fingers():
+    rng = np.random.default_rng(0)
+    others = [np.array([-0.15, 0.0]), np.array([-0.15, 0.09]), np.array([-0.06, -0.05])]
+    squares = [square(p) for p in others]
+    for _ in range(5):
+        xy = layout.free_spot(rng, others, room=(0.0, squares))
+        assert best_grasp_room(xy, 0.0, squares) >= layout.ROOM_NEEDED
+        assert min(np.linalg.norm(xy - p) for p in others) >= layout.MIN_SPACING
+
+
+def mistake_task(**h1) -> TaskSpec:
+    """1 red block, one sub-goal: every handover is the mistake asked for (or none)."""
+    profile = H1Profile(0.0, 0.0, **h1)
+    return TaskSpec("mistakes", {"red": 2}, (Subgoal("one", (Need(("red",), 1),)),), ("one",), 8, profile)
+
+
+@pytest.mark.slow
+def test_mispass_is_acted_out_and_handed_back_with_contact():
+    """A mis-pass: h1 sets the block at the wrong place, h2 takes it from the table and gives it back to
+    h1 (h2 sets it down in front of h1, h1 takes it; each change of holder with the receiving hand
+    touching it), h1 puts it back: robot's side."""
+    env = gym.make("hhrc/Build-v0", task=mistake_task(mispass=0.999))
+    try:
+        env.reset(seed=0)
+        o, r, term, trunc, info = env.step(COLOR_INDEX["red"])
+        assert info["outcome"] == "mispassed" and info["physical_failure"] is None, info["physics"]["failures"]
+        e = env.unwrapped.sim_env
+        moves = [(t["from"], t["to"]) for t in e.transfers]
+        assert moves == [("robot", "h1"), ("table", "h2"), ("table", "h1")]
+        assert all(t["gap_m"] <= 0.0 for t in e.transfers)
+        i = info["physics"]["primitives"]["block"]["index"]
+        assert e.block_state[i] == ROBOT_SIDE and e.in_reach(e.scene.block_pos(i))
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_hesitation_holds_the_block_back_before_passing_it():
+    """h1 hesitates every time: the block is placed (as the core says) after h1 held it back."""
+    env = gym.make("hhrc/Build-v0", task=mistake_task(hesitate=0.999))
+    try:
+        env.reset(seed=0)
+        e = env.unwrapped.sim_env
+        seen = []
+        env.unwrapped.on_control_step = lambda s: seen.append(
+            s.script.stages[s.script.stage_index].name if s.script is not None and not s.script.done else None)
+        o, r, term, trunc, info = env.step(COLOR_INDEX["red"])
+        assert info["outcome"] == "placed" and info["physical_failure"] is None
+        assert "hesitate" in seen and seen.index("hesitate") < seen.index("to_pass")
+        assert e.subgoals_built() == [1]
+    finally:
+        env.close()

@@ -1,0 +1,101 @@
+"""How much can more context be worth? The Bayes-adaptive reference against the ceiling of context.
+
+    python benchmarks/context_value.py [--tasks 20] [--sequences 4] [--split validation] [--loyalty LO,HI ...]
+
+Per loyalty prior (h2's loyalty ~ U(LO, HI); default the distribution's own): the exact oracle, the best
+context-free heuristic, the Bayes-adaptive reference (greedy rule) after 0..3 context episodes, and the
+ceiling of context: the same rule told h1 and every h2 trait (both orders, loyalty, disliked color,
+pickiness) but not the episode's order coin, which no number of context episodes can reveal.
+Also the posterior after 0..3 episodes: the prior probability it puts on the episode's true order, on
+the true disliked color, the h1 particles' effective sample size and the switch aversion's posterior sd.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+
+from common import report  # noqa: E402
+from humans_matter import belief_runs, mc  # noqa: E402
+from hhrc_suite.tasks import TaskDistribution
+from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief
+from hhrc_suite.tasks.planner import expected_optimal_return
+from hhrc_suite.tasks.policies import context_free_policies
+from hhrc_suite.tasks.rng import make_rngs
+from hhrc_suite.tasks.spec import COLOR_INDEX
+
+
+class TraitsKnown(BeliefPolicy):
+    """Told h1 and h2's traits; the episode's order only as h2's coin makes it (loyalty on `order`)."""
+
+    def set_task(self, spec):
+        super().set_task(spec)
+        idx = spec.subgoal_index
+        self.true_prior = np.zeros(len(self.orders))
+        self.true_prior[self.order_index[tuple(idx[o] for o in spec.order)]] += spec.h2.loyalty
+        self.true_prior[self.order_index[tuple(idx[o] for o in spec.h2.alt_order)]] += 1 - spec.h2.loyalty
+        d = COLOR_INDEX[spec.h2.disliked[0]] if spec.h2.disliked else -1
+        self.dislike_prior = np.array([1.0 if x == d else 0.0 for x in self.dislikes])
+        self.pickiness_prior = spec.h2.pickiness
+
+    def _order_prior(self):
+        return self.true_prior
+
+
+def posterior_stats(spec, ba, k):
+    idx = spec.subgoal_index
+    prior = ba._order_prior()
+    main, alt = (ba.order_index[tuple(idx[o] for o in order)] for order in (spec.order, spec.h2.alt_order))
+    dis = ba._dislike_marginal() / ba._dislike_marginal().sum()
+    d = COLOR_INDEX[spec.h2.disliked[0]] if spec.h2.disliked else -1
+    w = ba.h1_weights()
+    a = np.log(ba.p_sw / (1 - ba.p_sw)) - np.log(ba.p_rep / (1 - ba.p_rep))
+    return (prior[main] * spec.h2.loyalty + prior[alt] * (1 - spec.h2.loyalty), dis[ba.dislikes.index(d)],
+            1 / (w ** 2).sum(), float(np.sqrt(w @ (a - w @ a) ** 2)))
+
+
+def measure(dist, n, sequences, split) -> dict:
+    tasks = dist.sample_many(np.random.default_rng(0), n, split)
+    O = float(np.mean([expected_optimal_return(t) for t in tasks]))
+    B = max(float(np.mean([mc(t, p, 8, 1000 + i).mean() for i, t in enumerate(tasks)]))
+            for p in context_free_policies().values())
+    ceil = float(np.mean([belief_runs(t, TraitsKnown(dist, split, told=("h1",), carry=False, seed=i, rule="greedy"),
+                                      8, 1000 + i).mean() for i, t in enumerate(tasks)]))
+    ba, stats = np.zeros(4), [[] for _ in range(4)]
+    for i, t in enumerate(tasks):
+        for j in range(sequences):
+            pol, rngs = BeliefPolicy(dist, split, seed=i, rule="greedy"), make_rngs(1000 + i + 7919 * (j + 1))
+            pol.set_task(t)
+            for k in range(4):
+                stats[k].append(posterior_stats(t, pol, k))
+                ba[k] += play_with_belief(t, pol, rngs.humans, rngs.layout) / (n * sequences)
+    closed = lambda x: round((x - B) / (O - B), 3)  # noqa: E731
+    return {"loyalty_range": list(dist.loyalty_range), "exact_oracle": round(O, 3), "best_context_free": round(B, 3),
+            "bayes_adaptive_0_to_3_closed": [closed(x) for x in ba], "ceiling_of_context_closed": closed(ceil),
+            "bayes_adaptive_3_minus_1": round(closed(ba[3]) - closed(ba[1]), 3),
+            "ceiling_minus_bayes_adaptive_1": round(closed(ceil) - closed(ba[1]), 3),
+            "posterior_0_to_3": {name: [round(float(np.mean([s[c] for s in stats[k]])), 3) for k in range(4)]
+                                 for c, name in enumerate(["p_true_order", "p_true_disliked", "h1_ess",
+                                                           "sd_switch_aversion"])}}
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", type=int, default=20)
+    parser.add_argument("--sequences", type=int, default=4)
+    parser.add_argument("--split", default="validation", choices=["train", "validation", "test"])
+    parser.add_argument("--loyalty", nargs="*", default=[], help="LO,HI loyalty priors besides the default")
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args(argv)
+    base = TaskDistribution.default()
+    dists = [base] + [dataclasses.replace(base, loyalty_range=tuple(map(float, s.split(",")))) for s in args.loyalty]
+    out = {"split": args.split, "tasks": args.tasks, "sequences": args.sequences,
+           "runs": [measure(d, args.tasks, args.sequences, args.split) for d in dists]}
+    report(out, args.out)
+    return out
+
+
+if __name__ == "__main__":
+    main()

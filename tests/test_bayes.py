@@ -66,7 +66,10 @@ def test_the_rule_is_named_and_checked():
     import pytest
 
     dist = TaskDistribution.default()
-    assert BeliefPolicy(dist, rule="greedy").name == "bayes-adaptive-greedy"
-    assert BeliefPolicy(dist, told=("h2",), rule="plan").name == "half-oracle-h2"
+    from hhrc_suite.tasks.bayes import RULE
+
+    other = "plan" if RULE == "greedy" else "greedy"
+    assert BeliefPolicy(dist).name == "bayes-adaptive" and BeliefPolicy(dist, rule=RULE).name == "bayes-adaptive"
+    assert BeliefPolicy(dist, told=("h2",), rule=other).name == f"half-oracle-h2-{other}"
     with pytest.raises(ValueError, match="rule"):
         BeliefPolicy(dist, rule="qmdp?")

@@ -11,10 +11,12 @@ posterior over the rest from everything it saw on the task, within and across ep
   the prior's range, from the
   posteriors of the episodes' orders, which gives the next episode's order prior.
 
-It acts greedily on the posterior: each legal color scores E[placed] / E[steps] under the
-posterior (h1 and h2 parts independent), and it WAITs when the expected hesitation steps it saves
-over the next `WAIT_LOOKAHEAD` handovers exceed the one step a wait costs. So it is a lower bound
-of the Bayes-optimal return (a planner that looks further could only do better).
+Two rules act on the posterior (`rule=`). "greedy" (the default): each legal color scores
+E[placed] / E[steps] under the posterior (h1 and h2 parts independent), and it WAITs when the
+expected hesitation steps it saves over the next `WAIT_LOOKAHEAD` handovers exceed the one step a
+wait costs. "plan": the exact planner on hypotheses drawn from the posterior (posterior sampling, or
+a QMDP over `samples` draws; `posterior_planning.py`); on the validation region it did not beat the
+greedy rule and costs 30-500x more (docs/game.md). Both are lower bounds of the Bayes-optimal return.
 `told=("h1",)` or `("h2",)` makes it a half-oracle: that part is set to the truth (h2's truth is
 this episode's order, the disliked color and pickiness) and not learned; the other is filtered
 within the episode from the prior only (`carry=False`: no memory across episodes).
@@ -45,7 +47,8 @@ class BeliefPolicy:
         self.n_particles, self.seed, self.rule = particles, seed, rule
         lo, hi = distribution.pickiness_range
         self.pickiness_prior = (lo + hi) / 2 if pickiness is None else pickiness
-        self.name = ("bayes-adaptive" if not told else "half-oracle-" + "+".join(told)) + ("-greedy" if rule == "greedy" else "")
+        # the default rule keeps the reference's plain name; the other rule is named after it
+        self.name = ("bayes-adaptive" if not told else "half-oracle-" + "+".join(told)) + ("" if rule == RULE else f"-{rule}")
         self.plan = PosteriorPlanning(samples) if rule == "plan" else None
         self.spec = None
 

@@ -80,13 +80,20 @@ def main(argv=None) -> dict:
                 beaten.append({"policy": name, "task": i, "margin_in_se": round(z, 2),
                                "estimate": float(value + (r - paired).mean()), "oracle": value})
         print(f"task {i}: {time.time() - t0:.0f} s, beaten so far {len(beaten)}", flush=True)
-    out = {"split": args.split, "tasks": args.tasks, "episodes": args.episodes, "bayes_sequences": args.sequences,
-           "bayes_rule": args.rule, "bayes_samples": args.samples, "seconds": round(time.time() - t0, 1),
-           "beaten": beaten,
-           "worst_margin": {"greedy-oracle (exact), return units": round(worst.pop("greedy-oracle (exact)"), 4),
-                            **{f"{n}, paired se": round(v, 2) for n, v in worst.items()}}}
+        out = summary(args, i + 1, time.time() - t0, beaten, worst)
+        if args.out and (i + 1) % 10 == 0:  # a partial result survives an interrupted run
+            report(out, args.out)
     report(out, args.out)
     return out
+
+
+def summary(args, checked, seconds, beaten, worst) -> dict:
+    worst = dict(worst)
+    return {"split": args.split, "tasks": args.tasks, "tasks_checked": checked, "episodes": args.episodes,
+            "bayes_sequences": args.sequences, "bayes_rule": args.rule, "bayes_samples": args.samples,
+            "seconds": round(seconds, 1), "beaten": beaten,
+            "worst_margin": {"greedy-oracle (exact), return units": round(worst.pop("greedy-oracle (exact)"), 4),
+                             **{f"{n}, paired se": round(v, 2) for n, v in worst.items()}}}
 
 
 if __name__ == "__main__":

@@ -89,3 +89,18 @@ def test_the_paired_check_flags_a_policy_that_does_beat_the_oracle():
     rngs = make_rngs(3)
     cheat = np.array([play(spec, Clairvoyant(), rngs.humans, rngs.layout) for _ in range(40)])
     assert beats_oracle(cheat, oracle_returns(spec, 40, 3))[1]
+
+
+def test_pruning_wait_where_fatigue_does_not_matter_loses_nothing():
+    from hhrc_suite.tasks import H1Profile
+    from hhrc_suite.tasks.planner import Rules, TablePlanner
+
+    for spec in every_trait_tasks(3, seed=3, max_steps=7):
+        p = spec.h1
+        for h1 in (H1Profile(p.drop_repeat, p.drop_switch, hesitate=p.hesitate, mispass=p.mispass, fatigue=-0.5,
+                             confusion=p.confusion),
+                   H1Profile(p.drop_repeat, p.drop_switch, mispass=p.mispass, confusion=p.confusion)):
+            pruned, full = Rules(spec, h1, spec.order), Rules(spec, h1, spec.order, all_waits=True)
+            assert not pruned.waiting_matters
+            assert TablePlanner(pruned).value(pruned.start()) == pytest.approx(
+                TablePlanner(full).value(full.start()), abs=1e-9)

@@ -26,7 +26,7 @@ from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as
 from hhrc_suite.tasks import RandomPolicy, TaskDistribution
 from hhrc_suite.tasks.bayes import RULE, SAMPLES, BeliefPolicy, play_with_belief
 from hhrc_suite.tasks.episode import play
-from hhrc_suite.tasks.planner import ExactOraclePolicy, Rules, beats_oracle, order_prior
+from hhrc_suite.tasks.planner import ExactOraclePolicy, Rules, beats_oracle, order_prior, t975
 from hhrc_suite.tasks.policies import OraclePolicy, context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
 
@@ -94,7 +94,8 @@ def summarise(tasks, ret, z, oracle, cf, episodes, sequences, seconds, rule, sam
     O, R, B = float(oracle.mean()), mean["random"], mean[best_cf]
     gap = O - B
     closed = lambda n: (mean[n] - B) / gap  # noqa: E731
-    beats = {n: int(np.sum(z[n] > 1.96)) for n in ret}
+    runs = lambda n: sequences if n.startswith("bayes-adaptive-") else episodes  # noqa: E731
+    beats = {n: int(np.sum(z[n] > t975(runs(n) - 1))) for n in ret}  # as planner.beats_oracle decides
     return {
         "split": tasks[0].meta.get("split"), "tasks": len(tasks), "episodes_per_task": episodes,
         "bayes_sequences_per_task": sequences, "bayes_rule": rule, "bayes_samples": samples,

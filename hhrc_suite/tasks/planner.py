@@ -264,15 +264,29 @@ def oracle_returns(spec: TaskSpec, episodes: int, seed: int, oracle: ExactOracle
     return np.array([play(spec, oracle, rngs.humans, rngs.layout) for _ in range(episodes)])
 
 
-def beats_oracle(returns, paired_oracle_returns, z: float = 1.96) -> tuple[float, bool]:
+# Student's t, 97.5% quantile, by degrees of freedom (1..30), then a few points beyond: the 95% error of a mean
+# of few runs (a 1.96 normal bound at 2 runs would flag about 15% of policies that merely tie the oracle)
+T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+        2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042)
+
+
+def t975(dof: int) -> float:
+    if dof <= len(T975):
+        return T975[max(dof, 1) - 1]
+    return 2.021 if dof <= 40 else 2.000 if dof <= 60 else 1.980 if dof <= 120 else 1.960
+
+
+def beats_oracle(returns, paired_oracle_returns, z: float | None = None) -> tuple[float, bool]:
     """(margin in standard errors, beats?) of a policy over the exact oracle, paired episode by episode.
 
     E[oracle return] is known exactly, so `value + mean(returns - paired)` estimates the policy's
     expected return without the variance the two share (h2's order coin alone can move a return by
-    hundreds); the policy beats the oracle where that difference exceeds `z` standard errors.
+    hundreds); the policy beats the oracle where that difference exceeds `z` standard errors
+    (default: Student's t 97.5% quantile for n - 1 degrees of freedom).
     """
     d = np.asarray(returns, dtype=float) - np.asarray(paired_oracle_returns, dtype=float)
     se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0.0
+    z = t975(len(d) - 1) if z is None else z
     margin = d.mean() / se if se > 0 else (np.inf if d.mean() > 1e-9 else 0.0)
     return float(margin), bool(d.mean() > z * se + 1e-9)
 

@@ -20,6 +20,14 @@ def bottom_quartile(matrix: np.ndarray) -> float:
     return float(per_task[:k].mean())
 
 
+def iqm(scores: np.ndarray) -> float:
+    """Interquartile mean of all scores (rliable's ``aggregate_iqm``, scipy's 25% ``trim_mean``), in numpy:
+    the bootstrap calls it thousands of times and scipy's wrapper costs 0.4 ms a call."""
+    a = np.sort(np.asarray(scores, dtype=float), axis=None)
+    cut = int(0.25 * a.size)
+    return float(a[cut:a.size - cut].mean())
+
+
 def aggregate(matrix, reps: int = REPS, seed: int = 0) -> dict:
     """{"iqm", "iqm_ci", "mean", "mean_ci", "bottom_quartile", "n_runs", "n_tasks"} of a (runs x tasks) matrix."""
     from rliable import library as rly
@@ -29,7 +37,7 @@ def aggregate(matrix, reps: int = REPS, seed: int = 0) -> dict:
     m = m[:, np.isfinite(m).all(axis=0)]
     if m.size == 0:
         raise ValueError("aggregate: no task with a finite score in every run")
-    funcs = {"iqm": metrics.aggregate_iqm, "mean": metrics.aggregate_mean}
+    funcs = {"iqm": iqm, "mean": metrics.aggregate_mean}
     out = {"n_runs": int(m.shape[0]), "n_tasks": int(m.shape[1])}
     for name, fn in funcs.items():
         point, ci = rly.get_interval_estimates({"x": m}, lambda x, fn=fn: np.array([fn(x)]), reps=reps,

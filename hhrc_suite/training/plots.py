@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hhrc_suite.training.experiment import best_heuristic  # noqa: E402
-from hhrc_suite.training.scores import oracle_reference  # noqa: E402
+from hhrc_suite.training.scores import oracle_reference, oracle_reference_label  # noqa: E402
 
 
 def _split_lines(summary: dict, baselines: dict, split: str) -> list[tuple[str, float, str, str]]:
@@ -20,8 +20,7 @@ def _split_lines(summary: dict, baselines: dict, split: str) -> list[tuple[str, 
     best = best_heuristic(b)
     return [
         ("theoretical maximum", float(np.mean(b["theoretical_max"])), "k", "--"),
-        ("exact oracle (told everything)" if "exact_oracle" in b else "greedy oracle (told h1 and h2's order)",
-         float(np.mean(oracle_reference(b))), "g", "-."),
+        (oracle_reference_label(b), float(np.mean(oracle_reference(b))), "g", "-."),
         (f"best heuristic ({best})", float(np.mean(b[best])), "m", ":"),
         ("non-adaptive SAC (end of training)",
          summary["non_adaptive_return" if split == "heldout" else "non_adaptive_train_return"], "r", ":"),

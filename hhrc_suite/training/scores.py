@@ -14,6 +14,11 @@ def oracle_reference(baselines: dict) -> list[float]:
     return baselines["exact_oracle"] if "exact_oracle" in baselines else baselines["oracle"]
 
 
+def oracle_reference_label(baselines: dict) -> str:
+    """What `oracle_reference` returned for these baselines, for plot legends."""
+    return "exact oracle (told everything)" if "exact_oracle" in baselines else "greedy oracle (told h1 and h2's order)"
+
+
 def meta_test_scores(trainer, tasks, baselines: dict, rollouts: int) -> dict:
     """Returns after 0..3 context episodes, and normalised scores (random 0, exact oracle 1)."""
     returns = trainer.meta_test(tasks, n_context_episodes=CONTEXT_EPISODES, n_eval_rollouts=rollouts, seed=EVAL_SEED)

@@ -52,7 +52,8 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: di
     sac_train = _split(sac, eval_train, baselines["train"], cfg.eval_rollouts)
     b_held = baselines["heldout"]
     heuristic = best_heuristic(b_held)
-    oracle, rand, sac_ret = float(np.mean(oracle_reference(b_held))), float(np.mean(b_held["random"])), sac_held["final_return"]
+    top = oracle_reference(b_held)
+    oracle, rand, sac_ret = float(np.mean(top)), float(np.mean(b_held["random"])), sac_held["final_return"]
     gap = oracle - sac_ret
     summary = {
         # the contract (issue #4); heldout = the test region
@@ -71,7 +72,7 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: di
         "non_adaptive_train_return": sac_train["final_return"],
         "heuristic_return": float(np.mean(b_held[heuristic])),
         "heuristic_name": heuristic,
-        "heuristic_normalized_score": iqm_normalized_score(b_held[heuristic], b_held["random"], oracle_reference(b_held)),
+        "heuristic_normalized_score": iqm_normalized_score(b_held[heuristic], b_held["random"], top),
         "greedy_oracle_return": float(np.mean(b_held["oracle"])),
         "gap_closed": (held["final_return"] - sac_ret) / gap if abs(gap) > 1e-9 else float("nan"),
         "train_minus_heldout_score": train["score"] - held["score"],

@@ -1,0 +1,83 @@
+"""Where the headline's validation-test difference comes from (issue 13: "or the difference explained").
+
+    python benchmarks/val_test_gap.py [--root runs/headline] [--refs benchmarks/results/headline_references.json]
+        [--out benchmarks/results/val_test_gap.json]
+
+Reads the same runs and references as `headline.py` (no training, no new episodes) and recomputes the
+share of the cumulative gap closed (IQM over seeds x tasks, 95% stratified bootstrap) on:
+
+- each region with its own best context-free policy (the headline's definition);
+- each region with ONE floor for both (each named context-free policy in turn), so that the floor's
+  choice cannot move the figure;
+- the test region split by h1's meta-region: "test" (beyond validation's switch aversion, inside
+  training's fatigue rates) and "test-extrapolation" (fatigue beyond training's support).
+Also the random-to-oracle score (no floor at all) on the same subsets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from headline import learner_matrix, load_runs  # noqa: E402
+from hhrc_suite.tasks import TaskDistribution
+from hhrc_suite.tasks.scoring import normalized_scores
+from hhrc_suite.training.aggregate import aggregate, gap_closed
+from hhrc_suite.training.experiment import ExperimentConfig, sample_tasks
+
+SPLITS = {"test": "heldout", "validation": "validation"}
+CONTEXT_FREE = ("heuristic-repeat", "heuristic-switch")
+
+
+def subset_scores(R: np.ndarray, ref: dict, floor: np.ndarray, keep: np.ndarray) -> dict:
+    """Cumulative gap closed and random-to-oracle score of (seeds, tasks, 4) returns on the tasks in `keep`."""
+    cum = R[:, keep].sum(axis=2)
+    bayes_cum = np.array(ref["bayes_adaptive"])[keep].sum(axis=1)
+    rand, orc = np.array(ref["random"])[keep], np.array(ref["exact_oracle"])[keep]
+    return {"n_tasks": int(keep.sum()),
+            "gap_closed_cumulative_iqm": aggregate(gap_closed(cum, 4 * floor[keep], bayes_cum))["iqm"],
+            "score_cumulative_iqm": aggregate(normalized_scores(cum, 4 * rand, 4 * orc))["iqm"],
+            "bayes_score_cumulative_iqm": aggregate(normalized_scores(bayes_cum[None], 4 * rand, 4 * orc))["iqm"]}
+
+
+def main(argv=None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--root", type=Path, default=Path("runs/headline"))
+    parser.add_argument("--refs", type=Path, default=Path("benchmarks/results/headline_references.json"))
+    parser.add_argument("--out", type=Path, default=Path("benchmarks/results/val_test_gap.json"))
+    args = parser.parse_args(argv)
+    refs = json.loads(args.refs.read_text())
+    tasks = sample_tasks(ExperimentConfig())
+    dist = TaskDistribution.default()
+    default, paper = load_runs(args.root, "default"), load_runs(args.root, "paper")
+    learners = {"structured PEARL": (default, "pearl"), "paper PEARL": (paper, "pearl"), "non-adaptive SAC": (default, "sac")}
+    result = {"root": str(args.root), "regions": {}}
+    for split, key in SPLITS.items():
+        ref = refs[split]
+        specs = tasks[key]
+        meta = [dist.region(s.h1) for s in specs]
+        subsets = {"all": np.ones(len(specs), bool)}
+        for name in sorted(set(meta)):
+            subsets[name] = np.array([m == name for m in meta])
+        floors = {"own best (" + ref["best_context_free_name"] + ")": np.array(ref["best_context_free"]),
+                  **{n: np.array(ref[n]) for n in CONTEXT_FREE}}
+        out = {}
+        for lname, (runs, who) in learners.items():
+            if not runs:
+                continue
+            R = learner_matrix(runs, key, who)
+            out[lname] = {f"floor {fname} / tasks {sname}": subset_scores(R, ref, floor, keep)
+                          for fname, floor in floors.items() for sname, keep in subsets.items() if keep.any()}
+        result["regions"][split] = {"meta_region_counts": {n: int(k.sum()) for n, k in subsets.items()},
+                                    "context_free_means": {n: float(np.mean(ref[n])) for n in CONTEXT_FREE},
+                                    "learners": out}
+    report(result, args.out)
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -11,7 +11,9 @@ share of the cumulative gap closed (IQM over seeds x tasks, 95% stratified boots
   choice cannot move the figure;
 - the test region split by h1's meta-region: "test" (beyond validation's switch aversion, inside
   training's fatigue rates) and "test-extrapolation" (fatigue beyond training's support).
-Also the random-to-oracle score (no floor at all) on the same subsets.
+Also the random-to-oracle score (no floor at all) on the same subsets, and (`--sequences N`, default 8)
+the Bayes-adaptive reference given the TRAINING region's prior instead of the evaluated region's, on
+the same tasks and seeds as `headline_references.py`: the ceiling for a learner that saw only training tasks.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ import numpy as np
 
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from headline import learner_matrix, load_runs  # noqa: E402
+from headline_references import bayes_curve  # noqa: E402
 from hhrc_suite.tasks import TaskDistribution
 from hhrc_suite.tasks.scoring import normalized_scores
 from hhrc_suite.training.aggregate import aggregate, gap_closed
@@ -49,6 +52,7 @@ def main(argv=None) -> dict:
     parser.add_argument("--root", type=Path, default=Path("runs/headline"))
     parser.add_argument("--refs", type=Path, default=Path("benchmarks/results/headline_references.json"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/val_test_gap.json"))
+    parser.add_argument("--sequences", type=int, default=8, help="Bayes-adaptive runs per task with the training prior")
     args = parser.parse_args(argv)
     refs = json.loads(args.refs.read_text())
     tasks = sample_tasks(ExperimentConfig())
@@ -72,8 +76,11 @@ def main(argv=None) -> dict:
             R = learner_matrix(runs, key, who)
             out[lname] = {f"floor {fname} / tasks {sname}": subset_scores(R, ref, floor, keep)
                           for fname, floor in floors.items() for sname, keep in subsets.items() if keep.any()}
+        ba_train = np.array([bayes_curve(spec, dist, "train", args.sequences, 1000 + i) for i, spec in enumerate(specs)])
         result["regions"][split] = {"meta_region_counts": {n: int(k.sum()) for n, k in subsets.items()},
                                     "context_free_means": {n: float(np.mean(ref[n])) for n in CONTEXT_FREE},
+                                    "bayes_adaptive_curve_own_prior": np.mean(ref["bayes_adaptive"], axis=0).tolist(),
+                                    "bayes_adaptive_curve_training_prior": ba_train.mean(axis=0).tolist(),
                                     "learners": out}
     report(result, args.out)
     return result

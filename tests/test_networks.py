@@ -195,3 +195,40 @@ def test_fused_color_layers_match_the_formula_and_its_gradients(film, use_slots,
             torch.testing.assert_close(g, w, rtol=1e-4, atol=1e-5, msg=lambda m: f"{name}: {m}")
     with torch.no_grad():  # the forward-only path (in place) gives the same values
         torch.testing.assert_close(net(x), got, rtol=0, atol=0)
+
+
+def reference_slot_attention(net: SlotAttention, obs: torch.Tensor, slot_z: torch.Tensor):
+    """SlotAttention's formula in plain autograd ops (the code it replaced), for the fused version to match."""
+    from hhrc_suite.training.networks import slot_status
+
+    status, accepts, open_, started, ruled_out = slot_status(obs, net.status_index, net.accept_index,
+                                                             net.refused_index)
+    z = slot_z.reshape(*slot_z.shape[:-1], net.n_slots, net.slot_latent_dim)
+    e = torch.relu(net.embed(torch.cat([status, started, ruled_out, z], dim=-1)))
+    logits = net.score(e).masked_fill(open_ == 0, -1e9)
+    w = torch.softmax(logits, dim=-2) * open_
+    fit = (accepts.unsqueeze(-1) * w.unsqueeze(-2)).sum(dim=-3)
+    pooled = (w.mean(dim=-1, keepdim=True) * e).sum(dim=-2)
+    return fit, pooled
+
+
+def test_fused_slot_attention_matches_the_formula_and_its_gradients():
+    net = slot_attention(2, seed=3)
+    rng = np.random.default_rng(5)
+    obs = random_slot_obs(rng, 3 * 5)
+    obs[:2, ob.slot_status_index()[:, 1]] = 1.0  # rows with no open slot
+    obs = torch.as_tensor(obs).view(3, 5, -1)
+    z = torch.as_tensor(rng.standard_normal((3, 1, net.latent_size)).astype(np.float32)).requires_grad_(True)
+    zz = z.expand(3, 5, net.latent_size)  # one latent per task, as PEARL's meta-batch
+    wf, wp = torch.randn(3, 5, ob.MAX_COLORS, net.heads), torch.randn(3, 5, net.width)
+    params = list(net.parameters())
+    want = reference_slot_attention(net, obs, zz)
+    want_grads = torch.autograd.grad((want[0] * wf).sum() + (want[1] * wp).sum(), [z, *params])
+    got = net(obs, zz)
+    got_grads = torch.autograd.grad((got[0] * wf).sum() + (got[1] * wp).sum(), [z, *params])
+    for g, w in zip(got, want):
+        torch.testing.assert_close(g, w, rtol=1e-5, atol=1e-6)
+    for name, g, w in zip(["z", *(n for n, _ in net.named_parameters())], got_grads, want_grads):
+        torch.testing.assert_close(g, w, rtol=1e-4, atol=1e-5, msg=lambda m: f"{name}: {m}")
+    with torch.no_grad():
+        torch.testing.assert_close(net(obs, zz)[0], got[0], rtol=0, atol=0)

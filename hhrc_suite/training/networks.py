@@ -104,7 +104,8 @@ class ColorEquivariantNet(nn.Module):
         obs = obs.detach()  # only the latent carries a gradient (PEARL's encoder): the gathers need no backward
         status = None
         if self.slots is not None:
-            status = slot_status(obs, self.slots.status_index, self.slots.accept_index, self.slots.refused_index)
+            status = slot_inputs(slot_status(obs, self.slots.status_index, self.slots.accept_index,
+                                             self.slots.refused_index))
         return obs[..., self.color_index], obs[..., self.global_index], status
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -287,17 +288,85 @@ class SlotAttention(nn.Module):
 
     def forward(self, obs: torch.Tensor | None, slot_z: torch.Tensor, status: tuple | None = None):
         """obs (..., D), slot_z (..., S * k) -> fit (..., C, heads), pooled (..., width).
-        ``status``: ``slot_status(obs, ...)`` computed already (then obs is not read)."""
+        ``status``: ``slot_status(obs, ...)`` or ``slot_inputs(slot_status(obs, ...))`` computed already
+        (then obs is not read)."""
         if status is None:
             status = slot_status(obs, self.status_index, self.accept_index, self.refused_index)
-        status, accepts, open_, started, ruled_out = status
-        z = slot_z.reshape(*slot_z.shape[:-1], self.n_slots, self.slot_latent_dim)
-        e = torch.relu(self.embed(torch.cat([status, started, ruled_out, z], dim=-1)))  # (..., S, W)
-        logits = self.score(e).masked_fill(open_ == 0, -1e9)  # (..., S, H)
-        w = torch.softmax(logits, dim=-2) * open_  # no open slot: all weights 0
-        fit = (accepts.unsqueeze(-1) * w.unsqueeze(-2)).sum(dim=-3)  # (..., C, H)
-        pooled = (w.mean(dim=-1, keepdim=True) * e).sum(dim=-2)
+        if len(status) == 5:
+            status = slot_inputs(status)
+        u, accepts_t, open_, closed = status
+        lead = u.shape[:-2]
+        if slot_z.shape[:-1] != lead:  # e.g. one z per task for (tasks, batch) rows
+            slot_z = broadcast_latent(slot_z, u[..., 0, :])
+        z = slot_z.reshape(-1, self.n_slots, self.slot_latent_dim)
+        args = (u.reshape(-1, *u.shape[-2:]), z, accepts_t.reshape(-1, *accepts_t.shape[-2:]),
+                open_.reshape(-1, self.n_slots, 1), closed.reshape(-1, self.n_slots, 1),
+                self.embed.weight, self.embed.bias, self.score.weight, self.score.bias)
+        if torch.is_grad_enabled() and any(t.requires_grad for t in args):
+            fit, pooled = SlotAttend.apply(*args)
+        else:
+            fit, pooled = slot_attend_forward(*args)[0]
+        return fit.view(*lead, *fit.shape[1:]), pooled.view(*lead, pooled.shape[-1])
+
+
+def slot_inputs(status: tuple) -> tuple:
+    """What `SlotAttention` reads of ``slot_status(...)``, shared by every net over the same observation:
+    per-slot inputs [status, started, ruled out] (..., S, 6), accepts as (..., S, C), open (..., S, 1) and
+    its complement as bool."""
+    status, accepts, open_, started, ruled_out = status
+    return torch.cat([status, started, ruled_out], dim=-1), accepts.contiguous(), open_, open_ == 0
+
+
+def slot_attend_forward(u, z, accepts, open_, closed, embed_w, embed_b, score_w, score_b):
+    """SlotAttention's formula on rows R: u (R, S, 6), z (R, S, k), accepts (R, S, C), open_/closed (R, S, 1)
+    -> ((fit (R, C, H), pooled (R, W)), saved (e, p, w_mean)).
+
+        e = relu(E [u, z] + b)      logits = score(e), -1e9 where closed     p = softmax over slots
+        w = p * open                fit_c = sum_s accepts_sc w_s              pooled = sum_s mean_h(w_s) e_s
+    """
+    R, S, n_u = u.shape
+    e = torch.addmm(embed_b, u.reshape(R * S, n_u), embed_w[:, :n_u].t())
+    e = torch.addmm(e, z.reshape(R * S, -1), embed_w[:, n_u:].t(), out=e).relu_()  # = E [u, z] + b: same FLOPs
+    logits = torch.addmm(score_b, e, score_w.t()).view(R, S, -1).masked_fill_(closed, -1e9)
+    p = torch.softmax(logits, dim=1)
+    w = p * open_
+    fit = (accepts.unsqueeze(-1) * w.unsqueeze(-2)).sum(dim=1)  # (R, C, H)
+    w_mean = w.mean(dim=-1, keepdim=True)
+    pooled = (w_mean * e.view(R, S, -1)).sum(dim=1)
+    return (fit, pooled), (e, p, w_mean)
+
+
+class SlotAttend(torch.autograd.Function):
+    """`slot_attend_forward` with its backward written out (autograd's took about three times the ops)."""
+
+    @staticmethod
+    def forward(ctx, u, z, accepts, open_, closed, embed_w, embed_b, score_w, score_b):
+        (fit, pooled), (e, p, w_mean) = slot_attend_forward(u, z, accepts, open_, closed, embed_w, embed_b,
+                                                            score_w, score_b)
+        ctx.save_for_backward(u, z, accepts, open_, e, p, w_mean, embed_w, score_w)
         return fit, pooled
+
+    @staticmethod
+    def backward(ctx, d_fit, d_pooled):
+        u, z, accepts, open_, e, p, w_mean, embed_w, score_w = ctx.saved_tensors
+        R, S, n_u = u.shape
+        H, W = score_w.shape
+        e3 = e.view(R, S, W)
+        d_pooled = e.new_zeros(R, W) if d_pooled is None else d_pooled
+        d_w = (e3 * d_pooled.unsqueeze(1)).sum(dim=-1, keepdim=True).mul_(1.0 / H)  # (R, S, 1), via the mean
+        if d_fit is not None:
+            d_w = d_w + (accepts.unsqueeze(-1) * d_fit.unsqueeze(1)).sum(dim=2)  # (R, S, H)
+        else:
+            d_w = d_w.expand(R, S, H)
+        d_logits = torch.ops.aten._softmax_backward_data(d_w * open_, p, 1, p.dtype).view(R * S, H)
+        d_e = (w_mean * d_pooled.unsqueeze(1)).view(R * S, W)
+        torch.addmm(d_e, d_logits, score_w, out=d_e)
+        relu_grad_(d_e, e)
+        d_score_w, d_score_b = torch.mm(d_logits.t(), e), d_logits.sum(dim=0)
+        z2 = z.reshape(R * S, -1)
+        d_embed_w = torch.cat([torch.mm(d_e.t(), u.reshape(R * S, n_u)), torch.mm(d_e.t(), z2)], dim=1)
+        d_z = torch.mm(d_e, embed_w[:, n_u:]).view_as(z) if ctx.needs_input_grad[1] else None
+        return None, d_z, None, None, None, d_embed_w, d_e.sum(dim=0), d_score_w, d_score_b
 
 
 def slot_status(obs: torch.Tensor, status_index, accept_index, refused_index):

@@ -106,19 +106,27 @@ def test_primitives_run_the_osc_coupled_and_restore_it():
 # ---- slow: the full sweep ---------------------------------------------------------------------
 
 
-def test_an_elbow_at_its_limit_short_of_a_via_point_fails_fast():
-    """HHRCHandover, IIWA, seed 0: the block lies 36 cm from the base; the elbow reaches its -2.09 rad
-    limit 2.3-2.6 cm short of the high point over it (via tolerance 2 cm). That used to run out the
-    whole budget (timeout at 79 steps); near the target only a joint at its limit is a block."""
+def test_a_grasp_out_of_joint_range_top_down_is_pitched_and_a_top_down_reach_fails_fast():
+    """HHRCHandover, IIWA, seed 0: the block lies 36 cm from the base; top-down over it the elbow would
+    fold past its -2.09 rad limit (the wrist stands 33 cm above the grip site). ``pick`` finds that from
+    the joint ranges and pitches the grasp about the closing axis; ``hand_over`` carries the block level.
+    A top-down ``reach`` to the same point stops as ``blocked`` at the joint limit, fast."""
     import hhrc_suite  # noqa: F401  (registers HHRCHandover)
 
     env = robosuite.make("HHRCHandover", robots="IIWA", seed=0)
     try:
         apply_model_fixes(env)
         env.reset()
-        res = pick(env, env.scene.block_pos(0), obj=env.block)
-        assert res.reason == "blocked" and res.info["joint_limit"], res
-        assert res.steps <= 40, res
+        block = env.scene.block_pos(0).copy()
+        start = env.sim.get_state()
+        r = reach(env, block + np.array([0.0, 0.0, 0.1]), max_steps=80)
+        assert r.reason == "blocked" and r.info["joint_limit"] and r.steps <= 40, r
+        env.sim.set_state(start)
+        env.sim.forward()
+        res = pick(env, block, obj=env.block)
+        assert res.success and res.info.get("tilt"), res
+        res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
+        assert res.success and env._check_success(), res
     finally:
         env.close()
 

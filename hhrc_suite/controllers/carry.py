@@ -8,6 +8,7 @@ import numpy as np
 
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw
+from hhrc_suite.controllers.reachability import axis_angle_mat
 from hhrc_suite.controllers.results import BLOCK_DROPPED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import HoldWatch, Runner, Target
 
@@ -15,6 +16,8 @@ FREE_RISE = 0.02  # m: the gripper rises this much after opening, off the releas
 LANDED = 0.02  # m: a carried object this close above its target height, touching a surface, has landed
 FUNNEL = 2.0  # m of height per m of xy error: the object comes down onto the target only as it lines up over it
 LANDED_XY = 0.008  # m: ... and this close to the target in xy (not landed on the receiver's wrist beside it)
+STOPPED = 0.001  # m a step: the arm has stopped
+HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pitched grasp) is carried level
 
 
 def _carry_and_release(
@@ -30,7 +33,8 @@ def _carry_and_release(
     target_pos = np.asarray(target_pos, float)
     if yaw is not None:
         yaw = fold_yaw(yaw, h.yaw())
-    mat = h.top_down(yaw)
+    upright = _object_level(h, tgt)
+    mat = upright(h.top_down(yaw))
     # where the grip site must go so that the object's center lands on target_pos
     offset = (tgt.pos - h.eef_pos) if tgt.known else np.zeros(3)
     offset[2] = np.clip(offset[2], -0.06, 0.06)  # the pads may sit above or below the grip site
@@ -58,7 +62,7 @@ def _carry_and_release(
         # the elbow folded, couples into the position (the Panda's elbow then hits its limit)
         # done only once high enough: the carried object must clear the receiver's fingers
         reason, err = run.servo(
-            up, h.top_down(None), 1.0, 0.01, 3 * ori_tol, "rise", check=carried,
+            up, upright(h.top_down(None)), 1.0, 0.01, 3 * ori_tol, "rise", check=carried,
             done=lambda: h.eef_pos[2] >= z_safe - 0.015, ignore=held,
         )
         if reason != OK:
@@ -70,10 +74,9 @@ def _carry_and_release(
         return run.result(reason, err)
     # 3) down to the release height
     # done early once the object rests at its target height (on a surface a little higher than planned)
-    landed = (lambda: tgt.pos[2] <= target_pos[2] + LANDED and np.linalg.norm(tgt.pos[:2] - target_pos[:2]) <= LANDED_XY
-              and tgt.rests_on_something(h)) if tgt.known else None
     aim = _funnel(h, tgt, target_pos, goal, pos_tol, clearance)
-    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried, ignore=held, done=landed, aim=aim)
+    done = _lowered(h, tgt, target_pos, release_height, pos_tol)
+    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried, ignore=held, done=done, aim=aim)
     if reason != OK:
         return run.result(reason, err)
     # 4) open, holding still
@@ -83,6 +86,57 @@ def _carry_and_release(
     if settle is not None and settle_steps > 0 and not settle():
         run.hold(goal + np.array([0, 0, FREE_RISE]), mat, -1.0, settle_steps, "settle", until=settle)
     return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
+
+
+def _object_level(h: ArmHandle, tgt: Target) -> Callable[[np.ndarray], np.ndarray]:
+    """Grip frame -> the grip frame that holds the object upright: the identity unless the gripper is
+    pitched off vertical and the object's up axis differs from its approach axis, both by more than
+    HELD_TILT (a grasp pitched to stay inside the joint ranges: a top-down frame would tilt the object
+    by the pitch; an object grasped top-down while lying tilted is carried as it is)."""
+    if not tgt.known:
+        return lambda m: m
+    r = tgt.xmat
+    k = int(np.argmax(np.abs(r[2, :])))
+    up, approach = np.sign(r[2, k]) * r[:, k], h.eef_mat[:, h.approach_axis()]
+    if max(float(-up @ approach), float(-approach[2])) >= np.cos(HELD_TILT):
+        return lambda m: m
+    up_in_grip = h.eef_mat.T @ up
+
+    def fix(m: np.ndarray) -> np.ndarray:
+        # the smallest turn of m that brings the object's up axis to world up
+        return _turn_onto(m @ up_in_grip, np.array([0.0, 0.0, 1.0])) @ m
+
+    return fix
+
+
+def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit vector ``a`` onto ``b``."""
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    axis, c = np.cross(a, b), float(np.dot(a, b))
+    s = float(np.linalg.norm(axis))
+    if s < 1e-9:
+        return np.eye(3)
+    return axis_angle_mat(axis, float(np.arctan2(s, c)))
+
+
+def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_tol: float):
+    """Lowering is done early once the object rests at its target height (on a surface a little higher
+    than planned), or once the object itself is at its release point and the arm has stopped there (the
+    object shifted in the grip since the start, so the grip-site goal is a few mm off where it must be)."""
+    if not tgt.known:
+        return None
+    release = np.asarray(target_pos, float) + np.array([0.0, 0.0, release_height])
+    last = [h.eef_pos]
+
+    def done() -> bool:
+        p, here = tgt.pos, h.eef_pos
+        moved, last[0] = float(np.linalg.norm(here - last[0])), here
+        if np.linalg.norm(p - release) <= pos_tol and moved < STOPPED:
+            return True
+        return bool(p[2] <= target_pos[2] + LANDED and np.linalg.norm(p[:2] - target_pos[:2]) <= LANDED_XY
+                    and tgt.rests_on_something(h))
+
+    return done
 
 
 def _funnel(h: ArmHandle, tgt: Target, target_pos, goal, pos_tol: float, clearance: float):

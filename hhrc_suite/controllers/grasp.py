@@ -10,6 +10,7 @@ import numpy as np
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
 from hhrc_suite.controllers.gripper_model import geom_corners, object_width
+from hhrc_suite.controllers.reachability import grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
 
@@ -141,7 +142,13 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
         if not fit.ok:
             return run.result(GRASP_FAILED, why=fit.why, width=fit.width)
     z, approach_height, clear_height = _grasp_heights(env, h, tgt, target_pos[2], approach_height, clear_height)
-    grasp = h.site_target(np.array([target_pos[0], target_pos[1], z]), mat)
+    pad = np.array([target_pos[0], target_pos[1], z])
+    # top-down out of the joint ranges (a point near the base): pitch about the closing axis
+    tilt = grasp_tilt(h, [pad + np.array([0.0, 0.0, dz]) for dz in (0.0, approach_height, clear_height, lift_height)], mat)
+    if tilt != 0.0:
+        mat = pitched(mat, h.closing_dir(mat), tilt)
+        run.info["tilt"] = round(float(np.rad2deg(tilt)), 1)
+    grasp = h.site_target(pad, mat)
     obj_start = tgt.pos if tgt.known else None
 
     def follow(p: np.ndarray) -> np.ndarray:

@@ -1,0 +1,102 @@
+"""Whether an arm can put its grip site at a pose inside its joint ranges, and the tilt that makes a
+top-down grasp reachable where it is not (read from the compiled model: kinematics and ``jnt_range``).
+
+A top-down grasp puts the wrist straight above the grip site; over a point near the robot's base the
+shoulder-to-wrist distance then asks the elbow to fold past its limit (the IIWA with its long
+Robotiq140, over a block 36 cm from its base). Pitching the gripper about its closing axis keeps the
+pads flat on the object's faces and moves the wrist out, away from the base.
+"""
+
+from __future__ import annotations
+
+from typing import Optional, Sequence
+
+import mujoco
+import numpy as np
+
+from hhrc_suite.controllers.geometry import rot_error
+
+LIMIT_MARGIN = 0.05  # rad: a pose counts as reachable only this far inside every joint range
+IK_ITERS = 60  # damped least-squares iterations per pose (each a forward-kinematics pass)
+IK_DAMPING = 0.05
+POS_REACHED = 0.004  # m
+ORI_REACHED = 0.03  # rad
+TILTS = np.deg2rad([10.0, 20.0, 30.0, 40.0])  # pitches tried, smallest first, when top-down is out of range
+
+
+def axis_angle_mat(axis, angle: float) -> np.ndarray:
+    a = np.asarray(axis, float) / max(np.linalg.norm(axis), 1e-12)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+class ReachCheck:
+    """Joint-limited inverse kinematics of one arm in a scratch ``MjData`` (the live sim is untouched)."""
+
+    def __init__(self, arm):
+        self.arm = arm
+        self.m = arm.sim.model._model
+        self.d = mujoco.MjData(self.m)
+        robot = arm.robot
+        self.qi = np.asarray(robot._ref_joint_pos_indexes, int)
+        self.vi = np.asarray(robot._ref_joint_vel_indexes, int)
+        ids = [arm.sim.model.joint_name2id(j) for j in robot.robot_joints]
+        lim = np.array(self.m.jnt_range[ids], float)
+        limited = self.m.jnt_limited[ids].astype(bool)
+        self.lo = np.where(limited, lim[:, 0] + LIMIT_MARGIN, -np.inf)
+        self.hi = np.where(limited, lim[:, 1] - LIMIT_MARGIN, np.inf)
+        self.site = arm.eef_site_id
+
+    def solve(self, pos, mat, q0: Optional[np.ndarray] = None) -> tuple[bool, np.ndarray]:
+        """(reached within POS_REACHED / ORI_REACHED with every joint LIMIT_MARGIN inside its range, q)."""
+        m, d = self.m, self.d
+        d.qpos[:] = self.arm.sim.data.qpos
+        q = np.clip(d.qpos[self.qi] if q0 is None else np.asarray(q0, float), self.lo, self.hi)
+        jp, jr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+        pos, mat = np.asarray(pos, float), np.asarray(mat, float)
+        for _ in range(IK_ITERS):
+            d.qpos[self.qi] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            ep = pos - d.site_xpos[self.site]
+            er = rot_error(mat, d.site_xmat[self.site].reshape(3, 3))
+            if np.linalg.norm(ep) < POS_REACHED and np.linalg.norm(er) < ORI_REACHED:
+                return True, q
+            mujoco.mj_jacSite(m, d, jp, jr, self.site)
+            j = np.vstack([jp[:, self.vi], jr[:, self.vi]])
+            e = np.concatenate([ep, er])
+            dq = j.T @ np.linalg.solve(j @ j.T + IK_DAMPING**2 * np.eye(6), e)
+            q = np.clip(q + dq, self.lo, self.hi)
+        return False, q
+
+    def path(self, poses: Sequence[tuple[np.ndarray, np.ndarray]]) -> bool:
+        """Whether every pose is reachable, each solved from the previous solution."""
+        q = None
+        for pos, mat in poses:
+            ok, q = self.solve(pos, mat, q)
+            if not ok:
+                return False
+        return True
+
+
+def pitched(mat: np.ndarray, closing_dir: np.ndarray, angle: float) -> np.ndarray:
+    """The grip frame ``mat`` turned by ``angle`` about the (world) closing direction."""
+    return axis_angle_mat(closing_dir, angle) @ np.asarray(mat, float)
+
+
+def grasp_tilt(arm, pad_points: Sequence[np.ndarray], mat: np.ndarray) -> float:
+    """0 if the grip frame ``mat`` can hold at every pad point (grasp, approach, lift) inside the joint
+    ranges; else the smallest pitch about the closing axis (either sense) that can, or 0 if none can."""
+    check = ReachCheck(arm)
+
+    def poses(m):
+        return [(arm.site_target(p, m), m) for p in pad_points]
+
+    if check.path(poses(mat)):
+        return 0.0
+    axis = arm.closing_dir(mat)
+    for tilt in TILTS:
+        for sign in (1.0, -1.0):
+            if check.path(poses(pitched(mat, axis, sign * tilt))):
+                return float(sign * tilt)
+    return 0.0

@@ -1,6 +1,6 @@
 """Is the physics body real? Oracle and random episodes of hhrc/Build-v0 against the symbolic body.
 
-    nice -n 10 .venv/bin/python benchmarks/bench_physics_real.py --tasks 20 --out benchmarks/results/physics_real.json
+    cd benchmarks && nice -n 19 ../.venv/bin/python bench_physics_real.py --tasks 20 --out results/physics_real_v2.json
 
 Per episode (task k of the default distribution's ``--split`` sampled with ``--task-seed``, seed k):
 physics and symbolic returns with the same policy and seed, whether physics truncated (and its
@@ -8,13 +8,18 @@ charge), physical failures per step, human-robot contacts (safety events, force)
 contact penetration over all control steps, the sub-goal state read from the physics against the
 core's, finished parts still standing after 1 s of sim time (arm held still), every change of holder (robot -> h1, h1 -> h2) with
 the receiving hand's distance to the block and its contact force at the switch, control steps a
-block spent welded to a hand without touching it, and under a palm facing down, wall time.
-Results are rewritten after every episode (a cut-short run keeps what it measured).
+block spent welded to a hand without touching it, and under a palm facing down, the deepest
+penetration per pair of body kinds (block|table, block|h1, h1|robot, ...), wall time and the
+machine's load average (wall time means little on a loaded box). The policies: the exact oracle
+and a random policy (uniform over the action mask, seeded by the episode's seed), on the same tasks.
+Results are rewritten after every episode (a cut-short run keeps what it measured); the must-show
+figures per policy are printed at the end.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import gymnasium as gym
@@ -70,6 +75,7 @@ def physics_metrics(env) -> dict:
         "safety_pairs": sorted({f"{ev['human_geom']}|{ev['robot_geom']}" for ev in e.safety_events}),
         "max_penetration_m": float(max(e.penetrations, default=0.0)),
         "deepest_contact": list(e.deepest_contact),
+        "deepest_by_kind_m": dict(getattr(e, "deepest_by_kind", {})),
         "transfers": len(transfers),
         "transfers_with_gap": sum(1 for t in transfers if t["gap_m"] > 0.0),
         "max_transfer_gap_m": float(max((t["gap_m"] for t in transfers), default=0.0)),
@@ -108,8 +114,34 @@ def summarize(rows) -> dict:
             "finished_parts": sum(r["metrics"]["finished_parts"] for r in rs),
             "parts_standing_after_1s": sum(r["metrics"]["parts_standing_after_1s"] for r in rs),
             "max_wall_s": max(r["wall_s"] for r in rs), "mean_wall_s": float(np.mean([r["wall_s"] for r in rs])),
+            "load_avg_range": [min(r["load_avg"][0] for r in rs), max(r["load_avg"][1] for r in rs)],
+            "deepest_by_kind_m": deepest_by_kind(rs),
+            "safety_pairs": sorted({p for r in rs for p in r["metrics"]["safety_pairs"]}),
         }
     return out
+
+
+def deepest_by_kind(rs) -> dict:
+    out: dict = {}
+    for r in rs:
+        for k, v in r["metrics"].get("deepest_by_kind_m", {}).items():
+            out[k] = max(out.get(k, 0.0), v)
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
+def must_show(summary: dict) -> None:
+    """One line per must-show figure of issue 10, per policy."""
+    for pol, s in summary.items():
+        n = s["episodes"]
+        print(f"[{pol}] {n} episodes: transfers with a gap {s['transfers_with_gap']} of {s['transfers']}; "
+              f"welded steps without contact {s['weld_steps_no_contact']}, palm down {s['weld_steps_palm_down']} "
+              f"of {s['weld_steps']}; finished parts standing after 1 s {s['parts_standing_after_1s']}/{s['finished_parts']}; "
+              f"deepest penetration {1000 * s['max_penetration_m']:.1f} mm; human-robot contacts {s['safety_events']}; "
+              f"failure steps {100 * s['failure_steps_per_step']:.2f}%; returns within 5% {s['episodes_within_5pct']}/{n} "
+              f"(mean {s['mean_return_physics']:.2f} vs symbolic {s['mean_return_symbolic']:.2f}); truncated above "
+              f"symbolic {s['truncated_above_symbolic']}; wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
+              f"at load {s['load_avg_range'][0]:.1f}-{s['load_avg_range'][1]:.1f}", flush=True)
+        print(f"[{pol}] deepest by kind (mm):", {k: round(1000 * v, 1) for k, v in s["deepest_by_kind_m"].items()}, flush=True)
 
 
 def main(argv=None):
@@ -118,7 +150,7 @@ def main(argv=None):
     ap.add_argument("--task-seed", type=int, default=0)
     ap.add_argument("--split", default="train")
     ap.add_argument("--policies", default="oracle,random")
-    ap.add_argument("--out", default="benchmarks/results/physics_real.json")
+    ap.add_argument("--out", default="benchmarks/results/physics_real_v2.json")
     args = ap.parse_args(argv)
     dist = TaskDistribution.default()
     rng = np.random.default_rng(args.task_seed)
@@ -130,18 +162,20 @@ def main(argv=None):
             s = play(sym, POLICIES[pol](), seed=k)
             sym.close()
             phys = gym.make("hhrc/Build-v0", task=task)
+            load0 = os.getloadavg()[0]
             t0 = time.perf_counter()
             p = play(phys, POLICIES[pol](), seed=k)
             wall = time.perf_counter() - t0
             m = physics_metrics(phys)
             phys.close()
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
-                         "metrics": m, "wall_s": wall})
+                         "metrics": m, "wall_s": wall, "load_avg": [load0, os.getloadavg()[0]]})
             print(k, pol, p, s["return"], {key: m[key] for key in ("safety_events", "max_penetration_m",
                   "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "built_agrees",
                   "finished_parts", "parts_standing_after_1s")}, f"{wall:.1f}s", flush=True)
             report({"command": " ".join(["bench_physics_real.py"] + (argv or [])), "machine": "2-core CPU box, no GPU",
-                    "args": vars(args), "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes",))
+                    "args": vars(args), "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes", "summary"))
+    must_show(summarize(rows))
 
 
 if __name__ == "__main__":

@@ -409,6 +409,9 @@ def test_async_vector_env_two_processes():  # ~5 s
 # h2 takes the block touching it, turned to its faces, and the robot releases it 9 mm above the palm.
 # Re-recorded for issue 10 (second session): blocks turned for finger room at layout, put-backs with
 # room for the fingers, h1 turns its hand over only over its own side (see docs/physics.md).
+# Re-recorded for issue 10 (third session): the robot lifts the block straight up before the hand-over,
+# hands stop when the palm touches the block, h2 clears the towers, put-backs keep h1's hand clear of
+# neighbours (same actions, outcomes, rewards and failures; control steps and positions changed).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

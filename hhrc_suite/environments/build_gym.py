@@ -70,6 +70,7 @@ CLOSE_STEPS = 16
 # touched h1's palm and index finger (human-robot contacts up to 93 N in an oracle episode); from
 # 12 mm the falling block pressed 3.4 mm into the palm
 RELEASE_HEIGHT = 0.009
+HANDOVER_CLEARANCE = 0.05  # m: the hand-over primitive's safe height over its release pose (its default)
 HOME_JOINT_SPEED = 0.08  # rad a control step: peak-ish speed of the arm's joint-space return home
 # footprint of the Panda hand + link 7 (the parts at h1's finger height while the gripper is over a
 # block) around the grip site, in m along the fingers' closing axis and across it (to its left)
@@ -309,6 +310,20 @@ class BuildEnv(BuildSymbolicEnv):
             n += 1
         return n
 
+    def _lift_for_hand_over(self) -> dict:
+        """Raise the grasped block straight up to the safe height of the hand-over (``clearance`` over
+        its release pose) before moving toward h1: rising on a slant toward h1 (the primitive's own
+        rise), the Panda hand swept h1's fingertips (20-47 N, 3 of 8 oracle episodes)."""
+        from hhrc_suite.controllers import retreat
+
+        e = self.sim_env
+        z = e.handover_target()[2] + HANDOVER_CLEARANCE + 0.01
+        eef = self._arm.eef_pos
+        if eef[2] >= z - 0.02:
+            return {"reason": "ok", "steps": 0}
+        r = retreat(e, target_pos=np.array([eef[0], eef[1], z]), grip=1.0, max_steps=25)
+        return {"reason": r.reason, "steps": r.steps}
+
     def _act(self, color: int):
         """Pick a block of ``color`` and hand it to h1; returns (reward, event) or None, the primitives, failure."""
         from hhrc_suite.controllers import hand_over, pick, retreat
@@ -335,9 +350,10 @@ class BuildEnv(BuildSymbolicEnv):
             self._h1_steps_back(False)
         prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error,
                          **{k: r.info[k] for k in ("contacts", "joint_limit", "stalled", "phase_steps") if k in r.info}}
-        if r.success:
+        if r.success:  # straight up to the hand-over's safe height first, on the robot's side
+            prims["lift"] = self._lift_for_hand_over()
             r = hand_over(
-                e, e.handover_target(), obj=block, yaw=e.handover_yaw(), release_height=RELEASE_HEIGHT,
+                e, e.handover_target(), obj=block, yaw=e.handover_yaw(), release_height=RELEASE_HEIGHT, clearance=HANDOVER_CLEARANCE,
                 received=lambda: len(e.game_log) > n_log,
             )
             prims["hand_over"] = {"reason": r.reason, "steps": r.steps}

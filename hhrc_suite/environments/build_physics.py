@@ -41,6 +41,7 @@ from hhrc_suite.environments.layout import (
 )
 from hhrc_suite.models.arenas import (
     H1_YAW,
+    H2_REST_POS,
     ROBOT_BLOCK_AREA_CENTER,
     TABLE_FULL_SIZE,
     TABLE_TOP_Z,
@@ -58,6 +59,7 @@ from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, TaskSpec
 
 HANDOVER_RADIUS = 0.06  # m: a block this close to h1's palm may be a delivery (then checked physically)
 HOME_KEEP_CLEAR = 0.14  # m (xy): h1's hand and forearm this far from the gripper's home over a spot
+H2_KEEP_CLEAR = 0.12  # m (xy): h1's forearm this far from h2's hand waiting at its rest spot
 PART_XY_TOL = 0.015  # m: a block of a part this close (xy) to its place in the tower rests where it belongs
 PART_Z_TOL = 0.01  # m: ... and this close in height
 
@@ -163,6 +165,7 @@ class HHRCBuild(HHRCEnv):
         self.safety_events: list[dict] = []  # human-robot contacts (environments/contacts.py), with "step"
         self.penetrations: list[float] = []  # deepest contact penetration (m) after each control step
         self.deepest_contact = (0.0, "", "")  # the episode's deepest: (m, geom, geom)
+        self.deepest_by_kind: dict = {}  # the episode's deepest penetration (m) per pair of kinds ("block|table")
         self.part_blocks: list[list[int]] = [[] for _ in self.task_spec.subgoals]  # blocks h2 set on each part
         self.transfers: list[dict] = []  # every change of holder, with the receiving hand's gap and force
         self.weld_log = {"steps": 0, "no_contact": 0, "palm_down": 0}  # control steps a hand held a block
@@ -243,7 +246,11 @@ class HHRCBuild(HHRCEnv):
         # forearm passing under it: 21); room for the robot's fingers around the block (a put-back
         # squeezed between neighbours was picked with pick:blocked again and again)
         half = layout_half_extent(len(self.block_colors), self.layout_spacing)
+        # and h1's forearm clear of h2's waiting hand (reaching far to the robot's left, h1's forearm ran
+        # into h2's palm, 9 mm)
+        # (kept where it can be: as a hard bound with the gripper's home it left put-backs 5 cm apart)
         return free_spot(self._layout_rng, others, avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR), half=half,
+                         prefer=[(np.array(H2_REST_POS[:2]), H2_KEEP_CLEAR)],
                          room=(H1_YAW, squares))
 
     def arm_at_home(self) -> bool:
@@ -304,7 +311,15 @@ class HHRCBuild(HHRCEnv):
         return gap_and_force(self.sim, geom_ids(self.sim, drv.hand_geoms), geom_ids(self.sim, self.blocks[i].contact_geoms))
 
     def hand_touches(self, hand: str, i: int) -> bool:
-        return self.hand_touch(hand, i)[0] <= 0.0
+        # strictly below 0: touching geoms interpenetrate (no contact margin), and mj_geomDistance
+        # gave exactly 0.0 for a palm 1.6 mm over a block (box-box), which stopped h2's reach there
+        return self.hand_touch(hand, i)[0] < 0.0
+
+    def palm_touches(self, hand: str, i: int) -> bool:
+        """``hand``'s palm (not a finger or the thumb brushing a side) touches block ``i`` now."""
+        drv = self.scene.drivers[hand]
+        palm = [g for g in drv.hand_geoms if g.endswith("_palm")]
+        return gap_and_force(self.sim, geom_ids(self.sim, palm), geom_ids(self.sim, self.blocks[i].contact_geoms))[0] < 0.0
 
     def hand_takes(self, hand: str, i: int, source: str) -> None:
         """A change of holder: block ``i`` to ``hand`` (from ``source``); the receiving hand's gap
@@ -451,6 +466,9 @@ class HHRCBuild(HHRCEnv):
         self.penetrations.append(deepest)
         if deepest > self.deepest_contact[0]:
             self.deepest_contact = self.contact_monitor.deepest_pair()
+        if deepest > 0.001:
+            for key, depth in self.contact_monitor.depth_by_kind(0.001).items():
+                self.deepest_by_kind[key] = max(self.deepest_by_kind.get(key, 0.0), depth)
         return events
 
     def _post_action(self, action):

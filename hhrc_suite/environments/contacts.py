@@ -37,6 +37,13 @@ class ContactMonitor:
         for k, b in enumerate(hand_bodies.values()):
             self.hand_of_geom[m.geom_bodyid == b] = k
         self._f6 = np.zeros(6)
+        # a coarse kind per geom for the deepest contact by body pair: robot, h1, h2, block, table
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in range(m.ngeom)]
+        self.kind = np.array([
+            "robot" if self.robot_geom[g] else self.hand_names[self.hand_of_geom[g]] if self.hand_of_geom[g] >= 0
+            else "block" if names[g].startswith("block") else "table" if names[g].startswith("table") else "other"
+            for g in range(m.ngeom)
+        ])
 
     def scan(self) -> tuple[list[dict], float]:
         """(safety events now, deepest penetration now in m, >= 0)."""
@@ -61,6 +68,21 @@ class ContactMonitor:
                 "penetration_m": float(max(0.0, -dist[i])),
             })
         return events, deepest
+
+    def depth_by_kind(self, at_least: float = 0.0) -> dict:
+        """Deepest penetration now (m) per pair of geom kinds ("block|table", "h1|robot", ...), of the
+        contacts deeper than ``at_least``."""
+        d = self.sim.data._data
+        n = d.ncon
+        out: dict = {}
+        if n == 0:
+            return out
+        deep = np.flatnonzero(-d.contact.dist[:n] > at_least)
+        for i in deep:
+            a, b = sorted((str(self.kind[d.contact.geom1[i]]), str(self.kind[d.contact.geom2[i]])))
+            key = f"{a}|{b}"
+            out[key] = max(out.get(key, 0.0), float(-d.contact.dist[i]))
+        return out
 
     def deepest_pair(self) -> tuple[float, str, str]:
         """The deepest contact now: (penetration m, geom name, geom name); (0, '', '') with none."""

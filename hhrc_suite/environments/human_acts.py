@@ -36,11 +36,16 @@ DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropp
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
 FLIP_Z = TABLE_TOP_Z + 0.20  # m, h1's hand origin at least this high while it turns palm up over the blocks
 ROBOT_CLEAR = 0.15  # m, every robot geom's center this far from h1's palm before the humans move
+TOUCH_REACH = 0.003  # m: a hand reaching down onto a block aims this far into its top ...
+TOUCH_PRESS = (0.0, 0.0, -0.0005)  # ... and stops once it touches, pressing on this little
+TOUCH_NEAR = 0.01 + TOUCH_REACH  # m: it comes fast to 1 cm over the block's top ...
+TOUCH_STEPS = 16  # ... and takes this many control steps from there down (< 1 mm a step at the touch)
 HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitates
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
 
 H2_RISE = 0.12  # m, h2 rises this far off a tower before it turns palm up and goes to rest
+TOWER_CLEAR = 0.07  # m: h2's palm-down hand origin this far over the tallest tower (its fingertips reach ~4 cm below)
 H2_TURN_BIAS = np.deg2rad(-30.0)  # the block comes at 45 deg to h2's rest yaw: h2 turns to h1's yaw (the other way its fingers cut 15 mm into h1's thumb)
 
 
@@ -137,12 +142,13 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
     pose = {"q2_down": palm_down_quat(H2_YAW)}  # h2's palm-down grip, aligned with the block's faces at the pass
     home1, rest2 = np.array(HANDOVER_POS, float), np.array(H2_REST_POS, float)
     slot_pos = np.asarray(target, float)
-    # h2's origin above the block center when it takes it: 0.5 mm into the block top, so the palm
-    # touches it (a palm 3 mm above it took the block across a gap; 2 mm into it pressed 6 mm deep)
-    grip_gap = BLOCK_HALF_SIZE + PALM_TOP_Z - 0.0005
+    # h2's origin above the block center when it takes it: reaching 3 mm into the block top, stopped
+    # (0.5 mm on) once its palm touches (a palm 3 mm above it took the block across a gap; aimed 0.5
+    # mm into it without stopping, the palm pressed 3.1 mm deep; aimed 2 mm into it, 6 mm)
+    grip_gap = BLOCK_HALF_SIZE + PALM_TOP_Z - TOUCH_REACH
 
-    def above_block(h):
-        return lambda: (env.scene.block_pos(i) + np.array([0, 0, grip_gap + h]), pose["q2_down"], 16 if h > 0 else 8)
+    def above_block(h, steps):
+        return lambda: (env.scene.block_pos(i) + np.array([0, 0, grip_gap + h]), pose["q2_down"], steps)
 
     def h2_over_pass():
         pose["q2_down"] = palm_down_quat(face_aligned_yaw(env.scene.block_xmat(i), H2_YAW + H2_TURN_BIAS))
@@ -158,6 +164,10 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         h2.release(name)
         env.block_state[i] = PLACED_STATE
 
+    def above_towers(p):  # h2's hand over every tower on its way to rest (its palm met a 4-block tower)
+        top = TABLE_TOP_Z + 2 * BLOCK_HALF_SIZE * env.tallest_part()
+        return np.array([p[0], p[1], max(p[2], top + TOWER_CLEAR)])
+
     def check():
         if not env.block_rests_at(i, slot_pos):
             env.report_failure(f"placed_off_slot:{name}")
@@ -170,7 +180,11 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
     stages = [
         Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=LET_GO_WAIT),
         Stage("to_pass", {"h1": lambda: (PASS_POS, q1_up, 16), "h2": h2_over_pass}),
-        Stage("h2_reaches", {"h2": above_block(0.0)}, until=lambda: env.hand_touches("h2", i), max_wait=6),
+        # down to 1 cm over the block, then slowly onto it (at 8 steps from 6 cm the palm came down
+        # ~1 cm a control step at the touch and pressed in before the stop)
+        Stage("h2_near", {"h2": above_block(TOUCH_NEAR, 8)}),
+        Stage("h2_reaches", {"h2": above_block(0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches("h2", i), max_wait=6,
+              stop_early=TOUCH_PRESS),
         Stage("take", then=take, min_wait=1),
         Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6),
                            "h1": lambda: (home1, q1_up, 16)}),
@@ -179,7 +193,7 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, pose["q2_down"]), pose["q2_down"], 10)}),
         Stage("set_down", then=set_down, min_wait=1),
         # well above the towers before turning palm up: mid-turn the fingers reach ~8 cm below the hand
-        Stage("rise", {"h2": lambda: (h2.target_pos + np.array([0, 0, H2_RISE]), pose["q2_down"], 8)}),
+        Stage("rise", {"h2": lambda: (above_towers(h2.target_pos + np.array([0, 0, H2_RISE])), pose["q2_down"], 8)}),
         # over to its rest spot at that height, then palm up and down: turning and descending on the way,
         # its fingers knocked over the towers it passed (in place order, the earlier ones are on the way)
         Stage("away", {"h2": lambda: (np.array([rest2[0], rest2[1], h2.target_pos[2]]), pose["q2_down"], 12)}),

@@ -1,7 +1,7 @@
 """The act of a mis-pass: h1 sets the block where h2 did not want it, h2 hands it back.
 
-h1 carries the block to the pass point, turns its hand over there (high, nothing below) and sets the
-block on the table at ``MISPASS_SPOT``, between the two humans, away from h2's towers. h2 comes down
+h1 lifts the block over its own side, turns its hand over there (high, nothing below; the arm at
+home) and sets the block on the table at ``MISPASS_SPOT``, between the two humans, away from h2's towers. h2 comes down
 palm first onto it until its palm touches it, takes it (``env.hand_takes``, from the table) and sets
 it down in front of h1 (``BACK_SPOT``); h1, palm down, takes it from there the same way and puts it
 back on the robot's side as after a refusal (the carry of
@@ -19,7 +19,10 @@ from hhrc_suite.environments.human_acts import (
     CARRY_HEIGHT,
     FLIP_Z,
     LET_GO_WAIT,
-    PASS_POS,
+    TOUCH_NEAR,
+    TOUCH_PRESS,
+    TOUCH_REACH,
+    TOUCH_STEPS,
     face_aligned_yaw,
     hand_origin_for,
     put_down_script,
@@ -32,7 +35,7 @@ from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
 
 MISPASS_SPOT = (0.22, -0.12)  # m (world xy): the wrong place, on the table between h1 and h2
 BACK_SPOT = (0.13, -0.12)  # m: where h2 sets it back down, in front of h1
-H2_TAKE_GAP = BLOCK_HALF_SIZE + PALM_TOP_Z - 0.0005  # a palm-down hand's origin over a block's center: palm 0.5 mm into its top
+H2_TAKE_GAP = BLOCK_HALF_SIZE + PALM_TOP_Z - TOUCH_REACH  # a palm-down hand's origin over a block's center, reaching into its top
 
 
 def mispass_script(env, i: int, spot_xy) -> HumanScript:
@@ -44,7 +47,6 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     q2_up = yaw_quat(H2_YAW)
     pose = {"q2": palm_down_quat(H2_YAW), "q1": q1_down}
     z_on_table = TABLE_TOP_Z + BLOCK_HALF_SIZE + 0.003
-    high1 = np.array([PASS_POS[0], PASS_POS[1], FLIP_Z])
     own_high = np.array([HANDOVER_POS[0], HANDOVER_POS[1], FLIP_Z])
     wrong = np.array([MISPASS_SPOT[0], MISPASS_SPOT[1], z_on_table])
     back_at = np.array([BACK_SPOT[0], BACK_SPOT[1], z_on_table])
@@ -71,25 +73,35 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
         return lambda: env.hand_takes(hand, i, "table")
 
     up = np.array([0, 0, CARRY_HEIGHT])
+    let_go = robot_let_go(env, i)
     stages = [
-        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=LET_GO_WAIT),
-        Stage("to_pass", {"h1": lambda: (high1, q1_up, 16)}),
-        Stage("turn_over", {"h1": lambda: (high1, q1_down, 14)}),
-        Stage("carry", {"h1": carried("h1", wrong + up, 14)}),
+        # h1 turns over high over its own side once the arm is home (turning at the pass point, its
+        # fingers hit h2's waiting hand, which pressed the block 29 mm into h1's palm)
+        Stage("robot_lets_go", until=lambda: let_go() and env.arm_at_home(), min_wait=3, max_wait=LET_GO_WAIT),
+        Stage("lift", {"h1": lambda: (own_high, q1_up, 10)}),
+        Stage("turn_over", {"h1": lambda: (own_high, q1_down, 14)}),
+        Stage("carry", {"h1": carried("h1", wrong + up, 16)}),
         Stage("set_wrong", {"h1": carried("h1", wrong, 8)}),
         Stage("h1_lets_go", then=set_on_table("h1", IN_H2), min_wait=2),
         # one hand at a time over the block: h1 up and back over its own side, then h2 comes
         Stage("h1_rises", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.08]), q1_down, 8)}),
-        Stage("h1_back", {"h1": lambda: (own_high, q1_down, 12), "h2": over_block("h2", 0.06, 14)}),
-        Stage("h2_reaches", {"h2": over_block("h2", 0.0, 8)}, until=lambda: env.hand_touches("h2", i), max_wait=6),
+        # one hand after the other (h2 coming while h1 went back, their hands caught in each other)
+        Stage("h1_back", {"h1": lambda: (own_high, q1_down, 12)}),
+        Stage("h2_over", {"h2": over_block("h2", 0.06, 14)}),
+        Stage("h2_near", {"h2": over_block("h2", TOUCH_NEAR, 8)}),
+        Stage("h2_reaches", {"h2": over_block("h2", 0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches("h2", i), max_wait=6,
+              stop_early=TOUCH_PRESS),
         Stage("h2_takes", then=takes("h2"), min_wait=1),
         Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.05]), pose["q2"], 6)}),
         Stage("h2_hands_back", {"h2": carried("h2", back_at + up, 10)}),
         Stage("h2_sets_down", {"h2": carried("h2", back_at, 8)}),
         Stage("h2_lets_go", then=set_on_table("h2", IN_H1), min_wait=2),
         Stage("h2_rises", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.10]), pose["q2"], 8)}),
-        Stage("h2_rest", {"h2": lambda: (rest2, q2_up, 14), "h1": over_block("h1", 0.06, 14)}),
-        Stage("h1_reaches", {"h1": over_block("h1", 0.0, 8)}, until=lambda: env.hand_touches("h1", i), max_wait=6),
+        Stage("h2_rest", {"h2": lambda: (rest2, q2_up, 14)}),
+        Stage("h1_over", {"h1": over_block("h1", 0.06, 14)}),
+        Stage("h1_near", {"h1": over_block("h1", TOUCH_NEAR, 8)}),
+        Stage("h1_reaches", {"h1": over_block("h1", 0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches("h1", i), max_wait=6,
+              stop_early=TOUCH_PRESS),
         Stage("h1_takes", then=takes("h1"), min_wait=1),
         Stage("h1_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), pose["q1"], 6)}),
     ]

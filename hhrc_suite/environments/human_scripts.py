@@ -16,12 +16,16 @@ class Stage:
 
     ``moves``: {hand: callable() -> (pos, quat, steps)} evaluated when the stage starts (targets
     depend on where things are then). ``until``: extra condition to end the stage, waited for at
-    most ``max_wait`` steps after the motions end (then the stage ends anyway).
+    most ``max_wait`` steps after the motions end (then the stage ends anyway); with ``stop_early``
+    checked during the motions too, which stop where the hands are when it holds (``True``, or that
+    plus an offset in world m, e.g. to keep pressing a touched block 0.5 mm).
     """
 
-    def __init__(self, name, moves=None, then=None, until=None, min_wait=0, max_wait=0):
+    def __init__(self, name, moves=None, then=None, until=None, min_wait=0, max_wait=0, stop_early=False):
         self.name, self.moves, self.then = name, moves or {}, then
         self.until, self.min_wait, self.max_wait = until, int(min_wait), int(max_wait)
+        # ``until`` true mid-motion stops the hands where they are (an offset: that far from there)
+        self.stop_early = None if stop_early is False else (0.0, 0.0, 0.0) if stop_early is True else stop_early
 
     def budget(self) -> int:
         return 2 + self.max_wait + self.min_wait + 40 * len(self.moves)
@@ -80,6 +84,9 @@ class HumanScript:
         if self.done or not self.started:
             return
         stage = self.stages[self.stage_index]
+        if stage.stop_early is not None and not all(d.done for d in self.moving) and stage.until():
+            for d in self.moving:
+                d.stop(stage.stop_early)
         if not all(d.done for d in self.moving):
             return
         self.waited += 1

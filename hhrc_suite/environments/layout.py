@@ -168,31 +168,65 @@ def forearm_clearance(spot_xy, point_xy) -> float:
     return float(np.linalg.norm(p - (a + t * (b - a))))
 
 
+# h1's hand palm down over a block it sets on the table: the parts that reach below the block's top
+# (fingertips, thumb, wrist), as (x, y, radius) in its palm-up hand frame (models/assets human_hand.xml;
+# palm down, y is mirrored). Set down between neighbours, its thumb and wrist pressed them 5-7 mm into
+# the table.
+H1_LOW_PARTS = np.array([
+    (0.100, -0.029, 0.0085), (0.110, -0.029, 0.0085), (0.106, -0.0095, 0.0088), (0.116, -0.0095, 0.0088),
+    (0.100, 0.0095, 0.0085), (0.110, 0.0095, 0.0085), (0.089, 0.028, 0.0075), (0.096, 0.028, 0.0075),
+    (0.008, -0.062, 0.0095), (0.032, -0.074, 0.0095), (0.050, -0.078, 0.0095), (-0.060, 0.0, 0.030),
+])
+HAND_ROOM = 0.004  # m: those parts this far from a neighbouring block (taken as a disc of 1.2 half sizes)
+
+
+def hand_clearance(spot_xy, others) -> float:
+    """Smallest gap (m) between h1's palm-down hand over ``spot_xy`` (its low parts) and the blocks
+    centered at ``others`` (inf with none)."""
+    if len(others) == 0:
+        return float("inf")
+    c, s_ = np.cos(H1_YAW), np.sin(H1_YAW)
+    x, y, r = H1_LOW_PARTS[:, 0], -H1_LOW_PARTS[:, 1], H1_LOW_PARTS[:, 2]
+    pts = np.asarray(spot_xy, float)[:2] + np.stack([c * x - s_ * y, s_ * x + c * y], axis=1)
+    d = np.linalg.norm(pts[:, None, :] - np.asarray(others, float)[None, :, :2], axis=2)
+    return float(np.min(d - r[:, None] - 1.2 * BLOCK_HALF_SIZE))
+
+
 def block_square_at(xy, yaw: float) -> np.ndarray:
     """Footprint corners of an upright cube at ``xy`` whose faces are at ``yaw``."""
     return rect_corners(xy, [np.cos(yaw), np.sin(yaw)], BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
 
 
-def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None) -> np.ndarray:
+def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None, prefer=()) -> np.ndarray:
     """A spot (x, y) of the robot's block area (half extents ``half``, default the blue patch) at least
     ``MIN_SPACING`` from every point of ``others``, clear of h1's hand, (``avoid``: (xy, radius)) with
     h1's hand and forearm over it at least ``radius`` from ``xy``, and (``room``: (face yaw, neighbour
     footprints)) with ``ROOM_NEEDED`` for the robot's open fingers around a block set there at that
-    yaw; the best of ``FREE_SPOT_TRIES`` draws when none is (budgeted)."""
+    yaw, and h1's palm-down hand clear of ``others`` (``HAND_ROOM``); the best of ``FREE_SPOT_TRIES``
+    draws when none is (budgeted). ``avoid`` may also be a list of such (xy, radius) pairs; ``prefer``:
+    more of them, kept like h1's hand clearance, only among spots that meet the rest."""
+    avoid = [] if avoid is None else [avoid] if np.isscalar(avoid[1]) else list(avoid)
     center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
     half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE if half is None else np.asarray(half, float)
-    best, best_d = center, -1.0
+    best, best_key = center, (-1, -np.inf)
     for _ in range(FREE_SPOT_TRIES):
         xy = center + rng.uniform(-1.0, 1.0, 2) * half
         if near_h1_hand(xy) or not in_reach([xy[0], xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE]):
             continue
         d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
-        if avoid is not None:  # as far inside the disc counts as that much too close to a block
-            d = min(d, forearm_clearance(xy, avoid[0]) - avoid[1] + MIN_SPACING)
+        for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
+            d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
         if room is not None and d >= MIN_SPACING:  # as much short of finger room: that much too close
             d = min(d, best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED + MIN_SPACING)
-        if d > best_d:
-            best, best_d = xy, d
+        # h1's hand only among spots good for the robot (traded against spacing, a put-back 5.5 cm from
+        # a neighbour was pick:blocked, its finger pressing the neighbour 17 mm into the table)
         if d >= MIN_SPACING:
+            soft = [forearm_clearance(xy, point) - radius for point, radius in prefer]
+            key = (1, min([hand_clearance(xy, others) - HAND_ROOM] + soft))
+        else:
+            key = (0, d)
+        if key > best_key:
+            best, best_key = xy, key
+        if key[0] == 1 and key[1] >= 0.0:
             break
     return best

@@ -246,6 +246,13 @@ class HandDriver:
         self._plan = (self.target_pos, self.target_quat, np.asarray(pos, float), q1, int(steps))
         self._k = 0
 
+    def stop(self, offset=(0.0, 0.0, 0.0)) -> None:
+        """End the motion now, the target held where the hand is (plus ``offset``, world m): a hand that
+        met what it reached for stops there instead of pressing on to a target inside it."""
+        self.sim.data.mocap_pos[self.mocap_id] = self.hand_pos + np.asarray(offset, float)
+        self.sim.data.mocap_quat[self.mocap_id] = np.array(self.sim.data.body_xquat[self.hand_body_id])
+        self._plan = None
+
     @property
     def done(self) -> bool:
         """True when no motion is in progress."""

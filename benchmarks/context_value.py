@@ -1,6 +1,7 @@
 """How much can more context be worth? The Bayes-adaptive reference against the ceiling of context.
 
     python benchmarks/context_value.py [--tasks 20] [--sequences 4] [--split validation] [--loyalty LO,HI ...]
+                                       [--set '{"min_subgoals": 4, "share_prob": 0.0}']
 
 Per loyalty prior (h2's loyalty ~ U(LO, HI); default the distribution's own): the exact oracle, the best
 context-free heuristic, the Bayes-adaptive reference (greedy rule) after 0..3 context episodes, and the
@@ -14,12 +15,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 
 import numpy as np
 
 from common import report  # noqa: E402
-from humans_matter import belief_runs, mc  # noqa: E402
-from hhrc_suite.tasks import TaskDistribution
+from humans_matter import belief_runs, distribution_from_json, mc  # noqa: E402
 from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief
 from hhrc_suite.tasks.planner import expected_optimal_return
 from hhrc_suite.tasks.policies import context_free_policies
@@ -87,11 +88,12 @@ def main(argv=None) -> dict:
     parser.add_argument("--sequences", type=int, default=4)
     parser.add_argument("--split", default="validation", choices=["train", "validation", "test"])
     parser.add_argument("--loyalty", nargs="*", default=[], help="LO,HI loyalty priors besides the default")
+    parser.add_argument("--set", default="{}", help="JSON of TaskDistribution fields that replace the default's")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
-    base = TaskDistribution.default()
+    base = distribution_from_json(args.set)
     dists = [base] + [dataclasses.replace(base, loyalty_range=tuple(map(float, s.split(",")))) for s in args.loyalty]
-    out = {"split": args.split, "tasks": args.tasks, "sequences": args.sequences,
+    out = {"split": args.split, "tasks": args.tasks, "sequences": args.sequences, "set": json.loads(args.set),
            "runs": [measure(d, args.tasks, args.sequences, args.split) for d in dists]}
     report(out, args.out)
     return out

@@ -1,6 +1,7 @@
 """Do both humans matter, and does more context help? The issue-12 numbers on the test region.
 
     python benchmarks/humans_matter.py [--tasks 200] [--episodes 10] [--split test] [--out FILE]
+                                       [--set '{"min_subgoals": 4, "share_prob": 0.0}']
 
 Per task (the default distribution's `split`, seed 0): the exact oracle's expected return (exact,
 from `planner.expected_optimal_return`: the 1.0), the random policy (the 0.0), every context-free
@@ -8,6 +9,7 @@ heuristic (`context_free_policies`: repeat/switch x wait never/every 2, 3, 4 han
 greedy oracle, the half-oracles told only h1's parameters / only h2's traits (`BeliefPolicy`,
 no memory across episodes) and the Bayes-adaptive reference after 0, 1, 2, 3 context episodes
 (the same `BeliefPolicy` learning across 4 episodes; `--sequences` runs of them per task).
+`--set` replaces fields of the default distribution (a candidate; measure candidates on validation only).
 Gaps are means over tasks: gap = oracle - best context-free (best by mean return over the tasks).
 Every Monte-Carlo mean is also checked against the exact oracle, paired: the exact oracle's own
 policy plays the same episodes (the same humans' numbers, so the same order coins), and a policy
@@ -18,6 +20,8 @@ errors of that difference (`planner.beats_oracle`; an unpaired check is fooled b
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import time
 
 import numpy as np
@@ -29,6 +33,12 @@ from hhrc_suite.tasks.episode import play
 from hhrc_suite.tasks.planner import ExactOraclePolicy, Rules, beats_oracle, order_prior, t975
 from hhrc_suite.tasks.policies import OraclePolicy, context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
+
+
+def distribution_from_json(text: str) -> TaskDistribution:
+    """The default distribution with the fields of a JSON object replaced (JSON lists become tuples)."""
+    tuples = lambda v: tuple(tuples(x) for x in v) if isinstance(v, list) else v  # noqa: E731
+    return dataclasses.replace(TaskDistribution.default(), **{k: tuples(v) for k, v in json.loads(text).items()})
 
 
 def mc(spec, policy, episodes: int, seed: int) -> np.ndarray:
@@ -67,8 +77,8 @@ def task_runs(spec, i: int, dist, split: str, episodes: int, sequences: int, rul
 
 
 def measure(n_tasks: int, episodes: int, split: str, sequences: int, seed: int = 0, out=None, rule: str = RULE,
-            samples: int = SAMPLES) -> dict:
-    dist = TaskDistribution.default()
+            samples: int = SAMPLES, dist: TaskDistribution | None = None) -> dict:
+    dist = dist or TaskDistribution.default()
     tasks = dist.sample_many(np.random.default_rng(seed), n_tasks, split)
     cf = context_free_policies()
     names = ["random", *cf, "greedy-oracle", "half-oracle-h1", "half-oracle-h2"] + [f"bayes-adaptive-{k}" for k in range(4)]
@@ -122,10 +132,13 @@ def main(argv=None) -> dict:
     parser.add_argument("--split", default="test", choices=["train", "validation", "test"])
     parser.add_argument("--rule", default=RULE, choices=["plan", "greedy"], help="the Bayes-adaptive reference's rule")
     parser.add_argument("--samples", type=int, default=SAMPLES, help="posterior samples it plans on (rule plan)")
+    parser.add_argument("--set", default="{}", help="JSON of TaskDistribution fields that replace the default's")
+    parser.add_argument("--seed", type=int, default=0, help="the tasks' seed")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
-    result = measure(args.tasks, args.episodes, args.split, args.sequences, out=args.out, rule=args.rule,
-                     samples=args.samples)
+    result = measure(args.tasks, args.episodes, args.split, args.sequences, seed=args.seed, out=args.out,
+                     rule=args.rule, samples=args.samples, dist=distribution_from_json(args.set))
+    result["set"] = json.loads(args.set)
     report(result, args.out, leave_out=("per_task",))
     return result
 

@@ -10,13 +10,15 @@ from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw
 from hhrc_suite.controllers.reachability import axis_angle_mat
 from hhrc_suite.controllers.results import BLOCK_DROPPED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
-from hhrc_suite.controllers.runner import HoldWatch, Runner, Target
+from hhrc_suite.controllers.runner import GripHold, HoldWatch, Runner, Target
 
 FREE_RISE = 0.02  # m: the gripper rises this much after opening, off the released object
 LANDED = 0.02  # m: a carried object this close above its target height, touching a surface, has landed
 FUNNEL = 2.0  # m of height per m of xy error: the object comes down onto the target only as it lines up over it
 LANDED_XY = 0.008  # m: ... and this close to the target in xy (not landed on the receiver's wrist beside it)
 STOPPED = 0.001  # m a step: the arm has stopped
+LANDED_REASON = "landed"  # internal: the lowering check saw the object leave the grip onto the target
+LANDED_NEAR = 0.02  # m: ... within this of the target in xy
 HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pitched grasp) is carried level
 
 
@@ -45,6 +47,7 @@ def _carry_and_release(
     watch = HoldWatch(tgt, h)
     held = tuple(tgt.geom_names)
     run.held = tgt
+    grip = GripHold(tgt, h)
 
     def carried() -> Optional[str]:
         if watch.lost():
@@ -52,6 +55,11 @@ def _carry_and_release(
                 return BLOCK_DROPPED
             return GRASP_SLIPPED
         return None
+
+    def carried_down() -> Optional[str]:
+        # out of the grip onto a surface at the target: it has landed (the outcome check judges it)
+        bad = carried()
+        return LANDED_REASON if bad == GRASP_SLIPPED and _on_target(h, tgt, target_pos) else bad
 
     # 1) rise to the safe height where we are (only if clearly below it)
     if h.eef_pos[2] < z_safe - via_tol:
@@ -62,21 +70,22 @@ def _carry_and_release(
         # the elbow folded, couples into the position (the Panda's elbow then hits its limit)
         # done only once high enough: the carried object must clear the receiver's fingers
         reason, err = run.servo(
-            up, upright(h.top_down(None)), 1.0, 0.01, 3 * ori_tol, "rise", check=carried,
+            up, upright(h.top_down(None)), grip, 0.01, 3 * ori_tol, "rise", check=carried,
             done=lambda: h.eef_pos[2] >= z_safe - 0.015, ignore=held,
         )
         if reason != OK:
             return run.result(reason, err)
     # 2) over the goal at the safe height
     over = np.array([goal[0], goal[1], z_safe])
-    reason, err = run.servo(over, mat, 1.0, via_tol, 2 * ori_tol, "transfer", check=carried, ignore=held)
+    reason, err = run.servo(over, mat, grip, via_tol, 2 * ori_tol, "transfer", check=carried, ignore=held)
     if reason != OK:
         return run.result(reason, err)
     # 3) down to the release height
     # done early once the object rests at its target height (on a surface a little higher than planned)
     aim = _funnel(h, tgt, target_pos, goal, pos_tol, clearance)
     done = _lowered(h, tgt, target_pos, release_height, pos_tol)
-    reason, err = run.servo(goal, mat, 1.0, pos_tol, ori_tol, "lower", check=carried, ignore=held, done=done, aim=aim)
+    reason, err = run.servo(goal, mat, grip, pos_tol, ori_tol, "lower", check=carried_down, ignore=held, done=done, aim=aim)
+    reason = OK if reason == LANDED_REASON else reason
     if reason != OK:
         return run.result(reason, err)
     # 4) open, holding still
@@ -117,6 +126,12 @@ def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     if s < 1e-9:
         return np.eye(3)
     return axis_angle_mat(axis, float(np.arctan2(s, c)))
+
+
+def _on_target(h: ArmHandle, tgt: Target, target_pos) -> bool:
+    p = tgt.pos
+    return bool(p[2] <= target_pos[2] + LANDED and np.linalg.norm(p[:2] - np.asarray(target_pos)[:2]) <= LANDED_NEAR
+                and tgt.rests_on_something(h))
 
 
 def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_tol: float):

@@ -22,6 +22,7 @@ LOST_STEPS = 3  # grasp-check misses in a row that count as a lost object
 LOST_SHIFT = 0.015  # m: an object this far from where it sat in the gripper is lost
 SQUEEZE_STEPS = 6  # a grasp that holds this long counts even if the fingers still creep
 FINGERS_STOPPED = 2e-3  # rad (or m): gripper joints moving less than this in a step have stopped
+CREEP = 0.02  # rad (or m): fingers that closed on this much further while holding an object creep
 
 
 class Target:
@@ -75,22 +76,43 @@ class Target:
 
 
 class HoldWatch:
-    """Whether a carried object is lost: the grasp check fails LOST_STEPS steps in a row, or the
-    object moved LOST_SHIFT from where it sat between the pads (one step without both pads in
-    contact, the Jaco's thumb bouncing, is no loss)."""
+    """Whether a carried object is lost: the grasp check fails LOST_STEPS steps in a row, or, without
+    the grasp, the object moved LOST_SHIFT from where it sat between the pads when the grasp last held
+    (one step without both pads in contact, the Jaco's thumb bouncing, is no loss; nor is an object
+    that slid slowly in the fingers while they held it)."""
 
     def __init__(self, tgt: "Target", arm: ArmHandle):
         self.tgt, self.arm, self.misses = tgt, arm, 0
-        self.rel = arm.eef_mat.T @ (tgt.pos - arm.eef_pos) if tgt.known else None
+        self.rel = self._rel() if tgt.known else None
+
+    def _rel(self) -> np.ndarray:
+        return self.arm.eef_mat.T @ (self.tgt.pos - self.arm.eef_pos)
 
     def lost(self) -> bool:
         g = self.tgt.grasped(self.arm)
         self.misses = self.misses + 1 if g is False else 0
         if self.rel is not None and g is False:
-            now = self.arm.eef_mat.T @ (self.tgt.pos - self.arm.eef_pos)
-            if np.linalg.norm(now - self.rel) > LOST_SHIFT:
+            if np.linalg.norm(self._rel() - self.rel) > LOST_SHIFT:
                 return True
+        elif self.rel is not None and g:
+            self.rel = self._rel()
         return self.misses >= LOST_STEPS
+
+
+class GripHold:
+    """The gripper command while an object is carried: close (+1) or, once the fingers have crept
+    CREEP further while the grasp holds, 0 (the gripper's own ramp keeps its command where it is):
+    slow force-limited fingers closing on a held cube squeeze it out of the grip (the Jaco's three
+    curled fingers: 3 cm in a hand-over). A rigid two-finger grip never creeps, so it always gets +1."""
+
+    def __init__(self, tgt: "Target", arm: ArmHandle):
+        self.tgt, self.arm, self.q0 = tgt, arm, arm.gripper_qpos()
+        self.can_hold = hasattr(arm.gripper, "current_action")  # format_action ramps: 0 keeps the command
+
+    def __call__(self) -> float:
+        if not self.can_hold or self.tgt.grasped(self.arm) is False:
+            return 1.0
+        return 0.0 if np.max(np.abs(self.arm.gripper_qpos() - self.q0)) > CREEP else 1.0
 
 
 class Runner:
@@ -151,13 +173,13 @@ class Runner:
             return False
         return errors[-1 - k] - errors[-1] < STALL_PROGRESS and rot_errors[-1 - k] - rot_errors[-1] < 0.02
 
-    def servo(self, pos, mat, grip: float, pos_tol: float, ori_tol: float, phase: str,
+    def servo(self, pos, mat, grip, pos_tol: float, ori_tol: float, phase: str,
               budget: Optional[int] = None, check: Optional[Callable[[], Optional[str]]] = None,
               gain: Optional[float] = None, damping: Optional[float] = None, max_speed: Optional[float] = None,
               settle_speed: Optional[float] = None, done: Optional[Callable[[], bool]] = None,
               ignore=(), aim: Optional[Callable[[], np.ndarray]] = None) -> tuple[str, float]:
         """Drive the grip site to (pos, mat) with a PD law on the achieved pose; returns
-        (reason, final position error).
+        (reason, final position error). ``grip``: the gripper command, or a function giving it each step.
 
         Delta = ``gain`` * error - ``damping`` * (motion over the last step), its translation
         capped at ``max_speed`` m a step (None: the controller's limit). Done when within
@@ -200,7 +222,7 @@ class Runner:
                 dpos *= max_speed / np.linalg.norm(dpos)
             drot = ROT_GAIN * er - ROT_DAMPING * vr
             prev_p, prev_r = p, r
-            if not self.step(self.arm.action(dpos, drot, grip), phase):
+            if not self.step(self.arm.action(dpos, drot, grip() if callable(grip) else grip), phase):
                 return UNSTABLE, float("nan")
             if check is not None:
                 bad = check()
@@ -208,12 +230,12 @@ class Runner:
                     return bad, float(np.linalg.norm(pos - self.arm.eef_pos))
         return TIMEOUT, float(np.linalg.norm(pos - self.arm.eef_pos))
 
-    def hold(self, pos, mat, grip: float, steps: int, phase: str, until: Optional[Callable[[], bool]] = None) -> str:
+    def hold(self, pos, mat, grip, steps: int, phase: str, until: Optional[Callable[[], bool]] = None) -> str:
         """Hold a pose while the gripper acts, for ``steps`` steps or until ``until()``."""
         for _ in range(min(steps, self.left)):
             ep = np.asarray(pos) - self.arm.eef_pos
             er = rot_error(mat, self.arm.eef_mat)
-            if not self.step(self.arm.action(ep, er, grip), phase):
+            if not self.step(self.arm.action(ep, er, grip() if callable(grip) else grip), phase):
                 return UNSTABLE
             if until is not None and until():
                 return OK

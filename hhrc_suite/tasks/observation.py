@@ -113,27 +113,44 @@ def encode(game, need_colors: np.ndarray | None = None, layout: ObsLayout | None
     rounded to float32 once, which is the float32 result (division is correctly rounded either way).
     `need_colors` is accepted for compatibility; the spec's needs are read directly.
     """
+    return np.array(_encode_list(game, layout_for(game.spec, layout))[0], dtype=np.float32)
+
+
+def _encode_list(game, L: ObsLayout) -> tuple:
+    """`encode` as a Python list, with what it was built from and the tracker keeps: (obs, each slot's
+    {color: open count of its needs that accept it} (positive counts only), the started slots (open, a
+    block placed: what h2 visibly builds), each need's color ids, each slot's size)."""
     spec = game.spec
-    L = layout_for(spec, layout)
     obs = [0.0] * L.OBS_DIM
     for c, n in enumerate(game.pool):
         obs[c] = n / COUNT_SCALE
-    accepts = [_slot_accepts(game, s) for s in range(len(spec.subgoals))]
-    open_, started = _open_started(game)
+    ids = [[[COLOR_INDEX[c] for c in nd.colors] for nd in sg.needs] for sg in spec.subgoals]
+    sizes = [sg.size for sg in spec.subgoals]
+    accepts, open_, started = [], [], []
     fits, n_open = [0.0] * MAX_COLORS, [0] * MAX_COLORS
-    for s, sg in enumerate(spec.subgoals):
+    for s, (remaining, done, size) in enumerate(zip(game.remaining, game.done, sizes)):
+        acc: dict[int, int] = {}
+        for need_ids, left in zip(ids[s], remaining):
+            if left > 0:
+                for i in need_ids:
+                    acc[i] = acc.get(i, 0) + left
+        accepts.append(acc)
         base = L.SLOTS.start + s * SLOT_FEATURES
-        remaining = game.remaining[s]
         open_total = sum(remaining)
+        is_open, is_started = not done, not done and open_total < size
+        if is_open:
+            open_.append(s)
+            if is_started:
+                started.append(s)
         obs[base] = 1.0
-        obs[base + 1] = 1.0 if game.done[s] else 0.0
-        obs[base + 2] = (sg.size - open_total) / sg.size
+        obs[base + 1] = 1.0 if done else 0.0
+        obs[base + 2] = (size - open_total) / size
         obs[base + 3] = open_total / COUNT_SCALE
-        for c, count in accepts[s].items():
+        for c, count in acc.items():
             obs[base + 4 + c] = count / COUNT_SCALE
-            if s in open_:
+            if is_open:
                 n_open[c] += 1
-                if s in started:
+                if is_started:
                     fits[c] = 1.0
     last = _last_handover(game)
     if last is not None:
@@ -146,25 +163,7 @@ def encode(game, need_colors: np.ndarray | None = None, layout: ObsLayout | None
     obs[L.REFUSED] = [1.0 if r else 0.0 for r in game.refused]
     obs[L.CANDIDATE_FIT] = _candidate_fit_lists(game, accepts, open_, started)
     obs[L.FATIGUE] = game.fatigue / FATIGUE_CAP
-    return np.array(obs, dtype=np.float32)
-
-
-def _slot_accepts(game, s: int) -> dict[int, int]:
-    """{color: open count of the needs of sub-goal s that accept it}, colors with a positive count only."""
-    out: dict[int, int] = {}
-    for nd, left in zip(game.spec.subgoals[s].needs, game.remaining[s]):
-        if left > 0:
-            for c in nd.colors:
-                i = COLOR_INDEX[c]
-                out[i] = out.get(i, 0) + left
-    return out
-
-
-def _open_started(game) -> tuple[list[int], list[int]]:
-    """Sub-goals not done, and those of them with a block placed (what h2 visibly builds)."""
-    open_ = [s for s in range(len(game.spec.subgoals)) if not game.done[s]]
-    started = [s for s in open_ if sum(game.remaining[s]) < game.spec.subgoals[s].size]
-    return open_, started
+    return obs, accepts, started, ids, sizes
 
 
 def _candidate_fit_lists(game, accepts, open_, started) -> list[float]:
@@ -244,11 +243,10 @@ class ObservationTracker:
     def __init__(self, game, layout: ObsLayout | None = None):
         self.game = game
         self.layout = L = layout_for(game.spec, layout)
-        self._need_color_ids = [
-            [[COLOR_INDEX[c] for c in nd.colors] for nd in sg.needs] for sg in game.spec.subgoals
-        ]
-        self._sizes = [sg.size for sg in game.spec.subgoals]
-        self.obs = encode(game, None, L)
+        obs, accepts, started, self._need_color_ids, self._sizes = _encode_list(game, L)
+        self.obs = np.array(obs, dtype=np.float32)
+        # per slot, the colors an open need of it accepts (kept up to date by `_placed`)
+        self._accepts = [set(a) for a in accepts]
         self._horizon = game.spec.horizon
         self._slot_step = np.float32(1.0 / L.MAX_SUBGOALS)
         self._count_step = np.float32(1.0 / COUNT_SCALE)
@@ -259,7 +257,7 @@ class ObservationTracker:
         # indices of the one-hot entries of the last handover now set in obs
         self._shown = () if last is None else _last_indices(L, last)
         # h2 visibly builds a sub-goal (one has blocks, not done): then it alone is the candidate
-        self._building = bool(_open_started(game)[1])
+        self._building = bool(started)
 
     @property
     def need_colors(self) -> np.ndarray:
@@ -276,14 +274,11 @@ class ObservationTracker:
     def _candidate_fit(self) -> list[float]:
         """`candidate_fit` from the game's own lists: a few dozen Python operations, which on one
         observation cost less than numpy's per-call overhead (this runs on most steps)."""
-        game, ids, sizes = self.game, self._need_color_ids, self._sizes
+        game, sizes = self.game, self._sizes
         remaining, done = game.remaining, game.done
-        accepts = [
-            {c for k, left in enumerate(remaining[s]) if left > 0 for c in ids[s][k]} for s in range(len(sizes))
-        ]
         open_ = [s for s in range(len(sizes)) if not done[s]]
         started = [s for s in open_ if sum(remaining[s]) < sizes[s]]
-        return _candidate_fit_lists(game, accepts, open_, started)
+        return _candidate_fit_lists(game, self._accepts, open_, started)
 
     def update(self, event) -> np.ndarray:
         game, obs = self.game, self.obs
@@ -337,6 +332,7 @@ class ObservationTracker:
             obs[base + 4 + color] = left
             if left <= 0:  # slot s no longer accepts this color
                 obs[self._open0 + color] -= self._slot_step
+                self._accepts[s].discard(color)
         if event.completed_subgoal:
             obs[L.REFUSED] = 0.0
             obs[L.FITS_STARTED] = 0.0

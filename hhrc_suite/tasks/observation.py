@@ -233,6 +233,9 @@ def candidate_fit(obs: np.ndarray, layout: ObsLayout = DEFAULT_LAYOUT) -> np.nda
     return fitting / np.maximum(count, np.float32(1.0))
 
 
+_FIT_ROWS: dict[tuple, np.ndarray] = {}  # ObservationTracker._candidate_fit's float32 rows (read-only)
+
+
 class ObservationTracker:
     """Keeps a game's observation up to date from its events, in O(changed entries).
 
@@ -245,8 +248,9 @@ class ObservationTracker:
         self.layout = L = layout_for(game.spec, layout)
         obs, accepts, started, self._need_color_ids, self._sizes = _encode_list(game, L)
         self.obs = np.array(obs, dtype=np.float32)
-        # per slot, the colors an open need of it accepts (kept up to date by `_placed`)
-        self._accepts = [set(a) for a in accepts]
+        # per slot, {color: open count of its needs that accept it} and those colors as bits (kept by `_placed`)
+        self._accepts = accepts
+        self._bits = [sum(1 << c for c in a) for a in accepts]
         self._horizon = game.spec.horizon
         self._slot_step = np.float32(1.0 / L.MAX_SUBGOALS)
         self._count_step = np.float32(1.0 / COUNT_SCALE)
@@ -271,14 +275,29 @@ class ObservationTracker:
             idx = self._indices[key] = _last_indices(self.layout, event)
         return idx
 
-    def _candidate_fit(self) -> list[float]:
-        """`candidate_fit` from the game's own lists: a few dozen Python operations, which on one
-        observation cost less than numpy's per-call overhead (this runs on most steps)."""
-        game, sizes = self.game, self._sizes
+    def _candidate_fit(self) -> np.ndarray:
+        """`candidate_fit` from the game's own lists and the slots' accept sets: a few dozen Python operations,
+        which on one observation cost less than numpy's per-call overhead (this runs on many steps). The
+        float32 row is cached per (color counts, number of candidates): the same values as assigning the list."""
+        game, sizes, accepts = self.game, self._sizes, self._accepts
         remaining, done = game.remaining, game.done
         open_ = [s for s in range(len(sizes)) if not done[s]]
-        started = [s for s in open_ if sum(remaining[s]) < sizes[s]]
-        return _candidate_fit_lists(game, self._accepts, open_, started)
+        candidates = [s for s in open_ if sum(remaining[s]) < sizes[s]]  # started: h2 visibly builds it
+        if not candidates:
+            refused = {c for c, r in enumerate(game.refused) if r}
+            candidates = [s for s in open_ if refused.isdisjoint(accepts[s])] or open_
+        counts = [0] * MAX_COLORS
+        for s in candidates:
+            for c in accepts[s]:
+                counts[c] += 1
+        key = (*counts, len(candidates))
+        row = _FIT_ROWS.get(key)
+        if row is None:
+            if len(_FIT_ROWS) > 4096:  # at most 9^8 keys in principle; a few hundred occur
+                _FIT_ROWS.clear()
+            n = max(len(candidates), 1)
+            row = _FIT_ROWS[key] = np.array([f / n for f in counts], dtype=np.float32)
+        return row
 
     def update(self, event) -> np.ndarray:
         game, obs = self.game, self.obs
@@ -298,14 +317,13 @@ class ObservationTracker:
                     obs[i] = 1.0
                     changed = not self._building  # refusals rule out candidates only while none is started
             elif event.subgoal >= 0:  # placed: one block left the pool and filled one need
-                self._placed(event)
-                L = self.layout
-                if event.completed_subgoal:
+                fits = self._placed(event)
+                if fits is None:  # the sub-goal was finished
                     self._building = False
                     changed = True
                 else:  # blocks go only to h2's current sub-goal: it is the one started, the only candidate
                     self._building = True
-                    obs[L.CANDIDATE_FIT] = obs[L.FITS_STARTED]
+                    obs[self.layout.CANDIDATE_FIT] = fits
         if changed:
             obs[self.layout.CANDIDATE_FIT] = self._candidate_fit()
         # t / horizon in double, rounded once to float32: the float32 quotient (see `encode`)
@@ -316,7 +334,8 @@ class ObservationTracker:
         obs[i_f] = game.fatigue / FATIGUE_CAP
         return obs.copy()
 
-    def _placed(self, event) -> None:
+    def _placed(self, event) -> np.ndarray | None:
+        """The sub-goal table after a placement; returns FITS_STARTED's new row unless the sub-goal was finished."""
         game, obs, L = self.game, self.obs, self.layout
         s, k, c = event.subgoal, event.need, event.color
         obs[self._pool0 + c] = game.pool[c] / COUNT_SCALE
@@ -326,18 +345,34 @@ class ObservationTracker:
         obs[base + 1] = 1.0 if game.done[s] else 0.0
         obs[base + 2] = (size - open_total) / size
         obs[base + 3] = open_total / COUNT_SCALE
-        step = self._count_step
+        counts = self._accepts[s]
         for color in self._need_color_ids[s][k]:
-            left = obs[base + 4 + color] - step  # float32, as the entry itself
-            obs[base + 4 + color] = left
-            if left <= 0:  # slot s no longer accepts this color
+            left = counts[color] - 1  # the need was open, so its colors have a count >= 1
+            obs[base + 4 + color] = left / COUNT_SCALE  # exact in float32, as encode writes it
+            if left > 0:
+                counts[color] = left
+            else:  # slot s no longer accepts this color
+                del counts[color]
+                self._bits[s] &= ~(1 << color)
                 obs[self._open0 + color] -= self._slot_step
-                self._accepts[s].discard(color)
         if event.completed_subgoal:
             obs[L.REFUSED] = 0.0
             obs[L.FITS_STARTED] = 0.0
-        else:  # slot s is the one h2 visibly builds now
-            obs[L.FITS_STARTED] = obs[base + 4 : base + SLOT_FEATURES] > 0
+            return None
+        row = _indicator_row(self._bits[s])  # slot s is the one h2 visibly builds now: the colors it accepts
+        obs[L.FITS_STARTED] = row
+        return row
+
+
+_INDICATOR_ROWS: dict[int, np.ndarray] = {}
+
+
+def _indicator_row(bits: int) -> np.ndarray:
+    """float32 (MAX_COLORS,) row, 1 where bit c of `bits` is set (cached; read-only)."""
+    row = _INDICATOR_ROWS.get(bits)
+    if row is None:
+        row = _INDICATOR_ROWS[bits] = np.array([(bits >> c) & 1 for c in range(MAX_COLORS)], dtype=np.float32)
+    return row
 
 
 def color_feature_index(layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:

@@ -33,6 +33,8 @@ h2 works on shows only once a block lands on it (its progress rises).
 
 from __future__ import annotations
 
+from array import array
+
 import numpy as np
 
 from hhrc_suite.tasks.humans import FATIGUE_CAP
@@ -247,7 +249,10 @@ class ObservationTracker:
         self.game = game
         self.layout = L = layout_for(game.spec, layout)
         obs, accepts, started, self._need_color_ids, self._sizes = _encode_list(game, L)
-        self.obs = np.array(obs, dtype=np.float32)
+        # float32 entries written one at a time through an array.array (a third of numpy's item cost);
+        # `obs` is a numpy view of the same memory for row writes and copies
+        self._buf = array("f", obs)
+        self.obs = np.frombuffer(self._buf, dtype=np.float32)
         # per slot, {color: open count of its needs that accept it} and those colors as bits (kept by `_placed`)
         self._accepts = accepts
         self._bits = [sum(1 << c for c in a) for a in accepts]
@@ -300,21 +305,21 @@ class ObservationTracker:
         return row
 
     def update(self, event) -> np.ndarray:
-        game, obs = self.game, self.obs
+        game, obs, buf = self.game, self.obs, self._buf
         outcome = event.outcome
         changed = False  # refusal flags or sub-goal table changed: the candidates may have
         if outcome:  # a handover happened (a wait or an idle step leaves the last one shown)
             shown = self._indices.get((event.color, outcome, event.hesitated)) or self._last_indices(event)
             if shown != self._shown:
                 for i in self._shown:
-                    obs[i] = 0.0
+                    buf[i] = 0.0
                 for i in shown:
-                    obs[i] = 1.0
+                    buf[i] = 1.0
                 self._shown = shown
             if outcome == 2:  # refused: changes the candidates only the first time a color is refused (per sub-goal)
                 i = self._refused0 + event.color
-                if obs[i] == 0.0:
-                    obs[i] = 1.0
+                if buf[i] == 0.0:
+                    buf[i] = 1.0
                     changed = not self._building  # refusals rule out candidates only while none is started
             elif event.subgoal >= 0:  # placed: one block left the pool and filled one need
                 fits = self._placed(event)
@@ -329,32 +334,32 @@ class ObservationTracker:
         # t / horizon in double, rounded once to float32: the float32 quotient (see `encode`)
         i_t, i_e, i_f = self._time_idx
         t = game.t
-        obs[i_t] = t / self._horizon
-        obs[i_e] = (t - game.k_start) / self._horizon
-        obs[i_f] = game.fatigue / FATIGUE_CAP
+        buf[i_t] = t / self._horizon
+        buf[i_e] = (t - game.k_start) / self._horizon
+        buf[i_f] = game.fatigue / FATIGUE_CAP
         return obs.copy()
 
     def _placed(self, event) -> np.ndarray | None:
         """The sub-goal table after a placement; returns FITS_STARTED's new row unless the sub-goal was finished."""
-        game, obs, L = self.game, self.obs, self.layout
+        game, obs, buf, L = self.game, self.obs, self._buf, self.layout
         s, k, c = event.subgoal, event.need, event.color
-        obs[self._pool0 + c] = game.pool[c] / COUNT_SCALE
+        buf[self._pool0 + c] = game.pool[c] / COUNT_SCALE
         base = self._slots0 + s * SLOT_FEATURES
         open_total = sum(game.remaining[s])
         size = self._sizes[s]
-        obs[base + 1] = 1.0 if game.done[s] else 0.0
-        obs[base + 2] = (size - open_total) / size
-        obs[base + 3] = open_total / COUNT_SCALE
+        buf[base + 1] = 1.0 if game.done[s] else 0.0
+        buf[base + 2] = (size - open_total) / size
+        buf[base + 3] = open_total / COUNT_SCALE
         counts = self._accepts[s]
         for color in self._need_color_ids[s][k]:
             left = counts[color] - 1  # the need was open, so its colors have a count >= 1
-            obs[base + 4 + color] = left / COUNT_SCALE  # exact in float32, as encode writes it
+            buf[base + 4 + color] = left / COUNT_SCALE  # exact in float32, as encode writes it
             if left > 0:
                 counts[color] = left
             else:  # slot s no longer accepts this color
                 del counts[color]
                 self._bits[s] &= ~(1 << color)
-                obs[self._open0 + color] -= self._slot_step
+                obs[self._open0 + color] -= self._slot_step  # float32 arithmetic, as ever (1/S is inexact for some S)
         if event.completed_subgoal:
             obs[L.REFUSED] = 0.0
             obs[L.FITS_STARTED] = 0.0

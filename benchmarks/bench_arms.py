@@ -70,17 +70,22 @@ class Tally:
     """Outcomes of one (task, arm) so far."""
 
     def __init__(self, task: str, robot: str, seed: int):
+        t0 = time.perf_counter()
         self.task, self.env = task, _make(task, robot, seed)
+        self.make_wall = time.perf_counter() - t0
         self.causes: Counter = Counter()
         self.steps = defaultdict(list)
         self.failed: list = []
         self.wall = 0.0
+        self.reset_wall = 0.0
         self.n = 0
 
     def episodes(self, k: int) -> None:
         t0 = time.perf_counter()
         for _ in range(k):
-            self.env.reset()
+            t1 = time.perf_counter()
+            self.env.reset()  # one env per (task, arm): a new seeded layout each reset
+            self.reset_wall += time.perf_counter() - t1
             prims, ok = TASKS[self.task](self.env)
             for name, r in prims:
                 self.steps[name].append(r.steps)
@@ -101,6 +106,8 @@ class Tally:
             "failures": {k: v for k, v in self.causes.items() if k != "ok"},
             "steps": {k: {"mean": float(np.mean(v)), "max": int(np.max(v))} for k, v in self.steps.items()},
             "wall_s_per_episode": self.wall / max(1, self.n),
+            "reset_s_per_episode": self.reset_wall / max(1, self.n),  # the rest of an episode is the primitives
+            "make_s": self.make_wall,
             "failed_layouts": self.failed,
         }
 

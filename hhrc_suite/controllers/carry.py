@@ -18,7 +18,8 @@ FUNNEL = 2.0  # m of height per m of xy error: the object comes down onto the ta
 LANDED_XY = 0.008  # m: ... and this close to the target in xy (not landed on the receiver's wrist beside it)
 STOPPED = 0.001  # m a step: the arm has stopped
 LANDED_REASON = "landed"  # internal: the lowering check saw the object leave the grip onto the target
-LANDED_NEAR = 0.02  # m: ... within this of the target in xy
+LANDED_NEAR = 0.04  # m: ... within this of the target in xy, at most LANDED_HIGH above its height
+LANDED_HIGH = 0.04
 HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pitched grasp) is carried level
 
 
@@ -130,7 +131,7 @@ def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _on_target(h: ArmHandle, tgt: Target, target_pos) -> bool:
     p = tgt.pos
-    return bool(p[2] <= target_pos[2] + LANDED and np.linalg.norm(p[:2] - np.asarray(target_pos)[:2]) <= LANDED_NEAR
+    return bool(p[2] <= target_pos[2] + LANDED_HIGH and np.linalg.norm(p[:2] - np.asarray(target_pos)[:2]) <= LANDED_NEAR
                 and tgt.rests_on_something(h))
 
 

@@ -131,6 +131,33 @@ def test_a_grasp_out_of_joint_range_top_down_is_pitched_and_a_top_down_reach_fai
         env.close()
 
 
+def test_force_limited_fingers_do_not_squeeze_the_block_out_in_a_hand_over():
+    """HHRCHandover, Jaco, seed 0: its three force-limited fingers keep closing on a held cube and
+    used to squeeze it 2-3 cm down out of the grip on the way to h1 (then ``grasp_slipped`` or a tilted
+    landing). Holding the command once they creep keeps the block where it sat in the grip."""
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+    from hhrc_suite.controllers.primitives import ArmHandle
+
+    env = robosuite.make("HHRCHandover", robots="Jaco", seed=0)
+    try:
+        apply_model_fixes(env)
+        env.reset()
+        assert pick(env, env.scene.block_pos(0), obj=env.block).success
+        h = ArmHandle(env)
+
+        def rel():
+            return h.eef_mat.T @ (env.scene.block_pos(0) - h.eef_pos)
+
+        start, seen = rel(), []
+        res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success,
+                        on_step=lambda o: seen.append(np.linalg.norm(rel() - start)) if env._check_grasp(
+                            gripper=env.robots[0].gripper, object_geoms=env.block) else None)
+        assert res.success and env._check_success(), res
+        assert seen and max(seen) < 0.015, max(seen)  # LOST_SHIFT (without the hold: not_upright here)
+    finally:
+        env.close()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", ARMS)
 def test_stack(robot):

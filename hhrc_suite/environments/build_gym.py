@@ -82,8 +82,9 @@ H1_GEOM_HALF = 0.012  # m: h1's hand geoms as squares this big around their cent
 MOVED = 0.015  # m: a block whose pick failed counts as a new try once it lies this far from where it was
 NEAR_H1 = 0.12  # m: blocks this close to h1's fingertips are approached from above h1's hand ...
 H1_STEPS_BACK = 0.09  # m: for a block this close to h1's fingertips h1 draws its hand back while the robot picks
-H1_BACK_OFFSET = np.array([0.12 * np.cos(np.deg2rad(-20.0)), 0.12 * np.sin(np.deg2rad(-20.0)), 0.04])  # along its forearm, up
-H1_BACK_RISE = 0.10  # m: the gripper rises this far before h1's hand comes back (its fingers hit the gripper's hand)
+# along its forearm, up (at 12 cm back and 4 cm up its fingertips were still 5 cm from a block the gripper
+# came down on, and its hand and link 7 pressed them, up to 101 N, in a random-policy episode)
+H1_BACK_OFFSET = np.array([0.22 * np.cos(np.deg2rad(-20.0)), 0.22 * np.sin(np.deg2rad(-20.0)), 0.06])
 HIGH_CLEAR = 0.16  # m: ... this high over the block (at the usual 6 cm the hand swept into h1's fingers)
 
 
@@ -310,19 +311,25 @@ class BuildEnv(BuildSymbolicEnv):
             n += 1
         return n
 
-    def _lift_for_hand_over(self) -> dict:
-        """Raise the grasped block straight up to the safe height of the hand-over (``clearance`` over
-        its release pose) before moving toward h1: rising on a slant toward h1 (the primitive's own
-        rise), the Panda hand swept h1's fingertips (20-47 N, 3 of 8 oracle episodes)."""
+    def _lift_for_hand_over(self, grip: float = 1.0) -> dict:
+        """Raise the gripper straight up to the hand-over's safe height (``clearance`` over its release
+        pose), then over to its home xy at that height, before going for h1's palm: rising on a slant
+        toward h1 (the primitive's own rise) the Panda hand swept h1's fingertips (20-47 N, 3 of 8 oracle
+        episodes); coming from a block far to its left it swept h2's waiting fingers (18 N); and h1,
+        coming back from where it stepped aside, ran into a gripper still over the block (97 N)."""
         from hhrc_suite.controllers import retreat
 
         e = self.sim_env
         z = e.handover_target()[2] + HANDOVER_CLEARANCE + 0.01
-        eef = self._arm.eef_pos
-        if eef[2] >= z - 0.02:
-            return {"reason": "ok", "steps": 0}
-        r = retreat(e, target_pos=np.array([eef[0], eef[1], z]), grip=1.0, max_steps=25)
-        return {"reason": r.reason, "steps": r.steps}
+        eef, steps = self._arm.eef_pos, 0
+        for goal in (np.array([eef[0], eef[1], max(z, eef[2])]), np.array([self._home[0], self._home[1], max(z, eef[2])])):
+            if float(np.linalg.norm(goal - self._arm.eef_pos)) < 0.02:
+                continue
+            r = retreat(e, target_pos=goal, grip=grip, max_steps=25)
+            steps += r.steps
+            if not r.success:
+                return {"reason": r.reason, "steps": steps}
+        return {"reason": "ok", "steps": steps}
 
     def _act(self, color: int):
         """Pick a block of ``color`` and hand it to h1; returns (reward, event) or None, the primitives, failure."""
@@ -346,7 +353,7 @@ class BuildEnv(BuildSymbolicEnv):
         r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET, close_steps=CLOSE_STEPS,
                  **({"clear_height": HIGH_CLEAR} if high else {}))
         if away:  # the gripper (with the block) up out of the way of h1's fingers, then h1 comes back
-            prims["clear_h1"] = {"reason": retreat(e, height=H1_BACK_RISE, grip=1.0 if r.success else -1.0, max_steps=15).reason}
+            prims["clear_h1"] = self._lift_for_hand_over(grip=1.0 if r.success else -1.0)
             self._h1_steps_back(False)
         prims["pick"] = {"reason": r.reason, "steps": r.steps, "pos_error": r.pos_error,
                          **{k: r.info[k] for k in ("contacts", "joint_limit", "stalled", "phase_steps") if k in r.info}}

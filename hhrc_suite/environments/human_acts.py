@@ -14,7 +14,9 @@
 - a hesitation (``event.hesitated``, then PLACED or REFUSED): h1 first holds the block back, drawn
   in toward itself, for ``HESITATE_HOLD`` control steps.
 
-Every act first waits for the gripper to let go and leave h1's space (``robot_let_go``). Each act
+Every act first waits for the gripper to let go and leave h1's space (``robot_let_go``), and for the
+arm to be home before a hand moves into the space it passed through. A hand reaching onto a block stops
+when its palm touches it (``stop_early``: no pressing on to a target inside the block). Each act
 is a :class:`~hhrc_suite.environments.human_scripts.HumanScript` over the env's public interface
 (hands, blocks, ``block_state``, ``hand_takes``, ``report_failure``).
 """
@@ -172,13 +174,16 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         if not env.block_rests_at(i, slot_pos):
             env.report_failure(f"placed_off_slot:{name}")
 
+    let_go = robot_let_go(env, i)
     # over the place high enough to clear every tower on the way, then down onto this one
     high = TABLE_TOP_Z + BLOCK_HALF_SIZE + 2 * BLOCK_HALF_SIZE * env.tallest_part() + CARRY_HEIGHT
     over_high = np.array([slot_pos[0], slot_pos[1], max(high, slot_pos[2] + CARRY_HEIGHT)])
     over = slot_pos + np.array([0, 0, CARRY_HEIGHT])
     at = slot_pos + np.array([0, 0, 0.002])
     stages = [
-        Stage("robot_lets_go", until=robot_let_go(env, i), min_wait=3, max_wait=LET_GO_WAIT),
+        # h2 reaches over the pass point only once the arm is home (reaching while the gripper was still
+        # on its way, h2's fingers touched its finger, 18 N)
+        Stage("robot_lets_go", until=lambda: let_go() and env.arm_at_home(), min_wait=3, max_wait=LET_GO_WAIT),
         Stage("to_pass", {"h1": lambda: (PASS_POS, q1_up, 16), "h2": h2_over_pass}),
         # down to 1 cm over the block, then slowly onto it (at 8 steps from 6 cm the palm came down
         # ~1 cm a control step at the touch and pressed in before the stop)

@@ -268,6 +268,15 @@ class ObservationTracker:
         # h2 visibly builds a sub-goal (one has blocks, not done): then it alone is the candidate
         self._building = bool(started)
 
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        del state["obs"]  # a view of _buf: a copied array would no longer see the writes
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self.obs = np.frombuffer(self._buf, dtype=np.float32)
+
     @property
     def need_colors(self) -> np.ndarray:
         """(S, MAX_NEEDS, MAX_COLORS) 0/1 of the game's spec (`need_color_matrix`)."""

@@ -12,7 +12,7 @@ from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
 from hhrc_suite.controllers.gripper_model import geom_corners, object_width
 from hhrc_suite.controllers.reachability import grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
-from hhrc_suite.controllers.runner import SETTLE_SPEED, GripHold, HoldWatch, Runner, Target
+from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
 
 FIT_MARGIN = 0.004  # m: the object must be this much narrower than the open gap, wider than the closed one
 FLOOR_CLEARANCE = 0.006  # m: the fingertips stay this far above the object's bottom (the table)
@@ -184,7 +184,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
         return GRASP_SLIPPED if watch.lost() else None
 
     lift = grasp + np.array([0.0, 0.0, lift_height])
-    reason, err = run.servo(lift, mat, GripHold(tgt, h), via_tol, 2 * ori_tol, "lift", check=still_held, ignore=tuple(tgt.geom_names))
+    reason, err = run.servo(lift, mat, 1.0, via_tol, 2 * ori_tol, "lift", check=still_held, ignore=tuple(tgt.geom_names))
     return run.result(reason, err)
 
 

@@ -23,7 +23,6 @@ LOST_SHIFT = 0.015  # m: an object this far from where it sat in the gripper is 
 SQUEEZE_STEPS = 6  # a grasp that holds this long counts even if the fingers still creep
 FINGERS_STOPPED = 2e-3  # rad (or m): gripper joints moving less than this in a step have stopped
 CREEP = 0.02  # rad (or m): fingers that closed on this much further while holding an object creep
-FIRM = 0.3  # share of the force limit (mean over the gripper actuators) below which a held grip closes on
 
 
 class Target:
@@ -101,26 +100,23 @@ class HoldWatch:
 
 
 class GripHold:
-    """The gripper command while an object is carried: close (+1) or, once the fingers have crept
-    CREEP further while the grasp holds and the actuators still push with at least FIRM of their force
-    limit, 0 (the gripper's own ramp keeps its command where it is; below FIRM it closes on). Slow
-    force-limited fingers kept closing on a held cube squeeze it out of the grip (the Jaco's three
-    curled fingers: 3 cm in a hand-over). A rigid two-finger grip never creeps: always +1."""
+    """The gripper command while an object is carried to its target: close (+1) or, once the fingers
+    have crept CREEP further while the grasp holds, 0 (the gripper's own ramp keeps its command where
+    it is). Slow force-limited fingers kept closing on a held cube squeeze it out of the grip (the
+    Jaco's three curled fingers: 3 cm in a hand-over). A rigid two-finger grip never creeps: always +1.
+    Not used in ``pick``'s short lift: holding there let the Jaco's 4 cm Stack cube drop later."""
 
     def __init__(self, tgt: "Target", arm: ArmHandle):
         self.tgt, self.arm, self.q0 = tgt, arm, arm.gripper_qpos()
         m = arm.sim.model._model
-        self.act = list(arm.robot._ref_joint_gripper_actuator_indexes[arm.arm])
-        self.limit = np.max(np.abs(m.actuator_forcerange[self.act]), axis=1)
+        act = list(arm.robot._ref_joint_gripper_actuator_indexes[arm.arm])
         # format_action ramps (0 keeps the command) and the actuators are force limited
-        self.can_hold = hasattr(arm.gripper, "current_action") and bool(np.all(m.actuator_forcelimited[self.act]))
+        self.can_hold = hasattr(arm.gripper, "current_action") and bool(np.all(m.actuator_forcelimited[act]))
 
     def __call__(self) -> float:
         if not self.can_hold or self.tgt.grasped(self.arm) is False:
             return 1.0
-        crept = np.max(np.abs(self.arm.gripper_qpos() - self.q0)) > CREEP
-        firm = np.mean(np.abs(self.arm.sim.data.actuator_force[self.act]) / self.limit) >= FIRM
-        return 0.0 if crept and firm else 1.0
+        return 0.0 if np.max(np.abs(self.arm.gripper_qpos() - self.q0)) > CREEP else 1.0
 
 
 class Runner:

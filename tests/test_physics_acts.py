@@ -68,6 +68,22 @@ def test_free_spot_leaves_room_for_the_fingers():
         assert min(np.linalg.norm(xy - p) for p in others) >= layout.MIN_SPACING
 
 
+def test_hand_clearance_sees_a_block_under_h1s_fingertips_and_free_spots_avoid_it():
+    """h1's palm-down fingertips reach ~11 cm along its yaw: a block there is in the way of a put-down,
+    one as far behind the wrist's reach is not; free spots keep the hand clear where they can."""
+    forward = np.array([np.cos(layout.H1_YAW), np.sin(layout.H1_YAW)])
+    spot = np.array([-0.15, 0.0])
+    assert layout.hand_clearance(spot, [spot + 0.11 * forward]) < 0.0
+    assert layout.hand_clearance(spot, [spot - 0.16 * forward]) > 0.0
+    assert layout.hand_clearance(spot, []) == float("inf")
+    rng = np.random.default_rng(1)
+    others = [np.array([-0.15, 0.0]), np.array([-0.06, 0.12])]
+    for _ in range(5):
+        xy = layout.free_spot(rng, others)
+        assert min(np.linalg.norm(xy - p) for p in others) >= layout.MIN_SPACING
+        assert layout.hand_clearance(xy, others) >= layout.HAND_ROOM
+
+
 def mistake_task(**h1) -> TaskSpec:
     """1 red block, one sub-goal: every handover is the mistake asked for (or none)."""
     profile = H1Profile(0.0, 0.0, **h1)

@@ -76,6 +76,14 @@ def robot_let_go(env, i: int):
     return lambda: not env.robot_touches(i) and env.robot_distance(env.h1.palm_pos) > ROBOT_CLEAR
 
 
+def touch_down_stages(env, hand: str, i: int, above) -> list[Stage]:
+    """``hand`` fast to ``TOUCH_NEAR`` over block ``i``, then slowly onto it until its palm touches.
+    ``above(dz, steps)`` is the hand's target ``dz`` over its grip height over the block."""
+    return [Stage(f"{hand}_near", {hand: above(TOUCH_NEAR, 8)}),
+            Stage(f"{hand}_reaches", {hand: above(0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches(hand, i),
+                  max_wait=6, stop_early=TOUCH_PRESS)]
+
+
 def hesitation_stages(env) -> list[Stage]:
     """h1 holds the block back for a while (the core's extra step of a hesitation): it draws its hand
     in toward itself and a little up, and waits there, palm up, before it goes on."""
@@ -187,9 +195,7 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         Stage("to_pass", {"h1": lambda: (PASS_POS, q1_up, 16), "h2": h2_over_pass}),
         # down to 1 cm over the block, then slowly onto it (at 8 steps from 6 cm the palm came down
         # ~1 cm a control step at the touch and pressed in before the stop)
-        Stage("h2_near", {"h2": above_block(TOUCH_NEAR, 8)}),
-        Stage("h2_reaches", {"h2": above_block(0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches("h2", i), max_wait=6,
-              stop_early=TOUCH_PRESS),
+        *touch_down_stages(env, "h2", i, above_block),
         Stage("take", then=take, min_wait=1),
         Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6),
                            "h1": lambda: (home1, q1_up, 16)}),

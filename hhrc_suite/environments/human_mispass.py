@@ -19,14 +19,12 @@ from hhrc_suite.environments.human_acts import (
     CARRY_HEIGHT,
     FLIP_Z,
     LET_GO_WAIT,
-    TOUCH_NEAR,
-    TOUCH_PRESS,
     TOUCH_REACH,
-    TOUCH_STEPS,
     face_aligned_yaw,
     hand_origin_for,
     put_down_script,
     robot_let_go,
+    touch_down_stages,
 )
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
@@ -69,8 +67,10 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
             env.block_state[i] = state
         return act
 
-    def takes(hand):
-        return lambda: env.hand_takes(hand, i, "table")
+    def takes_from_table(hand):  # palm down over the block, onto it until it touches, and take it
+        return [Stage(f"{hand}_over", {hand: over_block(hand, 0.06, 14)}),
+                *touch_down_stages(env, hand, i, lambda dz, steps: over_block(hand, dz, steps)),
+                Stage(f"{hand}_takes", then=lambda: env.hand_takes(hand, i, "table"), min_wait=1)]
 
     up = np.array([0, 0, CARRY_HEIGHT])
     let_go = robot_let_go(env, i)
@@ -87,22 +87,14 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
         Stage("h1_rises", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.08]), q1_down, 8)}),
         # one hand after the other (h2 coming while h1 went back, their hands caught in each other)
         Stage("h1_back", {"h1": lambda: (own_high, q1_down, 12)}),
-        Stage("h2_over", {"h2": over_block("h2", 0.06, 14)}),
-        Stage("h2_near", {"h2": over_block("h2", TOUCH_NEAR, 8)}),
-        Stage("h2_reaches", {"h2": over_block("h2", 0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches("h2", i), max_wait=6,
-              stop_early=TOUCH_PRESS),
-        Stage("h2_takes", then=takes("h2"), min_wait=1),
+        *takes_from_table("h2"),
         Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.05]), pose["q2"], 6)}),
         Stage("h2_hands_back", {"h2": carried("h2", back_at + up, 10)}),
         Stage("h2_sets_down", {"h2": carried("h2", back_at, 8)}),
         Stage("h2_lets_go", then=set_on_table("h2", IN_H1), min_wait=2),
         Stage("h2_rises", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.10]), pose["q2"], 8)}),
         Stage("h2_rest", {"h2": lambda: (rest2, q2_up, 14)}),
-        Stage("h1_over", {"h1": over_block("h1", 0.06, 14)}),
-        Stage("h1_near", {"h1": over_block("h1", TOUCH_NEAR, 8)}),
-        Stage("h1_reaches", {"h1": over_block("h1", 0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches("h1", i), max_wait=6,
-              stop_early=TOUCH_PRESS),
-        Stage("h1_takes", then=takes("h1"), min_wait=1),
+        *takes_from_table("h1"),
         Stage("h1_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), pose["q1"], 6)}),
     ]
     # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up

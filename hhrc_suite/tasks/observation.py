@@ -170,17 +170,27 @@ def _encode_list(game, L: ObsLayout) -> tuple:
 
 def _candidate_fit_lists(game, accepts, open_, started) -> list[float]:
     """`candidate_fit` from the game's own lists (`accepts[s]`: the colors slot s accepts)."""
+    candidates = _candidates(game, accepts, open_, started)
+    n = max(len(candidates), 1)
+    return [f / n for f in _candidate_counts(accepts, candidates)]
+
+
+def _candidates(game, accepts, open_, started) -> list[int]:
+    """The sub-goals h2 may be building: the started ones, else the open ones that accept no refused
+    color (all open ones if none is left)."""
     if started:
-        candidates = started
-    else:
-        refused = {c for c in range(MAX_COLORS) if game.refused[c]}
-        candidates = [s for s in open_ if not refused.intersection(accepts[s])] or open_
-    fit = [0.0] * MAX_COLORS
+        return started
+    refused = {c for c, r in enumerate(game.refused) if r}
+    return [s for s in open_ if refused.isdisjoint(accepts[s])] or open_
+
+
+def _candidate_counts(accepts, candidates) -> list[int]:
+    """Per color, how many of the candidate sub-goals accept it."""
+    counts = [0] * MAX_COLORS
     for s in candidates:
         for c in accepts[s]:
-            fit[c] += 1.0
-    n = max(len(candidates), 1)
-    return [f / n for f in fit]
+            counts[c] += 1
+    return counts
 
 
 def _last_indices(L: ObsLayout, event) -> tuple:
@@ -296,14 +306,9 @@ class ObservationTracker:
         game, sizes, accepts = self.game, self._sizes, self._accepts
         remaining, done = game.remaining, game.done
         open_ = [s for s in range(len(sizes)) if not done[s]]
-        candidates = [s for s in open_ if sum(remaining[s]) < sizes[s]]  # started: h2 visibly builds it
-        if not candidates:
-            refused = {c for c, r in enumerate(game.refused) if r}
-            candidates = [s for s in open_ if refused.isdisjoint(accepts[s])] or open_
-        counts = [0] * MAX_COLORS
-        for s in candidates:
-            for c in accepts[s]:
-                counts[c] += 1
+        started = [s for s in open_ if sum(remaining[s]) < sizes[s]]  # h2 visibly builds it
+        candidates = _candidates(game, accepts, open_, started)
+        counts = _candidate_counts(accepts, candidates)
         key = (*counts, len(candidates))
         row = _FIT_ROWS.get(key)
         if row is None:

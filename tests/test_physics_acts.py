@@ -8,7 +8,7 @@ import gymnasium as gym
 import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.environments import layout
 from hhrc_suite.environments.block_state import ROBOT_SIDE
-from hhrc_suite.environments.grasp_room import best_grasp_room, finger_room, rect_corners, rect_gaps
+from hhrc_suite.environments.grasp_room import best_grasp_room, block_square_at, finger_room, rect_corners, rect_gaps
 from hhrc_suite.models.arenas import ROBOT_BLOCK_AREA_CENTER
 from hhrc_suite.tasks.spec import COLOR_INDEX, H1Profile, Need, Subgoal, TaskSpec
 
@@ -47,7 +47,7 @@ def crowded_layout(turn: bool, n=16, seed=3):
     placed = list(s.sample().values())
     xy = [np.array(p[:2]) for p, _, _ in placed]
     yaws = [2 * np.arctan2(q[3], q[0]) for _, q, _ in placed]
-    sq = [layout.block_square_at(p, y) for p, y in zip(xy, yaws)]
+    sq = [block_square_at(p, y) for p, y in zip(xy, yaws)]
     return [best_grasp_room(xy[k], yaws[k], sq[:k] + sq[k + 1:]) for k in range(n)]
 
 

@@ -286,7 +286,7 @@ class BuildEnv(BuildSymbolicEnv):
             e.arm_joint_target = None
         return n
 
-    def _h1_steps_back(self, back: bool) -> bool:
+    def _h1_steps_back(self, back: bool) -> None:
         """h1 draws its waiting hand back (``back``) out of the robot's way, or returns to the handover
         pose (a block lying under h1's fingers: the gripper's hand hit them, pick:blocked every try)."""
         e = self.sim_env
@@ -297,7 +297,6 @@ class BuildEnv(BuildSymbolicEnv):
         while e.humans_busy and n < 40:
             e.step(self._arm.action(np.zeros(3), np.zeros(3), 1.0 if not back else -1.0))
             n += 1
-        return True
 
     def _arm_home(self) -> bool:
         e = self.sim_env
@@ -349,7 +348,9 @@ class BuildEnv(BuildSymbolicEnv):
         yaw, clear = self._grasp_yaw(i, other=retry)
         prims["block"].update(clearance_m=clear, other_grasp=retry)
         high = h1_fingertip_distance(xy0) < NEAR_H1
-        away = h1_fingertip_distance(xy0) < H1_STEPS_BACK and self._h1_steps_back(True)
+        away = h1_fingertip_distance(xy0) < H1_STEPS_BACK
+        if away:
+            self._h1_steps_back(True)
         r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET, close_steps=CLOSE_STEPS,
                  **({"clear_height": HIGH_CLEAR} if high else {}))
         if away:  # the gripper (with the block) up out of the way of h1's fingers, then h1 comes back

@@ -35,6 +35,11 @@ def block_square(center, xmat) -> np.ndarray:
     return rect_corners(center, x, BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
 
 
+def block_square_at(xy, yaw: float) -> np.ndarray:
+    """Footprint corners of an upright cube at ``xy`` whose faces are at ``yaw``."""
+    return rect_corners(xy, axis(yaw), BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
+
+
 def rect_gaps(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
     """Signed distances (m) of many rectangle pairs (corners in order), ``pa``, ``pb`` of shape (n, 4, 2) ->
     (n,): > 0 apart (the nearest vertex-to-edge distance), <= 0 overlapping (minus the smallest overlap

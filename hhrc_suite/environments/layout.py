@@ -11,7 +11,7 @@ from collections import OrderedDict
 import numpy as np
 from robosuite.utils.placement_samplers import ObjectPositionSampler
 
-from hhrc_suite.environments.grasp_room import best_grasp_room, rect_corners, roomiest_yaw
+from hhrc_suite.environments.grasp_room import best_grasp_room, block_square_at, roomiest_yaw
 from hhrc_suite.models.arenas import (
     H1_YAW,
     HANDOVER_POS,
@@ -190,11 +190,6 @@ def hand_clearance(spot_xy, others) -> float:
     pts = np.asarray(spot_xy, float)[:2] + np.stack([c * x - s_ * y, s_ * x + c * y], axis=1)
     d = np.linalg.norm(pts[:, None, :] - np.asarray(others, float)[None, :, :2], axis=2)
     return float(np.min(d - r[:, None] - 1.2 * BLOCK_HALF_SIZE))
-
-
-def block_square_at(xy, yaw: float) -> np.ndarray:
-    """Footprint corners of an upright cube at ``xy`` whose faces are at ``yaw``."""
-    return rect_corners(xy, [np.cos(yaw), np.sin(yaw)], BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
 
 
 def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None, prefer=()) -> np.ndarray:

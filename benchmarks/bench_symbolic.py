@@ -6,7 +6,8 @@ Single environment: `gym.make("hhrc/BuildSymbolic-v0")` against
 `gym.make("CartPole-v1")`, both with gymnasium's default wrappers (and the raw
 `BuildSymbolicEnv` class beside them), random legal actions from numbers drawn in
 advance (in blocks of 200), resets included. Goal: one hhrc step costs no more than 3 CartPole
-steps. Batched body: task-steps per second (one step of one task of the
+steps. Each round's ratio is taken in wall-clock time (the goal's measure) and in the process's CPU
+time (steadier when other jobs share the cores). Batched body: task-steps per second (one step of one task of the
 batch). Goal: at least 1,000,000 on two cores.
 """
 
@@ -27,10 +28,12 @@ from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks import TaskDistribution
 
 
-def steps_per_second(env, seconds: float, legal_actions) -> float:
-    """Steps per second of `env` with resets; the actions' randomness is drawn in advance, in blocks."""
+def steps_per_second(env, seconds: float, legal_actions, cpu: list | None = None) -> float:
+    """Steps per second of `env` with resets; the actions' randomness is drawn in advance, in blocks.
+
+    Appends steps per second of this process's CPU time to `cpu` (what other jobs on the box change least)."""
     env.reset(seed=0)
-    steps, start = 0, time.perf_counter()
+    steps, start, cpu_start = 0, time.perf_counter(), time.process_time()
     rng = np.random.default_rng(0)
     info = {}
     while time.perf_counter() - start < seconds:
@@ -40,6 +43,8 @@ def steps_per_second(env, seconds: float, legal_actions) -> float:
             steps += 1
             if term or trunc:
                 _, info = env.reset()
+    if cpu is not None:
+        cpu.append(steps / (time.process_time() - cpu_start))
     return steps / (time.perf_counter() - start)
 
 
@@ -89,17 +94,18 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     # Interleaved rounds: the machine's speed drifts (other jobs, frequency), so each ratio compares
     # measurements taken back to back, and the median over rounds is reported.
-    carts, hhrcs, raws, batches = [], [], [], []
+    carts, hhrcs, raws, batches, cart_cpu, hhrc_cpu = [], [], [], [], [], []
     cart_env, hhrc_env = gym.make("CartPole-v1"), gym.make("hhrc/BuildSymbolic-v0")
     raw_env = BuildSymbolicEnv()  # the class without gym.make's wrappers (OrderEnforcing)
     per_round = args.seconds / args.rounds
     for _ in range(args.rounds):
-        carts.append(steps_per_second(cart_env, per_round, cartpole_action))
-        hhrcs.append(steps_per_second(hhrc_env, per_round, hhrc_action))
+        carts.append(steps_per_second(cart_env, per_round, cartpole_action, cart_cpu))
+        hhrcs.append(steps_per_second(hhrc_env, per_round, hhrc_action, hhrc_cpu))
         raws.append(steps_per_second(raw_env, per_round, hhrc_action))
         batches.append(batched_task_steps_per_second(args.batch, per_round))
     costs = np.array(carts) / np.array(hhrcs)
     raw_costs = np.array(carts) / np.array(raws)
+    cpu_costs = np.array(cart_cpu) / np.array(hhrc_cpu)
     cart, hhrc, batched = float(np.median(carts)), float(np.median(hhrcs)), float(np.median(batches))
     result = {
         "machine": f"{platform.machine()} {platform.processor() or ''} cores={os.cpu_count()}".strip(),
@@ -107,6 +113,9 @@ def main(argv=None) -> dict:
         "symbolic_steps_per_s": round(hhrc),
         "symbolic_cost_in_cartpole_steps": round(float(np.median(costs)), 2),
         "symbolic_cost_range": [round(float(costs.min()), 2), round(float(costs.max()), 2)],
+        "symbolic_rounds_at_most_3": int(np.sum(costs <= 3.0)),
+        "symbolic_cost_cpu_time": round(float(np.median(cpu_costs)), 2),
+        "symbolic_cost_cpu_time_range": [round(float(cpu_costs.min()), 2), round(float(cpu_costs.max()), 2)],
         "raw_class_cost_in_cartpole_steps": round(float(np.median(raw_costs)), 2),
         "raw_class_cost_range": [round(float(raw_costs.min()), 2), round(float(raw_costs.max()), 2)],
         "load_average": [round(x, 2) for x in os.getloadavg()],

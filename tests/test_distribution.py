@@ -70,3 +70,47 @@ def test_bad_distribution_parameters():
         TaskDistribution(max_subgoals=9)
     with pytest.raises(ValueError, match="bands"):
         TaskDistribution(bands=(1.0, 0.5))
+
+
+@pytest.mark.parametrize("overrides", [{}, {"min_subgoals": 4, "share_prob": 0.0, "horizon_extra": 0},
+                                       {"min_subgoals": 1, "max_subgoals": 1, "spare_prob": 1.0},
+                                       {"share_prob": 1.0, "profile_clip": (0.0, 0.95), "rate_clip": (-5.0, 5.0)}])
+def test_sampled_tasks_pass_every_check_they_skip(overrides):
+    """`sample` builds its specs and profiles without re-running their checks: every one must pass them,
+    and equal the spec built (and checked) from its own JSON."""
+    from hhrc_suite.tasks.spec import H1Profile, validate
+
+    dist = TaskDistribution(**overrides)
+    rng = np.random.default_rng(7)
+    for split in ("train", "validation", "test"):
+        for spec in dist.sample_many(rng, 150, split):
+            validate(spec)
+            checked = type(spec).from_dict(spec.to_dict())
+            assert checked == spec and checked.to_json() == spec.to_json()
+            assert H1Profile(**vars(spec.h1)) == spec.h1 and all(isinstance(v, float) for v in vars(spec.h1).values())
+            assert spec.meta == {"split": split, "region": dist.region(spec.h1)}
+
+
+def test_samplers_overrides_that_make_bad_tasks_still_fail_with_the_field():
+    from hhrc_suite.tasks import TaskSpecError
+
+    with pytest.raises(TaskSpecError, match="horizon"):
+        TaskDistribution(horizon_factor=0.5, horizon_extra=0).sample(np.random.default_rng(0))
+    with pytest.raises(TaskSpecError, match="h1.fatigue"):  # rates clipped beyond what a profile allows
+        TaskDistribution(rate_clip=(-9.0, 9.0), profile_std=(1.0, 1.0, 0.5, 8.0, 0.5, 0.15)).sample_many(
+            np.random.default_rng(0), 50)
+
+
+def test_profile_draws_equal_profile_from_vector():
+    """The sampler's rejection loop computes what `profile_from_vector` and `region` compute, float for float."""
+    dist = TaskDistribution.default()
+    chol, mean = np.linalg.cholesky(dist.profile_cov), np.array(dist.profile_mean)
+    for split in ("train", "validation", "test"):
+        rng, twin = np.random.default_rng(3), np.random.default_rng(3)
+        for _ in range(200):
+            profile = dist.sample_profile(rng, split)
+            while True:
+                expected = dist.profile_from_vector(mean + chol @ twin.standard_normal(6))
+                if dist.region(expected).split("-")[0] == split:
+                    break
+            assert profile == expected

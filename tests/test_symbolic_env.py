@@ -8,7 +8,7 @@ from gymnasium.utils.env_checker import check_env
 import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.environments.batched import BatchedBuildEnv
 from hhrc_suite.environments.symbolic import BuildSymbolicEnv
-from hhrc_suite.tasks import COLOR_NAMES, IllegalActionError, TaskDistribution, TaskSpec
+from hhrc_suite.tasks import COLOR_NAMES, Game, IllegalActionError, TaskDistribution, TaskSpec
 from hhrc_suite.tasks import observation as ob
 
 
@@ -142,3 +142,26 @@ def test_gym_adapter_replays_the_batched_body():
         obs_a, r_a, te_a, tr_a, mask_a = adapter.step(actions)
         assert np.array_equal(r_a, r_b) and np.array_equal(te_a, te_b) and np.array_equal(tr_a, tr_b)
     assert adapter.physical_failures == [] and adapter.steps_taken > 0
+
+
+def test_episode_numbers_are_those_drawn_one_episode_at_a_time():
+    """The env draws the humans' numbers in blocks (`humans.EpisodeNumbers`): each episode still gets
+    `draw_episode_uniforms`'s numbers from the same generator, and the mistakes' numbers derived from them."""
+    from hhrc_suite.tasks import humans
+    from hhrc_suite.tasks.rng import make_rngs
+
+    env = BuildSymbolicEnv()
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        twin = make_rngs(seed).humans
+        for episode in range(300):  # past several blocks
+            if episode:
+                env.reset()
+            game = env.unwrapped.game
+            expected = humans.draw_episode_uniforms(twin, game.spec.horizon)
+            assert game._uniforms == expected.tolist()
+            assert game._extra == humans.extra_uniforms(expected).tolist()
+    spec = TaskDistribution.default().sample(np.random.default_rng(0))
+    uniforms, extra = humans.EpisodeNumbers(np.random.default_rng(4)).take(spec.horizon)
+    with pytest.raises(ValueError, match="extra"):
+        Game(spec, spec.h1, uniforms, extra=[row[:-1] for row in extra])

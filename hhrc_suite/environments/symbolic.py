@@ -69,6 +69,7 @@ class BuildSymbolicEnv(gym.Env):
         self.observation_space = gym.spaces.Box(0.0, OBS_HIGH, shape=(self.layout.OBS_DIM,), dtype=np.float32)
         self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self._rngs = make_rngs(None)
+        self._numbers: humans.EpisodeNumbers | None = None  # the humans' numbers of the coming episodes
         self._fixed_task = task is not None
         self._spec: TaskSpec | None = spec
         self._profile = None
@@ -106,7 +107,11 @@ class BuildSymbolicEnv(gym.Env):
             self.set_task(options["task"])
         self._ensure_task()
         spec = self._spec
-        self.game = Game(spec, self._profile, humans.draw_episode_uniforms(self._rngs.humans, spec.horizon))
+        numbers = self._numbers
+        if numbers is None or numbers.rng is not self._rngs.humans:  # a new (or reseeded) humans' generator
+            numbers = self._numbers = humans.EpisodeNumbers(self._rngs.humans)
+        uniforms, extra = numbers.take(spec.horizon)  # draw_episode_uniforms's numbers, in blocks
+        self.game = Game(spec, self._profile, uniforms, extra=extra)
         self._tracker = ObservationTracker(self.game, self.layout)
         self._return = 0.0
         if self._max_of is not spec:  # a fixed task keeps its value over resets
@@ -122,7 +127,7 @@ class BuildSymbolicEnv(gym.Env):
         illegal = not (action == WAIT or (0 <= action < MAX_COLORS and game.pool[action] > 0))
         reward, event = self._play(action, illegal)
         cut_short = self._cut_short()
-        terminated = game.finished
+        terminated = game.position >= len(game.order)  # game.finished
         truncated = not terminated and (game.t >= self._spec.horizon or cut_short)
         charge = 0.0
         if truncated:  # failures never pay (tasks/truncation.py): 0 at the horizon, the rule shared by every body
@@ -149,18 +154,13 @@ class BuildSymbolicEnv(gym.Env):
 
     def _info(self, event) -> dict:
         game = self.game
-        info = {
-            "action_mask": game.legal_mask(),
-            "task": self._spec.name,
-            "t": game.t,
-            "subgoals_done": int(game.position),
-            "episode_return": self._return,
-            "theoretical_max": self._theoretical_max,
-        }
-        if event is not None:
-            info["outcome"] = OUTCOME_NAMES[event.outcome]
-            info["event"] = event
-        return info
+        if event is None:
+            return {"action_mask": game.legal_mask(), "task": self._spec.name, "t": game.t,
+                    "subgoals_done": int(game.position), "episode_return": self._return,
+                    "theoretical_max": self._theoretical_max}
+        return {"action_mask": game.legal_mask(), "task": self._spec.name, "t": game.t,
+                "subgoals_done": int(game.position), "episode_return": self._return,
+                "theoretical_max": self._theoretical_max, "outcome": OUTCOME_NAMES[event.outcome], "event": event}
 
     def action_masks(self) -> np.ndarray:
         """The legal actions (the name sb3-contrib's MaskablePPO looks for)."""

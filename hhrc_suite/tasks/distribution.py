@@ -38,11 +38,13 @@ from hhrc_suite.tasks.spec import (
     COLOR_NAMES,
     MAX_BLOCKS_PER_COLOR,
     MAX_SUBGOALS,
+    RATE_BOUND,
     H1Profile,
     H2Traits,
     Need,
     Subgoal,
     TaskSpec,
+    prevalidated,
 )
 
 SPLITS = ("train", "validation", "test", "heldout")
@@ -60,14 +62,38 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-x))
 
 
-@functools.lru_cache(maxsize=16)
-def _mvn_factors(mean: tuple, std: tuple, corr: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """Cholesky factor of diag(std) corr diag(std) and the mean, as arrays (cached: a reset samples a task)."""
+def _mvn_factors(mean, std, corr) -> tuple[np.ndarray, np.ndarray]:
+    """Cholesky factor of diag(std) corr diag(std) and the mean, as read-only arrays."""
     d = np.diag(np.asarray(std, dtype=float))
     chol = np.linalg.cholesky(d @ np.asarray(corr, dtype=float) @ d)
     mean = np.array(mean, dtype=float)
     chol.flags.writeable = mean.flags.writeable = False
     return chol, mean
+
+
+# A sampler builds the same few sub-goals again and again: each is made (and its repr, which names the
+# task, taken) once. Frozen dataclasses, so sharing them between tasks is safe.
+_SUBGOALS: dict = {}
+_MEMO_MAX = 100_000  # entries; past it the memo starts again (only speed depends on it)
+
+
+def _subgoal(name: str, needs: tuple) -> tuple:
+    """(Subgoal, its repr, its size) of `needs`, a tuple of (colors, count) pairs."""
+    key = (name, needs)
+    hit = _SUBGOALS.get(key)
+    if hit is None:
+        if len(_SUBGOALS) > _MEMO_MAX:
+            _SUBGOALS.clear()
+        sg = Subgoal(name, tuple(Need(colors, count) for colors, count in needs))
+        hit = _SUBGOALS[key] = (sg, repr(sg), sg.size)
+    return hit
+
+
+@functools.lru_cache(maxsize=None)
+def _permutations(n: int) -> tuple:
+    return tuple(itertools.permutations(range(n)))
+
+
 
 
 def canonical_split(split: str) -> str:
@@ -121,6 +147,12 @@ class TaskDistribution:
         lo, hi = self.bands
         if not lo < hi:
             raise ValueError("bands: need low < high")
+        # Not a field (equality, repr and replace() ignore it): the sampler's factors, computed once.
+        object.__setattr__(self, "_mvn", _mvn_factors(self.profile_mean, self.profile_std, self.profile_corr))
+        # clipped draws are valid H1Profile values by construction when the clips lie inside its bounds
+        (p_lo, p_hi), (r_lo, r_hi) = self.profile_clip, self.rate_clip
+        valid = 0.0 <= p_lo and p_hi < 1.0 and -RATE_BOUND <= r_lo and r_hi <= RATE_BOUND and p_lo <= p_hi
+        object.__setattr__(self, "_valid_clips", bool(valid and r_lo <= r_hi))
 
     @property
     def profile_cov(self) -> np.ndarray:
@@ -143,11 +175,13 @@ class TaskDistribution:
     # ---- h1 -----------------------------------------------------------------------------
     def region(self, profile: H1Profile) -> str:
         """"train", "validation", "test" or "test-extrapolation" for an h1 profile."""
-        a = _logit(profile.drop_switch) - _logit(profile.drop_repeat)
-        if profile.fatigue > self.fatigue_train_max:
+        return self._region_of(_logit(profile.drop_switch) - _logit(profile.drop_repeat), profile.fatigue)
+
+    def _region_of(self, aversion: float, fatigue: float) -> str:
+        if fatigue > self.fatigue_train_max:
             return "test-extrapolation"
         lo, hi = self.bands
-        return "train" if a <= lo else ("validation" if a <= hi else "test")
+        return "train" if aversion <= lo else ("validation" if aversion <= hi else "test")
 
     def is_heldout_profile(self, profile: H1Profile) -> bool:
         return self.region(profile).startswith("test")
@@ -163,19 +197,42 @@ class TaskDistribution:
                          fatigue=float(r[0]), confusion=float(r[1]))
 
     def sample_profile(self, rng: np.random.Generator, split: str = "train") -> H1Profile:
-        split = canonical_split(split)
-        corr = tuple(map(tuple, self.profile_corr))
-        chol, mean = _mvn_factors(tuple(self.profile_mean), tuple(self.profile_std), corr)
+        return self._draw_profile(rng, canonical_split(split))[0]
+
+    def _draw_profile(self, rng: np.random.Generator, split: str) -> tuple[H1Profile, str]:
+        """(profile, region): `profile_from_vector` of MVN draws until one falls in `split`.
+
+        The same floats as `profile_from_vector` and `region` (numpy's ufuncs give the same float for an
+        element on any array length; + and / are IEEE in Python too; np.clip is max then min), without
+        building a profile for a rejected draw.
+        """
+        chol, mean = self._mvn
+        lo, hi = (float(x) for x in self.profile_clip)
+        rlo, rhi = (float(x) for x in self.rate_clip)
         for _ in range(10_000):
-            profile = self.profile_from_vector(mean + chol @ rng.standard_normal(6))
-            if self.region(profile).split("-")[0] == split:
-                return profile
+            z = mean + chol @ rng.standard_normal(6)
+            e = np.exp(-z).tolist()  # _sigmoid's exp, of every dimension (the rates' are not used)
+            zl = z.tolist()
+            fatigue, confusion = min(max(zl[3], rlo), rhi), min(max(zl[5], rlo), rhi)
+            drop_repeat, drop_switch, hesitate, mispass = (min(max(1.0 / (1.0 + e[i]), lo), hi) for i in _PROB_DIMS)
+            if fatigue > self.fatigue_train_max:
+                region = "test-extrapolation"
+            else:
+                d = np.array((drop_repeat, drop_switch))
+                lg = (np.log(d) - np.log1p(-d)).tolist()  # _logit of both
+                region = self._region_of(lg[1] - lg[0], fatigue)
+            if region.split("-")[0] == split:
+                fields = dict(drop_repeat=drop_repeat, drop_switch=drop_switch, hesitate=hesitate, mispass=mispass,
+                              fatigue=fatigue, confusion=confusion)
+                return (prevalidated(H1Profile, **fields) if self._valid_clips else H1Profile(**fields)), region
         raise RuntimeError(f"sample_profile: the {split} region holds (almost) no mass; move its bounds")
 
     # ---- h2 -----------------------------------------------------------------------------
     def sample_h2(self, rng: np.random.Generator, subgoals, order) -> H2Traits:
-        others = [p for p in itertools.permutations(order) if p != tuple(order)]
-        alt = others[int(rng.integers(len(others)))] if others else tuple(order)
+        order = tuple(order)
+        # itertools.permutations(order) without its first (order itself), as index tuples made once
+        others = _permutations(len(order))[1:]
+        alt = tuple(order[i] for i in others[int(rng.integers(len(others)))]) if others else order
         loyalty = float(rng.uniform(*self.loyalty_range))
         choice = sorted({c for sg in subgoals for nd in sg.needs if len(nd.colors) > 1 for c in nd.colors},
                         key=COLOR_NAMES.index)
@@ -183,7 +240,7 @@ class TaskDistribution:
         if choice and rng.random() < self.dislike_prob:
             disliked = (choice[int(rng.integers(len(choice)))],)
             pickiness = float(rng.uniform(*self.pickiness_range))
-        return H2Traits(tuple(alt), loyalty, disliked, pickiness)
+        return H2Traits(alt, loyalty, disliked, pickiness)
 
     # ---- structure ------------------------------------------------------------------------
     def sample_structure(self, rng: np.random.Generator) -> TaskSpec:
@@ -197,31 +254,35 @@ class TaskDistribution:
                 return fields
         raise RuntimeError("sample_structure: no valid structure in 1000 draws; check the bounds")
 
-    def _draw_structure(self, rng: np.random.Generator) -> dict | None:
-        n_sub = int(rng.integers(self.min_subgoals, self.max_subgoals + 1))
-        palette = [COLOR_NAMES[i] for i in rng.permutation(len(COLOR_NAMES))]
-        own = [palette[2 * s : 2 * s + 2] for s in range(n_sub)]
+    def _draw_subgoals(self, rng: np.random.Generator, n_sub: int) -> list[tuple]:
+        """`_subgoal` entries of a random structure of `n_sub` sub-goals (the draws in a fixed order)."""
+        integers, random = rng.integers, rng.random
+        palette = [COLOR_NAMES[i] for i in rng.permutation(len(COLOR_NAMES)).tolist()]
         subgoals = []
         for s in range(n_sub):
-            a, b = own[s]
-            kind = int(rng.integers(3))
+            a, b = palette[2 * s], palette[2 * s + 1]
+            kind = int(integers(3))
             if kind == 0:  # one need, either of two colors: the interleaving is the robot's choice
-                needs = [Need((a, b), int(rng.integers(2, 4)))]
+                needs = [((a, b), int(integers(2, 4)))]
             elif kind == 1:  # two needs of one color each
-                needs = [Need((a,), int(rng.integers(1, 3))), Need((b,), int(rng.integers(1, 3)))]
+                needs = [((a,), int(integers(1, 3))), ((b,), int(integers(1, 3)))]
             else:  # one color only
-                needs = [Need((a,), int(rng.integers(1, 4)))]
-            if n_sub > 1 and rng.random() < self.share_prob:
-                others = [o for o in range(n_sub) if o != s]
-                other = others[int(rng.integers(len(others)))]  # what rng.choice(others) draws, without its overhead
-                first = needs[0]
-                shared = own[other][0]
-                if shared not in first.colors:
-                    needs[0] = Need(first.colors + (shared,), first.count)
-            subgoals.append(Subgoal(SUBGOAL_NAMES[s], tuple(needs)))
+                needs = [((a,), int(integers(1, 4)))]
+            if n_sub > 1 and random() < self.share_prob:
+                other = int(integers(n_sub - 1))  # uniform over the other sub-goals, as rng.choice would draw
+                shared = palette[2 * (other + (other >= s))]
+                colors = needs[0][0]
+                if shared not in colors:
+                    needs[0] = (colors + (shared,), needs[0][1])
+            subgoals.append(_subgoal(SUBGOAL_NAMES[s], tuple(needs)))
+        return subgoals
+
+    def _draw_structure(self, rng: np.random.Generator) -> dict | None:
+        n_sub = int(rng.integers(self.min_subgoals, self.max_subgoals + 1))
+        subgoals = self._draw_subgoals(rng, n_sub)
         # Generous supply: every color covers all the needs that accept it (see game.is_generous).
         blocks: dict[str, int] = {}
-        for sg in subgoals:
+        for sg, _, _ in subgoals:
             for nd in sg.needs:
                 for c in nd.colors:
                     blocks[c] = blocks.get(c, 0) + nd.count
@@ -230,20 +291,25 @@ class TaskDistribution:
         for c in list(blocks):
             if rng.random() < self.spare_prob and blocks[c] < MAX_BLOCKS_PER_COLOR:
                 blocks[c] += 1
-        order = tuple(SUBGOAL_NAMES[i] for i in rng.permutation(n_sub))
-        size = sum(sg.size for sg in subgoals)
-        horizon = int(self.horizon_factor * size + self.horizon_extra)
+        order = tuple(SUBGOAL_NAMES[i] for i in rng.permutation(n_sub).tolist())
+        horizon = int(self.horizon_factor * sum(size for _, _, size in subgoals) + self.horizon_extra)
         blocks = {c: blocks[c] for c in COLOR_NAMES if c in blocks}  # palette order, stable JSON
-        digest = hashlib.sha1(repr((blocks, subgoals, order, horizon)).encode()).hexdigest()[:8]
-        return dict(name=f"task-{digest}", blocks=blocks, subgoals=tuple(subgoals), order=order, horizon=horizon)
+        # the name: sha1 of repr((blocks, [subgoals], order, horizon)), from the memoised reprs
+        text = f"({blocks!r}, [{', '.join(r for _, r, _ in subgoals)}], {order!r}, {horizon!r})"
+        digest = hashlib.sha1(text.encode()).hexdigest()[:8]
+        return dict(name=f"task-{digest}", blocks=blocks, subgoals=tuple(sg for sg, _, _ in subgoals), order=order,
+                    horizon=horizon)
 
     def sample(self, rng: np.random.Generator, split: str = "train") -> TaskSpec:
         """A random task of `split` with its h1 profile and h2 traits set. Same generator state, same task."""
         split = canonical_split(split)
         fields = self._structure_fields(rng)
-        profile = self.sample_profile(rng, split)
+        profile, region = self._draw_profile(rng, split)
         h2 = self.sample_h2(rng, fields["subgoals"], fields["order"])
-        return TaskSpec(**fields, h1=profile, h2=h2, meta={"split": split, "region": self.region(profile)})
+        meta = {"split": split, "region": region}
+        if fields["horizon"] < sum(sg.size for sg in fields["subgoals"]):
+            return TaskSpec(**fields, h1=profile, h2=h2, meta=meta)  # validation raises, naming the horizon
+        return prevalidated(TaskSpec, **fields, h1=profile, meta=meta, h2=h2)
 
     def sample_many(self, rng: np.random.Generator, n: int, split: str = "train") -> list[TaskSpec]:
         return [self.sample(rng, split) for _ in range(n)]

@@ -80,12 +80,13 @@ def is_generous(spec: TaskSpec) -> bool:
     allow it ask for together: then h2's feasibility check can never refuse a
     fitting block, and bodies that skip the check (the batched one) agree.
     """
-    for color, n in spec.blocks.items():
-        demand = sum(nd.count for sg in spec.subgoals for nd in sg.needs if color in nd.colors)
-        if n < demand:
-            return False
+    demand: dict[str, int] = {}
+    for sg in spec.subgoals:
+        for nd in sg.needs:
+            for color in nd.colors:
+                demand[color] = demand.get(color, 0) + nd.count
     # A color that a need allows but that has no blocks adds no demand problem.
-    return True
+    return all(n >= demand.get(color, 0) for color, n in spec.blocks.items())
 
 
 class Game:
@@ -99,7 +100,9 @@ class Game:
     episode's uniforms.
     """
 
-    def __init__(self, spec: TaskSpec, profile: H1Profile, uniforms: np.ndarray, order=None):
+    def __init__(self, spec: TaskSpec, profile: H1Profile, uniforms: np.ndarray, order=None, extra=None):
+        """`extra`, if given, must be `humans.extra_uniforms(uniforms)` as 4 lists (a body that derives many
+        episodes' numbers at once passes them); by default they are derived here."""
         if profile is None:
             raise ValueError("h1 profile: a Game needs one; sample it with TaskDistribution.sample_profile")
         if len(uniforms) < spec.horizon:
@@ -114,14 +117,19 @@ class Game:
         self._uniforms = uniforms.tolist()
         self._legacy = profile.is_legacy and spec.h2 is None
         # plain lists and rate tables: a step reads them a few times
-        self._extra = None if self._legacy else humans.extra_uniforms(uniforms[: spec.horizon]).tolist()
+        if self._legacy:
+            self._extra = None
+        elif extra is None:
+            self._extra = humans.extra_uniforms(uniforms[: spec.horizon]).tolist()
+        else:
+            if len(extra) != 4 or min(map(len, extra)) < spec.horizon:
+                raise ValueError(f"extra: need 4 rows of at least {spec.horizon} numbers (humans.extra_uniforms)")
+            self._extra = extra
         self.order = self._episode_order(order)
         # colors in play only fall during an episode: the table stops at the start's count
         self._p_mis = humans.mispass_table(profile, MAX_COLORS - self.pool.count(0))
         self._p_hes = humans.hesitate_table(profile)
-        self._need_masks = [
-            [sum(1 << COLOR_INDEX[c] for c in nd.colors) for nd in sg.needs] for sg in spec.subgoals
-        ]
+        self._need_masks = [sg.need_masks for sg in spec.subgoals]
         self._dislike = humans.dislike_table(spec.h2, COLOR_NAMES)
         self._check_feasibility = not is_generous(spec)
         self._mask = np.array([n > 0 for n in self.pool] + [True], dtype=bool)  # kept in step with pool
@@ -139,7 +147,7 @@ class Game:
         self.events: list[Event] = []
 
     def _episode_order(self, order) -> tuple[int, ...]:
-        index = self.spec.subgoal_index
+        index = self.spec.subgoal_index if order is not None or self.spec.h2 is not None else None
         if order is not None:
             order = tuple(index[o] if isinstance(o, str) else int(o) for o in order)
             if sorted(order) != list(range(len(self.spec.subgoals))):
@@ -314,7 +322,9 @@ class Game:
         """Hand over a block of color `action` (or WAIT); return Eq. (1)'s reward and what happened."""
         if action == WAIT:
             return self.wait()
-        if not (0 <= action < MAX_COLORS and self.pool[action] > 0) or self.over:
+        if not (0 <= action < MAX_COLORS and self.pool[action] > 0) or (
+            self.position >= len(self.order) or self.t >= self.spec.horizon  # self.over, inlined
+        ):
             self._check_handover(action)  # raises, naming the problem
         return self._apply(action, self._draw(action))
 

@@ -162,3 +162,31 @@ def extra_uniforms(uniforms: np.ndarray) -> np.ndarray:
     z = (z ^ (z >> _S27)) * _M2
     z = z ^ (z >> _S31)
     return (z >> _S11).astype(np.float64) * (1.0 / (1 << 53))
+
+
+class EpisodeNumbers:
+    """The humans' numbers of successive episodes from one generator, drawn in blocks.
+
+    `take(horizon)` returns what `draw_episode_uniforms(rng, horizon)` would (rng.random(a) then
+    rng.random(b) give the numbers of rng.random(a + b)) and their `extra_uniforms` as 4 lists, derived
+    once per block (elementwise, so the same floats): a reset then makes no numpy call. The generator
+    runs ahead of the episodes by up to a block; blocks double from 64 to 4096 numbers.
+    """
+
+    def __init__(self, rng: np.random.Generator):
+        self.rng = rng
+        self._u = np.empty(0)
+        self._extra: list[list[float]] = [[], [], [], []]
+        self._next = 0
+        self._block = 64
+
+    def take(self, horizon: int) -> tuple[np.ndarray, list[list[float]]]:
+        i = self._next
+        if i + horizon > len(self._u):
+            fresh = self.rng.random(max(self._block, horizon))
+            self._block = min(2 * self._block, 4096)
+            self._u = np.concatenate([self._u[i:], fresh])
+            self._extra = extra_uniforms(self._u).tolist()
+            i = 0
+        self._next = j = i + horizon
+        return self._u[i:j], [row[i:j] for row in self._extra]

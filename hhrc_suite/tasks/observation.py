@@ -126,7 +126,7 @@ def _encode_list(game, L: ObsLayout) -> tuple:
     obs = [0.0] * L.OBS_DIM
     for c, n in enumerate(game.pool):
         obs[c] = n / COUNT_SCALE
-    ids = [[[COLOR_INDEX[c] for c in nd.colors] for nd in sg.needs] for sg in spec.subgoals]
+    ids = [sg.need_color_ids for sg in spec.subgoals]  # computed once per sub-goal (spec.Subgoal)
     sizes = [sg.size for sg in spec.subgoals]
     accepts, open_, started = [], [], []
     fits, n_open = [0.0] * MAX_COLORS, [0] * MAX_COLORS
@@ -245,6 +245,7 @@ def candidate_fit(obs: np.ndarray, layout: ObsLayout = DEFAULT_LAYOUT) -> np.nda
     return fitting / np.maximum(count, np.float32(1.0))
 
 
+_LAST_INDICES: dict[int, dict] = {}  # ObservationTracker._indices, per MAX_SUBGOALS
 _FIT_ROWS: dict[tuple, np.ndarray] = {}  # ObservationTracker._candidate_fit's float32 rows (read-only)
 
 
@@ -271,7 +272,8 @@ class ObservationTracker:
         self._count_step = np.float32(1.0 / COUNT_SCALE)
         self._time_idx, self._refused0 = (L.TIME, L.ELAPSED, L.FATIGUE), L.REFUSED.start
         self._pool0, self._slots0, self._open0 = L.POOL.start, L.SLOTS.start, L.OPEN_ACCEPTING.start
-        self._indices: dict[tuple, tuple] = {}  # (color, outcome, hesitated) -> one-hot entries
+        # (color, outcome, hesitated) -> one-hot entries: one table per layout size, shared by every episode
+        self._indices: dict[tuple, tuple] = _LAST_INDICES.setdefault(L.MAX_SUBGOALS, {})
         last = _last_handover(game)
         # indices of the one-hot entries of the last handover now set in obs
         self._shown = () if last is None else _last_indices(L, last)

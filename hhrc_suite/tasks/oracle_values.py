@@ -7,6 +7,11 @@ humans, reward, spec): edit any of them and the cache is ignored (values recompu
 Rewrite it after such an edit with
 
     python -m hhrc_suite.tasks.oracle_values [SUITE ...]
+
+or, to re-fingerprint an edit that should not change any value, recompute exactly the tasks the cache
+holds now and print the largest change (it must be 0):
+
+    python -m hhrc_suite.tasks.oracle_values --keep-tasks
 """
 
 from __future__ import annotations
@@ -79,10 +84,22 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("suites", nargs="*", help="suites whose tasks to cache (default: every shipped suite)")
     parser.add_argument("--splits", nargs="+", default=["train", "validation", "test"])
+    parser.add_argument("--keep-tasks", action="store_true",
+                        help="recompute only the tasks the cache file holds now (any fingerprint); print the largest change")
     args = parser.parse_args(argv)
     specs = [spec for name in (args.suites or available_suites()) for split in args.splits
              for spec in load_suite(name)[split]]
-    print(f"{write_cache(specs)} values in {CACHE_PATH}")
+    if not args.keep_tasks:
+        print(f"{write_cache(specs)} values in {CACHE_PATH}")
+        return
+    before = {k: float(v) for k, v in json.loads(CACHE_PATH.read_text()).get("values", {}).items()}
+    specs = list({task_key(s): s for s in specs if task_key(s) in before}.values())
+    if len(specs) < len(before):
+        raise SystemExit(f"--keep-tasks: {len(before) - len(specs)} cached tasks are in none of the suites' splits given")
+    write_cache(specs)
+    after = {k: float(v) for k, v in json.loads(CACHE_PATH.read_text())["values"].items()}
+    change = max(abs(after[k] - v) for k, v in before.items())
+    print(f"{len(after)} values in {CACHE_PATH}; largest change {change:.3g}")
 
 
 if __name__ == "__main__":

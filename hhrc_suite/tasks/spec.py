@@ -25,6 +25,7 @@ whose message starts with the field that is wrong.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -144,10 +145,21 @@ class Subgoal:
     name: str
     needs: tuple[Need, ...]
 
-    @property
+    # Derived once per sub-goal (its fields are immutable): every episode's rules and observation read them.
+    @functools.cached_property
     def size(self) -> int:
         """Number of blocks the sub-goal takes."""
-        return sum(need.count for need in self.needs)  # tiny: at most two needs
+        return sum(need.count for need in self.needs)
+
+    @functools.cached_property
+    def need_color_ids(self) -> tuple[tuple[int, ...], ...]:
+        """Per need, the palette indices of the colors it allows."""
+        return tuple(tuple(COLOR_INDEX[c] for c in nd.colors) for nd in self.needs)
+
+    @functools.cached_property
+    def need_masks(self) -> tuple[int, ...]:
+        """Per need, a bit mask of the colors it allows (bit i: palette color i)."""
+        return tuple(sum(1 << i for i in ids) for ids in self.need_color_ids)
 
 
 @dataclass(frozen=True)
@@ -170,9 +182,9 @@ class TaskSpec:
     def subgoal_index(self) -> dict[str, int]:
         return {sg.name: i for i, sg in enumerate(self.subgoals)}
 
-    @property
+    @functools.cached_property
     def order_indices(self) -> tuple[int, ...]:
-        """h2's order as indices into `subgoals`."""
+        """h2's order as indices into `subgoals` (computed once: both are tuples)."""
         index = self.subgoal_index
         return tuple(index[name] for name in self.order)
 
@@ -310,6 +322,15 @@ def _parse(data: Any) -> TaskSpec:
             _expect(c, str, f"h2.disliked[{k}]", "a color name")
         h2 = H2Traits(tuple(alt), h2_raw.get("loyalty", 1.0), tuple(disliked), h2_raw.get("pickiness", 0.0))
     return TaskSpec(name, blocks, tuple(subgoals), tuple(order), horizon, h1, h2=h2)
+
+
+def prevalidated(cls, **fields):
+    """An instance of the frozen dataclass `cls` (TaskSpec, H1Profile, ...) with every field given, without
+    its checks: only for a sampler whose every output passes them by construction (`TaskDistribution.sample`;
+    tests check its outputs pass `validate`)."""
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
 
 
 # ---- validation ---------------------------------------------------------------------

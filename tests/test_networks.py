@@ -197,6 +197,96 @@ def test_fused_color_layers_match_the_formula_and_its_gradients(film, use_slots,
         torch.testing.assert_close(net(x), got, rtol=0, atol=0)
 
 
+def same_bits(a: torch.Tensor, b: torch.Tensor) -> bool:
+    """Equal values, NaNs in the same places and zeros of the same sign."""
+    return (a.shape == b.shape and torch.equal(torch.signbit(a), torch.signbit(b))
+            and torch.equal(torch.nan_to_num(a, nan=7.0), torch.nan_to_num(b, nan=7.0)))
+
+
+def needs_color_kernels():
+    from hhrc_suite.training import color_kernels
+
+    if not color_kernels.available():
+        pytest.skip("no C compiler here: the color layers run on the torch ops alone")
+    return color_kernels
+
+
+@pytest.mark.parametrize("film, use_slots, widths, extra", [(True, True, (64,), 1), (False, False, (32, 64), 0),
+                                                            (True, False, (64, 32), 2), (True, False, (12, 8), 0)])
+@pytest.mark.parametrize("chunk_bytes", [None, 20000])  # 20000: chunks of 9 or 19 rows
+def test_color_kernels_give_the_torch_ops_bits_values_and_gradients(film, use_slots, widths, extra, chunk_bytes,
+                                                                    monkeypatch):
+    """The C passes replace the torch ops of the same computation: outputs and every gradient, bit for bit
+    (a run must not depend on whether the machine has a compiler). Widths that are not a multiple of
+    color_kernels.WIDTH_MULTIPLE keep the torch ops: there both runs are the torch path."""
+    from hhrc_suite.training import networks
+
+    color_kernels = needs_color_kernels()
+    if chunk_bytes is not None:
+        monkeypatch.setattr(networks, "CHUNK_BYTES", chunk_bytes)
+    torch.manual_seed(2)
+    slots = slot_attention(2) if use_slots else None
+    latent = 3 + (slots.latent_size if slots is not None else 0)
+    net = ColorEquivariantNet(ob.OBS_DIM, latent, ob.color_feature_index(), ob.global_feature_index(), widths,
+                              film=film, slots=slots, extra_actions=extra)
+    if film:
+        torch.nn.init.normal_(net.gain.weight, std=0.3)
+    rng = np.random.default_rng(6)
+    obs = torch.as_tensor(random_slot_obs(rng, 3 * 40))
+    z = torch.as_tensor(rng.standard_normal((3, latent)).astype(np.float32)).requires_grad_(True)
+    x = torch.cat([obs.view(3, 40, -1), z.unsqueeze(1).expand(3, 40, latent)], dim=-1)
+    weights = torch.randn(3, 40, ob.MAX_COLORS + extra)
+    params = [z, *net.parameters()]
+    runs = []
+    for enabled in (True, False):
+        monkeypatch.setattr(color_kernels, "ENABLED", enabled)
+        out = net(x)
+        grads = torch.autograd.grad((out * weights).sum(), params, allow_unused=True)
+        with torch.no_grad():
+            runs.append((out, net(x), grads))
+    (out_c, nograd_c, grads_c), (out_t, nograd_t, grads_t) = runs
+    assert same_bits(out_c, out_t) and same_bits(nograd_c, nograd_t) and same_bits(out_c, nograd_c)
+    for name, gc, gt in zip(["z", *(n for n, _ in net.named_parameters())], grads_c, grads_t):
+        assert (gc is None) == (gt is None), name
+        assert gc is None or same_bits(gc, gt), name
+
+
+def test_color_kernels_keep_signed_zeros_and_nans_as_the_torch_ops():
+    """Each C pass against the ATen ops it replaces on inputs with +0, -0 and NaN."""
+    color_kernels = needs_color_kernels()
+    rng = np.random.default_rng(7)
+    R, C, W = 6, 8, 64
+
+    def tensor(*shape):
+        t = torch.as_tensor(rng.standard_normal(shape).astype(np.float32))
+        flat = t.view(-1)
+        flat[rng.choice(flat.numel(), flat.numel() // 4, replace=False)] = 0.0
+        flat[rng.choice(flat.numel(), flat.numel() // 4, replace=False)] = -0.0
+        flat[rng.choice(flat.numel(), 2, replace=False)] = float("nan")
+        return t
+
+    pre, g, c1 = tensor(R, C, W), tensor(R, W), tensor(R, W)
+    for gain in (g, None):
+        want = pre + c1.unsqueeze(1) if gain is None else torch.addcmul(c1.unsqueeze(1), pre, gain.unsqueeze(1))
+        want_m = torch.sum(want.relu_(), dim=1).mul_(1.0 / C)
+        h, m = torch.empty(R, C, W), torch.empty(R, W)
+        color_kernels.film_relu_mean(pre, gain, c1, h, m)
+        assert same_bits(h, want) and same_bits(m, want_m)
+    d_out, w, dm, act = tensor(R, C), tensor(1, W), tensor(R, W), tensor(R, C, W)
+    want = torch.addcmul(dm.unsqueeze(1), d_out.unsqueeze(-1), w.view(1, 1, W))
+    want = torch.ops.aten.threshold_backward(want, act, 0.0)
+    dq, dsum = torch.empty(R, C, W), torch.empty(R, W)
+    color_kernels.relu_grad_sum(d_out, w, dm, act, dq, dsum)
+    assert same_bits(dq, want) and same_bits(dsum, torch.sum(want, dim=1))
+    dh, p = tensor(R, C, W), tensor(R, W)
+    t = torch.ops.aten.threshold_backward(dh + p.unsqueeze(1), act, 0.0)
+    dc, dg = torch.empty(R, W), torch.empty(R, W)
+    got = dh.clone()
+    color_kernels.film_backward(got, p, act, pre, g, dc, dg)
+    assert same_bits(dc, torch.sum(t, dim=1)) and same_bits(dg, torch.sum(t * pre, dim=1))
+    assert same_bits(got, t * g.unsqueeze(1))
+
+
 def reference_slot_attention(net: SlotAttention, obs: torch.Tensor, slot_z: torch.Tensor):
     """SlotAttention's formula in plain autograd ops (the code it replaced), for the fused version to match."""
     from hhrc_suite.training.networks import slot_status

@@ -8,6 +8,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from hhrc_suite.training import color_kernels
+
 
 def mlp(in_dim: int, out_dim: int, hidden_sizes: Sequence[int]) -> nn.Sequential:
     """ReLU MLP ``in_dim -> hidden_sizes... -> out_dim`` with a linear output layer.
@@ -171,6 +173,7 @@ def color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b,
     chunks = row_chunks(R, C * max(W, W2))
     n_max = chunks[0].stop if chunks else 0
     out, m1, m2 = xc.new_empty(R, C), xc.new_empty(R, W), xc.new_empty(R, W2)
+    fused = color_kernels.usable((W, W2), g, c1)  # the C passes (color_kernels) where built, else the torch ops
     if keep:
         h1_all, h2_all = xc.new_empty(R, C, W), xc.new_empty(R, C, W2)
         pre_all = xc.new_empty(R, C, W) if g is not None else h1_all  # without FiLM pre becomes h1 in place
@@ -181,16 +184,21 @@ def color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b,
         n = sl.stop - sl.start
         bsl = sl if keep else slice(0, n)
         pre = torch.mm(xc[sl].reshape(n * C, F_), color_w.t(), out=pre_all[bsl].view(n * C, W)).view(n, C, W)
-        if g is None:
-            h1 = pre.add_(c1[sl].unsqueeze(1))
+        h1 = pre if g is None else h1_all[bsl]
+        if fused:  # one pass: the ops below, bit for bit
+            color_kernels.film_relu_mean(pre, None if g is None else g[sl], c1[sl], h1, m1[sl])
         else:
-            h1 = torch.addcmul(c1[sl].unsqueeze(1), pre, g[sl].unsqueeze(1), out=h1_all[bsl])
-        h1.relu_()
-        torch.sum(h1, dim=1, out=m1[sl]).mul_(1.0 / C)
+            if g is None:
+                pre.add_(c1[sl].unsqueeze(1))
+            else:
+                torch.addcmul(c1[sl].unsqueeze(1), pre, g[sl].unsqueeze(1), out=h1)
+            torch.sum(h1.relu_(), dim=1, out=m1[sl]).mul_(1.0 / C)
         c2 = torch.addmm(mix_b, m1[sl], pool_w.t())
         h2 = torch.mm(h1.view(n * C, W), mix_w.t(), out=h2_all[bsl].view(n * C, W2)).view(n, C, W2)
-        h2.add_(c2.unsqueeze(1)).relu_()
-        torch.sum(h2, dim=1, out=m2[sl]).mul_(1.0 / C)
+        if fused:
+            color_kernels.film_relu_mean(h2, None, c2, h2, m2[sl])
+        else:
+            torch.sum(h2.add_(c2.unsqueeze(1)).relu_(), dim=1, out=m2[sl]).mul_(1.0 / C)
         torch.addmm(out_b, h2.view(n * C, W2), out_w.t(), out=out[sl].view(n * C, 1))
     saved = (pre_all if g is not None else None, h1_all, m1, h2_all) if keep else None
     return (out, m2), saved
@@ -218,7 +226,7 @@ class ColorLayers(torch.autograd.Function):
         W2, F_ = h2.shape[-1], xc.shape[-1]
         need = ctx.needs_input_grad
         d_out = d_out.contiguous()
-        dm2 = xc.new_zeros(R, W2) if d_m2 is None else d_m2 * (1.0 / C)
+        dm2 = xc.new_zeros(R, W2) if d_m2 is None else (d_m2 * (1.0 / C)).contiguous()
         grads = {"out_w": xc.new_zeros(1, W2), "mix_w": xc.new_zeros(W2, W), "color_w": xc.new_zeros(W, F_),
                  "c2": xc.new_empty(R, W2), "c1": xc.new_empty(R, W),
                  "g": xc.new_empty(R, W) if g is not None and need[1] else None,
@@ -226,16 +234,19 @@ class ColorLayers(torch.autograd.Function):
         chunks = row_chunks(R, C * max(W, W2))
         n_max = chunks[0].stop if chunks else 0
         bufs = (xc.new_empty(n_max, C, W2), xc.new_empty(n_max, C, W))
+        fused = color_kernels.usable((W, W2), g, out_w, d_out, dm2)
         for sl in chunks:
             color_layers_backward_chunk(sl, grads, bufs, d_out, dm2, (xc, g, pre, h1, h2),
-                                        (color_w, mix_w, pool_w, out_w))
+                                        (color_w, mix_w, pool_w, out_w), fused)
         d_pool_w = torch.mm(grads["c2"].t(), m1)
         return (grads["xc"], grads["g"], grads["c1"], grads["color_w"], grads["mix_w"], d_pool_w,
                 grads["c2"].sum(dim=0), grads["out_w"], d_out.sum().view(1))
 
 
-def color_layers_backward_chunk(sl: slice, grads: dict, bufs: tuple, d_out, dm2, saved: tuple, weights: tuple) -> None:
-    """One chunk of rows of `ColorLayers.backward`: fills grads' per-row entries, adds to its weight grads."""
+def color_layers_backward_chunk(sl: slice, grads: dict, bufs: tuple, d_out, dm2, saved: tuple, weights: tuple,
+                                fused: bool = False) -> None:
+    """One chunk of rows of `ColorLayers.backward`: fills grads' per-row entries, adds to its weight grads.
+    ``fused``: the elementwise passes in C (`color_kernels`: the same float ops)."""
     xc, g, pre, h1, h2 = saved
     color_w, mix_w, pool_w, out_w = weights
     n, C, W, W2 = sl.stop - sl.start, h1.shape[1], h1.shape[2], h2.shape[2]
@@ -243,14 +254,21 @@ def color_layers_backward_chunk(sl: slice, grads: dict, bufs: tuple, d_out, dm2,
     acc = grads["out_w"]  # addmm(out=) adds in place and counts as a matmul (addmm_ escapes FlopCounterMode)
     torch.addmm(acc, d_out[sl].reshape(1, n * C), h2.reshape(n * C, W2), out=acc)
     # d h2 = d_out_c w + d(mean h2) / C, then through the relu; its color sum is d(c2)
-    dq = torch.addcmul(dm2[sl].unsqueeze(1), d_out[sl].unsqueeze(-1), out_w.view(1, 1, W2), out=bufs[0][:n])
-    relu_grad_(dq, h2)
-    d_c2 = torch.sum(dq, dim=1, out=grads["c2"][sl])
+    dq, d_c2 = bufs[0][:n], grads["c2"][sl]
+    if fused:
+        color_kernels.relu_grad_sum(d_out[sl], out_w, dm2[sl], h2, dq, d_c2)
+    else:
+        torch.addcmul(dm2[sl].unsqueeze(1), d_out[sl].unsqueeze(-1), out_w.view(1, 1, W2), out=dq)
+        torch.sum(relu_grad_(dq, h2), dim=1, out=d_c2)
     torch.addmm(grads["mix_w"], dq.view(n * C, W2).t(), h1.reshape(n * C, W), out=grads["mix_w"])
     dh1 = torch.mm(dq.view(n * C, W2), mix_w, out=bufs[1][:n].view(n * C, W)).view(n, C, W)
-    relu_grad_(dh1.add_(torch.mm(d_c2, pool_w).mul_(1.0 / C).unsqueeze(1)), h1)  # d(mean h1), then the relu
-    torch.sum(dh1, dim=1, out=grads["c1"][sl])
-    if g is not None:
+    d_mean = torch.mm(d_c2, pool_w).mul_(1.0 / C)  # d(mean h1), added before the relu
+    if fused:
+        color_kernels.film_backward(dh1, d_mean, h1, None if g is None else pre[sl], None if g is None else g[sl],
+                                    grads["c1"][sl], None if grads["g"] is None else grads["g"][sl])
+    else:
+        torch.sum(relu_grad_(dh1.add_(d_mean.unsqueeze(1)), h1), dim=1, out=grads["c1"][sl])
+    if g is not None and not fused:
         if grads["g"] is not None:  # dq is spent: its buffer holds the product when the widths agree
             prod = torch.mul(dh1, pre[sl], out=bufs[0][:n]) if W2 == W else dh1 * pre[sl]
             torch.sum(prod, dim=1, out=grads["g"][sl])

@@ -42,7 +42,7 @@ import numpy as np
 import torch
 
 from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer
-from hhrc_suite.training import checkpoint
+from hhrc_suite.training import checkpoint, cpu_memory
 from hhrc_suite.training.checkpoint import ARCHITECTURE_FIELDS, CHECKPOINT_FORMAT, CheckpointError
 from hhrc_suite.training.config import PearlConfig
 from hhrc_suite.training.encoder import (
@@ -85,6 +85,8 @@ class PearlTrainer:
         if cfg.device.startswith("cuda") and not torch.cuda.is_available():
             raise ValueError(f"device {cfg.device!r} requested but torch sees no CUDA device")
         self.device = torch.device(cfg.device)
+        if self.device.type == "cpu":
+            cpu_memory.keep_freed_memory()  # a step's tensors reuse the heap instead of faulting pages in
         self.rng = np.random.default_rng(cfg.seed)
         self.gen = torch.Generator(device=self.device).manual_seed(cfg.seed)
         self._envs: dict[int, Any] = {}  # one batched env per batch size, re-tasked with set_tasks

@@ -70,11 +70,12 @@ def _batched_env(batch: int) -> BatchedBuildEnv:
     return _BATCHED[batch]
 
 
-def batched_task_steps_per_second(batch: int, seconds: float) -> float:
+def batched_task_steps_per_second(batch: int, seconds: float, cpu: list | None = None) -> float:
+    """Task-steps per second of the batched body (appends the rate per second of CPU time to `cpu`)."""
     env = _batched_env(batch)
     _, mask = env.reset()
     rng = np.random.default_rng(0)
-    steps, start = 0, time.perf_counter()
+    steps, start, cpu_start = 0, time.perf_counter(), time.process_time()
     while time.perf_counter() - start < seconds:
         # a random legal action per slot, vectorised: argmax of noise over the mask
         actions = np.argmax(np.where(mask, rng.random(mask.shape), -1.0), axis=1)
@@ -82,6 +83,8 @@ def batched_task_steps_per_second(batch: int, seconds: float) -> float:
         steps += env.n
         if (term | trunc).all():
             _, mask = env.reset()
+    if cpu is not None:
+        cpu.append(steps / (time.process_time() - cpu_start))
     return steps / (time.perf_counter() - start)
 
 
@@ -94,7 +97,7 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     # Interleaved rounds: the machine's speed drifts (other jobs, frequency), so each ratio compares
     # measurements taken back to back, and the median over rounds is reported.
-    carts, hhrcs, raws, batches, cart_cpu, hhrc_cpu = [], [], [], [], [], []
+    carts, hhrcs, raws, batches, cart_cpu, hhrc_cpu, batch_cpu = [], [], [], [], [], [], []
     cart_env, hhrc_env = gym.make("CartPole-v1"), gym.make("hhrc/BuildSymbolic-v0")
     raw_env = BuildSymbolicEnv()  # the class without gym.make's wrappers (OrderEnforcing)
     per_round = args.seconds / args.rounds
@@ -102,7 +105,7 @@ def main(argv=None) -> dict:
         carts.append(steps_per_second(cart_env, per_round, cartpole_action, cart_cpu))
         hhrcs.append(steps_per_second(hhrc_env, per_round, hhrc_action, hhrc_cpu))
         raws.append(steps_per_second(raw_env, per_round, hhrc_action))
-        batches.append(batched_task_steps_per_second(args.batch, per_round))
+        batches.append(batched_task_steps_per_second(args.batch, per_round, batch_cpu))
     costs = np.array(carts) / np.array(hhrcs)
     raw_costs = np.array(carts) / np.array(raws)
     cpu_costs = np.array(cart_cpu) / np.array(hhrc_cpu)
@@ -121,6 +124,7 @@ def main(argv=None) -> dict:
         "load_average": [round(x, 2) for x in os.getloadavg()],
         "rounds": args.rounds,
         "batched_task_steps_per_s": round(batched),
+        "batched_task_steps_per_cpu_s": round(float(np.median(batch_cpu))),
         "batched_vs_cartpole": round(batched / cart, 1),
         "batch": args.batch,
     }

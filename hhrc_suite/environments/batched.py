@@ -120,7 +120,8 @@ class BatchedBuildEnv:
         self.p_mis = _sigmoid(self.mis_logit[:, None] + self.confusion[:, None] * (np.arange(MAX_COLORS + 1) - 1.0))
         self.p_hes = _sigmoid(self.hes_logit[:, None] + self.fatigue_rate[:, None] * np.arange(humans.FATIGUE_CAP + 1))
         self.max_horizon = int(self.horizon.max())
-        self._need_colors_bool = self.need_colors > 0
+        # per need, its colors as bits (bit c: color c), so a step tests a color with a shift, not a 4-d gather
+        self._need_bits = (self.need_colors > 0).astype(np.int64) @ (np.int64(1) << np.arange(C, dtype=np.int64))
         self._started = False
 
     def _set_humans(self, b: int, spec: TaskSpec, profile) -> None:
@@ -154,12 +155,15 @@ class BatchedBuildEnv:
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.uniforms = np.ones((n, self.max_horizon), dtype=np.float64)
-        self.extra = np.ones((n, 4, self.max_horizon), dtype=np.float64)  # humans.extra_uniforms rows
         for b in range(n):
             h = int(self.horizon[b])
             self.uniforms[b, :h] = humans.draw_episode_uniforms(self._rngs[b].humans, h)
-        if not self.legacy.all():  # a function of each step's number, so padding steps do no harm
-            self.extra = humans.extra_uniforms(self.uniforms)
+        if self.legacy.all():
+            self._extra_by_step = np.ones((n, self.max_horizon, 4))
+        else:  # a function of each step's number, so padding steps do no harm; (n, H, 4): one gather a step
+            self._extra_by_step = humans.extra_uniforms(self.uniforms[..., None])[..., 0]
+        self.extra = self._extra_by_step.transpose(0, 2, 1)  # (n, 4, H): humans.extra_uniforms rows
+        self._in_play = (self.pool > 0).sum(axis=1)  # colors with a block on the robot's side (h1's mis-pass rate)
         alt = self.extra[:, humans.ORDER_COIN, 0] >= self.loyalty
         self.order = self.orders[self._rows, alt.astype(np.int64)]
         self._started = True
@@ -196,16 +200,20 @@ class BatchedBuildEnv:
         self.t = t0 + steps
         cur = self.order[rows, np.minimum(self.position, self.layout.MAX_SUBGOALS - 1)]
         rem_cur = self.remaining[rows, cur]  # (n, K)
-        ok = (rem_cur > 0) & self._need_colors_bool[rows, cur, :, act]
+        ok = (rem_cur > 0) & ((self._need_bits[rows, cur] >> act[:, None]) & 1).astype(bool)
         need = np.argmin(np.where(ok, self.need_width[rows, cur], 99), axis=1)  # most constrained, first
         to_h2 = hand & ~drop & ~mis
         fits = ok.any(axis=1)
         place = to_h2 & fits & ~(dislike_u < self.dislike[rows, act])
         refuse = to_h2 & ~place
-        pr = rows[place]
-        self.pool[pr, act[place]] -= 1
+        open_cur = rem_cur.sum(axis=1)
+        # a refusal changes the candidates only while h2's current sub-goal has no block yet (observation.py)
+        refuse_unseen = refuse & (open_cur >= self.size[rows, cur])
+        pr, pa = rows[place], act[place]
+        self.pool[pr, pa] -= 1
+        self._in_play[pr[self.pool[pr, pa] == 0]] -= 1
         self.remaining[pr, cur[place], need[place]] -= 1
-        completed = place & (self.remaining[rows, cur].sum(axis=1) == 0)
+        completed = place & (open_cur == 1)  # its last open block placed
         cr = rows[completed]
         self.done[cr, cur[completed]] = True
         self.position += completed
@@ -214,7 +222,7 @@ class BatchedBuildEnv:
         self.refused[completed] = False
         self.fatigue = np.where(wait, 0, np.where(hand, np.minimum(self.fatigue + 1, humans.FATIGUE_CAP), self.fatigue))
         self.last_color = np.where(hand, act, self.last_color)
-        outcome = np.select([place, refuse, drop, mis], [PLACED, REFUSED, DROPPED, MISPASSED], 0)
+        outcome = place * PLACED + refuse * REFUSED + drop * DROPPED + mis * MISPASSED  # exclusive; 0: none
         self.last_outcome = np.where(hand, outcome, self.last_outcome)
         self.last_hesitated = np.where(hand, hes, self.last_hesitated)
         self.terminated |= active & (self.position >= self.n_sub)
@@ -222,7 +230,8 @@ class BatchedBuildEnv:
         self.truncated |= cut
         # failures never pay (tasks/truncation.py): the shared rule, 0 at the horizon
         reward = reward + np.where(cut, truncation_charge(self.t, self.k_start, self.position, self.horizon), 0.0)
-        self._update_observation(hand, act, outcome, rows[place], act[place], cur[place], completed[place], refuse)
+        self._update_observation(hand, act, outcome, rows[place], act[place], cur[place], completed[place], refuse,
+                                 refuse_unseen | completed)
         return self._obs.copy(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
 
     def _h1_decisions(self, act, hand, col):
@@ -235,14 +244,18 @@ class BatchedBuildEnv:
         if self.legacy.all():  # no new mistakes anywhere: skip their numbers
             never = np.zeros(self.n, dtype=bool)
             return drop, never, never, np.ones(self.n)
-        x = self.extra[rows, :, col]  # (n, 4)
-        in_play = (self.pool > 0).sum(axis=1)
+        x = self._extra_by_step[rows, col]  # (n, 4): self.extra[rows, :, col]
+        in_play = self._in_play
         mis = hand & ~drop & (x[:, humans.MISPASS_U] < self.p_mis[rows, in_play])
         hes = hand & ~drop & ~mis & (x[:, humans.HESITATE_U] < self.p_hes[rows, self.fatigue])
         return drop, mis, hes, x[:, humans.DISLIKE_U]
 
-    def _update_observation(self, hand, act, outcome, pr, pa, pslot, pcompleted, refuse) -> None:
-        """Bring `self._obs` up to date by touching only what this step changed (== `observe()`)."""
+    def _update_observation(self, hand, act, outcome, pr, pa, pslot, pcompleted, refuse, recount) -> None:
+        """Bring `self._obs` up to date by touching only what this step changed (== `observe()`).
+
+        CANDIDATE_FIT: a placement that leaves its sub-goal open makes that sub-goal the one candidate (its
+        row is FITS_STARTED's); `recount` rows (a finished sub-goal, or a refusal while none is started) are
+        recomputed; on every other row the candidates did not change."""
         obs, rows, L = self._obs, self._rows, self.layout
         ar = rows[hand]
         if len(ar):
@@ -259,10 +272,10 @@ class BatchedBuildEnv:
         obs[rows[refuse], L.REFUSED.start + act[refuse]] = 1.0
         if len(pr):
             self._update_placed(pr, pa, pslot, pcompleted)
-        changed = refuse.copy()  # rows whose refusal flags or sub-goal table changed
-        changed[pr] = True
-        if changed.any():
-            obs[changed, L.CANDIDATE_FIT] = candidate_fit(obs[changed], L)
+            building = pr[~pcompleted]
+            obs[building, L.CANDIDATE_FIT] = obs[building, L.FITS_STARTED]
+        if recount.any():
+            obs[recount, L.CANDIDATE_FIT] = candidate_fit(obs[recount], L)
 
     def _update_placed(self, pr, pa, pslot, pcompleted) -> None:
         """The entries a placement changes: pool, the slot's table row, the color summaries."""

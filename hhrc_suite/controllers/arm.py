@@ -78,6 +78,17 @@ class ArmHandle:
         idx = self.robot._ref_gripper_joint_pos_indexes[self.arm]
         return np.array(self.sim.data.qpos[idx])
 
+    def grip_saturated(self, share: float) -> bool:
+        """Whether a force-limited gripper actuator pushes with at least ``share`` of its force limit
+        (True where none is force limited: there is no harder squeeze to wait for)."""
+        m, d = self.sim.model._model, self.sim.data
+        act = list(self.robot._ref_joint_gripper_actuator_indexes[self.arm])
+        limited = m.actuator_forcelimited[act].astype(bool)
+        if not limited.any():
+            return True
+        lim = np.abs(m.actuator_forcerange[act]).max(axis=1)
+        return bool(np.any(limited & (np.abs(d.actuator_force[act]) >= share * lim)))
+
     def approach_axis(self) -> int:
         """Index of the grip-frame axis that points most nearly down."""
         return int(np.argmin(self.eef_mat[2, :]))

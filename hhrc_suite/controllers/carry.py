@@ -20,6 +20,7 @@ STOPPED = 0.001  # m a step: the arm has stopped
 LANDED_REASON = "landed"  # internal: the lowering check saw the object leave the grip onto the target
 LANDED_NEAR = 0.04  # m: ... within this of the target in xy, at most LANDED_HIGH above its height
 LANDED_HIGH = 0.04
+DRAGGED = np.deg2rad(3.0)  # an object tilting this much further while the gripper opens is dragged by it
 HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pitched grasp) is carried level
 
 
@@ -173,14 +174,27 @@ def _funnel(h: ArmHandle, tgt: Target, target_pos, goal, pos_tol: float, clearan
 
 
 def _release(run: Runner, h: ArmHandle, tgt: Target, goal, mat, open_steps: int) -> str:
-    """Open for ``open_steps``; a slow gripper (the Jaco's) that still pinches opens on, rising a
-    little (pads that open barely wider than the object slide off it), up to its closing time."""
+    """Open for ``open_steps``; a slow gripper (the Jaco's) whose fingers still touch the object opens
+    on, up to its closing time, rising FREE_RISE off it (pads that open barely wider than the object
+    slide off it) unless the rise tips the object: then it opens where it is (rising, the Jaco's
+    fingers dragged one side of its Stack cube up). Open means neither pinching nor touching: a
+    finger bouncing off for a step read as an open grip and left the Jaco's hand on the block."""
     reason = run.hold(goal, mat, -1.0, open_steps, "release")
-    if reason == OK and tgt.grasped(h):
-        up = goal + np.array([0.0, 0.0, FREE_RISE])
-        reason = run.hold(up, mat, -1.0, h.spec.close_steps, "release", until=lambda: not tgt.grasped(h))
-        reason = OK if reason == TIMEOUT else reason
+    if reason != OK or not (tgt.grasped(h) or (tgt.known and tgt.touches(h))):
+        return reason
+    aim, tilt0 = goal + np.array([0.0, 0.0, FREE_RISE]), (_tilt(tgt) if tgt.known else None)
+    for _ in range(min(h.spec.close_steps, run.left)):
+        if tilt0 is not None and _tilt(tgt) > tilt0 + DRAGGED:
+            aim, tilt0 = h.eef_pos, None  # the fingers drag the object up on one side: stop rising
+        reason = run.hold(aim, mat, -1.0, 1, "release")
+        if reason != OK or not (tgt.grasped(h) or (tgt.known and tgt.touches(h))):
+            break
     return reason
+
+
+def _tilt(tgt: Target) -> float:
+    """Angle (rad) between the object's most vertical axis and world z."""
+    return float(np.arccos(min(1.0, float(np.max(np.abs(tgt.xmat[2, :]))))))
 
 
 def _outcome(run: Runner, h: ArmHandle, tgt: Target, target_pos, goal, upright_tol, drop_tol, settle) -> PrimitiveResult:

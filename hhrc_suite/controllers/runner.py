@@ -20,7 +20,9 @@ STALL_WINDOW = 8  # control steps without progress (with a contact or a joint li
 STALL_PROGRESS = 0.002  # m: less than this gained on the target over the window is no progress
 LOST_STEPS = 3  # grasp-check misses in a row that count as a lost object
 LOST_SHIFT = 0.015  # m: an object this far from where it sat in the gripper is lost
-SQUEEZE_STEPS = 6  # a grasp that holds this long counts even if the fingers still creep
+SQUEEZE_STEPS = 6  # a grasp that holds this long counts even if the fingers still creep, once squeezed:
+SQUEEZED = 0.95  # ... a force-limited finger pushes with this share of its limit (weak fingers that creep
+SQUEEZE_MAX = 16  # on an object hold it only that hard: the Jaco's), or the grasp held this long
 FINGERS_STOPPED = 2e-3  # rad (or m): gripper joints moving less than this in a step have stopped
 CREEP = 0.02  # rad (or m): fingers that closed on this much further while holding an object creep
 
@@ -65,6 +67,16 @@ class Target:
         for c in d.contact[: d.ncon]:
             for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
                 if a in mine and b not in mine and int(m.geom_bodyid[b]) not in robot:
+                    return True
+        return False
+
+    def touches(self, arm: ArmHandle) -> bool:
+        """Whether the object touches the robot (its arm or gripper) anywhere."""
+        m, d = self.env.sim.model, self.env.sim.data
+        mine, robot = {m.geom_name2id(n) for n in self.geom_names}, arm.robot_bodies()
+        for c in d.contact[: d.ncon]:
+            for a, b in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                if a in mine and int(m.geom_bodyid[b]) in robot:
                     return True
         return False
 
@@ -116,6 +128,8 @@ class GripHold:
     def __call__(self) -> float:
         if not self.can_hold or self.tgt.grasped(self.arm) is False:
             return 1.0
+        if self.arm.grip_saturated(SQUEEZED):  # closing on would only grow the lead a release unwinds
+            return 0.0
         return 0.0 if np.max(np.abs(self.arm.gripper_qpos() - self.q0)) > CREEP else 1.0
 
 
@@ -258,8 +272,10 @@ class Runner:
             q_new = self.arm.gripper_qpos()
             still = still + 1 if np.max(np.abs(q_new - q)) < FINGERS_STOPPED else 0
             q = q_new
-            # held, and squeezed: the fingers stopped on the object (weak, slow fingers need that)
-            if (streak >= GRASP_STREAK and (still >= 1 or streak >= SQUEEZE_STEPS)) or (g is None and still >= 2):
+            # held, and squeezed: the fingers stopped on the object, or (slow, weak fingers that creep
+            # along it) one pushes as hard as it can: lifted sooner, the Jaco's cube slid out in the rise
+            squeezed = streak >= SQUEEZE_MAX or (streak >= SQUEEZE_STEPS and self.arm.grip_saturated(SQUEEZED))
+            if (streak >= GRASP_STREAK and (still >= 1 or squeezed)) or (g is None and still >= 2):
                 return OK
             if still >= 3 and not g:
                 return GRASP_FAILED

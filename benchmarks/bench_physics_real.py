@@ -1,6 +1,6 @@
 """Is the physics body real? Oracle and random episodes of hhrc/Build-v0 against the symbolic body.
 
-    cd benchmarks && nice -n 19 ../.venv/bin/python bench_physics_real.py --tasks 20 --out results/physics_real_v2.json
+    cd benchmarks && nice -n 19 ../.venv/bin/python bench_physics_real.py --tasks 20 --out results/physics_real_v3.json
 
 Per episode (task k of the default distribution's ``--split`` sampled with ``--task-seed``, seed k):
 physics and symbolic returns with the same policy and seed, whether physics truncated (and its
@@ -150,7 +150,7 @@ def main(argv=None):
     ap.add_argument("--task-seed", type=int, default=0)
     ap.add_argument("--split", default="train")
     ap.add_argument("--policies", default="oracle,random")
-    ap.add_argument("--out", default="benchmarks/results/physics_real_v2.json")
+    ap.add_argument("--out", default="benchmarks/results/physics_real_v3.json")
     args = ap.parse_args(argv)
     dist = TaskDistribution.default()
     rng = np.random.default_rng(args.task_seed)

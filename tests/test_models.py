@@ -105,7 +105,9 @@ def test_scene_hand_carries_block_by_weld():
     rel0 = h1.hand_xmat.T @ (scene.block_pos(0) - h1.hand_pos)
     h1.grasp("block0")
     assert h1.is_holding("block0") and not h1.is_holding("block1")
-    goal = h1.target_pos + np.array([0.15, 0.10, 0.05])
+    # away from h2's waiting hand (toward it, h1's fingers met h2's thumb and, with the stiff contacts of
+    # the hands, friction held h1 5 mm off its target)
+    goal = h1.target_pos + np.array([0.12, -0.06, 0.05])
     h1.move_to(goal, yaw_quat(0.4), steps=20)
     n = 0
     while not h1.done:

@@ -69,17 +69,35 @@ def test_free_spot_leaves_room_for_the_fingers():
 
 
 def test_hand_clearance_sees_a_block_under_h1s_fingertips_and_free_spots_avoid_it():
-    """h1's palm-down fingertips reach ~11 cm along its yaw: a block there is in the way of a put-down,
-    one as far behind the wrist's reach is not; free spots keep the hand clear where they can."""
+    """h1's palm-down fingertips reach ~11 cm along its yaw and its forearm, rising toward the elbow,
+    ~14 cm back below a block's top: blocks there are in the way of a put-down, one farther behind is
+    not; free spots keep the hand clear where they can."""
     forward = np.array([np.cos(layout.H1_YAW), np.sin(layout.H1_YAW)])
     spot = np.array([-0.15, 0.0])
     assert layout.hand_clearance(spot, [spot + 0.11 * forward]) < 0.0
-    assert layout.hand_clearance(spot, [spot - 0.16 * forward]) > 0.0
+    assert layout.hand_clearance(spot, [spot - 0.14 * forward]) < 0.0
+    assert layout.hand_clearance(spot, [spot - 0.19 * forward]) > 0.0
     assert layout.hand_clearance(spot, []) == float("inf")
     rng = np.random.default_rng(1)
     others = [np.array([-0.15, 0.0]), np.array([-0.06, 0.12])]
     for _ in range(5):
         xy = layout.free_spot(rng, others)
+        assert min(np.linalg.norm(xy - p) for p in others) >= layout.MIN_SPACING
+        assert layout.hand_clearance(xy, others) >= layout.HAND_ROOM
+
+
+def test_crowded_area_puts_a_block_back_in_the_wider_area_with_h1s_hand_clear():
+    """With the block area full (a 7.5 cm grid over it), no spot there keeps the robot's spacing and
+    h1's hand clear; with ``wide`` the put-back goes just beyond it, meeting both."""
+    xs = layout.ROBOT_BLOCK_AREA_CENTER[0] + np.array([-0.075, 0.0, 0.075])
+    ys = layout.ROBOT_BLOCK_AREA_CENTER[1] + np.arange(-2, 3) * 0.075
+    others = [np.array([x, y]) for x in xs for y in ys]
+    key = lambda xy: layout.spot_key(xy, others)  # noqa: E731
+    narrow = layout.free_spot(np.random.default_rng(0), others)
+    assert not key(narrow) >= (1, 0.0)
+    for seed in range(3):
+        xy = layout.free_spot(np.random.default_rng(seed), others, wide=layout.WIDE_HALF)
+        assert key(xy) >= (1, 0.0)
         assert min(np.linalg.norm(xy - p) for p in others) >= layout.MIN_SPACING
         assert layout.hand_clearance(xy, others) >= layout.HAND_ROOM
 

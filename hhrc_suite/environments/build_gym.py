@@ -81,9 +81,10 @@ ROOMY = 0.04  # m: room (fingers, hand to h1's fingers) beyond which the smaller
 H1_GEOM_HALF = 0.012  # m: h1's hand geoms as squares this big around their centers (finger room)
 MOVED = 0.015  # m: a block whose pick failed counts as a new try once it lies this far from where it was
 NEAR_H1 = 0.12  # m: blocks this close to h1's fingertips are approached from above h1's hand ...
-H1_STEPS_BACK = 0.09  # m: for a block this close to h1's fingertips h1 draws its hand back while the robot picks
+H1_STEPS_BACK = 0.12  # m: for a block this close to h1's fingertips h1 draws its hand back while the robot picks
 # along its forearm, up (at 12 cm back and 4 cm up its fingertips were still 5 cm from a block the gripper
-# came down on, and its hand and link 7 pressed them, up to 101 N, in a random-policy episode)
+# came down on, and its hand and link 7 pressed them, up to 101 N, in a random-policy episode; with 9 cm,
+# the Panda hand came down on h1's middle finger over a block 10 cm from the fingertips, up to 147 N)
 H1_BACK_OFFSET = np.array([0.22 * np.cos(np.deg2rad(-20.0)), 0.22 * np.sin(np.deg2rad(-20.0)), 0.06])
 HIGH_CLEAR = 0.16  # m: ... this high over the block (at the usual 6 cm the hand swept into h1's fingers)
 

@@ -33,11 +33,7 @@ from hhrc_suite.environments.grasp_room import block_square
 from hhrc_suite.environments.human_acts import act_out, return_script
 from hhrc_suite.environments.human_scripts import HumanScript
 from hhrc_suite.environments.layout import (
-    BlockLayoutSampler,
-    away_from_h1_hand,
-    free_spot,
-    in_reach,
-    layout_half_extent,
+    WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach, layout_half_extent, let_go_height,
 )
 from hhrc_suite.models.arenas import (
     H1_YAW,
@@ -60,6 +56,7 @@ from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, TaskSpec
 HANDOVER_RADIUS = 0.06  # m: a block this close to h1's palm may be a delivery (then checked physically)
 HOME_KEEP_CLEAR = 0.14  # m (xy): h1's hand and forearm this far from the gripper's home over a spot
 H2_KEEP_CLEAR = 0.12  # m (xy): h1's forearm this far from h2's hand waiting at its rest spot
+HOLD_PRESS = 0.002  # m: a hold weld aims this far into the palm (its sag lifted a hanging block off a stiff palm)
 PART_XY_TOL = 0.015  # m: a block of a part this close (xy) to its place in the tower rests where it belongs
 PART_Z_TOL = 0.01  # m: ... and this close in height
 
@@ -235,23 +232,26 @@ class HHRCBuild(HHRCEnv):
         """Robot-side blocks the robot can no longer pick (off the table or out of its reach)."""
         return out_of_reach(self.blocks_pos(), self.block_state)
 
+    def _neighbours(self, exclude: int) -> list[int]:
+        return [j for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
+
     def free_spot(self, exclude: int) -> np.ndarray:
-        """A spot (x, y) of the robot's block area clear of every other robot-side block and of h1's hand."""
-        pos = self.blocks_pos()
-        near = [j for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
-        others = [pos[j][:2] for j in near]
+        """A spot (x, y) of the robot's block area clear of every other robot-side block and of h1's hand:
+        h1's hand and forearm clear of the gripper's home (34 contacts in an oracle episode before) and,
+        where it can be, of h2's waiting hand (9 mm into h2's palm); room for the robot's fingers (a put-back
+        between neighbours was pick:blocked again and again); beyond the block area where it is full."""
+        pos, near = self.blocks_pos(), self._neighbours(exclude)
         squares = [block_square(pos[j], self.scene.block_xmat(j)) for j in near if pos[j][2] < TABLE_TOP_Z + 0.1]
-        # h1's hand and forearm clear of the gripper's home: the arm goes home while h1 puts the block
-        # down (its hand rising by the gripper after a drop: 34 contacts in an oracle episode; its
-        # forearm passing under it: 21); room for the robot's fingers around the block (a put-back
-        # squeezed between neighbours was picked with pick:blocked again and again)
         half = layout_half_extent(len(self.block_colors), self.layout_spacing)
-        # and h1's forearm clear of h2's waiting hand (reaching far to the robot's left, h1's forearm ran
-        # into h2's palm, 9 mm)
-        # (kept where it can be: as a hard bound with the gripper's home it left put-backs 5 cm apart)
-        return free_spot(self._layout_rng, others, avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR), half=half,
-                         prefer=[(np.array(H2_REST_POS[:2]), H2_KEEP_CLEAR)],
-                         room=(H1_YAW, squares))
+        return free_spot(self._layout_rng, [pos[j][:2] for j in near], avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR),
+                         half=half, prefer=[(np.array(H2_REST_POS[:2]), H2_KEEP_CLEAR)], room=(H1_YAW, squares),
+                         wide=WIDE_HALF)
+
+    def let_go_height(self, spot_xy, exclude: int) -> float:
+        """Block bottom over the table from which h1 lets block ``exclude`` go at ``spot_xy`` with its
+        hand above the neighbours' tops (``layout.let_go_height``; 0 with its hand clear of them)."""
+        pos = self.blocks_pos()
+        return let_go_height(spot_xy, [pos[j][:2] for j in self._neighbours(exclude) if pos[j][2] < TABLE_TOP_Z + 0.1])
 
     def arm_at_home(self) -> bool:
         """The gripper is back at its home pose (within 3 cm), above every path the humans take."""
@@ -328,7 +328,7 @@ class HHRCBuild(HHRCEnv):
         gap, force = self.hand_touch(hand, i)
         self.transfers.append({"step": int(self.timestep), "block": int(i), "from": source, "to": hand,
                                "gap_m": gap, "force_n": force, "palm_up": bool(drv.hand_xmat[2, 2] > 0)})
-        drv.grasp(self.blocks[i].name)
+        drv.grasp(self.blocks[i].name, press=HOLD_PRESS)
 
     def _log_welds(self) -> None:
         for name, drv in self.scene.drivers.items():

@@ -34,7 +34,7 @@ from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
 from hhrc_suite.tasks.game import DROPPED, MISPASSED, PLACED, REFUSED
 
 PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the block
-DROP_HEIGHT = 0.06  # m, block bottom above the table when h1 lets go of a dropped block
+DROP_HEIGHT = 0.025  # m, block bottom above the table when h1 lets go of a dropped block
 CARRY_HEIGHT = 0.07  # m, block bottom above the table while carried to a spot
 FLIP_Z = TABLE_TOP_Z + 0.20  # m, h1's hand origin at least this high while it turns palm up over the blocks
 ROBOT_CLEAR = 0.15  # m, every robot geom's center this far from h1's palm before the humans move
@@ -46,6 +46,7 @@ HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitate
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
 
+H2_MAKE_WAY = np.array([0.0, 0.0, 0.10])  # m: h2's waiting hand this far up while h1 reaches over the robot's area
 H2_RISE = 0.12  # m, h2 rises this far off a tower before it turns palm up and goes to rest
 TOWER_CLEAR = 0.07  # m: h2's palm-down hand origin this far over the tallest tower (its fingertips reach ~4 cm below)
 H2_TURN_BIAS = np.deg2rad(-30.0)  # the block comes at 45 deg to h2's rest yaw: h2 turns to h1's yaw (the other way its fingers cut 15 mm into h1's thumb)
@@ -99,9 +100,12 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
     and crosses the robot's area palm down at carry height, under the gripper waiting at home."""
     h1 = env.h1
     q_up, q_down = yaw_quat(H1_YAW), palm_down_quat(H1_YAW)
+    q2_up, rest2 = yaw_quat(H2_YAW), np.array(H2_REST_POS, float)
     home = np.array(HANDOVER_POS, float)
     high = np.array([home[0], home[1], FLIP_Z])
-    bottom = DROP_HEIGHT if drop else 0.003
+    # where h1's fingers, thumb or forearm would reach a neighbour, it lets go over the neighbours' tops
+    # (set down among them, they went 7-15 mm into them): a short drop
+    bottom = max(DROP_HEIGHT if drop else 0.003, env.let_go_height(spot_xy, i))
     over = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + max(CARRY_HEIGHT, bottom)])
     at = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + bottom])
 
@@ -125,17 +129,22 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
         Stage("lift", {"h1": lambda: (high, q_up, 10)}),
         Stage("turn_over", {"h1": lambda: (high, q_down, 14)}),
         Stage("lower_own_side", {"h1": low_at_own_side}, until=env.arm_at_home, max_wait=LET_GO_WAIT),
-        Stage("carry", {"h1": lambda: (hand_origin_for(env, "h1", i, over, q_down), q_down, 16)}),
+        # h2 lifts its waiting hand out of the way of h1's forearm, which rises toward the elbow
+        # over the robot's area (reaching to the robot's left, it ran into h2's palm: 9 mm)
+        Stage("carry", {"h1": lambda: (hand_origin_for(env, "h1", i, over, q_down), q_down, 16),
+                        "h2": lambda: (rest2 + H2_MAKE_WAY, q2_up, 12)}),
     ]
-    if not drop:
-        stages.append(Stage("lower", {"h1": lambda: (hand_origin_for(env, "h1", i, at, q_down), q_down, 8)}))
     stages += [
+        # a dropped block too is let go low: from 6 cm it went 6-8 mm into the table at dt 0.004
+        Stage("lower", {"h1": lambda: (hand_origin_for(env, "h1", i, at, q_down), q_down, 8)}),
         Stage("let_go", then=let_go, min_wait=1),
-        Stage("rise", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.03]), q_down, 5)}),
+        # back up to carry height, under the gripper at home (its fingertips, 3 cm below the palm, clear
+        # the block it let go; 3 cm up, they pressed it into the table as the hand went back)
+        Stage("rise", {"h1": lambda: (h1.target_pos + np.array([0, 0, CARRY_HEIGHT - bottom]), q_down, 6)}),
         Stage("back", {"h1": lambda: (np.array([home[0], home[1], h1.target_pos[2]]), q_down, 16)}),
         Stage("up_own_side", {"h1": lambda: (high, q_down, 8)}),
         Stage("turn_up", {"h1": lambda: (high, q_up, 12)}),
-        Stage("return", {"h1": lambda: (home, q_up, 8)},
+        Stage("return", {"h1": lambda: (home, q_up, 8), "h2": lambda: (rest2, q2_up, 8)},
               until=lambda: env.blocks_speed() < 0.02, max_wait=30, then=settled_check),
     ]
     if hesitate:

@@ -169,15 +169,38 @@ def forearm_clearance(spot_xy, point_xy) -> float:
 
 
 # h1's hand palm down over a block it sets on the table: the parts that reach below the block's top
-# (fingertips, thumb, wrist), as (x, y, radius) in its palm-up hand frame (models/assets human_hand.xml;
-# palm down, y is mirrored). Set down between neighbours, its thumb and wrist pressed them 5-7 mm into
-# the table.
+# (fingertips, thumb, wrist, the forearm's first 5 cm), as (x, y, radius) in its palm-up hand frame
+# (models/assets human_hand.xml; palm down, y is mirrored; the forearm's radius is its section at the
+# block's top, as it rises toward the elbow). Set down between neighbours, its thumb and wrist pressed
+# them 5-7 mm into the table; without the forearm, it went 7 mm into a neighbour behind the wrist.
 H1_LOW_PARTS = np.array([
     (0.100, -0.029, 0.0085), (0.110, -0.029, 0.0085), (0.106, -0.0095, 0.0088), (0.116, -0.0095, 0.0088),
     (0.100, 0.0095, 0.0085), (0.110, 0.0095, 0.0085), (0.089, 0.028, 0.0075), (0.096, 0.028, 0.0075),
     (0.008, -0.062, 0.0095), (0.032, -0.074, 0.0095), (0.050, -0.078, 0.0095), (-0.060, 0.0, 0.030),
+    (-0.085, 0.0, 0.027), (-0.110, 0.0, 0.021), (-0.130, 0.0, 0.014),
 ])
 HAND_ROOM = 0.004  # m: those parts this far from a neighbouring block (taken as a disc of 1.2 half sizes)
+# how far each of those parts reaches below the palm's surface, palm down (m, same order)
+H1_LOW_DEPTH = np.array([0.030, 0.030, 0.034, 0.034, 0.030, 0.030, 0.023, 0.023,
+                         0.003, 0.015, 0.031, 0.015, 0.013, 0.008, 0.004])
+LET_GO_CLEAR = 0.005  # m: a part over a neighbour stays this far above its top when h1 lets go
+
+
+def _low_parts_xy(spot_xy) -> np.ndarray:
+    c, s_ = np.cos(H1_YAW), np.sin(H1_YAW)
+    x, y = H1_LOW_PARTS[:, 0], -H1_LOW_PARTS[:, 1]
+    return np.asarray(spot_xy, float)[:2] + np.stack([c * x - s_ * y, s_ * x + c * y], axis=1)
+
+
+def let_go_height(spot_xy, others) -> float:
+    """Block bottom above the table (m) from which h1's palm-down hand over ``spot_xy`` can let go
+    with every part of it that is over a neighbour (within ``HAND_ROOM``) above that block's top;
+    0 where none is (the hand can set the block down on the table)."""
+    if len(others) == 0:
+        return 0.0
+    d = np.linalg.norm(_low_parts_xy(spot_xy)[:, None, :] - np.asarray(others, float)[None, :, :2], axis=2)
+    over = np.any(d - H1_LOW_PARTS[:, 2:3] - 1.2 * BLOCK_HALF_SIZE < HAND_ROOM, axis=1)
+    return float(np.max(H1_LOW_DEPTH[over], initial=-LET_GO_CLEAR) + LET_GO_CLEAR)
 
 
 def hand_clearance(spot_xy, others) -> float:
@@ -185,43 +208,57 @@ def hand_clearance(spot_xy, others) -> float:
     centered at ``others`` (inf with none)."""
     if len(others) == 0:
         return float("inf")
-    c, s_ = np.cos(H1_YAW), np.sin(H1_YAW)
-    x, y, r = H1_LOW_PARTS[:, 0], -H1_LOW_PARTS[:, 1], H1_LOW_PARTS[:, 2]
-    pts = np.asarray(spot_xy, float)[:2] + np.stack([c * x - s_ * y, s_ * x + c * y], axis=1)
-    d = np.linalg.norm(pts[:, None, :] - np.asarray(others, float)[None, :, :2], axis=2)
-    return float(np.min(d - r[:, None] - 1.2 * BLOCK_HALF_SIZE))
+    d = np.linalg.norm(_low_parts_xy(spot_xy)[:, None, :] - np.asarray(others, float)[None, :, :2], axis=2)
+    return float(np.min(d - H1_LOW_PARTS[:, 2:3] - 1.2 * BLOCK_HALF_SIZE))
 
 
-def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None, prefer=()) -> np.ndarray:
+# where a put-back may go when the block area has no spot that keeps both the robot's fingers and h1's
+# hand clear (crowded tasks: with 13 others, 300 draws in the area found none 8.5 cm from every block,
+# and h1's fingers and wrist went 7-15 mm into neighbours): the area's center +- these half extents
+WIDE_HALF = (0.14, 0.27)
+
+
+def spot_key(xy, others, avoid=(), room=None, prefer=()) -> tuple:
+    """How good ``xy`` is as a put-back spot: (1, slack of h1's hand and of ``prefer``) where it meets
+    the robot's needs (spacing, ``avoid``, finger room), else (0, center distance counting the
+    shortfalls); larger is better, (1, >= 0) meets everything. ``None`` where no block may go."""
+    if near_h1_hand(xy) or not in_reach([xy[0], xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE]):
+        return None
+    d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
+    for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
+        d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
+    if room is not None and d >= MIN_SPACING:  # as much short of finger room: that much too close
+        d = min(d, best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED + MIN_SPACING)
+    # h1's hand only among spots good for the robot (traded against spacing, a put-back 5.5 cm from
+    # a neighbour was pick:blocked, its finger pressing the neighbour 17 mm into the table)
+    if d < MIN_SPACING:
+        return (0, d)
+    soft = [forearm_clearance(xy, point) - radius for point, radius in prefer]
+    return (1, min([hand_clearance(xy, others) - HAND_ROOM] + soft))
+
+
+def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None, prefer=(), wide=None) -> np.ndarray:
     """A spot (x, y) of the robot's block area (half extents ``half``, default the blue patch) at least
     ``MIN_SPACING`` from every point of ``others``, clear of h1's hand, (``avoid``: (xy, radius)) with
     h1's hand and forearm over it at least ``radius`` from ``xy``, and (``room``: (face yaw, neighbour
     footprints)) with ``ROOM_NEEDED`` for the robot's open fingers around a block set there at that
     yaw, and h1's palm-down hand clear of ``others`` (``HAND_ROOM``); the best of ``FREE_SPOT_TRIES``
     draws when none is (budgeted). ``avoid`` may also be a list of such (xy, radius) pairs; ``prefer``:
-    more of them, kept like h1's hand clearance, only among spots that meet the rest."""
+    more of them, kept like h1's hand clearance, only among spots that meet the rest (:func:`spot_key`).
+    ``wide`` (half extents): where none of the area meets everything, as many draws again over this
+    wider area around the same center, and the better of the two."""
     avoid = [] if avoid is None else [avoid] if np.isscalar(avoid[1]) else list(avoid)
     center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
     half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE if half is None else np.asarray(half, float)
     best, best_key = center, (-1, -np.inf)
-    for _ in range(FREE_SPOT_TRIES):
-        xy = center + rng.uniform(-1.0, 1.0, 2) * half
-        if near_h1_hand(xy) or not in_reach([xy[0], xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE]):
-            continue
-        d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
-        for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
-            d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
-        if room is not None and d >= MIN_SPACING:  # as much short of finger room: that much too close
-            d = min(d, best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED + MIN_SPACING)
-        # h1's hand only among spots good for the robot (traded against spacing, a put-back 5.5 cm from
-        # a neighbour was pick:blocked, its finger pressing the neighbour 17 mm into the table)
-        if d >= MIN_SPACING:
-            soft = [forearm_clearance(xy, point) - radius for point, radius in prefer]
-            key = (1, min([hand_clearance(xy, others) - HAND_ROOM] + soft))
-        else:
-            key = (0, d)
-        if key > best_key:
-            best, best_key = xy, key
-        if key[0] == 1 and key[1] >= 0.0:
+    for area in [half] + ([] if wide is None else [np.maximum(half, np.asarray(wide, float))]):
+        if best_key[0] == 1 and best_key[1] >= 0.0:
             break
+        for _ in range(FREE_SPOT_TRIES):
+            xy = center + rng.uniform(-1.0, 1.0, 2) * area
+            key = spot_key(xy, others, avoid, room, prefer)
+            if key is not None and key > best_key:
+                best, best_key = xy, key
+            if best_key[0] == 1 and best_key[1] >= 0.0:
+                break
     return best

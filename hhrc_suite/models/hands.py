@@ -195,6 +195,7 @@ class HandDriver:
         self.hold_eq = {b.name: self._eq_id(hand.hold_weld_name(b.name)) for b in blocks}
         self.block_body = {b.name: m.body_name2id(b.root_body) for b in blocks}
         self.holding: str | None = None
+        self._offsets: dict = {}  # block name -> its center in the hand frame when grasped
         self._plan = None  # (p0, q0, p1, q1, n_steps)
         self._k = 0
 
@@ -273,8 +274,10 @@ class HandDriver:
         return False
 
     # ---- holding ------------------------------------------------------------------------------
-    def grasp(self, block_name: str) -> None:
-        """Hold a block: switch its weld on at the block's current pose relative to the hand."""
+    def grasp(self, block_name: str, press: float = 0.0) -> None:
+        """Hold a block: switch its weld on at the block's current pose relative to the hand, or that
+        pose ``press`` m deeper toward the palm (the weld then presses the block onto the palm, which
+        keeps it touching where the weld's own sag under the block's weight would lift it off)."""
         if block_name not in self.hold_eq:
             raise KeyError(f"hand {self.hand.name} has no hold weld for block {block_name!r}")
         eq = self.hold_eq[block_name]
@@ -285,8 +288,9 @@ class HandDriver:
         r1 = np.array(d.body_xmat[b1]).reshape(3, 3)
         relpos = r1.T @ (p2 - p1)
         relquat = quat_mul(quat_conj(q1), q2)
+        self._offsets[block_name] = relpos
         self.sim.model._model.eq_data[eq, 0:3] = 0.0
-        self.sim.model._model.eq_data[eq, 3:6] = relpos
+        self.sim.model._model.eq_data[eq, 3:6] = relpos - np.array([0.0, 0.0, press])  # palm normal: hand +z
         self.sim.model._model.eq_data[eq, 6:10] = relquat / np.linalg.norm(relquat)
         d._data.eq_active[eq] = 1
         self.holding = block_name
@@ -301,7 +305,9 @@ class HandDriver:
             self.holding = None
 
     def hold_offset(self, block_name: str) -> np.ndarray:
-        """Where the held block's center sits in the hand's frame (set by :meth:`grasp`)."""
+        """Where the held block's center sits in the hand's frame (set by :meth:`grasp`, without its press)."""
+        if block_name in self._offsets:
+            return np.array(self._offsets[block_name])
         return np.array(self.sim.model._model.eq_data[self.hold_eq[block_name], 3:6])
 
     def is_holding(self, block_name: str | None = None) -> bool:

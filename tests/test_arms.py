@@ -150,10 +150,32 @@ def test_force_limited_fingers_do_not_squeeze_the_block_out_in_a_hand_over():
 
         start, seen = rel(), []
         res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success,
-                        on_step=lambda o: seen.append(np.linalg.norm(rel() - start)) if env._check_grasp(
-                            gripper=env.robots[0].gripper, object_geoms=env.block) else None)
+                        on_step=lambda o: seen.append(np.linalg.norm(rel() - start) if env._check_grasp(
+                            gripper=env.robots[0].gripper, object_geoms=env.block) else 0.0))
         assert res.success and env._check_success(), res
-        assert seen and max(seen) < 0.015, max(seen)  # LOST_SHIFT (without the hold: not_upright here)
+        ps = res.info["phase_steps"]
+        carry = seen[: ps["rise"] + ps["transfer"] + ps["lower"]]  # not the release: the block leaves the grip there
+        assert carry and max(carry) < 0.015, max(carry)  # LOST_SHIFT (without the hold: not_upright here)
+    finally:
+        env.close()
+
+
+def test_weak_fingers_squeeze_before_lifting():
+    """HHRCHandover, Jaco, seed 1, layout 35. The Jaco's three fingers are force limited (0.3 Nm) and ramp
+    slowly: its close used to end as soon as both sides touched, one finger pushing 40% of its limit and the
+    others 10-25%, and here the cube slid out of the fingers in the first steps of the rise
+    (hand_over:grasp_slipped). Squeezed until a finger pushes at its limit, it stays in the grip."""
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+
+    env = robosuite.make("HHRCHandover", robots="Jaco", seed=1)
+    try:
+        apply_model_fixes(env)
+        for _ in range(36):  # layout 35 of bench_arms --seed 1 (arms_v3_jaco_s1.json); a restored state did not fail
+            env.reset()
+        res = pick(env, env.scene.block_pos(0), obj=env.block)
+        assert res.success, res
+        res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
+        assert res.success and env._check_success(), res
     finally:
         env.close()
 

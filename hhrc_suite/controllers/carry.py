@@ -20,6 +20,7 @@ STOPPED = 0.001  # m a step: the arm has stopped
 LANDED_REASON = "landed"  # internal: the lowering check saw the object leave the grip onto the target
 LANDED_NEAR = 0.04  # m: ... within this of the target in xy, at most LANDED_HIGH above its height
 LANDED_HIGH = 0.04
+RELEASE_GAP = 0.01  # m: a gripper opens in place at least as long as its fingers take to open this far
 DRAGGED = np.deg2rad(3.0)  # an object tilting this much further while the gripper opens is dragged by it
 HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pitched grasp) is carried level
 
@@ -174,12 +175,15 @@ def _funnel(h: ArmHandle, tgt: Target, target_pos, goal, pos_tol: float, clearan
 
 
 def _release(run: Runner, h: ArmHandle, tgt: Target, goal, mat, open_steps: int) -> str:
-    """Open for ``open_steps``; a slow gripper (the Jaco's) whose fingers still touch the object opens
+    """Open for ``open_steps``, or for as long as the fingers take to open RELEASE_GAP at their measured
+    closing speed if that is longer (the Jaco's: 13 steps); a slow gripper whose fingers still touch the object opens
     on, up to its closing time, rising FREE_RISE off it (pads that open barely wider than the object
     slide off it) unless the rise tips the object: then it opens where it is (rising, the Jaco's
     fingers dragged one side of its Stack cube up). Open means neither pinching nor touching: a
     finger bouncing off for a step read as an open grip and left the Jaco's hand on the block."""
-    reason = run.hold(goal, mat, -1.0, open_steps, "release")
+    s = h.spec  # open in place at least as long as the fingers take to open RELEASE_GAP (measured speed)
+    slow = int(np.ceil(RELEASE_GAP * s.close_steps / max(s.open_width - s.closed_width, 1e-3)))
+    reason = run.hold(goal, mat, -1.0, max(open_steps, slow), "release")
     if reason != OK or not (tgt.grasped(h) or (tgt.known and tgt.touches(h))):
         return reason
     aim, tilt0 = goal + np.array([0.0, 0.0, FREE_RISE]), (_tilt(tgt) if tgt.known else None)

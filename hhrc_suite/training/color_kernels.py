@@ -61,7 +61,10 @@ void relu_grad_sum(const float *d_out, const float *w, const float *dm, const fl
             const float *hp = h + (r * C + c) * W;
             float *q = dq + (r * C + c) * W, d = d_out[r * C + c];
 #pragma GCC ivdep
-            for (long k = 0; k < W; k++) { float v = hp[k] <= 0.0f ? 0.0f : fmaf(d, w[k], dmr[k]); q[k] = v; sr[k] += v; }
+            for (long k = 0; k < W; k++) {
+                float v = hp[k] <= 0.0f ? 0.0f : fmaf(d, w[k], dmr[k]);
+                q[k] = v; sr[k] += v;
+            }
         }
     }
 }
@@ -87,7 +90,10 @@ void film_backward(float *dh, const float *p, const float *h, const float *pre, 
                 }
             } else if (gr) {
 #pragma GCC ivdep
-                for (long k = 0; k < W; k++) { float v = hp[k] <= 0.0f ? 0.0f : t[k] + pr[k]; cr[k] += v; t[k] = v * gr[k]; }
+                for (long k = 0; k < W; k++) {
+                    float v = hp[k] <= 0.0f ? 0.0f : t[k] + pr[k];
+                    cr[k] += v; t[k] = v * gr[k];
+                }
             } else {
 #pragma GCC ivdep
                 for (long k = 0; k < W; k++) { float v = hp[k] <= 0.0f ? 0.0f : t[k] + pr[k]; cr[k] += v; t[k] = v; }
@@ -162,8 +168,10 @@ WIDTH_MULTIPLE = 32
 def usable(widths: tuple[int, ...], *tensors: torch.Tensor | None) -> bool:
     """Whether the C loops serve layers of these widths over these tensors: contiguous float32 on the CPU
     (None: an absent optional input)."""
-    return ENABLED and all(w % WIDTH_MULTIPLE == 0 for w in widths) and available() and all(t is None or (t.device.type == "cpu" and t.dtype == torch.float32
-                                             and t.is_contiguous()) for t in tensors)
+    if not ENABLED or any(w % WIDTH_MULTIPLE for w in widths) or not available():
+        return False
+    return all(t is None or (t.device.type == "cpu" and t.dtype == torch.float32 and t.is_contiguous())
+               for t in tensors)
 
 
 def _p(t: torch.Tensor | None):

@@ -9,6 +9,9 @@ is FLOPs / median seconds per step. The reference: an MLP (obs_dim -> 256 -> 256
 trained with Adam on 1,024 rows, the same thread count, timed in the same process, alternating with
 the PEARL steps so that both see the same load. ratio = PEARL rate / reference rate (issue 13: >= 0.6).
 
+The count is of matmuls only (what FlopCounterMode sees); the color layers' elementwise passes, in torch ops
+or in `training/color_kernels.py`'s C loops (``color_kernels`` in the result says which ran), add none.
+
 On a shared box the wall-clock ratio also measures how often the longer step is preempted, so the
 same ratio from the thread's CPU time (``time.thread_time``) is reported beside it (``ratio_cpu``),
 with the load average at the start.
@@ -26,6 +29,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from hhrc_suite.training import color_kernels
 from hhrc_suite.training.experiment import VARIANTS, ExperimentConfig, machine_description, sample_tasks
 from hhrc_suite.training.loop import seeded_trainer
 
@@ -81,7 +85,7 @@ def main(argv=None) -> dict:
     cp, cr = float(np.median(cpu["pearl"])), float(np.median(cpu["ref"]))
     result = {
         "variant": args.variant, "threads": args.threads, "steps": args.steps, "machine": machine_description(),
-        "load_average_1min": load,
+        "load_average_1min": load, "color_kernels": color_kernels.available(),
         "pearl_flops_per_step": f_pearl, "pearl_seconds_per_step": sp, "pearl_gflops": f_pearl / sp / 1e9,
         "reference_flops_per_step": f_ref, "reference_seconds_per_step": sr, "reference_gflops": f_ref / sr / 1e9,
         "pearl_cpu_seconds_per_step": cp, "reference_cpu_seconds_per_step": cr,

@@ -163,7 +163,9 @@ def main(argv=None) -> dict:
     }
     bench = Path("benchmarks/results/bench_grad_step.json")
     if bench.exists():
-        result["flop_rate_ratio"] = json.loads(bench.read_text()).get("ratio")
+        grad_step = json.loads(bench.read_text())
+        result["flop_rate_ratio"] = grad_step.get("ratio")
+        result["flop_rate_ratio_cpu"] = grad_step.get("ratio_cpu")  # thread CPU time: preemption left out
     report(result, args.out)
     plot_fig3({"structured PEARL": ("structured PEARL", default, "pearl"), "paper PEARL": ("paper PEARL", paper, "pearl"),
                "SAC": ("non-adaptive SAC", default, "sac")} if paper else

@@ -9,7 +9,7 @@ import numpy as np
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw
 from hhrc_suite.controllers.reachability import axis_angle_mat
-from hhrc_suite.controllers.results import BLOCK_DROPPED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
+from hhrc_suite.controllers.results import BLOCK_DROPPED, BLOCKED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import GripHold, HoldWatch, Runner, Target
 
 FREE_RISE = 0.02  # m: the gripper rises this much after opening, off the released object
@@ -89,6 +89,8 @@ def _carry_and_release(
     done = _lowered(h, tgt, target_pos, release_height, pos_tol)
     reason, err = run.servo(goal, mat, grip, pos_tol, ori_tol, "lower", check=carried_down, ignore=held, done=done, aim=aim)
     reason = OK if reason == LANDED_REASON else reason
+    if reason == BLOCKED and _on_target(h, tgt, target_pos):
+        reason = OK  # stuck on a surface at the target (the Jaco's cube on the edge of h1's palm): release
     if reason != OK:
         return run.result(reason, err)
     # 4) open, holding still

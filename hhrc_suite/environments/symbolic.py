@@ -107,7 +107,7 @@ class BuildSymbolicEnv(gym.Env):
             self.set_task(options["task"])
         self._ensure_task()
         spec = self._spec
-        numbers = self._numbers
+        numbers = getattr(self, "_numbers", None)  # absent in an env pickled before it existed
         if numbers is None or numbers.rng is not self._rngs.humans:  # a new (or reseeded) humans' generator
             numbers = self._numbers = humans.EpisodeNumbers(self._rngs.humans)
         uniforms, extra = numbers.take(spec.horizon)  # draw_episode_uniforms's numbers, in blocks

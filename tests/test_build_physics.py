@@ -412,10 +412,10 @@ def test_async_vector_env_two_processes():  # ~5 s
 # Re-recorded for issue 10 (third session): the robot lifts the block straight up before the hand-over,
 # hands stop when the palm touches the block, h2 clears the towers, put-backs keep h1's hand clear of
 # neighbours (same actions, outcomes, rewards and failures; control steps and positions changed).
-# Re-recorded for issue 10 (fourth session): stiff contacts (8 ms) for blocks, table and hands (the
-# gripper's pairs as before), hold welds pressing the block onto the palm, drops let go low, put-backs
-# beyond the block area where it is full, h2 lifts its hand while h1 reaches over the robot's area
-# (same actions, outcomes, rewards and failures; control steps +2-4%, positions changed).
+# Re-recorded for issue 10 (fourth session): stiff contacts (8 ms) of the table and hands with anything
+# (block|robot pairs as before), hold welds pressing the block onto the palm, drops let go low, put-backs
+# beyond the block area where it is full, h2 lifts its hand while h1 reaches over the robot's area, h2's
+# mis-pass take turned like the pass (same actions, outcomes, rewards and failures; control steps +2-5%).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

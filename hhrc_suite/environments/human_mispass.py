@@ -18,6 +18,7 @@ from hhrc_suite.environments.block_state import IN_H1, IN_H2
 from hhrc_suite.environments.human_acts import (
     CARRY_HEIGHT,
     FLIP_Z,
+    H2_TURN_BIAS,
     LET_GO_WAIT,
     TOUCH_REACH,
     face_aligned_yaw,
@@ -52,7 +53,9 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
 
     def over_block(hand, dz, steps):  # palm down over the block lying on the table, turned to its faces
         def move():
-            yaw = H2_YAW if hand == "h2" else H1_YAW
+            # h2 turns toward h1's yaw, as at the pass (turned up to 45 deg toward +y, its forearm swept
+            # a block off its own tower)
+            yaw = H2_YAW + H2_TURN_BIAS if hand == "h2" else H1_YAW
             pose["q2" if hand == "h2" else "q1"] = q = palm_down_quat(face_aligned_yaw(env.scene.block_xmat(i), yaw))
             return env.scene.block_pos(i) + np.array([0, 0, H2_TAKE_GAP + dz]), q, steps
         return move

@@ -8,26 +8,26 @@
   <worldbody>
     <body>
       <body name="object" gravcomp="1">
-        <geom name="palm" type="box" size="0.048 0.042 0.011" pos="0 0 0" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="index0" type="capsule" fromto="0.0440 -0.0290 0.0000 0.0796 -0.0290 0.0050" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="index1" type="capsule" fromto="0.0796 -0.0290 0.0050 0.1004 -0.0290 0.0170" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="index2" type="capsule" fromto="0.1004 -0.0290 0.0170 0.1094 -0.0290 0.0326" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="middle0" type="capsule" fromto="0.0440 -0.0095 0.0000 0.0832 -0.0095 0.0055" size="0.0088" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="middle1" type="capsule" fromto="0.0832 -0.0095 0.0055 0.1061 -0.0095 0.0187" size="0.0088" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="middle2" type="capsule" fromto="0.1061 -0.0095 0.0187 0.1160 -0.0095 0.0359" size="0.0088" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="ring0" type="capsule" fromto="0.0440 0.0095 0.0000 0.0796 0.0095 0.0050" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="ring1" type="capsule" fromto="0.0796 0.0095 0.0050 0.1004 0.0095 0.0170" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="ring2" type="capsule" fromto="0.1004 0.0095 0.0170 0.1094 0.0095 0.0326" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="little0" type="capsule" fromto="0.0440 0.0280 0.0000 0.0725 0.0280 0.0040" size="0.0075" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="little1" type="capsule" fromto="0.0725 0.0280 0.0040 0.0891 0.0280 0.0136" size="0.0075" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="little2" type="capsule" fromto="0.0891 0.0280 0.0136 0.0963 0.0280 0.0261" size="0.0075" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="thumb0" type="capsule" fromto="-0.0200 -0.0360 -0.0020 0.0080 -0.0620 0.0040" size="0.0105" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="thumb1" type="capsule" fromto="0.0080 -0.0620 0.0040 0.0320 -0.0740 0.0160" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="thumb2" type="capsule" fromto="0.0320 -0.0740 0.0160 0.0500 -0.0780 0.0320" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
+        <geom name="palm" type="box" size="0.048 0.042 0.011" pos="0 0 0" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="index0" type="capsule" fromto="0.0440 -0.0290 0.0000 0.0796 -0.0290 0.0050" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="index1" type="capsule" fromto="0.0796 -0.0290 0.0050 0.1004 -0.0290 0.0170" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="index2" type="capsule" fromto="0.1004 -0.0290 0.0170 0.1094 -0.0290 0.0326" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="middle0" type="capsule" fromto="0.0440 -0.0095 0.0000 0.0832 -0.0095 0.0055" size="0.0088" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="middle1" type="capsule" fromto="0.0832 -0.0095 0.0055 0.1061 -0.0095 0.0187" size="0.0088" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="middle2" type="capsule" fromto="0.1061 -0.0095 0.0187 0.1160 -0.0095 0.0359" size="0.0088" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="ring0" type="capsule" fromto="0.0440 0.0095 0.0000 0.0796 0.0095 0.0050" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="ring1" type="capsule" fromto="0.0796 0.0095 0.0050 0.1004 0.0095 0.0170" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="ring2" type="capsule" fromto="0.1004 0.0095 0.0170 0.1094 0.0095 0.0326" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="little0" type="capsule" fromto="0.0440 0.0280 0.0000 0.0725 0.0280 0.0040" size="0.0075" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="little1" type="capsule" fromto="0.0725 0.0280 0.0040 0.0891 0.0280 0.0136" size="0.0075" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="little2" type="capsule" fromto="0.0891 0.0280 0.0136 0.0963 0.0280 0.0261" size="0.0075" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="thumb0" type="capsule" fromto="-0.0200 -0.0360 -0.0020 0.0080 -0.0620 0.0040" size="0.0105" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="thumb1" type="capsule" fromto="0.0080 -0.0620 0.0040 0.0320 -0.0740 0.0160" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="thumb2" type="capsule" fromto="0.0320 -0.0740 0.0160 0.0500 -0.0780 0.0320" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
         <geom name="heel_pad" type="ellipsoid" size="0.030 0.036 0.012" pos="-0.030 0.004 -0.001" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.93 0.75 0.62 1"/>
         <geom name="thenar_pad" type="ellipsoid" size="0.030 0.016 0.012" pos="-0.016 -0.030 0.000" euler="0 0 -0.5" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.93 0.75 0.62 1"/>
-        <geom name="wrist" type="capsule" fromto="-0.050 0 -0.004 -0.085 0 -0.010" size="0.030" group="0" mass="0.02" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
-        <geom name="forearm" type="capsule" fromto="-0.085 0 -0.010 -0.330 0 -0.060" size="0.034" group="0" mass="0.05" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" rgba="0.93 0.75 0.62 1"/>
+        <geom name="wrist" type="capsule" fromto="-0.050 0 -0.004 -0.085 0 -0.010" size="0.030" group="0" mass="0.02" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+        <geom name="forearm" type="capsule" fromto="-0.085 0 -0.010 -0.330 0 -0.060" size="0.034" group="0" mass="0.05" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
         <geom name="sleeve" type="cylinder" fromto="-0.250 0 -0.044 -0.340 0 -0.062" size="0.042" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.25 0.35 0.55 1"/>
         <site name="palm_site" pos="0 0 0.011" size="0.004" rgba="0 0 0 0"/>
       </body>

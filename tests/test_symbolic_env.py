@@ -165,3 +165,27 @@ def test_episode_numbers_are_those_drawn_one_episode_at_a_time():
     uniforms, extra = humans.EpisodeNumbers(np.random.default_rng(4)).take(spec.horizon)
     with pytest.raises(ValueError, match="extra"):
         Game(spec, spec.h1, uniforms, extra=[row[:-1] for row in extra])
+
+
+def test_batched_humans_numbers_drawn_ahead_equal_one_draw_per_episode():
+    """The batched body draws each slot's numbers several episodes ahead; every episode must still get
+    exactly draw_episode_uniforms(slot generator, horizon), across refills, set_tasks and a reseed."""
+    from hhrc_suite.tasks import humans
+    from hhrc_suite.tasks.rng import make_rngs
+
+    rng, dist, n = np.random.default_rng(5), TaskDistribution.default(), 16
+    env = BatchedBuildEnv(dist.sample_many(rng, n), seed=3)
+    ref = [make_rngs(int(s)).humans for s in np.random.SeedSequence(3).generate_state(n)]
+    for episode in range(40):  # more episodes than are drawn ahead, so slots refill
+        if episode == 15:
+            env.set_tasks(dist.sample_many(rng, n))
+        if episode == 30:
+            env.reset(seed=9)
+            ref = [make_rngs(int(s)).humans for s in np.random.SeedSequence(9).generate_state(n)]
+        else:
+            env.reset()
+        for b in range(n):
+            h = int(env.horizon[b])
+            want = np.ones(env.max_horizon)
+            want[:h] = humans.draw_episode_uniforms(ref[b], h)
+            assert np.array_equal(env.uniforms[b], want), (episode, b)

@@ -37,6 +37,9 @@ def _logits(p: np.ndarray) -> np.ndarray:
         return np.log(p) - np.log1p(-p)
 
 
+NUMBERS_AHEAD = 16  # episodes of the humans' numbers drawn per slot at once
+
+
 def _sigmoid(x: np.ndarray) -> np.ndarray:
     with np.errstate(over="ignore"):
         return 1.0 / (1.0 + np.exp(-x))
@@ -68,6 +71,8 @@ class BatchedBuildEnv:
         if len(seeds) != self.n:
             raise ValueError(f"seeds: need one per task ({self.n}), got {len(seeds)}")
         self._rngs = [make_rngs(int(s)) for s in seeds]
+        self._numbers = None  # per slot, the humans' numbers drawn ahead (see _episode_uniforms)
+        self._numbers_at = np.zeros(self.n, dtype=np.int64)
 
     def set_tasks(self, tasks: Sequence[TaskSpec]) -> None:
         """Switch every slot to a new task (same batch size); takes effect at reset."""
@@ -154,10 +159,7 @@ class BatchedBuildEnv:
         self.refused = np.zeros((n, MAX_COLORS), dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
-        self.uniforms = np.ones((n, self.max_horizon), dtype=np.float64)
-        for b in range(n):
-            h = int(self.horizon[b])
-            self.uniforms[b, :h] = humans.draw_episode_uniforms(self._rngs[b].humans, h)
+        self.uniforms = self._episode_uniforms()
         if self.legacy.all():
             self._extra_by_step = np.ones((n, self.max_horizon, 4))
         else:  # a function of each step's number, so padding steps do no harm; (n, H, 4): one gather a step
@@ -169,6 +171,35 @@ class BatchedBuildEnv:
         self._started = True
         self._obs = self.observe()
         return self._obs.copy(), self.action_mask()
+
+    def _episode_uniforms(self) -> np.ndarray:
+        """(n, max_horizon): each slot's `draw_episode_uniforms(rng, horizon)`, padded with 1.
+
+        A slot's generator is drawn several episodes ahead in one call (rng.random(a) then
+        rng.random(b) give the numbers of rng.random(a + b)), so a reset makes no per-slot numpy call
+        until a slot's numbers run out."""
+        H, h = self.max_horizon, self.horizon.astype(np.int64)
+        width = NUMBERS_AHEAD * H
+        if self._numbers is None or self._numbers.shape[1] < H:
+            self._refill(range(self.n), width)
+        else:
+            self._refill(np.nonzero(self._numbers_at + h > self._numbers.shape[1])[0], self._numbers.shape[1])
+        cols = np.arange(H)
+        idx = np.minimum(self._numbers_at[:, None] + cols, self._numbers.shape[1] - 1)
+        u = np.take_along_axis(self._numbers, idx, axis=1)
+        u[cols >= h[:, None]] = 1.0
+        self._numbers_at += h
+        return u
+
+    def _refill(self, slots, width: int) -> None:
+        """Slots' unused numbers moved to the front, the rest of `width` drawn fresh."""
+        old, at = self._numbers, self._numbers_at
+        if old is None or old.shape[1] != width:
+            self._numbers = np.empty((self.n, width))
+        for b in slots:
+            tail = old[b, at[b]:] if old is not None else np.empty(0)
+            self._numbers[b] = np.concatenate([tail, self._rngs[b].humans.random(width - len(tail))])
+            self._numbers_at[b] = 0
 
     def action_mask(self) -> np.ndarray:
         """Legal colors; a slot whose episode ended ignores actions, so all are allowed there."""

@@ -159,6 +159,23 @@ def reference_color_net(net: ColorEquivariantNet, x: torch.Tensor) -> torch.Tens
     return out
 
 
+def color_net_and_meta_batch(film, use_slots, widths, extra, seeds, tasks, batch):
+    """A ColorEquivariantNet (torch seed seeds[0]) and its input as PEARL's meta-batch: rows (tasks, batch)
+    with one latent z per task (numpy seed seeds[1]); plus random weights of its outputs for a scalar loss."""
+    torch.manual_seed(seeds[0])
+    slots = slot_attention(2) if use_slots else None
+    latent = 3 + (slots.latent_size if slots is not None else 0)
+    net = ColorEquivariantNet(ob.OBS_DIM, latent, ob.color_feature_index(), ob.global_feature_index(), widths,
+                              film=film, slots=slots, extra_actions=extra)
+    if film:
+        torch.nn.init.normal_(net.gain.weight, std=0.3)
+    rng = np.random.default_rng(seeds[1])
+    obs = torch.as_tensor(random_slot_obs(rng, tasks * batch))
+    z = torch.as_tensor(rng.standard_normal((tasks, latent)).astype(np.float32)).requires_grad_(True)
+    x = torch.cat([obs.view(tasks, batch, -1), z.unsqueeze(1).expand(tasks, batch, latent)], dim=-1)
+    return net, x, z, torch.randn(tasks, batch, ob.MAX_COLORS + extra)
+
+
 @pytest.mark.parametrize("film, use_slots, widths, extra", [(True, True, (16,), 1), (False, False, (12, 8), 0),
                                                             (True, False, (8, 12), 2)])
 @pytest.mark.parametrize("chunk_bytes", [None, 1500])  # 1500: chunks of 2 or 3 rows (14 = 4 x 3 + 2)
@@ -169,19 +186,7 @@ def test_fused_color_layers_match_the_formula_and_its_gradients(film, use_slots,
     if chunk_bytes is not None:
         monkeypatch.setattr(networks, "CHUNK_BYTES", chunk_bytes)
         assert len(networks.row_chunks(14, ob.MAX_COLORS * max(widths))) >= 3
-    torch.manual_seed(1)
-    slots = slot_attention(2) if use_slots else None
-    latent = 3 + (slots.latent_size if slots is not None else 0)
-    net = ColorEquivariantNet(ob.OBS_DIM, latent, ob.color_feature_index(), ob.global_feature_index(), widths,
-                              film=film, slots=slots, extra_actions=extra)
-    if film:
-        torch.nn.init.normal_(net.gain.weight, std=0.3)
-    rng = np.random.default_rng(4)
-    obs = torch.as_tensor(random_slot_obs(rng, 2 * 7))
-    z = torch.as_tensor(rng.standard_normal((2, latent)).astype(np.float32)).requires_grad_(True)
-    # rows (tasks, batch) with one latent per task, as PEARL's meta-batch
-    x = torch.cat([obs.view(2, 7, -1), z.unsqueeze(1).expand(2, 7, latent)], dim=-1)
-    weights = torch.randn(2, 7, ob.MAX_COLORS + extra)
+    net, x, z, weights = color_net_and_meta_batch(film, use_slots, widths, extra, seeds=(1, 4), tasks=2, batch=7)
     params = [p for p in net.parameters() if p.requires_grad]
     want = reference_color_net(net, x)
     want_grads = torch.autograd.grad((want * weights).sum(), [z, *params], allow_unused=True)
@@ -224,18 +229,7 @@ def test_color_kernels_give_the_torch_ops_bits_values_and_gradients(film, use_sl
     color_kernels = needs_color_kernels()
     if chunk_bytes is not None:
         monkeypatch.setattr(networks, "CHUNK_BYTES", chunk_bytes)
-    torch.manual_seed(2)
-    slots = slot_attention(2) if use_slots else None
-    latent = 3 + (slots.latent_size if slots is not None else 0)
-    net = ColorEquivariantNet(ob.OBS_DIM, latent, ob.color_feature_index(), ob.global_feature_index(), widths,
-                              film=film, slots=slots, extra_actions=extra)
-    if film:
-        torch.nn.init.normal_(net.gain.weight, std=0.3)
-    rng = np.random.default_rng(6)
-    obs = torch.as_tensor(random_slot_obs(rng, 3 * 40))
-    z = torch.as_tensor(rng.standard_normal((3, latent)).astype(np.float32)).requires_grad_(True)
-    x = torch.cat([obs.view(3, 40, -1), z.unsqueeze(1).expand(3, 40, latent)], dim=-1)
-    weights = torch.randn(3, 40, ob.MAX_COLORS + extra)
+    net, x, z, weights = color_net_and_meta_batch(film, use_slots, widths, extra, seeds=(2, 6), tasks=3, batch=40)
     params = [z, *net.parameters()]
     runs = []
     for enabled in (True, False):

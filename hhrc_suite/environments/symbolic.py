@@ -127,7 +127,7 @@ class BuildSymbolicEnv(gym.Env):
         illegal = not (action == WAIT or (0 <= action < MAX_COLORS and game.pool[action] > 0))
         reward, event = self._play(action, illegal)
         cut_short = self._cut_short()
-        terminated = game.position >= len(game.order)  # game.finished
+        terminated = game.finished
         truncated = not terminated and (game.t >= self._spec.horizon or cut_short)
         charge = 0.0
         if truncated:  # failures never pay (tasks/truncation.py): 0 at the horizon, the rule shared by every body
@@ -154,13 +154,12 @@ class BuildSymbolicEnv(gym.Env):
 
     def _info(self, event) -> dict:
         game = self.game
-        if event is None:
-            return {"action_mask": game.legal_mask(), "task": self._spec.name, "t": game.t,
-                    "subgoals_done": int(game.position), "episode_return": self._return,
-                    "theoretical_max": self._theoretical_max}
-        return {"action_mask": game.legal_mask(), "task": self._spec.name, "t": game.t,
+        info = {"action_mask": game.legal_mask(), "task": self._spec.name, "t": game.t,
                 "subgoals_done": int(game.position), "episode_return": self._return,
-                "theoretical_max": self._theoretical_max, "outcome": OUTCOME_NAMES[event.outcome], "event": event}
+                "theoretical_max": self._theoretical_max}
+        if event is not None:
+            info["outcome"], info["event"] = OUTCOME_NAMES[event.outcome], event
+        return info
 
     def action_masks(self) -> np.ndarray:
         """The legal actions (the name sb3-contrib's MaskablePPO looks for)."""

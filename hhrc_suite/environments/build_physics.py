@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 from robosuite.utils.observables import Observable, sensor
 
+from hhrc_suite.environments.arm_homing import joint_pd_torques
 from hhrc_suite.environments.base import HHRCEnv
 from hhrc_suite.environments.block_state import BLOCK_STATE_NAMES, IN_H1, LOST, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.contacts import gap_and_force, geom_ids
@@ -358,6 +359,7 @@ class HHRCBuild(HHRCEnv):
         self.rng = self._layout_rng  # robot initialization noise also from the layout generator
         super()._reset_internal()
         self.arm_joint_target = None
+        self._homing_skips_osc = self._grip_ctrl_constant()
         self._clear_episode()
         self.game = self._external_game if self._external_game is not None else self._new_game()
         if not self.deterministic_reset:
@@ -414,6 +416,22 @@ class HHRCBuild(HHRCEnv):
             return self.h2.palm_pos
 
         return [blocks_pos, blocks_quat, blocks_color, blocks_state, game_state, h1_palm_pos, h2_palm_pos]
+
+    def _pre_action(self, action, policy_step=False):
+        # homing in joint space, between control steps: the arm's torques are the joint PD's and the
+        # gripper's ctrl stays what its controller set at the control step, so robosuite's OSC (2/3 of a
+        # substep's cost in a profile) would compute arm torques that are overwritten at once
+        if not policy_step and self.arm_joint_target is not None and self._homing_skips_osc:
+            joint_pd_torques(self.sim, self.robots[0], self.arm_joint_target)
+            return
+        super()._pre_action(action, policy_step)
+
+    def _grip_ctrl_constant(self) -> bool:
+        """Every part controller is an arm's or a gripper's, and no gripper interpolates its goal."""
+        robot = self.robots[0]
+        grippers = set(getattr(robot, "grippers", {}))
+        return all(name in grippers and getattr(c, "interpolator", None) is None or name in robot.arms
+                   for name, c in robot.part_controllers.items())
 
     def step_humans(self) -> None:
         script = self.script

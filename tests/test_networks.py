@@ -281,6 +281,34 @@ def test_color_kernels_keep_signed_zeros_and_nans_as_the_torch_ops():
     assert same_bits(got, t * g.unsqueeze(1))
 
 
+def test_slot_kernels_keep_signed_zeros_and_nans_as_the_torch_ops():
+    """Slot attention's C passes against the ATen ops they replace, on inputs with +0, -0 and NaN."""
+    color_kernels = needs_color_kernels()
+    rng = np.random.default_rng(8)
+    R, S, C, W = 5, 4, 8, 32
+
+    def tensor(*shape):
+        t = torch.as_tensor(rng.standard_normal(shape).astype(np.float32))
+        flat = t.view(-1)
+        flat[rng.choice(flat.numel(), flat.numel() // 4, replace=False)] = -0.0
+        flat[rng.choice(flat.numel(), 2, replace=False)] = float("nan")
+        return t
+
+    p, open_, e, accepts = tensor(R, S, 2), tensor(R, S, 1), tensor(R, S, W), (tensor(R, S, C) > 0).float()
+    w = p * open_
+    want = ((accepts.unsqueeze(-1) * w.unsqueeze(-2)).sum(dim=1), w.mean(dim=-1, keepdim=True))
+    want += ((want[1] * e).sum(dim=1),)
+    fit, w_mean, pooled = torch.empty(R, C, 2), torch.empty(R, S, 1), torch.empty(R, W)
+    color_kernels.slot_pool(p, open_, accepts, e, fit, w_mean, pooled)
+    assert all(same_bits(g, w) for g, w in zip((fit, w_mean, pooled), want))
+    d_fit, d_pooled = tensor(R, C, 2), tensor(R, W)
+    got = color_kernels.slot_fit_product(accepts, d_fit, torch.empty(R, S, C, 2))
+    assert same_bits(got, accepts.unsqueeze(-1) * d_fit.unsqueeze(1))
+    d_e, q = torch.empty(R, S, W), torch.empty(R, S, W)
+    color_kernels.slot_pooled_products(w_mean, d_pooled, e, d_e, q)
+    assert same_bits(d_e, w_mean * d_pooled.unsqueeze(1)) and same_bits(q, e * d_pooled.unsqueeze(1))
+
+
 def reference_slot_attention(net: SlotAttention, obs: torch.Tensor, slot_z: torch.Tensor):
     """SlotAttention's formula in plain autograd ops (the code it replaced), for the fused version to match."""
     from hhrc_suite.training.networks import slot_status

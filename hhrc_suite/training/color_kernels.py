@@ -101,6 +101,55 @@ void film_backward(float *dh, const float *p, const float *h, const float *pre, 
         }
     }
 }
+
+/* Slot attention's weighting, two heads: w = p * open; wm = (w0 + w1) / 2; fit = sum_s acc_s w_s (per color and
+   head); pooled = sum_s wm_s e_s; sums from +0 in slot order (torch.sum over the slots, torch.mean over the heads).
+   p (R, S, 2); open, wm (R, S); acc (R, S, C); e (R, S, W); fit (R, C, 2); pooled (R, W). */
+void slot_pool(const float *p, const float *open, const float *acc, const float *e, float *fit, float *wm,
+               float *pooled, long R, long S, long C, long W) {
+    for (long r = 0; r < R; r++) {
+        float *fr = fit + r * C * 2, *pr = pooled + r * W;
+        for (long i = 0; i < C * 2; i++) fr[i] = 0.0f;
+        for (long k = 0; k < W; k++) pr[k] = 0.0f;
+        for (long s = 0; s < S; s++) {
+            long rs = r * S + s;
+            float w0 = p[rs * 2] * open[rs], w1 = p[rs * 2 + 1] * open[rs], m = 0.0f;
+            m += w0; m += w1; m = m * 0.5f;
+            wm[rs] = m;
+            const float *a = acc + rs * C, *er = e + rs * W;
+            for (long c = 0; c < C; c++) { fr[2 * c] += a[c] * w0; fr[2 * c + 1] += a[c] * w1; }
+#pragma GCC ivdep
+            for (long k = 0; k < W; k++) pr[k] += m * er[k];
+        }
+    }
+}
+
+/* d_e = wm * dp and q = e * dp, per slot (the two products of d(pooled) in slot attention's backward).
+   wm (R, S); dp (R, W); e, d_e, q (R, S, W). */
+void slot_pooled_products(const float *wm, const float *dp, const float *e, float *d_e, float *q, long R, long S,
+                          long W) {
+    for (long r = 0; r < R; r++)
+        for (long s = 0; s < S; s++) {
+            long o = (r * S + s) * W;
+            float m = wm[r * S + s];
+            const float *d = dp + r * W;
+#pragma GCC ivdep
+            for (long k = 0; k < W; k++) { d_e[o + k] = m * d[k]; q[o + k] = e[o + k] * d[k]; }
+        }
+}
+
+/* out[r, s, c, h] = acc[r, s, c] * d[r, c, h]: the product whose sum over colors is d(w) from d(fit).
+   acc (R, S, C); d (R, C, H); out (R, S, C, H). */
+void slot_fit_product(const float *acc, const float *d, float *out, long R, long S, long C, long H) {
+    for (long r = 0; r < R; r++)
+        for (long s = 0; s < S; s++)
+            for (long c = 0; c < C; c++) {
+                float a = acc[(r * S + s) * C + c];
+                const float *dr = d + (r * C + c) * H;
+                float *o = out + ((r * S + s) * C + c) * H;
+                for (long h = 0; h < H; h++) o[h] = a * dr[h];
+            }
+}
 """
 
 # -ffp-contract=off: the compiler must not fuse a product and a sum that ATen rounds separately.
@@ -140,7 +189,11 @@ def _build() -> ctypes.CDLL:
     lib.film_relu_mean.argtypes = [P, P, P, P, P, L, L, L, ctypes.c_float]
     lib.relu_grad_sum.argtypes = [P, P, P, P, P, P, L, L, L]
     lib.film_backward.argtypes = [P, P, P, P, P, P, P, L, L, L]
-    for f in (lib.film_relu_mean, lib.relu_grad_sum, lib.film_backward):
+    lib.slot_pool.argtypes = [P, P, P, P, P, P, P, L, L, L, L]
+    lib.slot_fit_product.argtypes = [P, P, P, L, L, L, L]
+    lib.slot_pooled_products.argtypes = [P, P, P, P, P, L, L, L]
+    for f in (lib.film_relu_mean, lib.relu_grad_sum, lib.film_backward, lib.slot_pool, lib.slot_fit_product,
+              lib.slot_pooled_products):
         f.restype = None
     return lib
 
@@ -174,6 +227,13 @@ def usable(widths: tuple[int, ...], *tensors: torch.Tensor | None) -> bool:
                for t in tensors)
 
 
+def slot_usable(n_slots: int, n_colors: int, heads: int, width: int, *tensors: torch.Tensor) -> bool:
+    """Whether `slot_pool` / `slot_fit_product` serve a slot attention of this shape: two heads, and sums over the
+    slots that torch.sum adds in order (up to 4 slots at any width; more only at widths multiple of 32)."""
+    in_order = n_slots <= 4 or (2 * n_colors) % WIDTH_MULTIPLE == 0 and width % WIDTH_MULTIPLE == 0
+    return heads == 2 and in_order and usable((), *tensors)
+
+
 def _p(t: torch.Tensor | None):
     return None if t is None else t.data_ptr()
 
@@ -195,3 +255,23 @@ def film_backward(dh, p, h, pre, g, dc, dg) -> None:
     then dh <- dh * g (g not None). dh/h/pre (R, C, W)."""
     R, C, W = h.shape
     _lib.film_backward(_p(dh), _p(p), _p(h), _p(pre), _p(g), _p(dc), _p(dg), R, C, W)
+
+
+def slot_pool(p, open_, accepts, e, fit, w_mean, pooled) -> None:
+    """Two heads: w = p * open_, w_mean <- mean of w over heads, fit <- sum over slots of accepts * w (per color and
+    head), pooled <- sum over slots of w_mean * e. p (R, S, 2), open_/w_mean (R, S, 1), accepts (R, S, C), e (R, S, W)."""
+    R, S, C = accepts.shape
+    _lib.slot_pool(_p(p), _p(open_), _p(accepts), _p(e), _p(fit), _p(w_mean), _p(pooled), R, S, C, e.shape[-1])
+
+
+def slot_fit_product(accepts, d_fit, out) -> torch.Tensor:
+    """out <- accepts (R, S, C, 1) * d_fit (R, 1, C, H), written out as (R, S, C, H); returns out."""
+    R, S, C = accepts.shape
+    _lib.slot_fit_product(_p(accepts), _p(d_fit), _p(out), R, S, C, d_fit.shape[-1])
+    return out
+
+
+def slot_pooled_products(w_mean, d_pooled, e, d_e, q) -> None:
+    """d_e <- w_mean (R, S, 1) * d_pooled (R, 1, W) and q <- e (R, S, W) * d_pooled, each (R, S, W)."""
+    R, S, W = e.shape
+    _lib.slot_pooled_products(_p(w_mean), _p(d_pooled), _p(e), _p(d_e), _p(q), R, S, W)

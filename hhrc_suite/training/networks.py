@@ -347,6 +347,11 @@ def slot_attend_forward(u, z, accepts, open_, closed, embed_w, embed_b, score_w,
     e = torch.addmm(e, z.reshape(R * S, -1), embed_w[:, n_u:].t(), out=e).relu_()  # = E [u, z] + b: same FLOPs
     logits = torch.addmm(score_b, e, score_w.t()).view(R, S, -1).masked_fill_(closed, -1e9)
     p = torch.softmax(logits, dim=1)
+    C, H, W = accepts.shape[-1], p.shape[-1], e.shape[-1]
+    if color_kernels.slot_usable(S, C, H, W, p, open_, accepts, e):  # one C pass: the ops below, bit for bit
+        fit, w_mean, pooled = e.new_empty(R, C, H), e.new_empty(R, S, 1), e.new_empty(R, W)
+        color_kernels.slot_pool(p, open_, accepts, e, fit, w_mean, pooled)
+        return (fit, pooled), (e, p, w_mean)
     w = p * open_
     fit = (accepts.unsqueeze(-1) * w.unsqueeze(-2)).sum(dim=1)  # (R, C, H)
     w_mean = w.mean(dim=-1, keepdim=True)
@@ -370,14 +375,24 @@ class SlotAttend(torch.autograd.Function):
         R, S, n_u = u.shape
         H, W = score_w.shape
         e3 = e.view(R, S, W)
-        d_pooled = e.new_zeros(R, W) if d_pooled is None else d_pooled
-        d_w = (e3 * d_pooled.unsqueeze(1)).sum(dim=-1, keepdim=True).mul_(1.0 / H)  # (R, S, 1), via the mean
+        d_pooled = e.new_zeros(R, W) if d_pooled is None else d_pooled.contiguous()
+        fused = color_kernels.slot_usable(S, accepts.shape[-1], H, W, w_mean, d_pooled, e)
+        if fused:  # both products of d_pooled in one C pass (the torch sum below keeps its order)
+            d_e, prod = e.new_empty(R * S, W), e.new_empty(R, S, W)
+            color_kernels.slot_pooled_products(w_mean, d_pooled, e3, d_e.view(R, S, W), prod)
+        else:
+            d_e, prod = (w_mean * d_pooled.unsqueeze(1)).view(R * S, W), e3 * d_pooled.unsqueeze(1)
+        d_w = prod.sum(dim=-1, keepdim=True).mul_(1.0 / H)  # (R, S, 1), via the mean
         if d_fit is not None:
-            d_w = d_w + (accepts.unsqueeze(-1) * d_fit.unsqueeze(1)).sum(dim=2)  # (R, S, H)
+            d_fit = d_fit.contiguous()
+            if color_kernels.slot_usable(S, accepts.shape[-1], H, W, accepts, d_fit):
+                prod = color_kernels.slot_fit_product(accepts, d_fit, e.new_empty(R, S, *d_fit.shape[1:]))
+            else:
+                prod = accepts.unsqueeze(-1) * d_fit.unsqueeze(1)
+            d_w = d_w + prod.sum(dim=2)  # (R, S, H)
         else:
             d_w = d_w.expand(R, S, H)
         d_logits = torch.ops.aten._softmax_backward_data(d_w * open_, p, 1, p.dtype).view(R * S, H)
-        d_e = (w_mean * d_pooled.unsqueeze(1)).view(R * S, W)
         torch.addmm(d_e, d_logits, score_w, out=d_e)
         relu_grad_(d_e, e)
         d_score_w, d_score_b = torch.mm(d_logits.t(), e), d_logits.sum(dim=0)

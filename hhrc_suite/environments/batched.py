@@ -45,6 +45,13 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
         return 1.0 / (1.0 + np.exp(-x))
 
 
+def pick(a: np.ndarray, col: np.ndarray) -> np.ndarray:
+    """a[arange(n), col] for a (n, m, ...) C-contiguous, col in [0, m): one flat take, a few times faster than
+    numpy's two-index gather over thousands of slots."""
+    n, m = a.shape[:2]
+    return a.reshape(n * m, *a.shape[2:]).take(np.arange(0, n * m, m) + col, axis=0)
+
+
 class BatchedBuildEnv:
     def __init__(
         self,
@@ -160,11 +167,14 @@ class BatchedBuildEnv:
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.uniforms = self._episode_uniforms()
+        # step-major copies, (H, n) and (H, n, 4): the slots of a step read neighbouring numbers (their steps are
+        # close), where slot-major rows put each slot's number on its own cache line
+        self._u_by_step = np.ascontiguousarray(self.uniforms.T)
         if self.legacy.all():
-            self._extra_by_step = np.ones((n, self.max_horizon, 4))
-        else:  # a function of each step's number, so padding steps do no harm; (n, H, 4): one gather a step
-            self._extra_by_step = humans.extra_uniforms(self.uniforms[..., None])[..., 0]
-        self.extra = self._extra_by_step.transpose(0, 2, 1)  # (n, 4, H): humans.extra_uniforms rows
+            self._extra_by_step = np.ones((self.max_horizon, n, 4))
+        else:  # a function of each step's number, so padding steps do no harm; one gather a step
+            self._extra_by_step = humans.extra_uniforms(self._u_by_step[..., None])[..., 0]
+        self.extra = self._extra_by_step.transpose(1, 2, 0)  # (n, 4, H): humans.extra_uniforms rows
         self._in_play = (self.pool > 0).sum(axis=1)  # colors with a block on the robot's side (h1's mis-pass rate)
         alt = self.extra[:, humans.ORDER_COIN, 0] >= self.loyalty
         self.order = self.orders[self._rows, alt.astype(np.int64)]
@@ -215,7 +225,7 @@ class BatchedBuildEnv:
         active = ~(self.terminated | self.truncated)
         wait = active & (act == WAIT)
         safe_act = np.clip(act, 0, MAX_COLORS - 1)
-        illegal = active & ~wait & ((act < 0) | (act >= MAX_COLORS) | (self.pool[rows, safe_act] <= 0))
+        illegal = active & ~wait & ((act < 0) | (act >= MAX_COLORS) | (pick(self.pool, safe_act) <= 0))
         if illegal.any():
             b = int(np.flatnonzero(illegal)[0])
             legal = [COLOR_NAMES[c] for c in np.flatnonzero(self.pool[b] > 0)] + ["wait"]
@@ -229,17 +239,17 @@ class BatchedBuildEnv:
         # Eq. (1) summed over the handover's steps: -(n (t0 - k) + n (n + 1) / 2) / i
         reward = np.where(active, -(steps * (t0 - self.k_start) + steps * (steps + 1) // 2) / (self.position + 1.0), 0.0)
         self.t = t0 + steps
-        cur = self.order[rows, np.minimum(self.position, self.layout.MAX_SUBGOALS - 1)]
-        rem_cur = self.remaining[rows, cur]  # (n, K)
-        ok = (rem_cur > 0) & ((self._need_bits[rows, cur] >> act[:, None]) & 1).astype(bool)
-        need = np.argmin(np.where(ok, self.need_width[rows, cur], 99), axis=1)  # most constrained, first
+        cur = pick(self.order, np.minimum(self.position, self.layout.MAX_SUBGOALS - 1))
+        rem_cur = pick(self.remaining, cur)  # (n, K)
+        ok = (rem_cur > 0) & ((pick(self._need_bits, cur) >> act[:, None]) & 1).astype(bool)
+        need = np.argmin(np.where(ok, pick(self.need_width, cur), 99), axis=1)  # most constrained, first
         to_h2 = hand & ~drop & ~mis
         fits = ok.any(axis=1)
-        place = to_h2 & fits & ~(dislike_u < self.dislike[rows, act])
+        place = to_h2 & fits & ~(dislike_u < pick(self.dislike, act))
         refuse = to_h2 & ~place
         open_cur = rem_cur.sum(axis=1)
         # a refusal changes the candidates only while h2's current sub-goal has no block yet (observation.py)
-        refuse_unseen = refuse & (open_cur >= self.size[rows, cur])
+        refuse_unseen = refuse & (open_cur >= pick(self.size, cur))
         pr, pa = rows[place], act[place]
         self.pool[pr, pa] -= 1
         self._in_play[pr[self.pool[pr, pa] == 0]] -= 1
@@ -267,18 +277,17 @@ class BatchedBuildEnv:
 
     def _h1_decisions(self, act, hand, col):
         """h1's drop, mis-pass and hesitation tests (humans.py) and the dislike numbers, per slot."""
-        rows = self._rows
-        u = self.uniforms[rows, col]
+        at = col * self.n + self._rows  # (step, slot) in the step-major copies
+        u = self._u_by_step.take(at)
         switched = (self.last_color >= 0) & (act != self.last_color)
         p_drop = np.where(switched, self.profile[:, 1], self.profile[:, 0])
         drop = hand & (u < p_drop)
         if self.legacy.all():  # no new mistakes anywhere: skip their numbers
             never = np.zeros(self.n, dtype=bool)
             return drop, never, never, np.ones(self.n)
-        x = self._extra_by_step[rows, col]  # (n, 4): self.extra[rows, :, col]
-        in_play = self._in_play
-        mis = hand & ~drop & (x[:, humans.MISPASS_U] < self.p_mis[rows, in_play])
-        hes = hand & ~drop & ~mis & (x[:, humans.HESITATE_U] < self.p_hes[rows, self.fatigue])
+        x = self._extra_by_step.reshape(-1, 4).take(at, axis=0)  # (n, 4): self.extra[rows, :, col]
+        mis = hand & ~drop & (x[:, humans.MISPASS_U] < pick(self.p_mis, self._in_play))
+        hes = hand & ~drop & ~mis & (x[:, humans.HESITATE_U] < pick(self.p_hes, self.fatigue))
         return drop, mis, hes, x[:, humans.DISLIKE_U]
 
     def _update_observation(self, hand, act, outcome, pr, pa, pslot, pcompleted, refuse, recount) -> None:

@@ -297,19 +297,21 @@ class BatchedBuildEnv:
         row is FITS_STARTED's); `recount` rows (a finished sub-goal, or a refusal while none is started) are
         recomputed; on every other row the candidates did not change."""
         obs, rows, L = self._obs, self._rows, self.layout
+        flat, D = obs.reshape(-1), L.OBS_DIM  # single entries written through flat indices (row * D + column)
         ar = rows[hand]
         if len(ar):
             obs[ar, L.LAST_COLOR.start : L.LAST_OUTCOME.stop] = 0.0
-            obs[ar, L.LAST_COLOR.start + act[hand]] = 1.0
-            shown = ar[outcome[hand] <= DROPPED]
-            obs[shown, L.LAST_OUTCOME.start + self.last_outcome[shown] - 1] = 1.0
-            obs[ar, L.LAST_MISHAP.start] = outcome[hand] == MISPASSED
-            obs[ar, L.LAST_MISHAP.start + 1] = self.last_hesitated[ar]
+            at = ar * D
+            flat[at + (L.LAST_COLOR.start + act[hand])] = 1.0
+            shown = outcome[hand] <= DROPPED
+            flat[at[shown] + (L.LAST_OUTCOME.start - 1 + self.last_outcome[ar[shown]])] = 1.0
+            flat[at + L.LAST_MISHAP.start] = outcome[hand] == MISPASSED
+            flat[at + (L.LAST_MISHAP.start + 1)] = self.last_hesitated[ar]
         h = self.horizon.astype(np.float32)
         obs[:, L.TIME] = self.t.astype(np.float32) / h
         obs[:, L.ELAPSED] = (self.t - self.k_start).astype(np.float32) / h
         obs[:, L.FATIGUE] = self.fatigue / np.float32(humans.FATIGUE_CAP)
-        obs[rows[refuse], L.REFUSED.start + act[refuse]] = 1.0
+        flat[rows[refuse] * D + (L.REFUSED.start + act[refuse])] = 1.0
         if len(pr):
             self._update_placed(pr, pa, pslot, pcompleted)
             building = pr[~pcompleted]
@@ -319,22 +321,26 @@ class BatchedBuildEnv:
 
     def _update_placed(self, pr, pa, pslot, pcompleted) -> None:
         """The entries a placement changes: pool, the slot's table row, the color summaries."""
-        obs, L = self._obs, self.layout
+        obs, L, D, S = self._obs, self.layout, self.layout.OBS_DIM, self.layout.MAX_SUBGOALS
+        flat, at, ps = obs.reshape(-1), pr * D, pr * S + pslot  # flat indices: (row, column), (row, slot)
         scale = np.float32(COUNT_SCALE)
-        obs[pr, L.POOL.start + pa] = self.pool[pr, pa] / scale
-        base = L.SLOTS.start + pslot * SLOT_FEATURES
-        open_total = self.remaining[pr, pslot].sum(axis=1)
-        size = self.size[pr, pslot]
-        obs[pr, base + 1] = self.done[pr, pslot]
-        obs[pr, base + 2] = (size - open_total.astype(np.float32)) / size
-        obs[pr, base + 3] = open_total / scale
-        cols = base[:, None] + 4 + np.arange(MAX_COLORS)
-        old_accepts = obs[pr[:, None], cols] > 0
-        accept = np.einsum("pk,pkc->pc", self.remaining[pr, pslot].astype(np.float32), self.need_colors[pr, pslot])
-        obs[pr[:, None], cols] = accept / scale
+        flat[at + (L.POOL.start + pa)] = self.pool.reshape(-1).take(pr * MAX_COLORS + pa) / scale
+        at_slot = at + (L.SLOTS.start + pslot * SLOT_FEATURES)
+        remaining = self.remaining.reshape(S * self.n, -1).take(ps, axis=0)  # (placed, K)
+        open_total = remaining.sum(axis=1)
+        size = self.size.reshape(-1).take(ps)
+        flat[at_slot + 1] = self.done.reshape(-1).take(ps)
+        flat[at_slot + 2] = (size - open_total.astype(np.float32)) / size
+        flat[at_slot + 3] = open_total / scale
+        cols = at_slot[:, None] + (4 + np.arange(MAX_COLORS))
+        old_accepts = flat[cols] > 0
+        need_colors = self.need_colors.reshape(S * self.n, *self.need_colors.shape[2:]).take(ps, axis=0)
+        accept = np.einsum("pk,pkc->pc", remaining.astype(np.float32), need_colors)
+        flat[cols] = accept / scale
         closed = old_accepts & ~(accept > 0)  # colors this slot stopped accepting
-        obs[pr, L.OPEN_ACCEPTING.start:L.OPEN_ACCEPTING.stop] -= closed / np.float32(L.MAX_SUBGOALS)
-        obs[pr, L.FITS_STARTED.start:L.FITS_STARTED.stop] = (accept > 0) & ~pcompleted[:, None]
+        summary = at[:, None] + np.arange(MAX_COLORS)
+        flat[summary + L.OPEN_ACCEPTING.start] -= closed / np.float32(L.MAX_SUBGOALS)
+        flat[summary + L.FITS_STARTED.start] = (accept > 0) & ~pcompleted[:, None]
         done_rows = pr[pcompleted]
         obs[done_rows, L.REFUSED.start:L.REFUSED.stop] = 0.0
 

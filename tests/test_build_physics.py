@@ -416,6 +416,9 @@ def test_async_vector_env_two_processes():  # ~5 s
 # (block|robot pairs as before), hold welds pressing the block onto the palm, drops let go low, put-backs
 # beyond the block area where it is full, h2 lifts its hand while h1 reaches over the robot's area, h2's
 # mis-pass take turned like the pass (same actions, outcomes, rewards and failures; control steps +2-5%).
+# Re-recorded for issue 10 (fifth session): h2's way back to rest after setting a block down runs while the
+# robot goes on, put-backs keep 13 cm from h1's fingertips where they can and within +-10 cm in x of the
+# area's centre in the wider area (same actions, outcomes, rewards and failures; control steps -3 to -10%).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

@@ -23,18 +23,19 @@ The task is ``task_spec`` (not ``spec``: robosuite's ``GymWrapper`` sets ``env.s
 from __future__ import annotations
 
 import numpy as np
-from robosuite.utils.observables import Observable, sensor
+from robosuite.utils.observables import Observable
 
 from hhrc_suite.environments.arm_homing import joint_pd_torques
 from hhrc_suite.environments.base import HHRCEnv
-from hhrc_suite.environments.block_state import BLOCK_STATE_NAMES, IN_H1, LOST, PLACED_STATE, ROBOT_SIDE
+from hhrc_suite.environments.build_sensors import object_sensors
+from hhrc_suite.environments.block_state import IN_H1, LOST, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.contacts import gap_and_force, geom_ids
 from hhrc_suite.environments.failures import UNSTABLE, fallen_blocks, out_of_reach, sim_is_unstable
 from hhrc_suite.environments.grasp_room import block_square
 from hhrc_suite.environments.human_acts import act_out, return_script
-from hhrc_suite.environments.human_scripts import HumanScript
+from hhrc_suite.environments.human_scripts import HumanScript, ScriptRunner
 from hhrc_suite.environments.layout import (
-    WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach, layout_half_extent, let_go_height,
+    TIPS_CLEAR, WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach, layout_half_extent, let_go_height,
 )
 from hhrc_suite.models.arenas import (
     H1_YAW,
@@ -50,9 +51,8 @@ from hhrc_suite.models.scene import HHRCScene
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import Game
-from hhrc_suite.tasks.observation import OBS_DIM, encode
 from hhrc_suite.tasks.rng import make_rngs
-from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, TaskSpec
+from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, TaskSpec
 
 HANDOVER_RADIUS = 0.06  # m: a block this close to h1's palm may be a delivery (then checked physically)
 HOME_KEEP_CLEAR = 0.14  # m (xy): h1's hand and forearm this far from the gripper's home over a spot
@@ -155,7 +155,7 @@ class HHRCBuild(HHRCEnv):
 
     def _clear_episode(self) -> None:
         self.game: Game | None = None
-        self.script: HumanScript | None = None
+        self._humans = ScriptRunner()  # ``script``: its current one
         self.block_state = np.zeros(len(self.block_colors), dtype=int)
         self.physical_failures: list[str] = []
         self.game_log: list = []  # (reward, event, block) of every game step resolved physically
@@ -246,7 +246,7 @@ class HHRCBuild(HHRCEnv):
         half = layout_half_extent(len(self.block_colors), self.layout_spacing)
         return free_spot(self._layout_rng, [pos[j][:2] for j in near], avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR),
                          half=half, prefer=[(np.array(H2_REST_POS[:2]), H2_KEEP_CLEAR)], room=(H1_YAW, squares),
-                         wide=WIDE_HALF)
+                         wide=WIDE_HALF, tips=TIPS_CLEAR)
 
     def let_go_height(self, spot_xy, exclude: int) -> float:
         """Block bottom over the table from which h1 lets block ``exclude`` go at ``spot_xy`` with its
@@ -261,8 +261,18 @@ class HHRCBuild(HHRCEnv):
         return float(np.linalg.norm(eef - self.home_eef_pos)) < 0.03
 
     @property
+    def script(self) -> HumanScript | None:
+        """The humans' current script (setting one keeps an earlier one's tail running beside it)."""
+        return self._humans.current
+
+    @script.setter
+    def script(self, script: HumanScript | None) -> None:
+        self._humans.start(script)
+
+    @property
     def humans_busy(self) -> bool:
-        return self.script is not None and not self.script.done
+        """The humans act (a tail, h2 going back to rest, counts only once the game is finished)."""
+        return self._humans.busy(with_tails=self.game is not None and self.game.finished)
 
     def report_failure(self, reason: str) -> None:
         self.physical_failures.append(reason)
@@ -374,48 +384,9 @@ class HHRCBuild(HHRCEnv):
     def _setup_observables(self):
         observables = super()._setup_observables()
         if self.use_object_obs:
-            for s in self._object_sensors():
+            for s in object_sensors(self):
                 observables[s.__name__] = Observable(name=s.__name__, sensor=s, sampling_rate=self.control_freq)
         return observables
-
-    def _object_sensors(self) -> list:
-        modality = "object"
-        ids = lambda: self.scene.block_body_ids  # noqa: E731  (rebuilt on a hard reset)
-
-        @sensor(modality=modality)
-        def blocks_pos(obs_cache):
-            return np.array(self.sim.data.body_xpos[ids()]).ravel()
-
-        @sensor(modality=modality)
-        def blocks_quat(obs_cache):
-            q = np.array(self.sim.data.body_xquat[ids()])
-            return q[:, [1, 2, 3, 0]].ravel()  # x-y-z-w, robosuite's convention
-
-        @sensor(modality=modality)
-        def blocks_color(obs_cache):
-            out = np.zeros((len(self.block_color_ids), MAX_COLORS))
-            out[np.arange(len(self.block_color_ids)), self.block_color_ids] = 1.0
-            return out.ravel()
-
-        @sensor(modality=modality)
-        def blocks_state(obs_cache):
-            out = np.zeros((len(self.block_state), len(BLOCK_STATE_NAMES)))
-            out[np.arange(len(self.block_state)), self.block_state] = 1.0
-            return out.ravel()
-
-        @sensor(modality=modality)
-        def game_state(obs_cache):
-            return encode(self.game) if self.game is not None else np.zeros(OBS_DIM, np.float32)
-
-        @sensor(modality=modality)
-        def h1_palm_pos(obs_cache):
-            return self.h1.palm_pos
-
-        @sensor(modality=modality)
-        def h2_palm_pos(obs_cache):
-            return self.h2.palm_pos
-
-        return [blocks_pos, blocks_quat, blocks_color, blocks_state, game_state, h1_palm_pos, h2_palm_pos]
 
     def _pre_action(self, action, policy_step=False):
         # homing in joint space, between control steps: the arm's torques are the joint PD's and the
@@ -429,25 +400,19 @@ class HHRCBuild(HHRCEnv):
     def _grip_ctrl_constant(self) -> bool:
         """Every part controller is an arm's or a gripper's, and no gripper interpolates its goal."""
         robot = self.robots[0]
-        grippers = set(getattr(robot, "grippers", {}))
-        return all(name in grippers and getattr(c, "interpolator", None) is None or name in robot.arms
+        grippers = set(getattr(robot.composite_controller, "grippers", {}))  # "right_gripper"
+        return all(name in robot.arms or name in grippers and getattr(c, "interpolator", None) is None
                    for name, c in robot.part_controllers.items())
 
     def step_humans(self) -> None:
-        script = self.script
-        if script is not None:
-            script.advance(self.scene.drivers)
+        self._humans.advance(self.scene.drivers)
         self.scene.step_hands()
-        if script is not None:
-            script.after_step()
-            failure = script.take_failure()
-            if failure is not None:
-                self.report_failure(failure)
-            if script.done:
-                self.script = None
+        for failure in self._humans.after_step():
+            self.report_failure(failure)
 
     def _detect_handover(self) -> None:
-        if self.game is None or self.game.over or self.script is not None or self.h1.is_holding():
+        if (self.game is None or self.game.over or self.script is not None or self._humans.tails_running
+                or self.h1.is_holding()):
             return
         pos = self.blocks_pos()
         palm = self.h1.palm_pos

@@ -213,15 +213,17 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, pose["q2_down"]), pose["q2_down"], 10)}),
         Stage("set_down", then=set_down, min_wait=1),
         # well above the towers before turning palm up: mid-turn the fingers reach ~8 cm below the hand
-        Stage("rise", {"h2": lambda: (above_towers(h2.target_pos + np.array([0, 0, H2_RISE])), pose["q2_down"], 8)}),
+        Stage("rise", {"h2": lambda: (above_towers(h2.target_pos + np.array([0, 0, H2_RISE])), pose["q2_down"], 8)},
+              then=check),
         # over to its rest spot at that height, then palm up and down: turning and descending on the way,
         # its fingers knocked over the towers it passed (in place order, the earlier ones are on the way)
         Stage("away", {"h2": lambda: (np.array([rest2[0], rest2[1], h2.target_pos[2]]), pose["q2_down"], 12)}),
-        Stage("rest", {"h2": lambda: (rest2, q2_up, 14), "h1": lambda: (home1, q1_up, 2)}, then=check),
+        Stage("rest", {"h2": lambda: (rest2, q2_up, 14)}),  # (h1 is home since h2_lifts; in the tail it may step back)
     ]
     if hesitate:
         stages[1:1] = hesitation_stages(env)
-    return HumanScript("place", stages, block=i)
+    # from "away" on only h2 moves, over its own side, high: the robot goes for the next block meanwhile
+    return HumanScript("place", stages, block=i, tail_from=[s.name for s in stages].index("away"))
 
 
 def return_script(env, i: int) -> HumanScript:

@@ -38,8 +38,10 @@ class HumanScript:
     a failure (``failed``) is handed over once by :meth:`take_failure`, which also ends the script.
     """
 
-    def __init__(self, name, stages, block=None):
+    def __init__(self, name, stages, block=None, tail_from=None):
         self.name, self.stages, self.block = name, list(stages), block
+        # stages from this index on move only a hand out of the robot's way: the robot may go on meanwhile
+        self.tail_from = tail_from
         self.stage_index = 0
         self.steps = 0
         self.budget = sum(s.budget() for s in self.stages) + 10
@@ -51,6 +53,11 @@ class HumanScript:
     @property
     def done(self) -> bool:
         return self.stage_index >= len(self.stages) or self.failed is not None
+
+    @property
+    def in_tail(self) -> bool:
+        """Running its tail (:class:`ScriptRunner` keeps it going while a new script starts)."""
+        return self.tail_from is not None and self.stage_index >= self.tail_from and not self.done
 
     def fail(self, reason: str) -> None:
         self.failed = reason
@@ -98,3 +105,48 @@ class HumanScript:
             stage.then()
         self.stage_index += 1
         self.started = False
+
+
+class ScriptRunner:
+    """The humans' current script, and the tails of earlier ones that go on while it runs.
+
+    :meth:`start` makes a script current; one in its tail (``HumanScript.in_tail``: h2 going back to
+    rest after setting a block down) keeps running beside it, so the robot need not wait for it.
+    """
+
+    def __init__(self):
+        self.current: HumanScript | None = None
+        self.tails: list[HumanScript] = []
+
+    def start(self, script: HumanScript | None) -> None:
+        if self.current is not None and self.current.in_tail:
+            self.tails.append(self.current)
+        self.current = script
+
+    def busy(self, with_tails: bool = False) -> bool:
+        """A script acts (not only a tail) or, ``with_tails``, any hand still moves for one."""
+        cur = self.current
+        if cur is not None and not cur.done and not cur.in_tail:
+            return True
+        return with_tails and (cur is not None and not cur.done or any(not t.done for t in self.tails))
+
+    @property
+    def tails_running(self) -> bool:
+        return any(not t.done for t in self.tails)
+
+    def advance(self, drivers: dict) -> None:
+        for s in self.tails + ([self.current] if self.current is not None else []):
+            s.advance(drivers)
+
+    def after_step(self) -> list[str]:
+        """End the stages whose motions are done; the failures reported this step (each once)."""
+        failures = []
+        for s in self.tails + ([self.current] if self.current is not None else []):
+            s.after_step()
+            reason = s.take_failure()
+            if reason is not None:
+                failures.append(reason)
+        self.tails = [t for t in self.tails if not t.done]
+        if self.current is not None and self.current.done:
+            self.current = None
+        return failures

@@ -215,10 +215,14 @@ def hand_clearance(spot_xy, others) -> float:
 # where a put-back may go when the block area has no spot that keeps both the robot's fingers and h1's
 # hand clear (crowded tasks: with 13 others, 300 draws in the area found none 8.5 cm from every block,
 # and h1's fingers and wrist went 7-15 mm into neighbours): the area's center +- these half extents
-WIDE_HALF = (0.14, 0.27)
+# (x +-10 cm: at +-14 cm, a block put back at x -0.28 had h1's fingertips on the robot's pedestal, 105 N)
+WIDE_HALF = (0.10, 0.27)
+# a put-back this far from h1's fingertips where it can be: nearer, h1 steps back while the robot picks it
+# (build_gym's H1_STEPS_BACK, 12 cm), 57 control steps of a 273-step game step
+TIPS_CLEAR = 0.13
 
 
-def spot_key(xy, others, avoid=(), room=None, prefer=()) -> tuple:
+def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0) -> tuple:
     """How good ``xy`` is as a put-back spot: (1, slack of h1's hand and of ``prefer``) where it meets
     the robot's needs (spacing, ``avoid``, finger room), else (0, center distance counting the
     shortfalls); larger is better, (1, >= 0) meets everything. ``None`` where no block may go."""
@@ -234,10 +238,11 @@ def spot_key(xy, others, avoid=(), room=None, prefer=()) -> tuple:
     if d < MIN_SPACING:
         return (0, d)
     soft = [forearm_clearance(xy, point) - radius for point, radius in prefer]
-    return (1, min([hand_clearance(xy, others) - HAND_ROOM] + soft))
+    return (1, min([hand_clearance(xy, others) - HAND_ROOM, h1_fingertip_distance(xy) - tips] + soft))
 
 
-def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None, prefer=(), wide=None) -> np.ndarray:
+def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None, prefer=(), wide=None,
+              tips=0.0) -> np.ndarray:
     """A spot (x, y) of the robot's block area (half extents ``half``, default the blue patch) at least
     ``MIN_SPACING`` from every point of ``others``, clear of h1's hand, (``avoid``: (xy, radius)) with
     h1's hand and forearm over it at least ``radius`` from ``xy``, and (``room``: (face yaw, neighbour
@@ -246,7 +251,8 @@ def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None
     draws when none is (budgeted). ``avoid`` may also be a list of such (xy, radius) pairs; ``prefer``:
     more of them, kept like h1's hand clearance, only among spots that meet the rest (:func:`spot_key`).
     ``wide`` (half extents): where none of the area meets everything, as many draws again over this
-    wider area around the same center, and the better of the two."""
+    wider area around the same center, and the better of the two. ``tips``: kept like h1's hand clearance,
+    the distance from h1's waiting fingertips (a block near them has h1 step back while the robot picks it)."""
     avoid = [] if avoid is None else [avoid] if np.isscalar(avoid[1]) else list(avoid)
     center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
     half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE if half is None else np.asarray(half, float)
@@ -256,7 +262,7 @@ def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None
             break
         for _ in range(FREE_SPOT_TRIES):
             xy = center + rng.uniform(-1.0, 1.0, 2) * area
-            key = spot_key(xy, others, avoid, room, prefer)
+            key = spot_key(xy, others, avoid, room, prefer, tips)
             if key is not None and key > best_key:
                 best, best_key = xy, key
             if best_key[0] == 1 and best_key[1] >= 0.0:

@@ -1,7 +1,7 @@
 """Do both humans matter, and does more context help? The issue-12 numbers on the test region.
 
     python benchmarks/humans_matter.py [--tasks 200] [--episodes 10] [--split test] [--out FILE]
-                                       [--set '{"min_subgoals": 4, "share_prob": 0.0}']
+                                       [--distribution hidden-aversion] [--set '{"min_subgoals": 4}']
 
 Per task (the default distribution's `split`, seed 0): the exact oracle's expected return (exact,
 from `planner.expected_optimal_return`: the 1.0), the random policy (the 0.0), every context-free
@@ -9,7 +9,10 @@ heuristic (`context_free_policies`: repeat/switch x wait never/every 2, 3, 4 han
 greedy oracle, the half-oracles told only h1's parameters / only h2's traits (`BeliefPolicy`,
 no memory across episodes) and the Bayes-adaptive reference after 0, 1, 2, 3 context episodes
 (the same `BeliefPolicy` learning across 4 episodes; `--sequences` runs of them per task).
-`--set` replaces fields of the default distribution (a candidate; measure candidates on validation only).
+`--set` replaces fields of the default distribution, or of `--distribution NAME` (`TaskDistribution.named`):
+a candidate; measure candidates on validation only.
+The figures are also given "paired": each policy's mean as the exact oracle's value plus its mean difference
+from the oracle on the same episodes (the same expectation without the order coin's variance).
 Gaps are means over tasks: gap = oracle - best context-free (best by mean return over the tasks).
 Every Monte-Carlo mean is also checked against the exact oracle, paired: the exact oracle's own
 policy plays the same episodes (the same humans' numbers, so the same order coins), and a policy
@@ -35,10 +38,11 @@ from hhrc_suite.tasks.policies import OraclePolicy, context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
 
 
-def distribution_from_json(text: str) -> TaskDistribution:
-    """The default distribution with the fields of a JSON object replaced (JSON lists become tuples)."""
+def distribution_from_json(text: str, base: str | None = None) -> TaskDistribution:
+    """The default (or `TaskDistribution.named(base)`) with the fields of a JSON object replaced (lists become tuples)."""
     tuples = lambda v: tuple(tuples(x) for x in v) if isinstance(v, list) else v  # noqa: E731
-    return dataclasses.replace(TaskDistribution.default(), **{k: tuples(v) for k, v in json.loads(text).items()})
+    start = TaskDistribution.named(base) if base else TaskDistribution.default()
+    return dataclasses.replace(start, **{k: tuples(v) for k, v in json.loads(text).items()})
 
 
 def mc(spec, policy, episodes: int, seed: int) -> np.ndarray:
@@ -84,40 +88,56 @@ def measure(n_tasks: int, episodes: int, split: str, sequences: int, seed: int =
     names = ["random", *cf, "greedy-oracle", "half-oracle-h1", "half-oracle-h2"] + [f"bayes-adaptive-{k}" for k in range(4)]
     ret = {n: np.zeros(n_tasks) for n in names}
     z = {n: np.zeros(n_tasks) for n in names}  # margin over the exact oracle, in paired standard errors
+    # value + mean(returns - the oracle's on the same episodes): the same expectation, without h2's order coin's variance
+    cv = {n: np.zeros(n_tasks) for n in names}
     oracle = np.zeros(n_tasks)
     t0 = time.time()
     for i, spec in enumerate(tasks):
         runs, paired, oracle[i] = task_runs(spec, i, dist, split, episodes, sequences, rule, samples)
         for name, r in runs.items():
             ret[name][i], z[name][i] = r.mean(), beats_oracle(r, paired[name])[0]
+            cv[name][i] = oracle[i] + float(np.mean(r - paired[name]))
         if (i + 1) % 20 == 0 and out:  # a partial result survives an interrupted run
-            part = {n: v[: i + 1] for n, v in ret.items()}, {n: v[: i + 1] for n, v in z.items()}
-            report(summarise(tasks[: i + 1], *part, oracle[: i + 1], cf, episodes, sequences, time.time() - t0,
-                             rule, samples), out, leave_out=("per_task", "mean_return"))
-    return summarise(tasks, ret, z, oracle, cf, episodes, sequences, time.time() - t0, rule, samples)
+            part = [{n: v[: i + 1] for n, v in d.items()} for d in (ret, z, cv)]
+            report(summarise(tasks[: i + 1], *part[:2], oracle[: i + 1], cf, episodes, sequences, time.time() - t0,
+                             rule, samples, part[2]), out, leave_out=("per_task", "mean_return"))
+    return summarise(tasks, ret, z, oracle, cf, episodes, sequences, time.time() - t0, rule, samples, cv)
 
 
-def summarise(tasks, ret, z, oracle, cf, episodes, sequences, seconds, rule, samples) -> dict:
-    rand = ret["random"]
-    mean = {n: float(v.mean()) for n, v in ret.items()}
+def figures(mean: dict, O: float, cf) -> dict:
+    """The three must-show figures from mean returns (`mean`) and the exact oracle's mean value `O`."""
     best_cf = max(cf, key=lambda n: mean[n])
-    O, R, B = float(oracle.mean()), mean["random"], mean[best_cf]
+    R, B = mean["random"], mean[best_cf]
     gap = O - B
     closed = lambda n: (mean[n] - B) / gap  # noqa: E731
-    runs = lambda n: sequences if n.startswith("bayes-adaptive-") else episodes  # noqa: E731
-    beats = {n: int(np.sum(z[n] > t975(runs(n) - 1))) for n in ret}  # as planner.beats_oracle decides
     return {
-        "split": tasks[0].meta.get("split"), "tasks": len(tasks), "episodes_per_task": episodes,
-        "bayes_sequences_per_task": sequences, "bayes_rule": rule, "bayes_samples": samples,
-        "seconds": round(seconds, 1),
-        "regions": {r: sum(t.meta.get("region") == r for t in tasks) for r in ("test", "test-extrapolation")},
-        "mean_return": {"exact-oracle": round(O, 3), **{n: round(v, 3) for n, v in mean.items()}},
         "best_context_free": best_cf,
         "best_context_free_loss_of_random_to_oracle_range": round((O - B) / (O - R), 3),
         "gap_best_context_free_to_oracle": round(gap, 3),
         "gap_closed": {n: round(closed(n), 3) for n in ("half-oracle-h1", "half-oracle-h2", "greedy-oracle",
                                                          *[f"bayes-adaptive-{k}" for k in range(4)])},
         "bayes_adaptive_3_minus_1_share_of_gap": round((mean["bayes-adaptive-3"] - mean["bayes-adaptive-1"]) / gap, 3),
+    }
+
+
+def summarise(tasks, ret, z, oracle, cf, episodes, sequences, seconds, rule, samples, cv=None) -> dict:
+    mean = {n: float(v.mean()) for n, v in ret.items()}
+    O = float(oracle.mean())
+    runs = lambda n: sequences if n.startswith("bayes-adaptive-") else episodes  # noqa: E731
+    beats = {n: int(np.sum(z[n] > t975(runs(n) - 1))) for n in ret}  # as planner.beats_oracle decides
+    out = {
+        "split": tasks[0].meta.get("split"), "tasks": len(tasks), "episodes_per_task": episodes,
+        "bayes_sequences_per_task": sequences, "bayes_rule": rule, "bayes_samples": samples,
+        "seconds": round(seconds, 1),
+        "regions": {r: sum(t.meta.get("region") == r for t in tasks) for r in ("test", "test-extrapolation")},
+        "mean_return": {"exact-oracle": round(O, 3), **{n: round(v, 3) for n, v in mean.items()}},
+        **figures(mean, O, cf),
+    }
+    if cv is not None:  # the same figures from the paired estimates (oracle value + mean paired difference)
+        cv_mean = {n: float(v.mean()) for n, v in cv.items()}
+        out["paired"] = {"mean_return": {n: round(v, 3) for n, v in cv_mean.items()}, **figures(cv_mean, O, cf)}
+    return {
+        **out,
         "tasks_where_a_policy_beats_the_exact_oracle_beyond_95pct_mc_error": beats,
         "largest_margin_over_the_exact_oracle_in_paired_se": {n: round(float(v.max()), 2) for n, v in z.items()},
         "per_task": {"oracle": oracle.round(4).tolist(), **{n: v.round(4).tolist() for n, v in ret.items()}},
@@ -132,13 +152,15 @@ def main(argv=None) -> dict:
     parser.add_argument("--split", default="test", choices=["train", "validation", "test"])
     parser.add_argument("--rule", default=RULE, choices=["plan", "greedy"], help="the Bayes-adaptive reference's rule")
     parser.add_argument("--samples", type=int, default=SAMPLES, help="posterior samples it plans on (rule plan)")
+    parser.add_argument("--distribution", default=None, help="start from TaskDistribution.named(NAME), not the default")
     parser.add_argument("--set", default="{}", help="JSON of TaskDistribution fields that replace the default's")
     parser.add_argument("--seed", type=int, default=0, help="the tasks' seed")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     result = measure(args.tasks, args.episodes, args.split, args.sequences, seed=args.seed, out=args.out,
-                     rule=args.rule, samples=args.samples, dist=distribution_from_json(args.set))
+                     rule=args.rule, samples=args.samples, dist=distribution_from_json(args.set, args.distribution))
     result["set"] = json.loads(args.set)
+    result["distribution"] = args.distribution or "default"
     report(result, args.out, leave_out=("per_task",))
     return result
 

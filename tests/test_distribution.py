@@ -114,3 +114,19 @@ def test_profile_draws_equal_profile_from_vector():
                 if dist.region(expected).split("-")[0] == split:
                     break
             assert profile == expected
+
+
+def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_signs():
+    dist = TaskDistribution.named("hidden-aversion")
+    lo, hi = dist.bands
+    rng = np.random.default_rng(6)
+    for split, inside in (("train", lambda m: m <= lo), ("validation", lambda m: lo < m <= hi),
+                          ("test", lambda m: m > hi)):
+        profiles = [p for p in (dist.sample_profile(rng, split) for _ in range(200))
+                    if p.fatigue <= dist.fatigue_train_max]  # the extrapolation part of test is any a
+        a = np.array([_logit(p.drop_switch) - _logit(p.drop_repeat) for p in profiles])
+        assert all(inside(m) for m in np.abs(a)), split
+        assert 0.3 < np.mean(a > 0) < 0.7, split  # repeat-or-switch is not known from the region
+    assert TaskDistribution.default().aversion_magnitude is False  # the default's regions are as before
+    with pytest.raises(ValueError, match="named distribution"):
+        TaskDistribution.named("no-such")

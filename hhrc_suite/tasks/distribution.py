@@ -19,6 +19,9 @@ Regions, by h1's switch aversion a = z[1] - z[0] and fatigue rate z[3]:
     test        a > bands[1]            and fatigue <= fatigue_train_max   (meta region "test")
                 or fatigue > fatigue_train_max, any a                     (meta region "test-extrapolation":
                 outside the training support along the fatigue axis)
+With `aversion_magnitude` the bands bound |a| instead of a: every region then holds h1s who drop
+less on repeats and h1s who drop less on switches, and only the strength of the preference moves
+(`TaskDistribution.named("hidden-aversion")`).
 `sample(rng, split)` takes "train", "validation", "test" ("heldout" is a name for "test") and
 rejects profiles until one falls in the region. The structure is drawn as in training: what is
 new in validation and test is the human. Where repeats are safer (large a) and where waiting
@@ -30,7 +33,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import itertools
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -96,6 +99,24 @@ def _permutations(n: int) -> tuple:
 
 
 
+# Candidate distributions (measured on validation only; docs/game.md, benchmarks/results/context_candidates.json).
+# "hidden-aversion": always 4 sub-goals without shared colors and a tight horizon (c4), h1's drop logits spread
+# wider (sd 1.5, correlation -0.8) and regions by |switch aversion|, so every region mixes h1s who drop less on
+# repeats with h1s who drop less on switches.
+_CORR_08 = (
+    (1.0, -0.8, 0.2, 0.0, 0.2, 0.0),
+    (-0.8, 1.0, 0.0, 0.1, 0.3, 0.1),
+    (0.2, 0.0, 1.0, -0.3, 0.2, 0.0),
+    (0.0, 0.1, -0.3, 1.0, 0.0, 0.2),
+    (0.2, 0.3, 0.2, 0.0, 1.0, -0.3),
+    (0.0, 0.1, 0.0, 0.2, -0.3, 1.0),
+)
+NAMED = {
+    "hidden-aversion": dict(min_subgoals=4, share_prob=0.0, horizon_extra=0, aversion_magnitude=True,
+                            bands=(1.5, 3.0), profile_std=(1.5, 1.5, 0.5, 0.3, 0.5, 0.15), profile_corr=_CORR_08),
+}
+
+
 def canonical_split(split: str) -> str:
     if split not in SPLITS:
         raise ValueError(f"split: expected one of {SPLITS}, got {split!r}")
@@ -129,6 +150,8 @@ class TaskDistribution:
     rate_clip: tuple[float, float] = (-1.0, 2.0)
     # Regions (see the module docstring).
     bands: tuple[float, float] = (0.6, 1.2)
+    # True: the bands bound |a|, so repeat-or-switch (a's sign) is hidden in every region
+    aversion_magnitude: bool = False
     fatigue_train_max: float = 0.75
     # h2's traits
     loyalty_range: tuple[float, float] = (0.5, 0.75)
@@ -165,6 +188,13 @@ class TaskDistribution:
         return cls()
 
     @classmethod
+    def named(cls, name: str) -> "TaskDistribution":
+        """A candidate distribution: the default with the fields of `NAMED[name]` replaced (docs/game.md)."""
+        if name not in NAMED:
+            raise ValueError(f"named distribution: expected one of {sorted(NAMED)}, got {name!r}")
+        return replace(cls(), **NAMED[name])
+
+    @classmethod
     def suite(cls, name: str, split: str | None = None):
         """A named, versioned task list shipped with the package (see `suites.py`)."""
         from hhrc_suite.tasks.suites import load_suite
@@ -180,6 +210,8 @@ class TaskDistribution:
     def _region_of(self, aversion: float, fatigue: float) -> str:
         if fatigue > self.fatigue_train_max:
             return "test-extrapolation"
+        if self.aversion_magnitude:
+            aversion = abs(aversion)
         lo, hi = self.bands
         return "train" if aversion <= lo else ("validation" if aversion <= hi else "test")
 

@@ -7,7 +7,7 @@ import pytest
 import robosuite
 
 from hhrc_suite.controllers import (
-    apply_model_fixes, can_grasp, gripper_spec, hand_over, pick, place, reach, retreat, self_contacts,
+    ArmHandle, apply_model_fixes, can_grasp, gripper_spec, hand_over, pad_gap, pick, place, reach, retreat, self_contacts,
 )
 
 ARMS = ["Panda", "Sawyer", "IIWA", "Jaco", "Kinova3", "UR5e"]
@@ -127,8 +127,40 @@ def test_a_grasp_out_of_joint_range_top_down_is_pitched_and_a_top_down_reach_fai
         assert res.success and res.info.get("tilt"), res
         res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
         assert res.success and env._check_success(), res
+        # the pitched gripper rises as it is (turned upright beside the block, its fingers swept through it)
+        h = ArmHandle(env)
+        before = float(-h.eef_mat[2, h.approach_axis()])
+        r = retreat(env, height=0.05)
+        after = float(-h.eef_mat[2, h.approach_axis()])
+        assert r.success and after < np.cos(np.deg2rad(7.5)) and abs(after - before) < 0.02, (before, after)
     finally:
         env.close()
+
+
+def test_fingers_that_open_far_wider_than_the_object_open_only_as_far_as_needed():
+    """The IIWA's Robotiq140 opens 125 mm; over HHRCHandover's 45 mm block ``pick`` opens it only to the
+    measured held gap that leaves about 15 mm a side (its open tips had tipped a neighbour 8 cm away).
+    The Panda (78 mm) opens fully as before."""
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+
+    for robot, shaped in (("IIWA", True), ("Panda", False)):
+        env = robosuite.make("HHRCHandover", robots=robot, seed=0)
+        try:
+            apply_model_fixes(env)
+            env.reset()
+            spec, width = gripper_spec(env), 0.045
+            gaps = []
+            res = pick(env, env.scene.block_pos(0), obj=env.block,
+                       on_step=lambda _o: gaps.append(pad_gap(env)))
+            assert res.success, (robot, res)
+            if shaped:
+                g = res.info["preshape_gap"]
+                assert width + 0.02 <= g <= spec.open_width - 0.02, (g, spec.open_width)
+                assert max(gaps[len(gaps) // 3:]) <= g + 0.01, (g, max(gaps))  # it stays narrow down to the grasp
+            else:
+                assert "preshape_gap" not in res.info and max(gaps) >= spec.open_width - 0.003, (robot, max(gaps))
+        finally:
+            env.close()
 
 
 def test_force_limited_fingers_do_not_squeeze_the_block_out_in_a_hand_over():

@@ -23,6 +23,7 @@ LANDED_HIGH = 0.04
 RELEASE_GAP = 0.01  # m: a gripper opens in place at least as long as its fingers take to open this far
 DRAGGED = np.deg2rad(3.0)  # an object tilting this much further while the gripper opens is dragged by it
 HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pitched grasp) is carried level
+PITCHED_RELEASE = 0.0  # m: a pitched grasp lowers its object onto the surface before opening (at most this above)
 
 
 def _carry_and_release(
@@ -38,7 +39,9 @@ def _carry_and_release(
     target_pos = np.asarray(target_pos, float)
     if yaw is not None:
         yaw = fold_yaw(yaw, h.yaw())
-    upright = _object_level(h, tgt)
+    upright, pitched = _object_level(h, tgt)
+    if pitched:  # fingers opening off vertical drag a free object up on one side: open on the surface
+        release_height = min(release_height, PITCHED_RELEASE)
     mat = upright(h.top_down(yaw))
     # where the grip site must go so that the object's center lands on target_pos
     offset = (tgt.pos - h.eef_pos) if tgt.known else np.zeros(3)
@@ -62,7 +65,7 @@ def _carry_and_release(
     def carried_down() -> Optional[str]:
         # out of the grip onto a surface at the target: it has landed (the outcome check judges it)
         bad = carried()
-        return LANDED_REASON if bad == GRASP_SLIPPED and _on_target(h, tgt, target_pos) else bad
+        return LANDED_REASON if bad == GRASP_SLIPPED and _on_target(h, tgt, target_pos, falling=True) else bad
 
     # 1) rise to the safe height where we are (only if clearly below it)
     if h.eef_pos[2] < z_safe - via_tol:
@@ -85,7 +88,7 @@ def _carry_and_release(
         return run.result(reason, err)
     # 3) down to the release height
     # done early once the object rests at its target height (on a surface a little higher than planned)
-    aim = _funnel(h, tgt, target_pos, goal, pos_tol, clearance)
+    aim = _funnel(h, tgt, target_pos, goal, pos_tol, clearance, offset)
     done = _lowered(h, tgt, target_pos, release_height, pos_tol)
     reason, err = run.servo(goal, mat, grip, pos_tol, ori_tol, "lower", check=carried_down, ignore=held, done=done, aim=aim)
     reason = OK if reason == LANDED_REASON else reason
@@ -102,25 +105,26 @@ def _carry_and_release(
     return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
 
 
-def _object_level(h: ArmHandle, tgt: Target) -> Callable[[np.ndarray], np.ndarray]:
-    """Grip frame -> the grip frame that holds the object upright: the identity unless the gripper is
-    pitched off vertical and the object's up axis differs from its approach axis, both by more than
-    HELD_TILT (a grasp pitched to stay inside the joint ranges: a top-down frame would tilt the object
-    by the pitch; an object grasped top-down while lying tilted is carried as it is)."""
+def _object_level(h: ArmHandle, tgt: Target) -> tuple[Callable[[np.ndarray], np.ndarray], bool]:
+    """(grip frame -> the grip frame that holds the object upright, whether the grasp is pitched): the
+    identity unless the gripper is pitched off vertical and the object's up axis differs from its
+    approach axis, both by more than HELD_TILT (a grasp pitched to stay inside the joint ranges: a
+    top-down frame would tilt the object by the pitch; an object grasped top-down while lying tilted
+    is carried as it is)."""
     if not tgt.known:
-        return lambda m: m
+        return (lambda m: m), False
     r = tgt.xmat
     k = int(np.argmax(np.abs(r[2, :])))
     up, approach = np.sign(r[2, k]) * r[:, k], h.eef_mat[:, h.approach_axis()]
     if max(float(-up @ approach), float(-approach[2])) >= np.cos(HELD_TILT):
-        return lambda m: m
+        return (lambda m: m), False
     up_in_grip = h.eef_mat.T @ up
 
     def fix(m: np.ndarray) -> np.ndarray:
         # the smallest turn of m that brings the object's up axis to world up
         return _turn_onto(m @ up_in_grip, np.array([0.0, 0.0, 1.0])) @ m
 
-    return fix
+    return fix, True
 
 
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -133,10 +137,12 @@ def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return axis_angle_mat(axis, float(np.arctan2(s, c)))
 
 
-def _on_target(h: ArmHandle, tgt: Target, target_pos) -> bool:
+def _on_target(h: ArmHandle, tgt: Target, target_pos, falling: bool = False) -> bool:
+    """The object (out of the grip) rests on a surface at the target, or (``falling``) is over it and
+    at most LANDED_HIGH above it: it comes down there (the Jaco's cube slipping out onto h1's palm)."""
     p = tgt.pos
     return bool(p[2] <= target_pos[2] + LANDED_HIGH and np.linalg.norm(p[:2] - np.asarray(target_pos)[:2]) <= LANDED_NEAR
-                and tgt.rests_on_something(h))
+                and (falling or tgt.rests_on_something(h)))
 
 
 def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_tol: float):
@@ -159,16 +165,21 @@ def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_t
     return done
 
 
-def _funnel(h: ArmHandle, tgt: Target, target_pos, goal, pos_tol: float, clearance: float):
+def _funnel(h: ArmHandle, tgt: Target, target_pos, goal, pos_tol: float, clearance: float, offset):
     """The lowering servo's aim: the grip-site point that puts the object, as it sits in the gripper now,
     over the target, raised FUNNEL x its xy error (beyond ``pos_tol``): an object that overshoots
     comes down beside the target only once back over it (the IIWA's overshoot of 1-2 cm put the
-    block onto h1's wrist)."""
+    block onto h1's wrist). An object pushed up in the grip more than ``pos_tol`` since the start (the
+    Jaco's cube, 9 mm by the palm's edge; it then hung 15 mm over the target until timeout) is aimed
+    down by as much."""
 
     def aim() -> np.ndarray:
         g = np.array(goal, float)
         if tgt.known:
             g[:2] = target_pos[:2] - np.clip(tgt.pos[:2] - h.eef_pos[:2], -0.02, 0.02)
+            slid = float(tgt.pos[2] - h.eef_pos[2] - offset[2])
+            if slid > pos_tol:
+                g[2] -= min(slid, 0.02)
         off = float(np.linalg.norm(g[:2] - h.eef_pos[:2]))
         g[2] += min(FUNNEL * max(0.0, off - pos_tol), clearance)
         return g

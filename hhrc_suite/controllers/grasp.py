@@ -9,7 +9,7 @@ import numpy as np
 
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
-from hhrc_suite.controllers.gripper_model import geom_corners, object_width
+from hhrc_suite.controllers.gripper_model import geom_corners, held_gaps, object_width, pad_gap
 from hhrc_suite.controllers.reachability import grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
@@ -20,6 +20,8 @@ APPROACH_MARGIN = 0.005  # m: fingertips this far above the object's top before 
 NARROWER = 0.005  # m: two grasp widths differing by more than this: take the narrower
 CLEAR_ENOUGH = 0.06  # m: open fingertips this far from a neighbour's center keep the default grasp yaw
 NUDGE_LIMIT = 0.04  # m: the descent follows a nudged object at most this far
+PRESHAPE_SLACK = 0.015  # m a side: fingers opening more than twice this beyond the object open to about this
+OPEN_AGAIN = 0.003  # m: pads this close to their open gap count as open
 
 
 @dataclass
@@ -87,6 +89,44 @@ def clear_yaw(env, h: ArmHandle, tgt: Target, point, base: float) -> float:
 
     r_base, r_alt = room(base), room(alt)
     return base if r_base >= CLEAR_ENOUGH or r_base >= r_alt else alt
+
+
+class Preshape:
+    """The gripper command on the way down to a grasp: open (-1), or, for fingers that open far wider
+    than the object (more than 2 x PRESHAPE_SLACK a side), open, then close for the k steps whose held
+    gap (:func:`held_gaps`, measured) is the narrowest that leaves PRESHAPE_SLACK a side, then hold (0).
+    Fully open, the Robotiq140's tips (125 mm apart over a 45 mm block) reached a neighbour 8 cm away
+    and tipped it over."""
+
+    def __init__(self, env, h: ArmHandle, width: Optional[float]):
+        self.env, self.h, self.k, self.sent, self.waited, self.last = env, h, 0, 0, 0, None
+        self.gap = h.spec.open_width
+        if width is None or h.spec.open_width - width <= 4 * PRESHAPE_SLACK:
+            return
+        gaps = held_gaps(env, h.robot_index, h.arm)
+        fits = [k for k in range(1, len(gaps)) if gaps[k] >= width + 2 * PRESHAPE_SLACK]
+        if fits:
+            self.k = max(fits)
+            self.gap = gaps[self.k]
+
+    @property
+    def active(self) -> bool:
+        return self.k > 0
+
+    def __call__(self) -> float:
+        if self.waited is not None:  # open first: the held gaps are measured from a fully open command
+            self.waited += 1
+            cmd = np.array(self.h.gripper.current_action, float)
+            ramping = self.last is None or not np.allclose(cmd, self.last)
+            self.last = cmd
+            wide = pad_gap(self.env, self.h.robot_index, self.h.arm) >= self.h.spec.open_width - OPEN_AGAIN
+            if (ramping or not wide) and self.waited <= self.h.spec.close_steps + 10:
+                return -1.0
+            self.waited = None
+        if self.sent < self.k:
+            self.sent += 1
+            return 1.0
+        return 0.0
 
 
 def _vertical_extent(env, names) -> tuple[float, float]:
@@ -161,14 +201,18 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
             dxy *= NUDGE_LIMIT / n
         return p + np.array([dxy[0], dxy[1], 0.0])
 
+    shape = Preshape(env, h, fit.width if fit is not None else None)
+    opened = shape if shape.active else -1.0
+    if shape.active:
+        run.info["preshape_gap"] = round(shape.gap, 4)
     # over the object, line up as tightly as the room between the open fingers and the object needs
-    slack = 0.5 * (h.spec.open_width - fit.width) if fit is not None else via_tol
+    slack = 0.5 * (shape.gap - fit.width) if fit is not None else via_tol
     line_up = float(np.clip(0.5 * slack, pos_tol, via_tol))
-    reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up)
+    reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up, opened)
     if reason != OK:
         return run.result(reason, err)
     grasp = follow(grasp)
-    reason, err = run.servo(grasp, mat, -1.0, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
+    reason, err = run.servo(grasp, mat, opened, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
     if reason != OK:
         return run.result(reason, err)
     budget = h.spec.close_steps + 10 if close_steps is None else close_steps
@@ -188,14 +232,15 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     return run.result(reason, err)
 
 
-def _approach(run: Runner, h: ArmHandle, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up):
+def _approach(run: Runner, h: ArmHandle, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up,
+              opened=-1.0):
     """Over the object high enough that the fingers clear it and its neighbours while the wrist turns
     (at approach height they can knock it away), then down to the approach height."""
     above = grasp + np.array([0.0, 0.0, approach_height])
     high = grasp + np.array([0.0, 0.0, max(approach_height, clear_height)])
     if clear_height > approach_height and h.eef_pos[2] > above[2] + via_tol:
-        reason, err = run.servo(high, mat, -1.0, via_tol, ori_tol, "approach")
+        reason, err = run.servo(high, mat, opened, via_tol, ori_tol, "approach")
         if reason != OK:
             return reason, err
-        return run.servo(follow(above), mat, -1.0, line_up, ori_tol, "lower")
-    return run.servo(above, mat, -1.0, line_up, ori_tol, "approach")
+        return run.servo(follow(above), mat, opened, line_up, ori_tol, "lower")
+    return run.servo(above, mat, opened, line_up, ori_tol, "approach")

@@ -144,6 +144,50 @@ def gripper_spec(env, robot_index: int = 0, arm: str | None = None) -> GripperSp
     return cache[key]
 
 
+def pad_gap(env, robot_index: int = 0, arm: str | None = None) -> float:
+    """The gap between the finger pads' surfaces now (m), in the live simulation."""
+    robot = env.robots[robot_index]
+    arm = arm or robot.arms[0]
+    g, m = robot.gripper[arm], env.sim.model._model
+    left = _geom_ids(m, g.important_geoms["left_fingerpad"])
+    right = _geom_ids(m, g.important_geoms["right_fingerpad"])
+    return _pads(m, env.sim.data._data, left, right, robot.eef_site_id[arm])[2]
+
+
+def held_gaps(env, robot_index: int = 0, arm: str | None = None) -> tuple[float, ...]:
+    """Pad gap (m) the fingers settle at after k control steps of "close" from fully open and then a held
+    command (0), for k = 0 .. the measured closing time; () for a gripper without a command ramp (0 would
+    not hold its command there). Measured in a scratch ``MjData`` like :func:`measure_gripper`, cached."""
+    robot = env.robots[robot_index]
+    arm = arm or robot.arms[0]
+    g = robot.gripper[arm]
+    cache = env.__dict__.setdefault("_hhrc_held_gaps", {})
+    key = (robot_index, arm, env.sim.model.nbody, env.sim.model._model.neq, env.sim.model._model.nexclude)
+    if key in cache:
+        return cache[key]
+    if not hasattr(g, "current_action"):
+        cache[key] = ()
+        return ()
+    m = env.sim.model._model
+    left = _geom_ids(m, g.important_geoms["left_fingerpad"])
+    right = _geom_ids(m, g.important_geoms["right_fingerpad"])
+    site, act = robot.eef_site_id[arm], list(robot._ref_joint_gripper_actuator_indexes[arm])
+    saved = np.array(g.current_action, float).copy()
+    out = []
+    try:
+        for k in range(gripper_spec(env, robot_index, arm).close_steps + 1):
+            d = _scratch(env, robot)
+            g.current_action = np.zeros(g.dof)
+            _run_gripper(env, robot, g, act, d, -1.0, OPEN_STEPS, lambda: None)
+            _run_gripper(env, robot, g, act, d, 1.0, k, lambda: None)
+            _run_gripper(env, robot, g, act, d, 0.0, OPEN_STEPS, lambda: None)
+            out.append(_pads(m, d, left, right, site)[2])
+    finally:
+        g.current_action = saved
+    cache[key] = tuple(float(x) for x in out)
+    return cache[key]
+
+
 def object_width(env, geoms, point, direction) -> float:
     """Extent (m) along ``direction`` (world) of the object geoms whose box covers ``point`` in xy
     (all of them if none does: a cube's one geom, a nut's handle)."""

@@ -10,6 +10,8 @@ from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.results import OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import Runner
 
+PITCHED = np.deg2rad(7.5)  # a grip frame this far off vertical (a pitched grasp: 10-40 deg) retreats as it is
+
 
 def reach(
     env,
@@ -45,9 +47,12 @@ def retreat(
     robot_index: int = 0,
     arm: Optional[str] = None,
 ) -> PrimitiveResult:
-    """Move away: up by ``height`` (or to ``target_pos``), keeping the orientation, gripper open."""
+    """Move away: up by ``height`` (or to ``target_pos``), keeping the orientation (top-down, or pitched
+    as it is: turning a pitched gripper upright beside what it just released swings its fingers
+    through it), gripper open."""
     h = ArmHandle(env, robot_index, arm)
     run = Runner(env, h, max_steps, on_step)
     goal = h.eef_pos + np.array([0.0, 0.0, height]) if target_pos is None else np.asarray(target_pos, float)
-    reason, err = run.servo(goal, h.top_down(None), grip, pos_tol, ori_tol, "retreat")
+    pitched = -h.eef_mat[2, h.approach_axis()] < np.cos(PITCHED)
+    reason, err = run.servo(goal, h.eef_mat if pitched else h.top_down(None), grip, pos_tol, ori_tol, "retreat")
     return run.result(reason, err)

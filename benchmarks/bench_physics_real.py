@@ -9,8 +9,8 @@ contact penetration over all control steps, the sub-goal state read from the phy
 core's, finished parts still standing after 1 s of sim time (arm held still), every change of holder (robot -> h1, h1 -> h2) with
 the receiving hand's distance to the block and its contact force at the switch, control steps a
 block spent welded to a hand without touching it, and under a palm facing down, the deepest
-penetration per pair of body kinds (block|table, block|h1, h1|robot, ...), wall time and the
-machine's load average (wall time means little on a loaded box). The policies: the exact oracle
+penetration per pair of body kinds (block|table, block|h1, h1|robot, ...), wall and CPU time and the
+machine's load average (wall time means little on a loaded box; CPU time less so). The policies: the exact oracle
 and a random policy (uniform over the action mask, seeded by the episode's seed), on the same tasks.
 Results are rewritten after every episode (a cut-short run keeps what it measured); the must-show
 figures per policy are printed at the end.
@@ -114,6 +114,8 @@ def summarize(rows) -> dict:
             "finished_parts": sum(r["metrics"]["finished_parts"] for r in rs),
             "parts_standing_after_1s": sum(r["metrics"]["parts_standing_after_1s"] for r in rs),
             "max_wall_s": max(r["wall_s"] for r in rs), "mean_wall_s": float(np.mean([r["wall_s"] for r in rs])),
+            # CPU seconds of the process: less dependent on the other jobs of a shared box than wall time
+            "max_cpu_s": max(r.get("cpu_s", 0.0) for r in rs), "mean_cpu_s": float(np.mean([r.get("cpu_s", 0.0) for r in rs])),
             "load_avg_range": [min(r["load_avg"][0] for r in rs), max(r["load_avg"][1] for r in rs)],
             "deepest_by_kind_m": deepest_by_kind(rs),
             "safety_pairs": sorted({p for r in rs for p in r["metrics"]["safety_pairs"]}),
@@ -140,6 +142,7 @@ def must_show(summary: dict) -> None:
               f"failure steps {100 * s['failure_steps_per_step']:.2f}%; returns within 5% {s['episodes_within_5pct']}/{n} "
               f"(mean {s['mean_return_physics']:.2f} vs symbolic {s['mean_return_symbolic']:.2f}); truncated above "
               f"symbolic {s['truncated_above_symbolic']}; wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
+              f"(CPU {s['mean_cpu_s']:.1f} s mean, {s['max_cpu_s']:.1f} s max) "
               f"at load {s['load_avg_range'][0]:.1f}-{s['load_avg_range'][1]:.1f}", flush=True)
         print(f"[{pol}] deepest by kind (mm):", {k: round(1000 * v, 1) for k, v in s["deepest_by_kind_m"].items()}, flush=True)
 
@@ -163,13 +166,13 @@ def main(argv=None):
             sym.close()
             phys = gym.make("hhrc/Build-v0", task=task)
             load0 = os.getloadavg()[0]
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             p = play(phys, POLICIES[pol](), seed=k)
-            wall = time.perf_counter() - t0
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             m = physics_metrics(phys)
             phys.close()
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
-                         "metrics": m, "wall_s": wall, "load_avg": [load0, os.getloadavg()[0]]})
+                         "metrics": m, "wall_s": wall, "cpu_s": cpu, "load_avg": [load0, os.getloadavg()[0]]})
             print(k, pol, p, s["return"], {key: m[key] for key in ("safety_events", "max_penetration_m",
                   "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "built_agrees",
                   "finished_parts", "parts_standing_after_1s")}, f"{wall:.1f}s", flush=True)

@@ -37,9 +37,14 @@ def baseline_actor(policy: str = "oracle", seed: int = 0):
 
 
 def record(task="two-towers", policy="oracle", act_factory=None, camera="hhrc_overview", width=320, height=240,
-           every=4, seed=0, max_steps=None, frame_at=0.5):
+           every=4, seed=0, max_steps=None, frame_at=0.5, on_control_step=None, on_episode_end=None):
     """Play one episode with a baseline ``policy``, or ``act_factory(env) -> act(obs, mask, game)`` (e.g. a
-    trained policy, hhrc_suite.training.render_cli); returns (frames, summary dict)."""
+    trained policy, hhrc_suite.training.render_cli); returns (frames, summary dict).
+
+    ``every=0`` keeps no frames at all. ``on_control_step(sim_env)``, if given, is called after every
+    control step (beside the frame grab); ``on_episode_end(env)`` after the last step, before the env
+    closes (e.g. to render saved states: benchmarks/render_events.py), its result in
+    ``summary["on_episode_end"]``."""
     import gymnasium as gym
 
     import hhrc_suite  # noqa: F401
@@ -51,13 +56,16 @@ def record(task="two-towers", policy="oracle", act_factory=None, camera="hhrc_ov
 
     def grab(sim_env):
         count[0] += 1
-        if count[0] % every == 0:
+        if every and count[0] % every == 0:
             frames.append(env.unwrapped.render_frame())
+        if on_control_step is not None:
+            on_control_step(sim_env)
 
     obs, info = env.reset(seed=seed)
     act = act_factory(env)
     env.unwrapped.on_control_step = grab
-    frames.append(env.unwrapped.render_frame())
+    if every:
+        frames.append(env.unwrapped.render_frame())
     ret, steps, failures, done = 0.0, 0, [], False
     while not done and (max_steps is None or steps < max_steps):
         a = act(obs, info["action_mask"], env.unwrapped.game)
@@ -69,9 +77,12 @@ def record(task="two-towers", policy="oracle", act_factory=None, camera="hhrc_ov
             failures.append(info["physical_failure"])
         print(f"step {steps}: {a} -> {info['outcome']} reward {r:.2f}"
               + (f" (physical failure: {info['physical_failure']})" if info["physical_failure"] else ""))
-    frames.append(env.unwrapped.render_frame())
+    if every:
+        frames.append(env.unwrapped.render_frame())
     summary = {"return": ret, "steps": steps, "terminated": bool(done and info.get("subgoals_done", 0)),
                "failures": failures, "frames": len(frames), "sim_time": float(env.unwrapped.sim_env.cur_time)}
+    if on_episode_end is not None:
+        summary["on_episode_end"] = on_episode_end(env)
     env.close()
     return frames, summary
 

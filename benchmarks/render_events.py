@@ -223,7 +223,8 @@ def play(scenario: str, seed: int, kinds, width: int, height: int) -> dict:
             found = find_frames(kind, rec)
             frames = [] if found is None else [log.render_at(env, step, kind, width, height) for step in found["steps"]]
             out[kind] = (found, frames)
-        return {"frames": out, "events": rec["events"], "physical_failures": list(e.physical_failures)}
+        return {"frames": out, "events": rec["events"], "transfers": rec["transfers"],
+                "physical_failures": list(e.physical_failures)}
 
     _, summary = record(spec, act_factory=actor, camera="hhrc_handover", width=width, height=height, every=0,
                         seed=seed, max_steps=len(colors), on_control_step=log.note, on_episode_end=finish)
@@ -289,7 +290,8 @@ def main(argv=None) -> int:
         if not wanted:
             continue
         got = play(scenario, args.seed, wanted, args.width, args.height)
-        report["scenarios"][scenario] = {"task": task_for(scenario), "events": got["events"], "return": got["return"],
+        report["scenarios"][scenario] = {"task": task_for(scenario), "events": got["events"], "transfers": got["transfers"],
+                                         "return": got["return"],
                                          "physical_failures": got["physical_failures"]}
         for kind in wanted:
             found, frames = got["frames"][kind]

@@ -7,12 +7,18 @@ Per task (the default distribution's `split`, seed 0): the exact oracle's expect
 from `planner.expected_optimal_return`: the 1.0), the random policy (the 0.0), every context-free
 heuristic (`context_free_policies`: repeat/switch x wait never/every 2, 3, 4 handovers), the
 greedy oracle, the half-oracles told only h1's parameters / only h2's traits (`BeliefPolicy`,
-no memory across episodes) and the Bayes-adaptive reference after 0, 1, 2, 3 context episodes
+no memory across episodes), the same rule told nothing and without memory on the same episodes ("told-nothing":
+half-oracle-h1 minus it is what being told h1 adds over learning it within the episode), the same rule with h1
+held at its prior ("h1-from-prior": half-oracle-h1 minus it is what h1's parameters are worth to the rule, not the
+part of the half-oracle's share that is h2 learned within the episode)
+and the Bayes-adaptive reference after 0, 1, 2, 3 context episodes
 (the same `BeliefPolicy` learning across 4 episodes; `--sequences` runs of them per task).
 `--set` replaces fields of the default distribution, or of `--distribution NAME` (`TaskDistribution.named`):
 a candidate; measure candidates on validation only.
 The figures are also given "paired": each policy's mean as the exact oracle's value plus its mean difference
-from the oracle on the same episodes (the same expectation without the order coin's variance).
+from the oracle on the same episodes (the same expectation without the order coin's variance), with 95% intervals
+from a bootstrap over tasks of those per-task paired estimates ("paired" / "intervals_95"; the best context-free
+policy held at the one chosen on all tasks).
 Gaps are means over tasks: gap = oracle - best context-free (best by mean return over the tasks).
 Every Monte-Carlo mean is also checked against the exact oracle, paired: the exact oracle's own
 policy plays the same episodes (the same humans' numbers, so the same order coins), and a policy
@@ -57,6 +63,16 @@ def belief_runs(spec, policy: BeliefPolicy, episodes: int, seed: int) -> np.ndar
     return np.array([play_with_belief(spec, policy, rngs.humans, rngs.layout) for _ in range(episodes)])
 
 
+class H1FromPrior(BeliefPolicy):
+    """Told nothing, no memory; h1 stays at its prior (never updated), h2 filtered within the episode as the
+    half-oracles do: half-oracle-h1 minus it is what h1's parameters are worth to the rule, without the
+    part of the h1 half-oracle's share that is h2 learned within the episode."""
+
+    def observe(self, game_before, action, event):
+        super().observe(game_before, action, event)
+        self.h1_logw = np.zeros(len(self.profiles))
+
+
 def task_runs(spec, i: int, dist, split: str, episodes: int, sequences: int, rule: str, samples: int):
     """{policy: returns} and {policy: the exact oracle's returns on the same humans' numbers} on one task."""
     s = 1000 + i  # the same humans' seed for every policy on a task: common random numbers
@@ -67,6 +83,12 @@ def task_runs(spec, i: int, dist, split: str, episodes: int, sequences: int, rul
     for told in ("h1", "h2"):
         half = BeliefPolicy(dist, split, told=(told,), carry=False, seed=i, rule=rule, samples=samples)
         runs[f"half-oracle-{told}"] = belief_runs(spec, half, episodes, s)
+    # told nothing, no memory, on the same episodes: what the half-oracles' rule learns within an episode alone,
+    # so that half-oracle-h1 minus it is what h1's parameters themselves are worth
+    blind = BeliefPolicy(dist, split, carry=False, seed=i, rule=rule, samples=samples)
+    runs["told-nothing"] = belief_runs(spec, blind, episodes, s)
+    runs["h1-from-prior"] = belief_runs(spec, H1FromPrior(dist, split, carry=False, seed=i, rule=rule, samples=samples),
+                                        episodes, s)
     same = mc(spec, oracle, episodes, s)
     paired = {n: same for n in runs}
     ba = BeliefPolicy(dist, split, seed=i, rule=rule, samples=samples)
@@ -85,7 +107,7 @@ def measure(n_tasks: int, episodes: int, split: str, sequences: int, seed: int =
     dist = dist or TaskDistribution.default()
     tasks = dist.sample_many(np.random.default_rng(seed), n_tasks, split)
     cf = context_free_policies()
-    names = ["random", *cf, "greedy-oracle", "half-oracle-h1", "half-oracle-h2"] + [f"bayes-adaptive-{k}" for k in range(4)]
+    names = ["random", *cf, "greedy-oracle", "half-oracle-h1", "half-oracle-h2", "told-nothing", "h1-from-prior"] + [f"bayes-adaptive-{k}" for k in range(4)]
     ret = {n: np.zeros(n_tasks) for n in names}
     z = {n: np.zeros(n_tasks) for n in names}  # margin over the exact oracle, in paired standard errors
     # value + mean(returns - the oracle's on the same episodes): the same expectation, without h2's order coin's variance
@@ -114,7 +136,8 @@ def figures(mean: dict, O: float, cf) -> dict:
         "best_context_free": best_cf,
         "best_context_free_loss_of_random_to_oracle_range": round((O - B) / (O - R), 3),
         "gap_best_context_free_to_oracle": round(gap, 3),
-        "gap_closed": {n: round(closed(n), 3) for n in ("half-oracle-h1", "half-oracle-h2", "greedy-oracle",
+        "gap_closed": {n: round(closed(n), 3) for n in ("half-oracle-h1", "half-oracle-h2", "told-nothing", "h1-from-prior",
+                                                         "greedy-oracle",
                                                          *[f"bayes-adaptive-{k}" for k in range(4)])},
         "bayes_adaptive_3_minus_1_share_of_gap": round((mean["bayes-adaptive-3"] - mean["bayes-adaptive-1"]) / gap, 3),
     }
@@ -136,12 +159,44 @@ def summarise(tasks, ret, z, oracle, cf, episodes, sequences, seconds, rule, sam
     if cv is not None:  # the same figures from the paired estimates (oracle value + mean paired difference)
         cv_mean = {n: float(v.mean()) for n, v in cv.items()}
         out["paired"] = {"mean_return": {n: round(v, 3) for n, v in cv_mean.items()}, **figures(cv_mean, O, cf)}
+        out["paired"]["intervals_95"] = bootstrap_intervals(cv, oracle, out["paired"]["best_context_free"])
     return {
         **out,
         "tasks_where_a_policy_beats_the_exact_oracle_beyond_95pct_mc_error": beats,
         "largest_margin_over_the_exact_oracle_in_paired_se": {n: round(float(v.max()), 2) for n, v in z.items()},
-        "per_task": {"oracle": oracle.round(4).tolist(), **{n: v.round(4).tolist() for n, v in ret.items()}},
+        "per_task": {"oracle": oracle.round(4).tolist(), **{n: v.round(4).tolist() for n, v in ret.items()},
+                     **({} if cv is None else {"paired": {n: v.round(4).tolist() for n, v in cv.items()}})},
     }
+
+
+def bootstrap_intervals(cv: dict, oracle: np.ndarray, best_cf: str, draws: int = 4000, seed: int = 0) -> dict:
+    """95% percentile intervals of the must-show figures from the paired per-task estimates, resampling tasks
+    (each task's estimate carries its own Monte-Carlo noise, so this covers both the tasks drawn and the episodes
+    played). The best context-free policy stays the one chosen on all tasks."""
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, len(oracle), size=(draws, len(oracle)))
+    m = {n: v[idx].mean(1) for n, v in cv.items()}
+    O, B, R = oracle[idx].mean(1), m[best_cf], m["random"]
+    gap = O - B
+    stats = {"best_context_free_loss_of_random_to_oracle_range": gap / (O - R),
+             "half-oracle-h1": (m["half-oracle-h1"] - B) / gap, "half-oracle-h2": (m["half-oracle-h2"] - B) / gap,
+             "half-oracle-h1_minus_told-nothing": (m["half-oracle-h1"] - m["told-nothing"]) / gap,
+             "half-oracle-h1_minus_h1-from-prior": (m["half-oracle-h1"] - m["h1-from-prior"]) / gap,
+             "bayes_adaptive_3_minus_1_share_of_gap": (m["bayes-adaptive-3"] - m["bayes-adaptive-1"]) / gap}
+    return {k: [round(float(np.percentile(v, 2.5)), 3), round(float(np.percentile(v, 97.5)), 3)]
+            for k, v in stats.items()}
+
+
+def pool(paths) -> dict:
+    """The paired figures and their intervals over the tasks of several result files (other task seeds) together."""
+    runs = [json.load(open(p)) for p in paths]
+    names = [n for n in runs[0]["per_task"]["paired"] if all(n in r["per_task"]["paired"] for r in runs)]
+    cv = {n: np.concatenate([r["per_task"]["paired"][n] for r in runs]) for n in names}
+    oracle = np.concatenate([r["per_task"]["oracle"] for r in runs])
+    cf = [n for n in context_free_policies() if n in cv]
+    fig = figures({n: float(v.mean()) for n, v in cv.items()}, float(oracle.mean()), cf)
+    return {"pooled": [str(p) for p in paths], "tasks": len(oracle), **fig,
+            "intervals_95": bootstrap_intervals(cv, oracle, fig["best_context_free"])}
 
 
 def main(argv=None) -> dict:
@@ -156,7 +211,13 @@ def main(argv=None) -> dict:
     parser.add_argument("--set", default="{}", help="JSON of TaskDistribution fields that replace the default's")
     parser.add_argument("--seed", type=int, default=0, help="the tasks' seed")
     parser.add_argument("--out", default=None)
+    parser.add_argument("--pool", nargs="+", default=None, metavar="RESULT",
+                        help="run nothing: the paired figures over the tasks of these result files together")
     args = parser.parse_args(argv)
+    if args.pool:
+        result = pool(args.pool)
+        report(result, args.out)
+        return result
     result = measure(args.tasks, args.episodes, args.split, args.sequences, seed=args.seed, out=args.out,
                      rule=args.rule, samples=args.samples, dist=distribution_from_json(args.set, args.distribution))
     result["set"] = json.loads(args.set)

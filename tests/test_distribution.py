@@ -1,5 +1,7 @@
 """TaskDistribution: variety, determinism, correlated six-dimensional profiles, h2 traits, regions."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -116,8 +118,9 @@ def test_profile_draws_equal_profile_from_vector():
             assert profile == expected
 
 
-def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_signs():
-    dist = TaskDistribution.named("hidden-aversion")
+@pytest.mark.parametrize("name", ["hidden-aversion", "hidden-aversion-strong", "hidden-aversion-drops"])
+def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_signs(name):
+    dist = TaskDistribution.named(name)
     lo, hi = dist.bands
     rng = np.random.default_rng(6)
     for split, inside in (("train", lambda m: m <= lo), ("validation", lambda m: lo < m <= hi),
@@ -130,3 +133,14 @@ def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_s
     assert TaskDistribution.default().aversion_magnitude is False  # the default's regions are as before
     with pytest.raises(ValueError, match="named distribution"):
         TaskDistribution.named("no-such")
+
+
+def test_hidden_aversion_variants_change_only_what_they_name():
+    base = TaskDistribution.named("hidden-aversion")
+    strong, drops = TaskDistribution.named("hidden-aversion-strong"), TaskDistribution.named("hidden-aversion-drops")
+    assert strong == dataclasses.replace(base, bands=(2.0, 3.5))  # a stronger preference in every region
+    assert drops == dataclasses.replace(base, profile_mean=(-1.0, -1.0, -2.8, 0.45, -3.4, 0.15))  # more drops
+    # the validation h1s of the variants lose more to the sign a context-free policy does not follow
+    gap = lambda d: np.median([abs(p.drop_switch - p.drop_repeat) for p in  # noqa: E731
+                               (d.sample_profile(np.random.default_rng(i), "validation") for i in range(200))])
+    assert gap(strong) > gap(base) and gap(drops) > gap(base)

@@ -115,6 +115,11 @@ NAMED = {
     "hidden-aversion": dict(min_subgoals=4, share_prob=0.0, horizon_extra=0, aversion_magnitude=True,
                             bands=(1.5, 3.0), profile_std=(1.5, 1.5, 0.5, 0.3, 0.5, 0.15), profile_corr=_CORR_08),
 }
+# Its variants (2026-12-23): the context-free policies must lose more to the sign they do not follow.
+# "hidden-aversion-strong": validation |a| in (2.0, 3.5] (a stronger preference, either sign);
+# "hidden-aversion-drops": both drop logits' mean -1.0 (more drops on the side h1 dislikes).
+NAMED["hidden-aversion-strong"] = {**NAMED["hidden-aversion"], "bands": (2.0, 3.5)}
+NAMED["hidden-aversion-drops"] = {**NAMED["hidden-aversion"], "profile_mean": (-1.0, -1.0, -2.8, 0.45, -3.4, 0.15)}
 
 
 def canonical_split(split: str) -> str:

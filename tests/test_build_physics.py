@@ -7,6 +7,7 @@ the comparison maps such a step to an illegal action in the symbolic env and goe
 """
 
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -487,12 +488,26 @@ def record_golden(replay: bool = False, only=()) -> None:
     GOLDEN.write_text(json.dumps(out, indent=1) + "\n")
 
 
+# MuJoCo's floating point differs between CPUs (the trace recorded on an Intel box replays on an AMD EPYC
+# with every action, outcome, reward, failure and control step equal and block positions up to 0.07 mm
+# off): positions are held to GOLDEN_POS_TOL_M, everything else exactly. HHRC_GOLDEN_EXACT=1 holds the
+# positions bit for bit too, for refactors checked against a trace recorded on the same machine.
+GOLDEN_POS_TOL_M = 2e-4
+
+
 def _check_golden(name):
     want = json.loads(GOLDEN.read_text())[name]
     task = TaskSpec.from_dict(want["task"])
     got = play_golden(task, want["seed"], actions=[s["action"] for s in want["steps"]])
+    exact = os.environ.get("HHRC_GOLDEN_EXACT") == "1"
     for k, (g, w) in enumerate(zip(got, want["steps"])):
-        assert g == w, (name, k, {key: (g[key], w[key]) for key in w if g[key] != w[key]})
+        if exact:
+            assert g == w, (name, k, {key: (g[key], w[key]) for key in w if g[key] != w[key]})
+            continue
+        discrete = {key: (g[key], w[key]) for key in w if key != "blocks_pos" and g[key] != w[key]}
+        assert not discrete, (name, k, discrete)
+        off = float(np.max(np.abs(np.subtract(g["blocks_pos"], w["blocks_pos"]))))
+        assert off <= GOLDEN_POS_TOL_M, (name, k, f"block positions {1000 * off:.3f} mm off the trace")
     assert len(got) == len(want["steps"])
 
 

@@ -11,6 +11,9 @@ the PEARL steps so that both see the same load. ratio = PEARL rate / reference r
 
 The count is of matmuls only (what FlopCounterMode sees); the color layers' elementwise passes, in torch ops
 or in `training/color_kernels.py`'s C loops (``color_kernels`` in the result says which ran), add none.
+Under the counter the color layers' chunk loops run in Python; in the timed steps they run whole in C
+(``color_loops``), with the same matmuls through torch's sgemm_ (tests/test_networks.py checks that the C loops'
+own count, ``color_kernels.gemm_flops``, equals the counter's for the Python loop, and that the bits agree).
 
 On a shared box the wall-clock ratio also measures how often the longer step is preempted, so the
 same ratio from the thread's CPU time (``time.thread_time``) is reported beside it (``ratio_cpu``),
@@ -86,6 +89,7 @@ def main(argv=None) -> dict:
     result = {
         "variant": args.variant, "threads": args.threads, "steps": args.steps, "machine": machine_description(),
         "load_average_1min": load, "color_kernels": color_kernels.available(),
+        "color_loops": color_kernels.loops_usable(),
         "pearl_flops_per_step": f_pearl, "pearl_seconds_per_step": sp, "pearl_gflops": f_pearl / sp / 1e9,
         "reference_flops_per_step": f_ref, "reference_seconds_per_step": sr, "reference_gflops": f_ref / sr / 1e9,
         "pearl_cpu_seconds_per_step": cp, "reference_cpu_seconds_per_step": cr,

@@ -223,7 +223,8 @@ def test_color_kernels_give_the_torch_ops_bits_values_and_gradients(film, use_sl
                                                                     monkeypatch):
     """The C passes replace the torch ops of the same computation: outputs and every gradient, bit for bit
     (a run must not depend on whether the machine has a compiler). Widths that are not a multiple of
-    color_kernels.WIDTH_MULTIPLE keep the torch ops: there both runs are the torch path."""
+    color_kernels.WIDTH_MULTIPLE keep the torch ops: there every run is the torch path. Three runs: the chunk
+    loops whole in C (their matmuls through torch's sgemm_), the loops in Python around the C passes, the torch ops."""
     from hhrc_suite.training import networks
 
     color_kernels = needs_color_kernels()
@@ -232,17 +233,59 @@ def test_color_kernels_give_the_torch_ops_bits_values_and_gradients(film, use_sl
     net, x, z, weights = color_net_and_meta_batch(film, use_slots, widths, extra, seeds=(2, 6), tasks=3, batch=40)
     params = [z, *net.parameters()]
     runs = []
-    for enabled in (True, False):
+    for loops, enabled in ((True, True), (False, True), (False, False)):
+        monkeypatch.setattr(color_kernels, "LOOPS", loops)
         monkeypatch.setattr(color_kernels, "ENABLED", enabled)
         out = net(x)
         grads = torch.autograd.grad((out * weights).sum(), params, allow_unused=True)
         with torch.no_grad():
             runs.append((out, net(x), grads))
-    (out_c, nograd_c, grads_c), (out_t, nograd_t, grads_t) = runs
-    assert same_bits(out_c, out_t) and same_bits(nograd_c, nograd_t) and same_bits(out_c, nograd_c)
-    for name, gc, gt in zip(["z", *(n for n, _ in net.named_parameters())], grads_c, grads_t):
-        assert (gc is None) == (gt is None), name
-        assert gc is None or same_bits(gc, gt), name
+    out_c, nograd_c, grads_c = runs[0]
+    assert same_bits(out_c, nograd_c)
+    for out_t, nograd_t, grads_t in runs[1:]:
+        assert same_bits(out_c, out_t) and same_bits(nograd_c, nograd_t)
+        for name, gc, gt in zip(["z", *(n for n, _ in net.named_parameters())], grads_c, grads_t):
+            assert (gc is None) == (gt is None), name
+            assert gc is None or same_bits(gc, gt), name
+
+
+@pytest.mark.parametrize("film, widths", [(True, (64,)), (False, (32, 64))])
+def test_color_loops_in_c_run_the_matmuls_the_flop_counter_counts(film, widths, monkeypatch):
+    """The C chunk loops run the same products as the Python loop: their FLOPs (color_kernels.gemm_flops) equal
+    what torch.utils.flop_counter counts for the Python loop (which runs under the counter), forward alone and
+    forward + backward (the backward's pool-weight product stays a torch op outside the loop)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from hhrc_suite.training import networks
+
+    color_kernels = needs_color_kernels()
+    monkeypatch.setattr(color_kernels, "LOOPS", True)
+    torch.manual_seed(3)
+    R, C, F, (W, W2) = 300, ob.MAX_COLORS, 14, (widths * 2)[:2]
+    xc = torch.randn(R, C, F, requires_grad=True)
+    g = (1.0 + 0.3 * torch.randn(R, W)).requires_grad_(True) if film else None
+    c1 = torch.randn(R, W, requires_grad=True)
+    weights = [torch.randn(W, F), torch.randn(W2, W), torch.randn(W2, W), torch.randn(W2), torch.randn(1, W2),
+               torch.randn(1)]
+    weights = [w.requires_grad_(True) for w in weights]
+
+    def run(grad: bool):
+        out, m2 = networks.color_layers(xc, g, c1, *weights)
+        if grad:
+            (out.sum() + m2.square().sum()).backward()
+        return out
+
+    for grad in (False, True):
+        with torch.set_grad_enabled(grad):
+            with FlopCounterMode(display=False) as counter:
+                want_out = run(grad)
+            counted = counter.get_total_flops()
+            before = color_kernels.gemm_flops()
+            got_out = run(grad)
+            in_c = color_kernels.gemm_flops() - before
+        pool_grad = 2 * R * W2 * W if grad else 0
+        assert in_c > 0 and in_c + pool_grad == counted
+        assert same_bits(got_out, want_out)
 
 
 def test_color_kernels_keep_signed_zeros_and_nans_as_the_torch_ops():

@@ -150,6 +150,100 @@ void slot_fit_product(const float *acc, const float *d, float *out, long R, long
                 for (long h = 0; h < H; h++) o[h] = a * dr[h];
             }
 }
+
+/* ---- The color layers' chunk loops whole (networks.color_layers_forward / ColorLayers.backward): the same
+   matmuls, called with the arguments ATen's addmm_impl_cpu_ gives BLAS's sgemm_ for these layouts (so the same
+   bits), and the passes above between them; one call from Python per network evaluation instead of ~60. */
+typedef void (*sgemm_fn)(const char *, const char *, const int *, const int *, const int *, const float *,
+                         const float *, const int *, const float *, const int *, const float *, float *, const int *);
+static sgemm_fn sgemm_p = 0;
+static double gemm_flop_count = 0.0;  /* 2 M N K per product, as torch.utils.flop_counter counts mm and addmm */
+void set_sgemm(void *f) { sgemm_p = (sgemm_fn)f; }
+double gemm_flops(void) { return gemm_flop_count; }
+static long max1(long x) { return x > 1 ? x : 1; }
+
+/* out (M, N), contiguous <- beta * out + A @ B for A (M, K) with strides (a0, a1) and B (K, N) with strides
+   (b0, b1); beta 0 or 1 (addmm: out holds the bias or the sum so far). As ATen: result read column-major
+   (transposed when row-major), each operand transposed or not by its strides, then normalize_last_dims.
+   Returns 0 when ATen would have copied an operand (not a layout used here). */
+static int tgemm(long M, long N, long K, const float *A, long a0, long a1, const float *B, long b0, long b1,
+                 float beta, float *out) {
+    long r0 = N, r1 = 1;  /* torch's contiguous strides for (M, N) (also for N == 1 or M == 1) */
+    int tc;
+    const float *m1 = A, *m2 = B;
+    long s1[2] = {a0, a1}, s2[2] = {b0, b1};
+    if (r0 == 1 && (N == 1 || r1 >= max1(M))) tc = 0;
+    else if (r1 == 1 && (M == 1 || r0 >= max1(N))) {
+        tc = 1; m1 = B; m2 = A; s1[0] = b0; s1[1] = b1; s2[0] = a0; s2[1] = a1;
+    } else return 0;
+    long m = tc ? N : M, n = tc ? M : N, k = K;
+    int ta, tb;
+    if (s1[tc ? 1 : 0] == 1 && s1[tc ? 0 : 1] >= max1(m)) ta = 0;
+    else if (s1[tc ? 0 : 1] == 1 && s1[tc ? 1 : 0] >= max1(k)) ta = 1;
+    else return 0;
+    if (s2[tc ? 1 : 0] == 1 && s2[tc ? 0 : 1] >= max1(k)) tb = 0;
+    else if (s2[tc ? 0 : 1] == 1 && s2[tc ? 1 : 0] >= max1(n)) tb = 1;
+    else return 0;
+    long lda = s1[(ta == tc) ? 1 : 0], ldb = s2[(tb == tc) ? 1 : 0], ldc = tc ? r0 : r1;
+    if (n == 1) ldc = m;  /* normalize_last_dims */
+    if (ta) { if (m == 1) lda = k; } else if (k == 1) lda = m;
+    if (tb) { if (k == 1) ldb = n; } else if (n == 1) ldb = k;
+    int mi = (int)m, ni = (int)n, ki = (int)k, li = (int)lda, lj = (int)ldb, lk = (int)ldc;
+    float one = 1.0f;
+    sgemm_p(ta ? "T" : "N", tb ? "T" : "N", &mi, &ni, &ki, &one, m1, &li, m2, &lj, &beta, out, &lk);
+    gemm_flop_count += 2.0 * (double)M * (double)N * (double)K;
+    return 1;
+}
+
+/* color_layers_forward with the C passes: chunks of `step` rows; keep: pre/h1/h2 hold all rows (pre may be h1
+   when g is null), else one chunk's. c2 (step, W2) scratch. Returns 0 if a product had an unplanned layout. */
+int color_forward(const float *xc, const float *g, const float *c1, const float *color_w, const float *mix_w,
+                  const float *pool_w, const float *mix_b, const float *out_w, const float *out_b, float *out,
+                  float *m1, float *m2, float *pre_all, float *h1_all, float *h2_all, float *c2, long R, long C,
+                  long F, long W, long W2, long step, int keep) {
+    int ok = 1;
+    float inv_c = (float)(1.0 / (double)C);  /* as ctypes.c_float(1.0 / C) */
+    for (long r = 0; r < R; r += step) {
+        long n = R - r < step ? R - r : step, b = keep ? r : 0, nc = n * C;
+        float *pre = pre_all + b * C * W, *h1 = g ? h1_all + b * C * W : pre, *h2 = h2_all + b * C * W2;
+        ok &= tgemm(nc, W, F, xc + r * C * F, F, 1, color_w, 1, F, 0.0f, pre);           /* x_c A^T */
+        film_relu_mean(pre, g ? g + r * W : 0, c1 + r * W, h1, m1 + r * W, n, C, W, inv_c);
+        for (long i = 0; i < n; i++) for (long k = 0; k < W2; k++) c2[i * W2 + k] = mix_b[k];
+        ok &= tgemm(n, W2, W, m1 + r * W, W, 1, pool_w, 1, W, 1.0f, c2);                  /* mix_b + P mean */
+        ok &= tgemm(nc, W2, W, h1, W, 1, mix_w, 1, W, 0.0f, h2);                          /* h1 M^T */
+        film_relu_mean(h2, 0, c2, h2, m2 + r * W2, n, C, W2, inv_c);
+        for (long i = 0; i < nc; i++) out[r * C + i] = out_b[0];
+        ok &= tgemm(nc, 1, W2, h2, W2, 1, out_w, 1, W2, 1.0f, out + r * C);               /* out_b + h2 w */
+    }
+    return ok;
+}
+
+/* ColorLayers.backward's chunk loop (color_layers_backward_chunk with the C passes). d_out (R, C), dm2 (R, W2);
+   g_w: out_w (1, W2), mix_w (W2, W), color_w (W, F) gradients, summed over chunks in order; d_c2, d_c1, d_g
+   (R, W) (d_g may be null), d_xc (R, C, F) or null; dq (step, C, W2), dh (step, C, W), d_mean (step, W) scratch. */
+int color_backward(const float *d_out, const float *dm2, const float *xc, const float *g, const float *pre,
+                   const float *h1_all, const float *h2_all, const float *color_w, const float *mix_w,
+                   const float *pool_w, const float *out_w, float *g_out_w, float *g_mix_w, float *g_color_w,
+                   float *d_c2, float *d_c1, float *d_g, float *d_xc, float *dq, float *dh, float *d_mean, long R,
+                   long C, long F, long W, long W2, long step) {
+    int ok = 1;
+    float inv_c = (float)(1.0 / (double)C);
+    for (long r = 0; r < R; r += step) {
+        long n = R - r < step ? R - r : step, nc = n * C;
+        const float *h1 = h1_all + r * C * W, *h2 = h2_all + r * C * W2;
+        ok &= tgemm(1, W2, nc, d_out + r * C, nc, 1, h2, W2, 1, 1.0f, g_out_w);
+        relu_grad_sum(d_out + r * C, out_w, dm2 + r * W2, h2, dq, d_c2 + r * W2, n, C, W2);
+        ok &= tgemm(W2, W, nc, dq, 1, W2, h1, W, 1, 1.0f, g_mix_w);
+        ok &= tgemm(nc, W, W2, dq, W2, 1, mix_w, W, 1, 0.0f, dh);
+        ok &= tgemm(n, W, W2, d_c2 + r * W2, W2, 1, pool_w, W, 1, 0.0f, d_mean);
+        for (long i = 0; i < n * W; i++) d_mean[i] = d_mean[i] * inv_c;
+        film_backward(dh, d_mean, h1, g ? pre + r * C * W : 0, g ? g + r * W : 0, d_c1 + r * W,
+                      d_g ? d_g + r * W : 0, n, C, W);
+        ok &= tgemm(W, F, nc, dh, 1, W, xc + r * C * F, F, 1, 1.0f, g_color_w);
+        if (d_xc) ok &= tgemm(nc, F, W, dh, W, 1, color_w, F, 1, 0.0f, d_xc + r * C * F);
+    }
+    return ok;
+}
 """
 
 # -ffp-contract=off: the compiler must not fuse a product and a sum that ATen rounds separately.
@@ -192,15 +286,30 @@ def _build() -> ctypes.CDLL:
     lib.slot_pool.argtypes = [P, P, P, P, P, P, P, L, L, L, L]
     lib.slot_fit_product.argtypes = [P, P, P, L, L, L, L]
     lib.slot_pooled_products.argtypes = [P, P, P, P, P, L, L, L]
+    lib.color_forward.argtypes = [P] * 16 + [L] * 6 + [ctypes.c_int]
+    lib.color_backward.argtypes = [P] * 21 + [L] * 6
+    lib.color_forward.restype = lib.color_backward.restype = ctypes.c_int
+    lib.set_sgemm.argtypes = [P]
+    lib.gemm_flops.argtypes = []
+    lib.gemm_flops.restype = ctypes.c_double
     for f in (lib.film_relu_mean, lib.relu_grad_sum, lib.film_backward, lib.slot_pool, lib.slot_fit_product,
-              lib.slot_pooled_products):
+              lib.slot_pooled_products, lib.set_sgemm):
         f.restype = None
     return lib
 
 
+def _torch_sgemm() -> int | None:
+    """The address of the BLAS sgemm_ that torch's CPU matmuls call (MKL, inside libtorch_cpu), or None."""
+    try:
+        lib = ctypes.CDLL(str(Path(torch.__file__).parent / "lib" / "libtorch_cpu.so"))
+        return ctypes.cast(lib.sgemm_, ctypes.c_void_p).value
+    except (OSError, AttributeError):
+        return None
+
+
 def available() -> bool:
     """Whether the C loops are built (on first call; a failure warns once and leaves the torch ops)."""
-    global _lib, _tried
+    global _lib, _tried, _has_sgemm
     if not _tried:
         _tried = True
         if ENABLED:
@@ -210,7 +319,55 @@ def available() -> bool:
                 detail = getattr(exc, "stderr", "") or exc
                 warnings.warn(f"color-layer C kernels not built ({detail}); using the torch ops (same results, "
                               "slower)", RuntimeWarning, stacklevel=2)
+            else:
+                address = _torch_sgemm()
+                if address:
+                    _lib.set_sgemm(address)
+                    _has_sgemm = True
     return _lib is not None
+
+
+# The chunk loops whole in C (`color_forward` / `color_backward`), their matmuls through torch's own sgemm_ with
+# the arguments ATen gives it: HHRC_COLOR_LOOPS=0 (or LOOPS = False) keeps the loops in Python (the C passes,
+# torch.mm between them). Under a torch dispatch or function mode (torch.utils.flop_counter.FlopCounterMode) the
+# Python loop runs, so that the mode sees every matmul; the C loop computes the same products (`gemm_flops`).
+LOOPS = os.environ.get("HHRC_COLOR_LOOPS", "1") != "0"
+_has_sgemm = False
+
+
+def loops_usable(*tensors: torch.Tensor | None) -> bool:
+    """Whether `color_forward` / `color_backward` may run over these tensors (see `usable`), now."""
+    return (LOOPS and available() and _has_sgemm and not torch._C._len_torch_dispatch_stack()
+            and not torch._C._len_torch_function_stack() and usable((), *tensors))
+
+
+def gemm_flops() -> float:
+    """FLOPs of the matmuls the C loops have run in this process (2 M N K each, as FlopCounterMode counts)."""
+    return float(_lib.gemm_flops()) if available() else 0.0
+
+
+def color_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b, out, m1, m2, pre, h1, h2, c2, step: int,
+                  keep: bool) -> None:
+    """`networks.color_layers_forward`'s chunk loop (with the C passes) in one call; same buffers and products."""
+    R, C, F = xc.shape
+    W, W2 = color_w.shape[0], mix_w.shape[0]
+    ok = _lib.color_forward(_p(xc), _p(g), _p(c1), _p(color_w), _p(mix_w), _p(pool_w), _p(mix_b), _p(out_w),
+                            _p(out_b), _p(out), _p(m1), _p(m2), _p(pre), _p(h1), _p(h2), _p(c2), R, C, F, W, W2,
+                            step, int(keep))
+    if not ok:
+        raise RuntimeError("color_forward: a matmul layout ATen would have copied (not planned for)")
+
+
+def color_backward(d_out, dm2, xc, g, pre, h1, h2, color_w, mix_w, pool_w, out_w, g_out_w, g_mix_w, g_color_w, d_c2,
+                   d_c1, d_g, d_xc, dq, dh, d_mean, step: int) -> None:
+    """`networks.ColorLayers.backward`'s chunk loop (`color_layers_backward_chunk` with the C passes) in one call."""
+    R, C, F = xc.shape
+    W, W2 = color_w.shape[0], mix_w.shape[0]
+    ok = _lib.color_backward(_p(d_out), _p(dm2), _p(xc), _p(g), _p(pre), _p(h1), _p(h2), _p(color_w), _p(mix_w),
+                             _p(pool_w), _p(out_w), _p(g_out_w), _p(g_mix_w), _p(g_color_w), _p(d_c2), _p(d_c1),
+                             _p(d_g), _p(d_xc), _p(dq), _p(dh), _p(d_mean), R, C, F, W, W2, step)
+    if not ok:
+        raise RuntimeError("color_backward: a matmul layout ATen would have copied (not planned for)")
 
 
 # torch.sum over the colors adds them in order when the width is a multiple of two AVX-512 vectors; at other

@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from hhrc_suite.training.networks import mlp, slot_status
+from hhrc_suite.training.networks import mlp, slot_status, take_features
 
 MIN_VAR = 1e-7  # floor on each factor's variance (as oyster) so that 1/var stays finite
 
@@ -103,7 +103,7 @@ class SlotFactors(nn.Module):
         next_obs = context[..., d + a + 1:d + a + 1 + d]
         status, accepts, _, started, ruled_out = slot_status(obs, self.status_index, self.accept_index,
                                                              self.refused_index)
-        next_status = next_obs[..., self.status_index]
+        next_status = take_features(next_obs, self.status_index)
         colors = action[..., : accepts.shape[-1]]  # actions after the colors (WAIT) hand nothing over
         accepts_action = (accepts * colors.unsqueeze(-2)).sum(dim=-1, keepdim=True)
         done_share = status[..., 1].mean(dim=-1, keepdim=True).unsqueeze(-2).expand_as(started)

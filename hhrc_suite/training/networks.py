@@ -44,6 +44,15 @@ def with_latent(obs: torch.Tensor, z: torch.Tensor | None) -> torch.Tensor:
     return torch.cat([obs, broadcast_latent(z, obs)], dim=-1)
 
 
+def take_features(x: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``x[..., index]`` (shape (*x.shape[:-1], *index.shape)) as one ``index_select`` over the rows of x: the
+    same copied entries, 3-6x faster on the CPU than advanced indexing for the observation's gathers."""
+    if x.dim() < 2:
+        return x[..., index]
+    rows = x.reshape(-1, x.shape[-1])
+    return rows.index_select(1, index.reshape(-1)).view(*x.shape[:-1], *index.shape)
+
+
 def polyak_update(target: nn.Module, source: nn.Module, tau: float) -> None:
     """target <- (1 - tau) * target + tau * source, parameter by parameter."""
     targets, sources = list(target.parameters()), list(source.parameters())
@@ -108,7 +117,7 @@ class ColorEquivariantNet(nn.Module):
         if self.slots is not None:
             status = slot_inputs(slot_status(obs, self.slots.status_index, self.slots.accept_index,
                                              self.slots.refused_index))
-        return obs[..., self.color_index], obs[..., self.global_index], status
+        return take_features(obs, self.color_index), take_features(obs, self.global_index), status
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.forward_parts(self.observation_features(x[..., : self.obs_dim]), x[..., self.obs_dim :])
@@ -180,6 +189,11 @@ def color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b,
     else:  # one set of chunk buffers, reused
         h1_all, h2_all = xc.new_empty(n_max, C, W), xc.new_empty(n_max, C, W2)
         pre_all = h1_all
+    if fused and color_kernels.loops_usable(xc, color_w, mix_w, pool_w, mix_b, out_w, out_b):
+        # the loop below in one C call: the same products (torch's sgemm_, ATen's arguments) and passes, same bits
+        color_kernels.color_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b, out, m1, m2, pre_all,
+                                    h1_all, h2_all, xc.new_empty(n_max, W2), max(1, n_max), keep)
+        chunks = []
     for sl in chunks:
         n = sl.stop - sl.start
         bsl = sl if keep else slice(0, n)
@@ -235,6 +249,12 @@ class ColorLayers(torch.autograd.Function):
         n_max = chunks[0].stop if chunks else 0
         bufs = (xc.new_empty(n_max, C, W2), xc.new_empty(n_max, C, W))
         fused = color_kernels.usable((W, W2), g, out_w, d_out, dm2)
+        if fused and color_kernels.loops_usable(xc, pre, h1, h2, color_w, mix_w, pool_w):
+            # the chunk loop below in one C call (same products, passes and order of the weight-gradient sums)
+            color_kernels.color_backward(d_out, dm2, xc, g, pre, h1, h2, color_w, mix_w, pool_w, out_w, grads["out_w"],
+                                         grads["mix_w"], grads["color_w"], grads["c2"], grads["c1"], grads["g"],
+                                         grads["xc"], *bufs, xc.new_empty(n_max, W), max(1, n_max))
+            chunks = []
         for sl in chunks:
             color_layers_backward_chunk(sl, grads, bufs, d_out, dm2, (xc, g, pre, h1, h2),
                                         (color_w, mix_w, pool_w, out_w), fused)
@@ -406,10 +426,10 @@ def slot_status(obs: torch.Tensor, status_index, accept_index, refused_index):
     """Per sub-goal slot, from the observation: status (..., S, 4), accepts (..., S, C) 0/1, and
     (..., S, 1) flags open (present, not done), started (open, partly built), ruled out (accepts
     a color h2 refused since its last sub-goal was finished)."""
-    status = obs[..., status_index]
-    accepts = (obs[..., accept_index] > 0).to(obs.dtype)
+    status = take_features(obs, status_index)
+    accepts = (take_features(obs, accept_index) > 0).to(obs.dtype)
     open_ = status[..., 0:1] * (1.0 - status[..., 1:2])
     started = open_ * (status[..., 2:3] > 0).to(obs.dtype)
-    refused = obs[..., refused_index].unsqueeze(-2)  # (..., 1, C)
+    refused = take_features(obs, refused_index).unsqueeze(-2)  # (..., 1, C)
     ruled_out = (accepts * refused).amax(dim=-1, keepdim=True)
     return status, accepts, open_, started, ruled_out

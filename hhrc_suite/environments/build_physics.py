@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 from robosuite.utils.observables import Observable
 
-from hhrc_suite.environments.arm_homing import joint_pd_torques
+from hhrc_suite.environments.arm_homing import JointPD, joint_pd_torques, lean_substep_control
 from hhrc_suite.environments.base import HHRCEnv
 from hhrc_suite.environments.build_sensors import object_sensors
 from hhrc_suite.environments.block_state import IN_H1, LOST, PLACED_STATE, ROBOT_SIDE
@@ -60,6 +60,7 @@ H2_KEEP_CLEAR = 0.12  # m (xy): h1's forearm this far from h2's hand waiting at 
 HOLD_PRESS = 0.002  # m: a hold weld aims this far into the palm (its sag lifted a hanging block off a stiff palm)
 PART_XY_TOL = 0.015  # m: a block of a part this close (xy) to its place in the tower rests where it belongs
 PART_Z_TOL = 0.01  # m: ... and this close in height
+LEAN_SUBSTEPS = True  # between control steps, robosuite's robot control without its repeated checks (same torques)
 
 
 def colors_of(spec: TaskSpec) -> list[str]:
@@ -370,6 +371,9 @@ class HHRCBuild(HHRCEnv):
         super()._reset_internal()
         self.arm_joint_target = None
         self._homing_skips_osc = self._grip_ctrl_constant()
+        self._substep_ctrl = lean_substep_control(self.sim, self.robots) if LEAN_SUBSTEPS else None
+        self._joint_pd = JointPD(self.sim, self.robots[0]) if LEAN_SUBSTEPS else (
+            lambda target: joint_pd_torques(self.sim, self.robots[0], target))
         self._clear_episode()
         self.game = self._external_game if self._external_game is not None else self._new_game()
         if not self.deterministic_reset:
@@ -393,7 +397,12 @@ class HHRCBuild(HHRCEnv):
         # gripper's ctrl stays what its controller set at the control step, so robosuite's OSC (2/3 of a
         # substep's cost in a profile) would compute arm torques that are overwritten at once
         if not policy_step and self.arm_joint_target is not None and self._homing_skips_osc:
-            joint_pd_torques(self.sim, self.robots[0], self.arm_joint_target)
+            self._joint_pd(self.arm_joint_target)
+            return
+        if not policy_step and self._substep_ctrl is not None:
+            self._substep_ctrl()
+            if self.arm_joint_target is not None:
+                self._joint_pd(self.arm_joint_target)
             return
         super()._pre_action(action, policy_step)
 

@@ -1,6 +1,9 @@
 """The elementwise passes of `networks.ColorLayers` as three small C loops, built once with the system's C
 compiler (cached under ~/.cache/hhrc_suite/kernels, or HHRC_KERNEL_CACHE) and called through ctypes;
 without a compiler (or with HHRC_COLOR_KERNELS=0, or `ENABLED = False`) the torch ops run instead.
+Where torch's CPU matmuls are MKL's sgemm_ in libtorch_cpu, the chunk loops around those passes run whole in C
+too (`color_forward`, `color_backward`; HHRC_COLOR_LOOPS=0 or `LOOPS = False` keeps them in Python), calling
+that sgemm_ with the arguments ATen would pass (`tgemm`), so the products are the same calls with the same bits.
 
 Each loop does, in one pass over a (rows, colors, width) tensor, what took three to five ATen passes
 (FiLM, bias, ReLU, the color sum), and every float operation is the one the ATen op performs, so the
@@ -338,7 +341,15 @@ _has_sgemm = False
 def loops_usable(*tensors: torch.Tensor | None) -> bool:
     """Whether `color_forward` / `color_backward` may run over these tensors (see `usable`), now."""
     return (LOOPS and available() and _has_sgemm and not torch._C._len_torch_dispatch_stack()
-            and not torch._C._len_torch_function_stack() and usable((), *tensors))
+            and not torch._C._len_torch_function_stack() and _ieee_matmuls() and usable((), *tensors))
+
+
+def _ieee_matmuls() -> bool:
+    """Whether torch's float32 CPU matmuls go to sgemm_ (not oneDNN at a reduced precision, which the C loops
+    would not follow)."""
+    mkldnn = getattr(getattr(torch.backends, "mkldnn", None), "matmul", None)
+    return (torch.get_float32_matmul_precision() == "highest"
+            and getattr(mkldnn, "fp32_precision", "none") in ("none", "ieee"))
 
 
 def gemm_flops() -> float:

@@ -118,7 +118,8 @@ def test_profile_draws_equal_profile_from_vector():
             assert profile == expected
 
 
-@pytest.mark.parametrize("name", ["hidden-aversion", "hidden-aversion-strong", "hidden-aversion-drops"])
+@pytest.mark.parametrize("name", ["hidden-aversion", "hidden-aversion-strong", "hidden-aversion-drops",
+                                  "hidden-aversion-drops-hesitant"])
 def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_signs(name):
     dist = TaskDistribution.named(name)
     lo, hi = dist.bands
@@ -144,3 +145,9 @@ def test_hidden_aversion_variants_change_only_what_they_name():
     gap = lambda d: np.median([abs(p.drop_switch - p.drop_repeat) for p in  # noqa: E731
                                (d.sample_profile(np.random.default_rng(i), "validation") for i in range(200))])
     assert gap(strong) > gap(base) and gap(drops) > gap(base)
+    hesitant = TaskDistribution.named("hidden-aversion-drops-hesitant")
+    assert hesitant == dataclasses.replace(drops, profile_mean=(-1.0, -1.0, -2.0, 0.45, -3.4, 0.15),
+                                           profile_std=(1.5, 1.5, 1.0, 0.3, 0.5, 0.15))
+    hes = lambda d: [_logit(d.sample_profile(np.random.default_rng(i), "validation").hesitate)  # noqa: E731
+                     for i in range(300)]
+    assert np.mean(hes(hesitant)) > np.mean(hes(drops)) + 0.5 and np.std(hes(hesitant)) > 1.5 * np.std(hes(drops))

@@ -120,6 +120,11 @@ NAMED = {
 # "hidden-aversion-drops": both drop logits' mean -1.0 (more drops on the side h1 dislikes).
 NAMED["hidden-aversion-strong"] = {**NAMED["hidden-aversion"], "bands": (2.0, 3.5)}
 NAMED["hidden-aversion-drops"] = {**NAMED["hidden-aversion"], "profile_mean": (-1.0, -1.0, -2.8, 0.45, -3.4, 0.15)}
+# "hidden-aversion-drops-hesitant": and hesitation's logit mean -2.0, sd 1.0: a rarer event of h1's, learned over
+# several episodes, whose rate (with fatigue) decides when WAIT pays.
+NAMED["hidden-aversion-drops-hesitant"] = {**NAMED["hidden-aversion-drops"],
+                                           "profile_mean": (-1.0, -1.0, -2.0, 0.45, -3.4, 0.15),
+                                           "profile_std": (1.5, 1.5, 1.0, 0.3, 0.5, 0.15)}
 
 
 def canonical_split(split: str) -> str:

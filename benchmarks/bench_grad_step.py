@@ -2,6 +2,11 @@
 
     python benchmarks/bench_grad_step.py [--steps 30] [--variant structured|paper] [--threads 1]
         [--out benchmarks/results/bench_grad_step.json]
+    python benchmarks/bench_grad_step.py --ab hhrc_suite.training.color_kernels.LOOPS [--rounds 10]
+
+``--ab MODULE.FLAG``: instead, an A/B of one boolean switch of the training code in one process: one trainer,
+``--rounds`` rounds of 5 gradient steps with the flag True and 5 with it False (the order alternating by round);
+prints the median over rounds of new/old thread CPU time per step (new = True) and the load average.
 
 FLOPs are counted with `torch.utils.flop_counter.FlopCounterMode` (forward and backward of one
 step of the experiment's default config: meta-batch 8 x 128 transitions, context 8 x 64). The rate
@@ -57,18 +62,52 @@ def dense_reference(obs_dim: int, n_actions: int, rows: int = 1024):
     return step
 
 
+def ab_switch(trainer, name: str, rounds: int, steps: int = 5) -> dict:
+    """New/old thread CPU time per gradient step of one trainer, the boolean ``name`` (module.attribute) on/off."""
+    import importlib
+
+    module_name, attr = name.rsplit(".", 1)
+    module = importlib.import_module(module_name)
+    original = getattr(module, attr)
+    for _ in range(3):
+        trainer.gradient_step()
+    load, per_step, ratios = os.getloadavg()[0], {True: [], False: []}, []
+    try:
+        for r in range(rounds):
+            for value in ((True, False) if r % 2 == 0 else (False, True)):
+                setattr(module, attr, value)
+                c0 = time.thread_time()
+                for _ in range(steps):
+                    trainer.gradient_step()
+                per_step[value].append((time.thread_time() - c0) / steps)
+            ratios.append(per_step[True][-1] / per_step[False][-1])
+    finally:
+        setattr(module, attr, original)
+    result = {"switch": name, "rounds": rounds, "steps_per_block": steps, "load_average_1min": load,
+              "load_average_1min_end": os.getloadavg()[0], "new_over_old_cpu_median": float(np.median(ratios)),
+              "new_over_old_cpu_min": float(min(ratios)), "new_over_old_cpu_max": float(max(ratios)),
+              "new_cpu_seconds_per_step": float(np.median(per_step[True])),
+              "old_cpu_seconds_per_step": float(np.median(per_step[False]))}
+    print(result)
+    return result
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=30)
     parser.add_argument("--variant", default="structured", choices=sorted(VARIANTS))
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--out", default="benchmarks/results/bench_grad_step.json")
+    parser.add_argument("--ab", metavar="MODULE.FLAG", help="A/B of a boolean switch (see above) instead")
+    parser.add_argument("--rounds", type=int, default=10)
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     cfg = ExperimentConfig(n_train_tasks=16, n_eval_train_tasks=16).with_overrides([f"pearl.variant={args.variant}"])
     pcfg = dataclasses.replace(cfg.pearl, num_grad_steps_per_iteration=1, torch_num_threads=args.threads)
     trainer = seeded_trainer(pcfg, sample_tasks(cfg)["train"])
     trainer.train_iteration()  # fills the buffers
+    if args.ab:
+        return ab_switch(trainer, args.ab, args.rounds)
     obs_dim, n_actions = trainer.obs_dim, trainer.n_actions
     ref = dense_reference(obs_dim, n_actions)
     pearl_step = trainer.gradient_step

@@ -249,6 +249,33 @@ def test_color_kernels_give_the_torch_ops_bits_values_and_gradients(film, use_sl
             assert gc is None or same_bits(gc, gt), name
 
 
+def test_c_loops_self_check_passes_here_and_falls_back_when_the_bits_differ(monkeypatch):
+    """networks.c_loops_agree compares the C loops with the Python loop once per process; a C loop that differs
+    in one bit (simulated) turns the C loops off, with a warning, and the Python loop's result is returned."""
+    from hhrc_suite.training import networks
+
+    color_kernels = needs_color_kernels()
+    monkeypatch.setattr(color_kernels, "LOOPS", True)
+    monkeypatch.setattr(networks, "_loops_agree", None)
+    assert networks.c_loops_agree()
+    real = color_kernels.color_forward
+
+    def off_by_one_ulp(*args, **kwargs):
+        real(*args, **kwargs)
+        out = args[9]
+        out.view(torch.int32)[0, 0] += 1
+
+    monkeypatch.setattr(color_kernels, "color_forward", off_by_one_ulp)
+    monkeypatch.setattr(networks, "_loops_agree", None)
+    with pytest.warns(RuntimeWarning, match="C loops"):
+        assert not networks.c_loops_agree()
+    net, x, _, _ = color_net_and_meta_batch(True, False, (64,), 1, seeds=(2, 6), tasks=2, batch=5)
+    with torch.no_grad():
+        got = net(x)
+        monkeypatch.setattr(color_kernels, "LOOPS", False)
+        assert same_bits(got, net(x))
+
+
 @pytest.mark.parametrize("film, widths", [(True, (64,)), (False, (32, 64))])
 def test_color_loops_in_c_run_the_matmuls_the_flop_counter_counts(film, widths, monkeypatch):
     """The C chunk loops run the same products as the Python loop: their FLOPs (color_kernels.gemm_flops) equal

@@ -189,7 +189,7 @@ def color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b,
     else:  # one set of chunk buffers, reused
         h1_all, h2_all = xc.new_empty(n_max, C, W), xc.new_empty(n_max, C, W2)
         pre_all = h1_all
-    if fused and color_kernels.loops_usable(xc, color_w, mix_w, pool_w, mix_b, out_w, out_b):
+    if fused and color_kernels.loops_usable(xc, color_w, mix_w, pool_w, mix_b, out_w, out_b) and c_loops_agree():
         # the loop below in one C call: the same products (torch's sgemm_, ATen's arguments) and passes, same bits
         color_kernels.color_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b, out, m1, m2, pre_all,
                                     h1_all, h2_all, xc.new_empty(n_max, W2), max(1, n_max), keep)
@@ -216,6 +216,53 @@ def color_layers_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b,
         torch.addmm(out_b, h2.view(n * C, W2), out_w.t(), out=out[sl].view(n * C, 1))
     saved = (pre_all if g is not None else None, h1_all, m1, h2_all) if keep else None
     return (out, m2), saved
+
+
+_loops_agree: bool | None = None  # None: not checked yet in this process
+
+
+def c_loops_agree() -> bool:
+    """Whether the C chunk loops (`color_kernels.color_forward` / `color_backward`) give the Python loop's bits here:
+    checked once per process on a small random problem (FiLM on and off, several chunks; outputs, the forward
+    without gradient and every gradient). A BLAS that is not the one torch's matmuls call would fail it; then the
+    Python loop runs (with a warning), so that a run's bits do not depend on the path."""
+    global _loops_agree, CHUNK_BYTES
+    if _loops_agree is None:
+        _loops_agree = True  # the check itself runs both paths
+        gen = torch.Generator().manual_seed(12345)
+        R, C, F_, W, W2 = 23, 3, 5, 32, 64
+        loops, chunk_bytes = color_kernels.LOOPS, CHUNK_BYTES
+        agree = True
+        try:
+            with torch.enable_grad():  # it may first be asked inside a Function's forward, where grad is off
+                CHUNK_BYTES = 4 * C * W2 * 7  # chunks of 7 rows: 7, 7, 7, 2
+                for film in (True, False):
+                    shapes = [(R, C, F_), (R, W) if film else None, (R, W), (W, F_), (W2, W), (W2, W), (W2,), (1, W2),
+                              (1,)]
+                    base = [None if sh is None else torch.randn(sh, generator=gen) for sh in shapes]
+                    d_out, d_m2 = torch.randn(R, C, generator=gen), torch.randn(R, W2, generator=gen)
+                    runs = []
+                    for on in (True, False):
+                        color_kernels.LOOPS = on
+                        args = [None if t is None else t.clone().requires_grad_(True) for t in base]
+                        out, m2 = ColorLayers.apply(*args)
+                        used = [t for t in args if t is not None]
+                        grads = torch.autograd.grad((out * d_out).sum() + (m2 * d_m2).sum(), used)
+                        with torch.no_grad():
+                            plain = color_layers_forward(*base, keep=False)[0]
+                        runs.append([out, m2, *plain, *grads])
+                    agree = agree and all(a.shape == b.shape and torch.equal(a.detach().view(torch.int32),
+                                                                              b.detach().view(torch.int32))
+                                          for a, b in zip(*runs))
+        finally:
+            color_kernels.LOOPS, CHUNK_BYTES = loops, chunk_bytes
+        _loops_agree = agree
+        if not agree:
+            import warnings
+
+            warnings.warn("the color layers' C loops do not give the torch matmuls' bits on this machine (another "
+                          "BLAS?); using the Python loop", RuntimeWarning, stacklevel=2)
+    return _loops_agree
 
 
 def relu_grad_(grad: torch.Tensor, out: torch.Tensor) -> torch.Tensor:
@@ -249,7 +296,7 @@ class ColorLayers(torch.autograd.Function):
         n_max = chunks[0].stop if chunks else 0
         bufs = (xc.new_empty(n_max, C, W2), xc.new_empty(n_max, C, W))
         fused = color_kernels.usable((W, W2), g, out_w, d_out, dm2)
-        if fused and color_kernels.loops_usable(xc, pre, h1, h2, color_w, mix_w, pool_w):
+        if fused and color_kernels.loops_usable(xc, pre, h1, h2, color_w, mix_w, pool_w) and c_loops_agree():
             # the chunk loop below in one C call (same products, passes and order of the weight-gradient sums)
             color_kernels.color_backward(d_out, dm2, xc, g, pre, h1, h2, color_w, mix_w, pool_w, out_w, grads["out_w"],
                                          grads["mix_w"], grads["color_w"], grads["c2"], grads["c1"], grads["g"],

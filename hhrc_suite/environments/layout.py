@@ -24,6 +24,7 @@ from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
 ROOM_NEEDED = 0.005  # m, room a free spot leaves the robot's open fingers (environments/grasp_room.py)
 FREE_SPOT_TRIES = 300
+FALLBACK_ROOM_FIRST = True  # a put-back spot short of spacing: one with finger room first (spot_key)
 # where the robot can still pick a block: (x range, y range) in world m, z below top + this
 REACH_X = (-0.40, 0.06)
 REACH_Y = (-0.36, 0.36)
@@ -231,12 +232,17 @@ def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0) -> tuple:
     d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
     for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
         d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
-    if room is not None and d >= MIN_SPACING:  # as much short of finger room: that much too close
-        d = min(d, best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED + MIN_SPACING)
+    fingers = None
+    if room is not None:  # as much short of finger room: that much too close
+        fingers = best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED
+        if d >= MIN_SPACING:
+            d = min(d, fingers + MIN_SPACING)
     # h1's hand only among spots good for the robot (traded against spacing, a put-back 5.5 cm from
     # a neighbour was pick:blocked, its finger pressing the neighbour 17 mm into the table)
     if d < MIN_SPACING:
-        return (0, d)
+        # short of spacing (a full area): first spots with room for the fingers, then the farthest (at
+        # 6.4 cm from a neighbour with no finger room, the random policy's picks pressed it 10 mm into the table)
+        return (0, d) if not FALLBACK_ROOM_FIRST or fingers is None else (0, int(fingers >= 0.0), d)
     soft = [forearm_clearance(xy, point) - radius for point, radius in prefer]
     return (1, min([hand_clearance(xy, others) - HAND_ROOM, h1_fingertip_distance(xy) - tips] + soft))
 

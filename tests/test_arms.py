@@ -275,3 +275,74 @@ def test_handover(robot):
             assert res.success and env._check_success(), res
     finally:
         env.close()
+
+
+def test_joint_path_gap_sees_what_a_joint_space_move_sweeps_through():
+    """``joint_path_gap``: the gripper's smallest distance to given geoms along a straight joint-space
+    path, on the compiled model (the live sim untouched): a path down onto the cube reaches it, staying
+    put over it does not (capped at ``distmax``)."""
+    from hhrc_suite.controllers import joint_path_gap
+    from hhrc_suite.controllers.reachability import ReachCheck
+
+    env = _make("Lift", "Panda", seed=1)
+    try:
+        h = ArmHandle(env)
+        cube = [env.sim.model.geom_name2id(g) for g in env.cube.contact_geoms]
+        q_now = np.array(env.sim.data.qpos[h.robot._ref_joint_pos_indexes])
+        qpos = np.array(env.sim.data.qpos)
+        assert joint_path_gap(h, q_now, cube, distmax=0.05) == 0.05
+        ok, q_down = ReachCheck(h).solve(env.sim.data.body_xpos[env.cube_body_id], h.top_down(None))
+        assert ok
+        assert joint_path_gap(h, q_down, cube) <= 0.0
+        assert np.array_equal(env.sim.data.qpos, qpos)
+    finally:
+        env.close()
+
+
+def test_a_pitched_hand_over_releases_when_a_fingertip_stops_on_the_palm():
+    """HHRCHandover, IIWA, seed 6, layout 36: the grasp is pitched 10 deg, so the block is lowered onto
+    h1's palm before the fingers open; the lower fingertip meets the palm with the block 6-7 mm above it
+    (just outside ``pos_tol``). The arm stopped on that touch with the block over the palm: it releases
+    (it pressed there until ``hand_over:timeout``, 50 lowering steps)."""
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+
+    env = robosuite.make("HHRCHandover", robots="IIWA", seed=6)
+    try:
+        apply_model_fixes(env)
+        for _ in range(37):
+            env.reset()
+        res = pick(env, env.scene.block_pos(0), obj=env.block)
+        assert res.success and res.info.get("tilt"), res
+        res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
+        assert res.success and env._check_success(), res
+        assert res.info["phase_steps"]["lower"] < 20, res.info
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_build_iiwa_goes_over_home_when_the_joint_way_home_sweeps_the_handed_block():
+    """hhrc/Build-v0, IIWA, bench_arms' task 0 of seed 4, oracle: after the second hand-over the straight
+    joint-space way home (the IIWA's home is lower than h1's palm) brought the open Robotiq140 down onto
+    the block in h1's palm and tipped it 45 deg; h2 then set it 2 cm off its slot (placed_off_slot).
+    ``joint_path_gap`` sees that from the model, and the arm goes up and over home first."""
+    import gymnasium as gym
+
+    import hhrc_suite  # noqa: F401
+    from hhrc_suite.tasks.distribution import TaskDistribution
+    from hhrc_suite.tasks.policies import OraclePolicy
+
+    task = TaskDistribution.default().sample(np.random.default_rng(4))
+    env = gym.make("hhrc/Build-v0", task=task, robot="IIWA")
+    try:
+        o, info = env.reset(seed=4)
+        policy, rng = OraclePolicy(), np.random.default_rng(4)
+        policy.reset()
+        prims = []
+        for _ in range(2):
+            o, r, term, trunc, info = env.step(int(policy.act(o, info["action_mask"], rng, game=env.unwrapped.game)))
+            assert not info["physics"]["failures"], info["physics"]["failures"]
+            prims.append(info["physics"]["primitives"])
+        assert "over_home" not in prims[0] and prims[1]["over_home"]["reason"] == "ok", prims
+    finally:
+        env.close()

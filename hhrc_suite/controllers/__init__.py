@@ -7,6 +7,7 @@
 
 from hhrc_suite.controllers.gripper_model import GripperSpec, gripper_spec, held_gaps, measure_gripper, object_width, pad_gap
 from hhrc_suite.controllers.model_fixes import apply_model_fixes, self_contacts
+from hhrc_suite.controllers.reachability import joint_path_gap
 from hhrc_suite.controllers.primitives import (
     BLOCK_DROPPED,
     BLOCKED,
@@ -34,5 +35,5 @@ __all__ = [
     "PrimitiveResult", "ArmHandle", "reach", "pick", "place", "hand_over", "retreat", "fold_yaw", "object_yaw",
     "REASONS", "OK", "TIMEOUT", "GRASP_FAILED", "GRASP_SLIPPED", "BLOCKED", "BLOCK_DROPPED", "NOT_UPRIGHT", "UNSTABLE",
     "apply_model_fixes", "self_contacts", "can_grasp", "GraspCheck", "GripperSpec", "gripper_spec", "measure_gripper",
-    "object_width", "pad_gap", "held_gaps",
+    "object_width", "pad_gap", "held_gaps", "joint_path_gap",
 ]

@@ -89,7 +89,7 @@ def _carry_and_release(
     # 3) down to the release height
     # done early once the object rests at its target height (on a surface a little higher than planned)
     aim = _funnel(h, tgt, target_pos, goal, pos_tol, clearance, offset)
-    done = _lowered(h, tgt, target_pos, release_height, pos_tol)
+    done = _lowered(h, tgt, target_pos, release_height, pos_tol, stopped_on_touch=pitched, held=held)
     reason, err = run.servo(goal, mat, grip, pos_tol, ori_tol, "lower", check=carried_down, ignore=held, done=done, aim=aim)
     reason = OK if reason == LANDED_REASON else reason
     if reason == BLOCKED and _on_target(h, tgt, target_pos):
@@ -145,10 +145,14 @@ def _on_target(h: ArmHandle, tgt: Target, target_pos, falling: bool = False) -> 
                 and (falling or tgt.rests_on_something(h)))
 
 
-def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_tol: float):
+def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_tol: float,
+             stopped_on_touch: bool = False, held=()):
     """Lowering is done early once the object rests at its target height (on a surface a little higher
     than planned), or once the object itself is at its release point and the arm has stopped there (the
-    object shifted in the grip since the start, so the grip-site goal is a few mm off where it must be)."""
+    object shifted in the grip since the start, so the grip-site goal is a few mm off where it must be).
+    ``stopped_on_touch`` (a pitched grasp, lowered onto the surface): also once the arm has stopped on
+    something it touches (not the object) with the object over the target, at most LANDED above it (the
+    IIWA's lower fingertip met h1's palm with the block 6-7 mm above it, and pressed there until timeout)."""
     if not tgt.known:
         return None
     release = np.asarray(target_pos, float) + np.array([0.0, 0.0, release_height])
@@ -158,6 +162,9 @@ def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_t
         p, here = tgt.pos, h.eef_pos
         moved, last[0] = float(np.linalg.norm(here - last[0])), here
         if np.linalg.norm(p - release) <= pos_tol and moved < STOPPED:
+            return True
+        if (stopped_on_touch and moved < STOPPED and p[2] <= target_pos[2] + LANDED
+                and np.linalg.norm(p[:2] - target_pos[:2]) <= LANDED_XY and h.robot_contacts(ignore=held)):
             return True
         return bool(p[2] <= target_pos[2] + LANDED and np.linalg.norm(p[:2] - target_pos[:2]) <= LANDED_XY
                     and tgt.rests_on_something(h))

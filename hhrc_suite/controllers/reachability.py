@@ -100,3 +100,29 @@ def grasp_tilt(arm, pad_points: Sequence[np.ndarray], mat: np.ndarray) -> float:
             if check.path(poses(pitched(mat, axis, sign * tilt))):
                 return float(sign * tilt)
     return 0.0
+
+
+def joint_path_gap(arm, q_to, geoms, samples: int = 24, distmax: float = 0.05) -> float:
+    """Smallest distance (m, at most ``distmax``) between the robot's collision geoms (arm and gripper)
+    and ``geoms`` (ids; held where they are now) along the straight joint-space path from the arm's
+    joints now to ``q_to``, at ``samples`` points (a scratch ``MjData``: the live sim is untouched).
+
+    A joint-space return home can sweep the gripper through what it just released: the IIWA's hand-over
+    pose is higher than its home, and on the joint line between them its open Robotiq140 came down
+    over the block in h1's palm and tipped it 45 deg. A negative gap (a penetration) is exact; for two
+    boxes near each other MuJoCo's box-box routine gives 0.0 at any distance under ``distmax``."""
+    m = arm.sim.model._model
+    d = mujoco.MjData(m)
+    d.qpos[:] = arm.sim.data.qpos
+    qi = np.asarray(arm.robot._ref_joint_pos_indexes, int)
+    q0, q1 = np.array(d.qpos[qi]), np.asarray(q_to, float)
+    mine = arm.robot_bodies()
+    robot = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in mine and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    gap = float(distmax)
+    for s in np.linspace(0.0, 1.0, samples):
+        d.qpos[qi] = q0 + s * (q1 - q0)
+        mujoco.mj_kinematics(m, d)
+        for a in robot:
+            for b in geoms:
+                gap = min(gap, float(mujoco.mj_geomDistance(m, d, int(a), int(b), distmax, None)))
+    return gap

@@ -72,6 +72,8 @@ CLOSE_STEPS = 16
 RELEASE_HEIGHT = 0.009
 HANDOVER_CLEARANCE = 0.05  # m: the hand-over primitive's safe height over its release pose (its default)
 HOME_JOINT_SPEED = 0.08  # rad a control step: peak-ish speed of the arm's joint-space return home
+HOMING_CLEAR = -0.002  # m: a way home that passes this far into the block just handed over goes up and over home first
+# (a penetration: mj_geomDistance gives 0.0 for box pairs merely near each other, the Panda's fingers over its block)
 # footprint of the Panda hand + link 7 (the parts at h1's finger height while the gripper is over a
 # block) around the grip site, in m along the fingers' closing axis and across it (to its left)
 HAND_ALONG = np.linspace(-0.10, 0.10, 9)
@@ -304,6 +306,15 @@ class BuildEnv(BuildSymbolicEnv):
         return (float(np.linalg.norm(self._home - self._arm.eef_pos)) < 0.03
                 and float(np.max(np.abs(e.arm_qpos() - self._home_q))) < 0.05)
 
+    def _homing_sweeps(self, block_name: str) -> bool:
+        """Whether the straight joint-space path home brings the robot within HOMING_CLEAR of the block."""
+        from hhrc_suite.controllers import joint_path_gap
+
+        e = self.sim_env
+        block = e.blocks[[b.name for b in e.blocks].index(block_name)]
+        geoms = [e.sim.model.geom_name2id(g) for g in block.contact_geoms]
+        return joint_path_gap(self._arm, self._home_q, geoms) < HOMING_CLEAR
+
     def _settle(self, budget=SETTLE_BUDGET) -> int:
         e, n = self.sim_env, 0
         while e.blocks_speed() > 0.02 and n < budget:
@@ -377,6 +388,11 @@ class BuildEnv(BuildSymbolicEnv):
             failure = f"pick:{r.reason}"
         r = retreat(e, height=0.06, max_steps=15)
         prims["retreat"] = {"reason": r.reason, "steps": r.steps}
+        if e.h1.holding is not None and self._homing_sweeps(e.h1.holding):
+            # the joint-space way home passes over the block just handed over (the IIWA's open Robotiq140
+            # came down onto it and tipped it 45 deg in h1's palm; h2 then set it off its slot): up and
+            # over home first, as before the hand-over
+            prims["over_home"] = self._lift_for_hand_over(grip=-1.0)
         if len(e.game_log) == n_log:
             # nothing counted: a block left lying in h1's palm goes back to the robot's side
             for j in np.flatnonzero(e.block_state == ROBOT_SIDE):

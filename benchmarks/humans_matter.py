@@ -107,7 +107,8 @@ def measure(n_tasks: int, episodes: int, split: str, sequences: int, seed: int =
     dist = dist or TaskDistribution.default()
     tasks = dist.sample_many(np.random.default_rng(seed), n_tasks, split)
     cf = context_free_policies()
-    names = ["random", *cf, "greedy-oracle", "half-oracle-h1", "half-oracle-h2", "told-nothing", "h1-from-prior"] + [f"bayes-adaptive-{k}" for k in range(4)]
+    names = ["random", *cf, "greedy-oracle", "half-oracle-h1", "half-oracle-h2", "told-nothing", "h1-from-prior",
+             *[f"bayes-adaptive-{k}" for k in range(4)]]
     ret = {n: np.zeros(n_tasks) for n in names}
     z = {n: np.zeros(n_tasks) for n in names}  # margin over the exact oracle, in paired standard errors
     # value + mean(returns - the oracle's on the same episodes): the same expectation, without h2's order coin's variance
@@ -136,8 +137,8 @@ def figures(mean: dict, O: float, cf) -> dict:
         "best_context_free": best_cf,
         "best_context_free_loss_of_random_to_oracle_range": round((O - B) / (O - R), 3),
         "gap_best_context_free_to_oracle": round(gap, 3),
-        "gap_closed": {n: round(closed(n), 3) for n in ("half-oracle-h1", "half-oracle-h2", "told-nothing", "h1-from-prior",
-                                                         "greedy-oracle",
+        "gap_closed": {n: round(closed(n), 3) for n in ("half-oracle-h1", "half-oracle-h2", "told-nothing",
+                                                         "h1-from-prior", "greedy-oracle",
                                                          *[f"bayes-adaptive-{k}" for k in range(4)])},
         "bayes_adaptive_3_minus_1_share_of_gap": round((mean["bayes-adaptive-3"] - mean["bayes-adaptive-1"]) / gap, 3),
     }

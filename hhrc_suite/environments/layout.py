@@ -25,6 +25,7 @@ MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other blo
 ROOM_NEEDED = 0.005  # m, room a free spot leaves the robot's open fingers (environments/grasp_room.py)
 FREE_SPOT_TRIES = 300
 FALLBACK_ROOM_FIRST = True  # a put-back spot short of spacing: one with finger room first (spot_key)
+CLEAR_ANY_YAW = 2.0 * np.sqrt(2.0) * 0.0225 + 0.005  # m: two cubes this far apart (centers) do not touch at any yaws
 # where the robot can still pick a block: (x range, y range) in world m, z below top + this
 REACH_X = (-0.40, 0.06)
 REACH_Y = (-0.36, 0.36)
@@ -242,7 +243,10 @@ def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0) -> tuple:
     if d < MIN_SPACING:
         # short of spacing (a full area): first spots with room for the fingers, then the farthest (at
         # 6.4 cm from a neighbour with no finger room, the random policy's picks pressed it 10 mm into the table)
-        return (0, d) if not FALLBACK_ROOM_FIRST or fingers is None else (0, int(fingers >= 0.0), d)
+        # (finger room is looked for beside the block's faces only: a diagonal neighbour nearer than
+        # CLEAR_ANY_YAW may overlap the block itself, so such a spot does not count as roomy)
+        roomy = fingers is not None and fingers >= 0.0 and d >= CLEAR_ANY_YAW
+        return (0, d) if not FALLBACK_ROOM_FIRST or fingers is None else (0, int(roomy), d)
     soft = [forearm_clearance(xy, point) - radius for point, radius in prefer]
     return (1, min([hand_clearance(xy, others) - HAND_ROOM, h1_fingertip_distance(xy) - tips] + soft))
 

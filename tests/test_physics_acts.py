@@ -72,8 +72,8 @@ def test_in_a_full_area_a_put_back_spot_with_finger_room_beats_a_farther_one_wit
     """Short of spacing everywhere (a full block area), a spot 7.2 cm from one diagonal neighbour, with
     room for the open fingers, ranks above one 7.6 cm from neighbours across both of its faces (no room:
     the random policy's picks there were pick:blocked, the finger pressing a neighbour 10 mm into the
-    table); ranked by distance alone it did not. A spot nearer than ``CLEAR_ANY_YAW`` to a diagonal
-    neighbour (the cubes may overlap: h1 set a block 8.9 mm into another) is not roomy."""
+    table); ranked by distance alone it did not. A spot whose block would overlap a diagonal neighbour
+    (h1 set a block 8.9 mm into another) is not roomy, though its fingers have room."""
     c = np.array(ROBOT_BLOCK_AREA_CENTER[:2], float)
     a, b, e = c + np.array([0.0, 0.05]), c + np.array([0.0, -0.07]), c + np.array([-0.05, -0.20])
     others = [a + np.array([0.076, 0.0]), a + np.array([-0.076, 0.0]), a + np.array([0.0, 0.076]), b + np.array([0.051, 0.051]),
@@ -82,7 +82,7 @@ def test_in_a_full_area_a_put_back_spot_with_finger_room_beats_a_farther_one_wit
     assert best_grasp_room(a, 0.0, room[1]) < layout.ROOM_NEEDED <= best_grasp_room(b, 0.0, room[1])
     assert min(np.linalg.norm(b - p) for p in others) < min(np.linalg.norm(a - p) for p in others) < layout.MIN_SPACING
     assert layout.spot_key(b, others, room=room) > layout.spot_key(a, others, room=room)
-    assert best_grasp_room(e, 0.0, room[1]) >= layout.ROOM_NEEDED  # overlapping its neighbour, yet "room"
+    assert best_grasp_room(e, 0.0, room[1]) >= layout.ROOM_NEEDED and layout.body_gap(e, 0.0, room[1]) < 0.0
     assert layout.spot_key(e, others, room=room) < layout.spot_key(a, others, room=room)
     monkeypatch.setattr(layout, "FALLBACK_ROOM_FIRST", False)
     assert layout.spot_key(b, others, room=room) < layout.spot_key(a, others, room=room)

@@ -11,7 +11,7 @@ from collections import OrderedDict
 import numpy as np
 from robosuite.utils.placement_samplers import ObjectPositionSampler
 
-from hhrc_suite.environments.grasp_room import best_grasp_room, block_square_at, roomiest_yaw
+from hhrc_suite.environments.grasp_room import best_grasp_room, block_square_at, rect_gaps, roomiest_yaw
 from hhrc_suite.models.arenas import (
     H1_YAW,
     HANDOVER_POS,
@@ -25,7 +25,15 @@ MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other blo
 ROOM_NEEDED = 0.005  # m, room a free spot leaves the robot's open fingers (environments/grasp_room.py)
 FREE_SPOT_TRIES = 300
 FALLBACK_ROOM_FIRST = True  # a put-back spot short of spacing: one with finger room first (spot_key)
-CLEAR_ANY_YAW = 2.0 * np.sqrt(2.0) * 0.0225 + 0.005  # m: two cubes this far apart (centers) do not touch at any yaws
+BODY_CLEAR = 0.005  # m: ... and with the block's footprint this far from every neighbour's
+
+
+def body_gap(xy, face_yaw: float, squares) -> float:
+    """Smallest gap (m, < 0 overlapping) between a cube set at ``xy`` at ``face_yaw`` and the ``squares``."""
+    if not len(squares):
+        return float("inf")
+    sq = np.asarray(squares, float)
+    return float(rect_gaps(np.repeat(block_square_at(xy, face_yaw)[None], len(sq), axis=0), sq).min())
 # where the robot can still pick a block: (x range, y range) in world m, z below top + this
 REACH_X = (-0.40, 0.06)
 REACH_Y = (-0.36, 0.36)
@@ -243,9 +251,9 @@ def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0) -> tuple:
     if d < MIN_SPACING:
         # short of spacing (a full area): first spots with room for the fingers, then the farthest (at
         # 6.4 cm from a neighbour with no finger room, the random policy's picks pressed it 10 mm into the table)
-        # (finger room is looked for beside the block's faces only: a diagonal neighbour nearer than
-        # CLEAR_ANY_YAW may overlap the block itself, so such a spot does not count as roomy)
-        roomy = fingers is not None and fingers >= 0.0 and d >= CLEAR_ANY_YAW
+        # (finger room is looked for beside the block's faces only: a diagonal neighbour may overlap the
+        # block itself, so a spot counts as roomy only with the block's footprint BODY_CLEAR from theirs)
+        roomy = fingers is not None and fingers >= 0.0 and body_gap(xy, room[0], room[1]) >= BODY_CLEAR
         return (0, d) if not FALLBACK_ROOM_FIRST or fingers is None else (0, int(roomy), d)
     soft = [forearm_clearance(xy, point) - radius for point, radius in prefer]
     return (1, min([hand_clearance(xy, others) - HAND_ROOM, h1_fingertip_distance(xy) - tips] + soft))

@@ -213,6 +213,25 @@ def test_weak_fingers_squeeze_before_lifting():
 
 
 @pytest.mark.slow
+def test_jaco_lowering_does_not_swing_on_clipped_wrist_torques():
+    """Lift, Jaco, seed 6, layout 81 (bench_arms --seed 6, arms_v6_s6_jaco_lift_stack.json: pick:timeout).
+    After a fast approach the OSC asked the 6.8 Nm wrist for up to 65 Nm; clipped, the torques swung the
+    long-fingered grip site between 9-11 cm short of and 10 cm past its target in x (no contact) for as long as
+    the servo ran. Scaled down to what the joints have while it goes away, the lowering takes a few steps."""
+    env = robosuite.make("Lift", robots="Jaco", seed=6, has_renderer=False, has_offscreen_renderer=False,
+                         use_camera_obs=False)
+    try:
+        apply_model_fixes(env)
+        for _ in range(82):
+            env.reset()
+        res = pick(env, env.sim.data.body_xpos[env.cube_body_id], obj=env.cube)
+        assert res.success and env._check_success(), res
+        assert res.info["phase_steps"]["lower"] < 16, res.info
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ARMS)
 def test_stack(robot):
     env = _make("Stack", robot, seed=5)

@@ -140,6 +140,20 @@ class ArmHandle:
         limited = m.jnt_limited[ids].astype(bool)
         return bool(np.any(limited & ((q <= lim[:, 0] + margin) | (q >= lim[:, 1] - margin))))
 
+    def torque_saturation(self) -> float:
+        """The largest share of its actuator's torque limit (the model's ctrlrange) that the arm
+        controller asked of an arm joint at the last control step (0 before any step). Above 1 the
+        robot clips the torques, and the OSC's task-space decoupling no longer holds."""
+        t = getattr(self.controller, "torques", None)
+        if t is None:
+            return 0.0
+        lo, hi = self.robot.torque_limits
+        lim = np.maximum(np.abs(lo), np.abs(hi))
+        t = np.asarray(t, float)
+        if t.shape != lim.shape:
+            return 0.0
+        return float(np.max(np.abs(t) / np.maximum(lim, 1e-9)))
+
     # ---- actions ------------------------------------------------------------------------------
     def couple_pos_ori(self, coupled: Optional[bool] = True) -> Optional[bool]:
         """Set whether the OSC scales its wrench by the full operational-space inertia (True) or by the

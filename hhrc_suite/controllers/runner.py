@@ -24,6 +24,7 @@ SQUEEZE_STEPS = 6  # a grasp that holds this long counts even if the fingers sti
 SQUEEZED = 0.95  # ... a force-limited finger pushes with this share of its limit (weak fingers that creep
 SQUEEZE_MAX = 16  # on an object hold it only that hard: the Jaco's), or the grasp held this long
 FINGERS_STOPPED = 2e-3  # rad (or m): gripper joints moving less than this in a step have stopped
+SWING_MIN = 1e-3  # m a step: the grip site going away from the target faster than this, torques clipped, swings
 CREEP = 0.02  # rad (or m): fingers that closed on this much further while holding an object creep
 
 
@@ -239,6 +240,14 @@ class Runner:
             if max_speed is not None and np.linalg.norm(dpos) > max_speed:
                 dpos *= max_speed / np.linalg.norm(dpos)
             drot = ROT_GAIN * er - ROT_DAMPING * vr
+            # the joints were asked for more torque than their actuators have (the Jaco's 6.8 Nm wrist:
+            # up to 10 times) and the grip site went away from the target: the clipped torques no longer
+            # make the commanded motion (the Jaco's long-fingered grip site swung 9 cm in x, no contact,
+            # on lowering after a fast approach, a growing swing in 1 layout in 100). Ask only as much
+            # as the joints have, by the same share for the whole delta, until it comes back.
+            sat = self.arm.torque_saturation()
+            if sat > 1.0 and len(errors) > 1 and errors[-1] > errors[-2] + SWING_MIN:
+                dpos, drot = dpos / sat, drot / sat
             prev_p, prev_r = p, r
             if not self.step(self.arm.action(dpos, drot, grip() if callable(grip) else grip), phase):
                 return UNSTABLE, float("nan")

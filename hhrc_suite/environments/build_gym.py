@@ -80,6 +80,13 @@ HAND_ALONG = np.linspace(-0.10, 0.10, 9)
 HAND_ACROSS = np.array([-0.065, -0.04, -0.015, 0.01])
 CRAMPED = 0.002  # m: finger room below which a pick mostly fails (an open finger lands on a neighbour)
 ROOMY = 0.04  # m: room (fingers, hand to h1's fingers) beyond which the smaller wrist turn is preferred
+# a block this near the robot's pedestal (xy from its axis) is taken with the smaller wrist turn (<= 45 deg)
+# while that grasp's room is above -NEAR_PEDESTAL_ROOM: random task 4's block 7 (36.6 cm from the axis)
+# taken with a 62 deg turn had the OSC swing the arm 10 cm back while lowering (joint 5 turned instead of
+# joint 7), the Panda's hand 3.6 mm into its own pedestal (pick:blocked); the 28 deg turn (room -2.5 mm)
+# picked it with 0.5 mm on the neighbour
+NEAR_PEDESTAL = 0.38
+NEAR_PEDESTAL_ROOM = 0.005
 H1_GEOM_HALF = 0.012  # m: h1's hand geoms as squares this big around their centers (finger room)
 MOVED = 0.015  # m: a block whose pick failed counts as a new try once it lies this far from where it was
 NEAR_H1 = 0.12  # m: blocks this close to h1's fingertips are approached from above h1's hand ...
@@ -256,9 +263,23 @@ class BuildEnv(BuildSymbolicEnv):
             clear = min(clear, h1_clear - H1_GEOM_HALF)
             key = min(clear, ROOMY) - 0.001 * (yaw != base)  # beyond ROOMY room is enough: prefer less wrist turn
             options.append((key, float(yaw), float(clear)))
+        if self._near_pedestal(c) and options[0][2] >= -NEAR_PEDESTAL_ROOM:
+            options[1] = (options[1][0] - 1.0,) + options[1][1:]
         options.sort(reverse=True)
         _, yaw, clear = options[1 if other else 0]
         return yaw, clear
+
+    def _near_pedestal(self, xy) -> bool:
+        """Whether ``xy`` lies within NEAR_PEDESTAL of the axis of the robot's pedestal (its mount's geom)."""
+        m = self.sim_env.sim.model
+        cached = getattr(self, "_pedestal_gid", None)
+        if cached is None or cached[0] is not m:  # the model is rebuilt on a hard reset
+            names = [m.geom_id2name(g) or "" for g in range(m.ngeom)]
+            cached = self._pedestal_gid = (m, next((g for g, n in enumerate(names) if n.endswith("pedestal_col")), -1))
+        if cached[1] < 0:
+            return False
+        axis = self.sim_env.sim.data.geom_xpos[cached[1]][:2]
+        return float(np.linalg.norm(np.asarray(xy)[:2] - axis)) < NEAR_PEDESTAL
 
     def _block_info(self, i: int) -> dict:
         """Where block ``i`` lies when the robot goes for it (for failure diagnosis)."""

@@ -184,6 +184,12 @@ class Runner:
             return True
         return False
 
+    def free(self, ignore=()) -> bool:
+        """Whether the robot touches nothing but what it carries, and what it carries rests on nothing."""
+        if self.held is not None and self.held.known and self.held.rests_on_something(self.arm):
+            return False
+        return not self.arm.robot_contacts(tuple(ignore) + (tuple(self.held.geom_names) if self.held is not None else ()))
+
     @staticmethod
     def stalled(errors: list[float], rot_errors: list[float], pos_tol: float) -> bool:
         """Neither position nor orientation gained anything over 2 * STALL_WINDOW steps, away from the target."""
@@ -244,9 +250,10 @@ class Runner:
             # up to 10 times) and the grip site went away from the target: the clipped torques no longer
             # make the commanded motion (the Jaco's long-fingered grip site swung 9 cm in x, no contact,
             # on lowering after a fast approach, a growing swing in 1 layout in 100). Ask only as much
-            # as the joints have, by the same share for the whole delta, until it comes back.
+            # as the joints have, by the same share for the whole delta, until it comes back; in free
+            # space only (against a contact the torques push: the Jaco's hand-over lowering onto a palm).
             sat = self.arm.torque_saturation()
-            if sat > 1.0 and len(errors) > 1 and errors[-1] > errors[-2] + SWING_MIN:
+            if sat > 1.0 and len(errors) > 1 and errors[-1] > errors[-2] + SWING_MIN and self.free(ignore):
                 dpos, drot = dpos / sat, drot / sat
             prev_p, prev_r = p, r
             if not self.step(self.arm.action(dpos, drot, grip() if callable(grip) else grip), phase):

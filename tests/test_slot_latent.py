@@ -132,3 +132,47 @@ def test_eval_prior_mean_acts_on_z_zero_in_the_first_episode():
     trainer.meta_test(tasks, 1)
     assert torch.equal(seen[0], torch.zeros(2, trainer.cfg.z_dim))  # the prior mean
     assert seen[1].abs().sum() > 0  # after context: a posterior sample, as before
+
+
+def test_privileged_z_holds_each_slots_rank_in_both_orders_and_the_humans_numbers():
+    """The diagnostic latent: slot s's entries are its rank (+1, over the sub-goal count) in h2's order
+    and alt order; the flat part is loyalty, pickiness, then h1's profile (rates / 5)."""
+    from hhrc_suite.training.encoder import privileged_z
+
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(3), 12, "train")
+    z = privileged_z(tasks, 8, 2, ob.MAX_SUBGOALS)
+    assert z.shape == (12, 8 + ob.MAX_SUBGOALS * 2)
+    for task, row in zip(tasks, z):
+        n = len(task.subgoals)
+        slots = row[8:].reshape(ob.MAX_SUBGOALS, 2)
+        for s, sg in enumerate(task.subgoals):
+            assert slots[s, 0] == pytest.approx((task.order.index(sg.name) + 1) / n)
+            alt = task.h2.alt_order if task.h2 is not None else task.order
+            assert slots[s, 1] == pytest.approx((alt.index(sg.name) + 1) / n)
+        assert torch.all(slots[n:] == 0)  # absent slots
+        loyalty = task.h2.loyalty if task.h2 is not None else 1.0
+        assert row[0] == pytest.approx(loyalty) and row[3] == pytest.approx(task.h1.drop_switch)
+        assert row[6] == pytest.approx(task.h1.fatigue / 5) and row[7] == pytest.approx(task.h1.confusion / 5)
+    assert torch.equal(privileged_z(tasks, 3, 1, ob.MAX_SUBGOALS)[:, :3], z[:, :3])  # cut, same order
+    assert torch.equal(privileged_z(tasks, 3, 1, ob.MAX_SUBGOALS)[:, 3:], z[:, 8::2])  # the order only
+
+
+def test_privileged_trainer_acts_and_trains_on_the_true_z_without_an_encoder():
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    trainer = PearlTrainer(tiny_cfg(privileged_latent=True), tasks)
+    assert trainer.encoder is None and trainer.privileged
+    seen = []
+    rollout = trainer.rollout
+    trainer.rollout = lambda env, z, **kw: (seen.append(z.clone()), rollout(env, z, **kw))[1]
+    stats = trainer.train_iteration()
+    assert np.isfinite(stats["critic_loss"]) and "kl" not in stats
+    assert seen and all(z.shape[1] == trainer.cfg.z_dim for z in seen)
+    for z in seen:  # each collection's z is the true z of the tasks collected, never a sample
+        assert any(torch.equal(z, trainer.true_z([tasks[i] for i in ids]))
+                   for ids in __import__("itertools").permutations(range(3), len(z)))
+    seen.clear()
+    trainer.meta_test(tasks[:2], n_context_episodes=2)
+    assert len(seen) == 3 and all(torch.equal(z, trainer.true_z(tasks[:2])) for z in seen)
+    # off by default, and ignored by the non-adaptive learner (latent_dim 0)
+    assert not PearlConfig().privileged_latent
+    assert not PearlTrainer(tiny_cfg(privileged_latent=True, latent_dim=0), tasks).privileged

@@ -37,6 +37,10 @@ class PearlConfig:
     # (encoder.SlotFactors, networks.SlotAttention); 0: PEARL's flat latent only. Ignored when latent_dim = 0.
     slot_latent_dim: int = 0
     use_next_obs_in_context: bool = True  # context transition is (s, one-hot a, r, s') rather than (s, a, r)
+    # Diagnostic, off by default: z is the task's true hidden parameters (encoder.privileged_z: per slot its
+    # rank in h2's order and alt order, flat part h2's loyalty/pickiness and h1's profile), no encoder at all.
+    # Tells whether the RL can use a perfect latent (the bottleneck is then the inference) or not.
+    privileged_latent: bool = False
 
     # --- discrete SAC ---
     gamma: float = 0.99  # discount
@@ -117,7 +121,7 @@ class PearlConfig:
                                    max_len=2 if self.architecture == "color_equivariant" else None)
         self.encoder_hidden_sizes = widths(p + "encoder_hidden_sizes", self.encoder_hidden_sizes)
         for name in ("film", "use_next_obs_in_context", "terminal_on_truncation", "eval_posterior_mean",
-                     "eval_prior_mean"):
+                     "eval_prior_mean", "privileged_latent"):
             boolean(p + name, getattr(self, name))
         integer(p + "latent_dim", self.latent_dim, 0)
         integer(p + "slot_latent_dim", self.slot_latent_dim, 0)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -156,3 +157,42 @@ class ContextEncoder(nn.Module):
         """Reparameterised z = mu + sqrt(var) * eps (differentiable in mu and var)."""
         eps = torch.randn(mu.shape, dtype=mu.dtype, device=mu.device, generator=generator)
         return mu + var.sqrt() * eps
+
+
+# h2's and h1's hidden numbers in the flat part of a privileged z (`privileged_z`), in this order;
+# h1's two rates (logit change per unit, |x| <= 5) are divided by 5.
+PRIVILEGED_FLAT = ("loyalty", "pickiness", "drop_repeat", "drop_switch", "hesitate", "mispass", "fatigue",
+                   "confusion")
+
+
+def privileged_z(tasks: Sequence, latent_dim: int, slot_latent_dim: int, n_slots: int) -> torch.Tensor:
+    """A diagnostic z (n_tasks, latent_dim + n_slots * slot_latent_dim) from each task's true hidden parameters.
+
+    Flat part: ``PRIVILEGED_FLAT`` (h2's loyalty and pickiness, h1's profile), cut or zero-padded to
+    ``latent_dim`` (8 holds all). Slot part, per sub-goal slot (the spec's sub-goal list, as in the
+    observation): (rank + 1) / n_subgoals of the slot in h2's order, then in h2's alt order (0 for an
+    absent slot), zero-padded to ``slot_latent_dim`` (``slot_latent_dim`` 1 keeps the order only). h2's
+    disliked colors are not in it: a color-wise latent has no input in the heads (FiLM gains are shared
+    over colors), and a refusal shows in the observation.
+    """
+    out = np.zeros((len(tasks), latent_dim + n_slots * slot_latent_dim), np.float32)
+    for i, task in enumerate(tasks):
+        h1, h2 = task.h1, task.h2
+        values = {"loyalty": 1.0 if h2 is None else h2.loyalty, "pickiness": 0.0 if h2 is None else h2.pickiness}
+        for name in PRIVILEGED_FLAT[2:]:
+            values[name] = 0.0 if h1 is None else float(getattr(h1, name))
+        values["fatigue"] /= 5.0
+        values["confusion"] /= 5.0
+        flat = [values[name] for name in PRIVILEGED_FLAT][:latent_dim]
+        out[i, :len(flat)] = flat
+        n = len(task.subgoals)
+        if n > n_slots:
+            raise ValueError(f"task {task.name!r} has {n} sub-goals, the latent {n_slots} slots")
+        index = {sg.name: s for s, sg in enumerate(task.subgoals)}
+        orders = [task.order] + ([] if h2 is None else [h2.alt_order])
+        if len(orders) == 1:
+            orders.append(task.order)  # loyalty 1: the alt order is the order
+        for j, order in enumerate(orders[:slot_latent_dim]):
+            for rank, name in enumerate(order):
+                out[i, latent_dim + index[name] * slot_latent_dim + j] = (rank + 1) / n
+    return torch.from_numpy(out)

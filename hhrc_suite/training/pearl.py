@@ -51,6 +51,7 @@ from hhrc_suite.training.encoder import (
     context_dim,
     kl_to_standard_normal,
     make_context,
+    privileged_z,
 )
 from hhrc_suite.training.sac import DiscreteSAC
 
@@ -106,7 +107,11 @@ class PearlTrainer:
         self.sac = DiscreteSAC(self.obs_dim, self.n_actions, cfg)
         self.encoder: ContextEncoder | None = None
         self.encoder_opt: torch.optim.Optimizer | None = None
-        if cfg.latent_dim > 0:
+        # The diagnostic privileged latent: z is each task's true hidden parameters, no encoder.
+        self.privileged = bool(cfg.privileged_latent and cfg.latent_dim > 0)
+        if self.privileged:
+            self._train_z = self.true_z(self.train_tasks)
+        elif cfg.latent_dim > 0:
             cdim = context_dim(self.obs_dim, self.n_actions, cfg.use_next_obs_in_context)
             slots = None
             if cfg.slot_latent_dim > 0:
@@ -154,6 +159,12 @@ class PearlTrainer:
             raise ValueError(f"environment spaces (obs_dim={env.obs_dim}, n_actions={env.n_actions}) differ "
                              f"from the trainer's ({self.obs_dim}, {self.n_actions})")
         return env
+
+    def true_z(self, tasks: Sequence[Any]) -> torch.Tensor:
+        """(n, z_dim): the privileged latent of ``tasks`` (``encoder.privileged_z``)."""
+        from hhrc_suite.tasks.spec import MAX_SUBGOALS
+
+        return privileged_z(tasks, self.cfg.latent_dim, self.cfg.slot_latent_dim, MAX_SUBGOALS).to(self.device)
 
     def _tensor(self, x: np.ndarray, dtype=None) -> torch.Tensor:
         return torch.as_tensor(x, dtype=dtype, device=self.device)
@@ -251,7 +262,9 @@ class PearlTrainer:
         returns = []
         for kind, count in (("prior", n_prior), ("posterior", n_posterior), ("extra", n_extra_posterior)):
             for _ in range(count):
-                if kind == "prior" or self.encoder is None or (self.context.size[task_ids] == 0).any():
+                if self.privileged:
+                    z = self._train_z[torch.as_tensor(task_ids)]
+                elif kind == "prior" or self.encoder is None or (self.context.size[task_ids] == 0).any():
                     z = self.sample_z(len(task_ids))
                 else:
                     z = self.sample_z(len(task_ids), *self.context.all(task_ids))
@@ -271,6 +284,8 @@ class PearlTrainer:
         batch_np = self.replay.sample(tasks, cfg.batch_size, self.rng)
         batch = {k: self._tensor(v) for k, v in batch_np.items()}
 
+        if self.privileged:
+            return self.sac.update(batch, self._train_z[torch.as_tensor(tasks)])
         if self.encoder is None:
             return self.sac.update(batch)
         ctx, ctx_valid = self.context.sample_without_replacement(tasks, cfg.context_batch_size, self.rng)
@@ -343,7 +358,9 @@ class PearlTrainer:
         for k in range(n_context_episodes + 1):
             total = np.zeros(n)
             for r in range(n_eval_rollouts):
-                if k == 0:
+                if self.privileged:
+                    z = self.true_z(tasks)
+                elif k == 0:
                     z = self.sample_z(n, mean=self.cfg.eval_prior_mean)
                 else:
                     z = self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean)

@@ -176,3 +176,30 @@ def test_privileged_trainer_acts_and_trains_on_the_true_z_without_an_encoder():
     # off by default, and ignored by the non-adaptive learner (latent_dim 0)
     assert not PearlConfig().privileged_latent
     assert not PearlTrainer(tiny_cfg(privileged_latent=True, latent_dim=0), tasks).privileged
+
+
+def test_encoder_without_flat_inference_keeps_the_flat_part_at_the_prior_and_infers_the_slots(spec):
+    from hhrc_suite.training.encoder import ContextEncoder, context_dim
+
+    obs, action, reward, next_obs, _ = played_transitions(spec)
+    ctx = make_context(obs, action, reward, next_obs, N_ACTIONS)
+    torch.manual_seed(0)
+    slots = SlotFactors(ob.OBS_DIM, N_ACTIONS, 2, (8,))
+    enc = ContextEncoder(context_dim(ob.OBS_DIM, N_ACTIONS, True), 3, (8,), slots, infer_flat=False)
+    assert enc.net is None and enc.latent_dim == 3 + ob.MAX_SUBGOALS * 2
+    mu, var = enc(ctx)
+    assert torch.equal(mu[:3], torch.zeros(3)) and torch.equal(var[:3], torch.ones(3))  # whatever the context
+    assert (var[3:] < 1).all() and mu[3:].abs().sum() > 0  # the slot part: the product of its factors
+    ref_mu, ref_var = enc.slots(ctx)
+    from hhrc_suite.training.encoder import product_of_gaussians
+
+    slot_mu, slot_var = product_of_gaussians(ref_mu, ref_var)
+    assert torch.allclose(mu[3:], slot_mu) and torch.allclose(var[3:], slot_var)
+    with pytest.raises(ValueError, match="infer_flat"):
+        ContextEncoder(10, 3, (8,), None, infer_flat=False)
+    with pytest.raises(ValueError, match="infer_flat_latent"):
+        PearlConfig(slot_latent_dim=0, infer_flat_latent=False)
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    trainer = PearlTrainer(tiny_cfg(infer_flat_latent=False), tasks)
+    stats = trainer.train_iteration()
+    assert np.isfinite(stats["critic_loss"]) and trainer.encoder.net is None

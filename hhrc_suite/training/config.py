@@ -37,6 +37,9 @@ class PearlConfig:
     # (encoder.SlotFactors, networks.SlotAttention); 0: PEARL's flat latent only. Ignored when latent_dim = 0.
     slot_latent_dim: int = 0
     use_next_obs_in_context: bool = True  # context transition is (s, one-hot a, r, s') rather than (s, a, r)
+    # False (needs slot_latent_dim > 0): the flat part of z is not inferred, its posterior is always the prior
+    # (encoder.ContextEncoder infer_flat): only the slot part carries the task across episodes.
+    infer_flat_latent: bool = True
     # Diagnostic, off by default: z is the task's true hidden parameters (encoder.privileged_z: per slot its
     # rank in h2's order and alt order, flat part h2's loyalty/pickiness and h1's profile), no encoder at all.
     # Tells whether the RL can use a perfect latent (the bottleneck is then the inference) or not.
@@ -121,13 +124,16 @@ class PearlConfig:
                                    max_len=2 if self.architecture == "color_equivariant" else None)
         self.encoder_hidden_sizes = widths(p + "encoder_hidden_sizes", self.encoder_hidden_sizes)
         for name in ("film", "use_next_obs_in_context", "terminal_on_truncation", "eval_posterior_mean",
-                     "eval_prior_mean", "privileged_latent"):
+                     "eval_prior_mean", "privileged_latent", "infer_flat_latent"):
             boolean(p + name, getattr(self, name))
         integer(p + "latent_dim", self.latent_dim, 0)
         integer(p + "slot_latent_dim", self.slot_latent_dim, 0)
         if self.slot_latent_dim > 0 and self.latent_dim > 0 and not self.use_next_obs_in_context:
             raise ConfigError("pearl.slot_latent_dim > 0 reads each slot's change from s to s': "
                               "it needs pearl.use_next_obs_in_context=true")
+        if not self.infer_flat_latent and self.latent_dim > 0 and self.slot_latent_dim == 0:
+            raise ConfigError("pearl.infer_flat_latent=false leaves the encoder nothing to infer: "
+                              "it needs pearl.slot_latent_dim > 0")
         number(p + "gamma", self.gamma, 0.0, 1.0)
         number(p + "tau", self.tau, 0.0, 1.0, lo_open=True)
         for name in ("actor_lr", "critic_lr", "alpha_lr", "encoder_lr", "initial_alpha", "reward_scale"):

@@ -122,18 +122,27 @@ class ContextEncoder(nn.Module):
     """MLP over each context transition -> Gaussian factor; product of Gaussians over the context.
 
     ``slots``: a `SlotFactors` for the slot part of z, which follows the flat part (z = [flat, slots]).
+    ``infer_flat`` False (with ``slots``): the flat part is not inferred: its posterior is the prior
+    N(0, I) whatever the context (no generic MLP over the whole transition, which can fingerprint the
+    training tasks instead of inferring what transfers); only the slot part carries the task.
     """
 
     def __init__(self, context_dim: int, latent_dim: int, hidden_sizes: Sequence[int],
-                 slots: SlotFactors | None = None):
+                 slots: SlotFactors | None = None, infer_flat: bool = True):
         super().__init__()
+        if not infer_flat and slots is None:
+            raise ValueError("infer_flat=False leaves nothing to infer without a slot part")
         self.flat_dim = int(latent_dim)
         self.slots = slots
+        self.infer_flat = bool(infer_flat)
         self.latent_dim = self.flat_dim + (slots.latent_size if slots is not None else 0)
-        self.net = mlp(context_dim, 2 * self.flat_dim, hidden_sizes)
+        self.net = mlp(context_dim, 2 * self.flat_dim, hidden_sizes) if self.infer_flat else None
 
     def factors(self, context: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Per-transition (mu_n, var_n) for context (..., N, context_dim)."""
+        """Per-transition (mu_n, var_n) for context (..., N, context_dim) (the slot part only when not
+        ``infer_flat``)."""
+        if not self.infer_flat:
+            return self.slots(context)
         out = self.net(context)
         mu, var = out[..., : self.flat_dim], F.softplus(out[..., self.flat_dim :])
         if self.slots is not None:
@@ -149,8 +158,11 @@ class ContextEncoder(nn.Module):
             shape = (*context.shape[:-2], self.latent_dim)
             zeros = torch.zeros(shape, dtype=context.dtype, device=context.device)
             return zeros, torch.ones_like(zeros)
-        mu, var = self.factors(context)
-        return product_of_gaussians(mu, var, valid)
+        mu, var = product_of_gaussians(*self.factors(context), valid)
+        if not self.infer_flat:  # the flat part: the prior
+            prior = torch.zeros((*mu.shape[:-1], self.flat_dim), dtype=mu.dtype, device=mu.device)
+            mu, var = torch.cat([prior, mu], dim=-1), torch.cat([torch.ones_like(prior), var], dim=-1)
+        return mu, var
 
     @staticmethod
     def sample(mu: torch.Tensor, var: torch.Tensor, generator: torch.Generator | None = None) -> torch.Tensor:

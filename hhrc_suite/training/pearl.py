@@ -117,7 +117,8 @@ class PearlTrainer:
             if cfg.slot_latent_dim > 0:
                 # one small net applied per slot (4x the rows of the flat encoder): 64 wide is plenty for 15 inputs
                 slots = SlotFactors(self.obs_dim, self.n_actions, cfg.slot_latent_dim, (64, 64))
-            self.encoder = ContextEncoder(cdim, cfg.latent_dim, cfg.encoder_hidden_sizes, slots).to(self.device)
+            self.encoder = ContextEncoder(cdim, cfg.latent_dim, cfg.encoder_hidden_sizes, slots,
+                                          infer_flat=cfg.infer_flat_latent).to(self.device)
             self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.encoder_lr, foreach=True)
 
         n_train = len(self.train_tasks)

@@ -203,3 +203,40 @@ def test_encoder_without_flat_inference_keeps_the_flat_part_at_the_prior_and_inf
     trainer = PearlTrainer(tiny_cfg(infer_flat_latent=False), tasks)
     stats = trainer.train_iteration()
     assert np.isfinite(stats["critic_loss"]) and trainer.encoder.net is None
+
+
+def test_slot_decoder_targets_the_slot_a_block_went_into_and_trains_the_slot_factors(spec):
+    from hhrc_suite.training.encoder import SlotDecoder
+
+    obs, action, reward, next_obs, events = played_transitions(spec)
+    ctx = make_context(obs, action, reward, next_obs, N_ACTIONS)
+    slots = SlotFactors(ob.OBS_DIM, N_ACTIONS, 2, (8,))
+    inputs = slots.inputs(ctx).unsqueeze(0)  # (1, N, S, 15): one task
+    dec = SlotDecoder(2)
+    _, target, weight = dec.logits_and_target(inputs, torch.zeros(1, ob.MAX_SUBGOALS * 2))
+    for n, event in enumerate(events):
+        if event.outcome == PLACED:  # the known answer: the block went into event.subgoal, into no other slot
+            assert target[0, n].nonzero().flatten().tolist() == [event.subgoal]
+            assert weight[0, n, event.subgoal] == 1.0
+    # the loss reaches the slot factors through z, and a few steps of Adam lower it
+    from hhrc_suite.training.encoder import product_of_gaussians
+
+    opt = torch.optim.Adam(list(slots.parameters()) + list(dec.parameters()), lr=1e-2)
+    losses = []
+    for _ in range(150):
+        mu, var = product_of_gaussians(*slots(ctx))
+        loss = dec.loss(inputs, mu.unsqueeze(0))
+        opt.zero_grad()
+        loss.backward()
+        assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in slots.parameters())
+        opt.step()
+        losses.append(float(loss.detach()))
+    assert losses[-1] < 0.5 * losses[0]
+    with pytest.raises(ValueError, match="decoder_lambda"):
+        PearlConfig(slot_latent_dim=0, decoder_lambda=1.0)
+    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    trainer = PearlTrainer(tiny_cfg(decoder_lambda=1.0), tasks)
+    assert any(p is q for p in trainer.encoder.decoder.parameters()
+               for group in trainer.encoder_opt.param_groups for q in group["params"])
+    stats = trainer.train_iteration()
+    assert np.isfinite(stats["decoder_loss"]) and stats["decoder_loss"] > 0

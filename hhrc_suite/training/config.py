@@ -61,6 +61,9 @@ class PearlConfig:
     terminal_on_truncation: bool = True
 
     # --- PEARL ---
+    # Weight of the auxiliary slot decoder's loss (encoder.SlotDecoder: predicts from the slot latent which slot
+    # a handed-over block went into), added to the critic loss; 0 (default): off, PEARL's critic-only encoder.
+    decoder_lambda: float = 0.0
     kl_lambda: float = 0.1  # weight of the per-task KL(q(z|c) || N(0,I)), meta-batch mean (oyster sums over tasks)
     meta_batch_size: int = 8  # tasks per gradient step (PEARL: 16; 8 x 128 is ~3x cheaper on CPU)
     batch_size: int = 128  # RL transitions per task per gradient step (PEARL: 256)
@@ -140,6 +143,9 @@ class PearlConfig:
             number(p + name, getattr(self, name), 0.0, None, lo_open=True)
         number(p + "target_entropy_ratio", self.target_entropy_ratio, 0.0, 1.0, hi_open=True)
         number(p + "kl_lambda", self.kl_lambda, 0.0, None)
+        number(p + "decoder_lambda", self.decoder_lambda, 0.0, None)
+        if self.decoder_lambda > 0 and self.latent_dim > 0 and self.slot_latent_dim == 0:
+            raise ConfigError("pearl.decoder_lambda > 0 decodes the slot latent: it needs pearl.slot_latent_dim > 0")
         for name in ("meta_batch_size", "batch_size", "context_batch_size", "num_tasks_per_collect",
                      "replay_capacity_per_task"):
             integer(p + name, getattr(self, name), 1)

@@ -208,3 +208,40 @@ def privileged_z(tasks: Sequence, latent_dim: int, slot_latent_dim: int, n_slots
             for rank, name in enumerate(order):
                 out[i, latent_dim + index[name] * slot_latent_dim + j] = (rank + 1) / n
     return torch.from_numpy(out)
+
+
+class SlotDecoder(nn.Module):
+    """An auxiliary decoder for the slot latent (variBAD-style reconstruction, opt-in ``pearl.decoder_lambda``).
+
+    PEARL trains its encoder through the critic's TD loss only: a weak, noisy signal about the order.
+    This decoder predicts, per open slot that accepts the color handed over, whether the block went
+    into that slot, from the slot's view of the state (its status, started, ruled out, accepts the
+    color, done share: `SlotFactors.inputs` columns 0-5, 10, 11) and the slot's part of z. Its loss,
+    on the RL batch of each task (all the task's episodes, whatever h2's order coin was) with the z
+    inferred from the task's context, trains the slot factors directly on what the order decides.
+    Nothing in it is privileged: the target is in the transition (the slot's progress rose).
+    """
+
+    KNOWN = (0, 1, 2, 3, 4, 5, 10, 11)  # SlotFactors.inputs columns known before the handover's outcome
+
+    def __init__(self, slot_latent_dim: int, hidden_sizes: Sequence[int] = (32,)):
+        super().__init__()
+        self.slot_latent_dim = int(slot_latent_dim)
+        self.register_buffer("known", torch.as_tensor(self.KNOWN), persistent=False)
+        self.net = mlp(len(self.KNOWN) + self.slot_latent_dim, 1, hidden_sizes)
+
+    def logits_and_target(self, inputs: torch.Tensor, slot_z: torch.Tensor):
+        """inputs (T, B, S, N_INPUTS) from `SlotFactors.inputs`, slot_z (T, S * k) -> logits, target,
+        weight, each (T, B, S)."""
+        T, B, S = inputs.shape[:3]
+        z = slot_z.reshape(T, 1, S, self.slot_latent_dim).expand(T, B, S, self.slot_latent_dim)
+        logits = self.net(torch.cat([inputs.index_select(-1, self.known), z], dim=-1)).squeeze(-1)
+        placed = (inputs[..., 8] > inputs[..., 2]) | (inputs[..., 7] > inputs[..., 1])
+        open_ = (inputs[..., 0] > 0) & (inputs[..., 1] == 0)
+        weight = (open_ & (inputs[..., 10] > 0)).to(inputs.dtype)  # a color this open slot accepts was handed over
+        return logits, placed.to(inputs.dtype), weight
+
+    def loss(self, inputs: torch.Tensor, slot_z: torch.Tensor) -> torch.Tensor:
+        logits, target, weight = self.logits_and_target(inputs, slot_z)
+        bce = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
+        return (bce * weight).sum() / weight.sum().clamp_min(1.0)

@@ -47,6 +47,7 @@ from hhrc_suite.training.checkpoint import ARCHITECTURE_FIELDS, CHECKPOINT_FORMA
 from hhrc_suite.training.config import PearlConfig
 from hhrc_suite.training.encoder import (
     ContextEncoder,
+    SlotDecoder,
     SlotFactors,
     context_dim,
     kl_to_standard_normal,
@@ -119,6 +120,8 @@ class PearlTrainer:
                 slots = SlotFactors(self.obs_dim, self.n_actions, cfg.slot_latent_dim, (64, 64))
             self.encoder = ContextEncoder(cdim, cfg.latent_dim, cfg.encoder_hidden_sizes, slots,
                                           infer_flat=cfg.infer_flat_latent).to(self.device)
+            if cfg.decoder_lambda > 0:  # a submodule of the encoder: its optimizer and checkpoint hold it
+                self.encoder.decoder = SlotDecoder(cfg.slot_latent_dim).to(self.device)
             self.encoder_opt = torch.optim.Adam(self.encoder.parameters(), lr=cfg.encoder_lr, foreach=True)
 
         n_train = len(self.train_tasks)
@@ -293,9 +296,18 @@ class PearlTrainer:
         mu, var = self.posterior(ctx, ctx_valid)  # (T, L), with grad
         z = ContextEncoder.sample(mu, var, self.gen)  # one z per task, shared by its RL batch
         kl = kl_to_standard_normal(mu, var).mean()
-        stats = self.sac.update(batch, z, critic_extra_loss=cfg.kl_lambda * kl,
-                                extra_optimizers=(self.encoder_opt,))
+        extra = cfg.kl_lambda * kl
+        decoder_loss = None
+        if cfg.decoder_lambda > 0:
+            slots = self.encoder.slots
+            inputs = slots.inputs(make_context(batch["obs"], batch["action"], batch["reward"], batch["next_obs"],
+                                               self.n_actions, True))
+            decoder_loss = self.encoder.decoder.loss(inputs, z[:, self.encoder.flat_dim:])
+            extra = extra + cfg.decoder_lambda * decoder_loss
+        stats = self.sac.update(batch, z, critic_extra_loss=extra, extra_optimizers=(self.encoder_opt,))
         stats["kl"] = kl.detach()
+        if decoder_loss is not None:
+            stats["decoder_loss"] = decoder_loss.detach()
         return stats
 
     def train_iteration(self, stop: Callable[[], bool] | None = None) -> dict[str, float]:

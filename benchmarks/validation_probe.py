@@ -1,0 +1,55 @@
+"""Score learner probes on the VALIDATION region only (never test), the headline's way.
+
+    python benchmarks/validation_probe.py RUN [RUN ...] [--refs benchmarks/results/headline_references.json]
+
+Per run (a finished `hhrc-train` folder with meta_test.json): the validation return after 0..3 context
+episodes, the cumulative return, and the share of the cumulative gap from the best context-free policy
+to the Bayes-adaptive reference that it closes (IQM over the 40 tasks with its 95% stratified bootstrap
+interval, rliable, as `headline.py`), then the same over all the runs given (seeds x tasks). Test scores
+are not read: a probe's choice is made on validation alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+from hhrc_suite.training.aggregate import aggregate, gap_closed  # noqa: E402
+
+
+def validation_returns(run: Path) -> np.ndarray:
+    """(tasks, 4) PEARL returns on validation after 0..3 context episodes."""
+    return np.asarray(json.loads((Path(run) / "meta_test.json").read_text())["validation"]["pearl"], float)
+
+
+def score(R: np.ndarray, ref: dict) -> dict:
+    """R (runs, tasks, 4) -> curve, cumulative, cumulative gap closed (IQM and CI)."""
+    cf, bayes = np.asarray(ref["best_context_free"]), np.asarray(ref["bayes_adaptive"])
+    cum = R.sum(axis=2)
+    g = aggregate(gap_closed(cum, 4 * cf, bayes.sum(axis=1)))
+    return {"curve": R.mean(axis=(0, 1)).round(2).tolist(), "cumulative": round(float(cum.mean()), 2),
+            "gap_closed_cumulative_iqm": round(g["iqm"], 3), "ci": [round(x, 3) for x in g["iqm_ci"]]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("runs", nargs="+")
+    ap.add_argument("--refs", default=str(ROOT / "benchmarks/results/headline_references.json"))
+    args = ap.parse_args(argv)
+    ref = json.loads(Path(args.refs).read_text())["validation"]
+    mats = [validation_returns(Path(r)) for r in args.runs]
+    for run, m in zip(args.runs, mats):
+        print(run, json.dumps(score(m[None], ref)))
+    if len(mats) > 1:
+        print("all", json.dumps(score(np.stack(mats), ref)))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

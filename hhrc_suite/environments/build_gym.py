@@ -328,12 +328,15 @@ class BuildEnv(BuildSymbolicEnv):
                 and float(np.max(np.abs(e.arm_qpos() - self._home_q))) < 0.05)
 
     def _homing_sweeps(self, block_name: str) -> bool:
-        """Whether the straight joint-space path home brings the robot within HOMING_CLEAR of the block."""
+        """Whether the straight joint-space path home brings the robot within HOMING_CLEAR of the block or h1's hand."""
         from hhrc_suite.controllers import joint_path_gap
 
         e = self.sim_env
         block = e.blocks[[b.name for b in e.blocks].index(block_name)]
         geoms = [e.sim.model.geom_name2id(g) for g in block.contact_geoms]
+        # and h1's hand holding it: on the IIWA's way home its open Robotiq140's fingertip hooked h1's
+        # middle finger and bent the linkage, which later sprang back at 52 rad/s (unstable)
+        geoms += [e.sim.model.geom_name2id(g) for g in e.h1.hand_geoms]
         return joint_path_gap(self._arm, self._home_q, geoms) < HOMING_CLEAR
 
     def _settle(self, budget=SETTLE_BUDGET) -> int:

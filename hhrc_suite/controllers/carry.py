@@ -24,6 +24,8 @@ RELEASE_GAP = 0.01  # m: a gripper opens in place at least as long as its finger
 DRAGGED = np.deg2rad(3.0)  # an object tilting this much further while the gripper opens is dragged by it
 HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pitched grasp) is carried level
 PITCHED_RELEASE = 0.0  # m: a pitched grasp lowers its object onto the surface before opening (at most this above)
+UNPIN_STEP = 0.002  # m a step: ... then rises this much a step while a fingertip touches the surface
+UNPIN_MAX = 0.008  # m: ... at most this far
 
 
 def _carry_and_release(
@@ -96,6 +98,8 @@ def _carry_and_release(
         reason = OK  # stuck on a surface at the target (the Jaco's cube on the edge of h1's palm): release
     if reason != OK:
         return run.result(reason, err)
+    if pitched:  # the lower fingertip pressed into the surface: off it before opening
+        goal = _unpin(run, h, goal, mat, grip, held)
     # 4) open, holding still
     reason = _release(run, h, tgt, goal, mat, open_steps)
     if reason != OK:
@@ -214,6 +218,23 @@ def _release(run: Runner, h: ArmHandle, tgt: Target, goal, mat, open_steps: int)
         if reason != OK or not (tgt.grasped(h) or (tgt.known and tgt.touches(h))):
             break
     return reason
+
+
+def _unpin(run: Runner, h: ArmHandle, goal, mat, grip, held) -> np.ndarray:
+    """A pitched grasp lowered onto a surface (the object resting on it) may have its lower fingertip
+    pressed into that surface: opening with the tip pinned there, the IIWA's Robotiq140 linkage pulled
+    the gripper 6 cm down round the block on h1's palm and tipped it (seed-6 layout 184). Rise in
+    UNPIN_STEP steps, grasp held, while the gripper touches anything but the object, at most UNPIN_MAX;
+    returns the pose to open at."""
+    g = np.array(h.eef_pos, float)
+    g[2] = max(g[2], float(goal[2]))
+    for _ in range(min(int(round(UNPIN_MAX / UNPIN_STEP)), run.left)):
+        if not h.robot_contacts(ignore=held):
+            break
+        g[2] += UNPIN_STEP
+        if run.hold(g, mat, grip, 1, "unpin") != OK:
+            break
+    return g
 
 
 def _tilt(tgt: Target) -> float:

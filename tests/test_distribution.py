@@ -119,7 +119,8 @@ def test_profile_draws_equal_profile_from_vector():
 
 
 @pytest.mark.parametrize("name", ["hidden-aversion", "hidden-aversion-strong", "hidden-aversion-drops",
-                                  "hidden-aversion-drops-hesitant"])
+                                  "hidden-aversion-drops-hesitant", "hidden-aversion-fickle",
+                                  "hidden-aversion-fickle-lenient", "hidden-aversion-fickle-capped"])
 def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_signs(name):
     dist = TaskDistribution.named(name)
     lo, hi = dist.bands
@@ -151,3 +152,18 @@ def test_hidden_aversion_variants_change_only_what_they_name():
     hes = lambda d: [_logit(d.sample_profile(np.random.default_rng(i), "validation").hesitate)  # noqa: E731
                      for i in range(300)]
     assert np.mean(hes(hesitant)) > np.mean(hes(drops)) + 0.5 and np.std(hes(hesitant)) > 1.5 * np.std(hes(drops))
+
+
+def test_fickle_variants_draw_the_same_tasks_but_h2s_loyalty_and_pickiness():
+    hesitant = TaskDistribution.named("hidden-aversion-drops-hesitant")
+    fickle = TaskDistribution.named("hidden-aversion-fickle")
+    lenient = TaskDistribution.named("hidden-aversion-fickle-lenient")
+    assert fickle == dataclasses.replace(hesitant, loyalty_range=(0.45, 0.6))
+    assert lenient == dataclasses.replace(fickle, pickiness_range=(0.35, 0.65))
+    for split in ("validation", "test"):
+        for a, b, c in zip(*(d.sample_many(np.random.default_rng(3), 30, split) for d in (hesitant, fickle, lenient))):
+            assert a.name == b.name == c.name and a.h1 == b.h1 == c.h1 and a.meta == b.meta == c.meta
+            assert a.h2.alt_order == b.h2.alt_order == c.h2.alt_order and a.h2.disliked == b.h2.disliked == c.h2.disliked
+            assert 0.45 <= b.h2.loyalty <= 0.6 and b.h2.loyalty == c.h2.loyalty
+            if b.h2.disliked:
+                assert b.h2.pickiness == a.h2.pickiness and 0.35 <= c.h2.pickiness <= 0.65

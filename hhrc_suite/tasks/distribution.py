@@ -125,6 +125,17 @@ NAMED["hidden-aversion-drops"] = {**NAMED["hidden-aversion"], "profile_mean": (-
 NAMED["hidden-aversion-drops-hesitant"] = {**NAMED["hidden-aversion-drops"],
                                            "profile_mean": (-1.0, -1.0, -2.0, 0.45, -3.4, 0.15),
                                            "profile_std": (1.5, 1.5, 1.0, 0.3, 0.5, 0.15)}
+# 2026-12-24 (validation only; docs/game.md): what accumulates over episodes is h2's pair of orders, most when
+# h2 follows either about as often. "hidden-aversion-fickle": -drops-hesitant with loyalty ~ U(0.45, 0.6)
+# (was U(0.5, 0.75)); the same draws as -drops-hesitant (a uniform either way), so the same tasks but h2's
+# loyalty. "-fickle-lenient": and pickiness ~ U(0.35, 0.65) (a disliked color is refused about half the time,
+# so learning it takes more than one episode).
+NAMED["hidden-aversion-fickle"] = {**NAMED["hidden-aversion-drops-hesitant"], "loyalty_range": (0.45, 0.6)}
+NAMED["hidden-aversion-fickle-lenient"] = {**NAMED["hidden-aversion-fickle"], "pickiness_range": (0.35, 0.65)}
+# "-fickle-capped": drop logits' mean -0.7 (was -1.0) and every probability capped at 0.6 (was 0.8), so that the
+# validation and test h1s drop alike on the side they dislike (most at the cap in both); it lowered 3 - 1.
+NAMED["hidden-aversion-fickle-capped"] = {**NAMED["hidden-aversion-fickle"], "profile_clip": (0.01, 0.6),
+                                          "profile_mean": (-0.7, -0.7, -2.0, 0.45, -3.4, 0.15)}
 
 
 def canonical_split(split: str) -> str:

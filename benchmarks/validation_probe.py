@@ -1,12 +1,17 @@
 """Score learner probes on the VALIDATION region only (never test), the headline's way.
 
-    python benchmarks/validation_probe.py RUN [RUN ...] [--refs benchmarks/results/headline_references.json]
+    python benchmarks/validation_probe.py RUN [RUN ...] [--rollouts R] [--refs benchmarks/results/headline_references.json]
 
 Per run (a finished `hhrc-train` folder with meta_test.json): the validation return after 0..3 context
 episodes, the cumulative return, and the share of the cumulative gap from the best context-free policy
 to the Bayes-adaptive reference that it closes (IQM over the 40 tasks with its 95% stratified bootstrap
 interval, rliable, as `headline.py`), then the same over all the runs given (seeds x tasks). Test scores
 are not read: a probe's choice is made on validation alone.
+
+``--rollouts R`` (R > 1) meta-tests each run's pearl.pt again on validation with R rollouts per context
+step (the humans' seed of every meta-test; the context grows by the first rollout of each step), which
+averages out most of one rollout's noise: a training run's own meta-test (1 rollout) moved a run's
+cumulative return by up to 27 points against 8 rollouts (docs/training.md, 2026-12-24).
 """
 
 from __future__ import annotations
@@ -23,9 +28,18 @@ sys.path.insert(0, str(ROOT))
 from hhrc_suite.training.aggregate import aggregate, gap_closed  # noqa: E402
 
 
-def validation_returns(run: Path) -> np.ndarray:
-    """(tasks, 4) PEARL returns on validation after 0..3 context episodes."""
-    return np.asarray(json.loads((Path(run) / "meta_test.json").read_text())["validation"]["pearl"], float)
+def validation_returns(run: Path, rollouts: int = 1) -> np.ndarray:
+    """(tasks, 4) PEARL returns on validation after 0..3 context episodes (meta_test.json's, or a fresh
+    meta-test with ``rollouts`` rollouts per context step)."""
+    if rollouts <= 1:
+        return np.asarray(json.loads((Path(run) / "meta_test.json").read_text())["validation"]["pearl"], float)
+    from hhrc_suite.training.experiment import load_tasks
+    from hhrc_suite.training.pearl import PearlTrainer
+    from hhrc_suite.training.scores import CONTEXT_EPISODES, EVAL_SEED
+
+    tasks = load_tasks(Path(run) / "tasks.json")["validation"]
+    trainer = PearlTrainer.from_checkpoint(Path(run) / "pearl.pt", tasks[:1])
+    return trainer.meta_test(tasks, n_context_episodes=CONTEXT_EPISODES, n_eval_rollouts=rollouts, seed=EVAL_SEED)
 
 
 def score(R: np.ndarray, ref: dict) -> dict:
@@ -40,10 +54,11 @@ def score(R: np.ndarray, ref: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+")
+    ap.add_argument("--rollouts", type=int, default=1)
     ap.add_argument("--refs", default=str(ROOT / "benchmarks/results/headline_references.json"))
     args = ap.parse_args(argv)
     ref = json.loads(Path(args.refs).read_text())["validation"]
-    mats = [validation_returns(Path(r)) for r in args.runs]
+    mats = [validation_returns(Path(r), args.rollouts) for r in args.runs]
     for run, m in zip(args.runs, mats):
         print(run, json.dumps(score(m[None], ref)))
     if len(mats) > 1:

@@ -314,6 +314,10 @@ class BuildEnv(BuildSymbolicEnv):
         """h1 draws its waiting hand back (``back``) out of the robot's way, or returns to the handover
         pose (a block lying under h1's fingers: the gripper's hand hit them, pick:blocked every try)."""
         e = self.sim_env
+        n = 0
+        while back and e.hand_scripted("h1") and n < 40:  # h1 still goes home in a put-down's tail
+            e.step(self._hold)
+            n += 1
         pose = np.array(HANDOVER_POS, float) + (H1_BACK_OFFSET if back else 0.0)
         e.script = HumanScript("h1_steps_back" if back else "h1_returns",
                                [Stage("move", {"h1": lambda: (pose, yaw_quat(H1_YAW), 12)})])

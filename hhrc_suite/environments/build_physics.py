@@ -57,7 +57,8 @@ from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, TaskSpec
 HANDOVER_RADIUS = 0.06  # m: a block this close to h1's palm may be a delivery (then checked physically)
 HOME_KEEP_CLEAR = 0.14  # m (xy): h1's hand and forearm this far from the gripper's home over a spot
 H2_KEEP_CLEAR = 0.12  # m (xy): h1's forearm this far from h2's hand waiting at its rest spot
-HOLD_PRESS = 0.002  # m: a hold weld aims this far into the palm (its sag lifted a hanging block off a stiff palm)
+HOLD_PRESS = 0.003  # m: a hold weld aims this far into the palm (its sag lifted a hanging block off a stiff palm; at 2 mm a
+# block carried palm down by h2 at the faster pace of 2026-12-24 touched the palm at 0.0 mm for a step, oracle task 6)
 PART_XY_TOL = 0.015  # m: a block of a part this close (xy) to its place in the tower rests where it belongs
 PART_Z_TOL = 0.01  # m: ... and this close in height
 LEAN_SUBSTEPS = True  # between control steps, robosuite's robot control without its repeated checks (same torques)
@@ -274,6 +275,10 @@ class HHRCBuild(HHRCEnv):
     def humans_busy(self) -> bool:
         """The humans act (a tail, h2 going back to rest, counts only once the game is finished)."""
         return self._humans.busy(with_tails=self.game is not None and self.game.finished)
+
+    def hand_scripted(self, hand: str) -> bool:
+        """A running script (an act or its tail) still moves ``hand``."""
+        return self._humans.moves_hand(hand)
 
     def report_failure(self, reason: str) -> None:
         self.physical_failures.append(reason)

@@ -42,6 +42,7 @@ TOUCH_REACH = 0.003  # m: a hand reaching down onto a block aims this far into i
 TOUCH_PRESS = (0.0, 0.0, -0.0005)  # ... and stops once it touches, pressing on this little
 TOUCH_NEAR = 0.01 + TOUCH_REACH  # m: it comes fast to 1 cm over the block's top ...
 TOUCH_STEPS = 16  # ... and takes this many control steps from there down (< 1 mm a step at the touch)
+PUT_DOWN_TAIL = "up_own_side"  # a put-down's stages from this one on are its tail (the robot goes on meanwhile)
 HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitates
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
@@ -149,7 +150,10 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
     ]
     if hesitate:
         stages[1:1] = hesitation_stages(env)
-    return HumanScript(name, stages, block=i)
+    # from "up_own_side" on only h1 moves, over its own side (nothing lies there), back to its hand-over
+    # pose: the robot goes for the next block meanwhile (a block near h1's fingers waits for it,
+    # ``BuildEnv._h1_steps_back``; a hand-over is not detected while a script runs)
+    return HumanScript(name, stages, block=i, tail_from=[s.name for s in stages].index(PUT_DOWN_TAIL))
 
 
 def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
@@ -207,8 +211,10 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         *touch_down_stages(env, "h2", i, above_block),
         Stage("take", then=take, min_wait=1),
         Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6),
-                           "h1": lambda: (home1, q1_up, 16)}),
-        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]), pose["q2_down"], 16)}),
+                           "h1": lambda: (home1, q1_up, 16)}, paced=False),
+        # at its full 16 steps: at HUMAN_PACE the block hung palm down lost touch with h2's palm (0.0 mm) on the way
+        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]), pose["q2_down"], 16)},
+              paced=False),
         Stage("over_part", {"h2": lambda: (hand_origin_for(env, "h2", i, over, pose["q2_down"]), pose["q2_down"], 6)}),
         Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, pose["q2_down"]), pose["q2_down"], 10)}),
         Stage("set_down", then=set_down, min_wait=1),

@@ -20,6 +20,7 @@ from hhrc_suite.environments.human_acts import (
     FLIP_Z,
     H2_TURN_BIAS,
     LET_GO_WAIT,
+    PUT_DOWN_TAIL,
     TOUCH_REACH,
     face_aligned_yaw,
     hand_origin_for,
@@ -102,4 +103,5 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     ]
     # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up
     back = put_down_script(env, i, spot_xy, drop=False, name="mispass").stages
-    return HumanScript("mispass", stages + back[[st.name for st in back].index("carry"):], block=i)
+    stages += back[[st.name for st in back].index("carry"):]
+    return HumanScript("mispass", stages, block=i, tail_from=[st.name for st in stages].index(PUT_DOWN_TAIL))

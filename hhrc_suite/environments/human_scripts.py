@@ -9,6 +9,18 @@ Every script has a step budget, so a human never hangs: past it the script fails
 from __future__ import annotations
 
 HUMAN_TIMEOUT = "human_timeout"
+# the humans' mid-air motions take this fraction of the control steps their stages ask for (rounded, at
+# least 1): 1.0 was the pace of every act before 2026-12-24, when the longest oracle episodes (4,000
+# control steps, 58% of them the arm holding while the humans acted) took 36 s; a stage that reaches
+# onto a block until it touches (``stop_early``) keeps its steps (< 1 mm a step at the touch)
+HUMAN_PACE = 0.6
+
+
+def paced(steps: int, stage) -> int:
+    """The control steps a motion of ``stage`` asked to take ``steps`` takes at ``HUMAN_PACE``."""
+    if stage.stop_early is not None or not stage.paced:
+        return int(steps)
+    return max(1, int(round(steps * HUMAN_PACE)))
 
 
 class Stage:
@@ -21,8 +33,9 @@ class Stage:
     plus an offset in world m, e.g. to keep pressing a touched block 0.5 mm).
     """
 
-    def __init__(self, name, moves=None, then=None, until=None, min_wait=0, max_wait=0, stop_early=False):
+    def __init__(self, name, moves=None, then=None, until=None, min_wait=0, max_wait=0, stop_early=False, paced=True):
         self.name, self.moves, self.then = name, moves or {}, then
+        self.paced = bool(paced)  # its motions at HUMAN_PACE (False: the steps asked for)
         self.until, self.min_wait, self.max_wait = until, int(min_wait), int(max_wait)
         # ``until`` true mid-motion stops the hands where they are (an offset: that far from there)
         self.stop_early = None if stop_early is False else (0.0, 0.0, 0.0) if stop_early is True else stop_early
@@ -83,7 +96,7 @@ class HumanScript:
             self.moving = []
             for hand, target in stage.moves.items():
                 pos, quat, steps = target()
-                drivers[hand].move_to(pos, quat, steps=steps)
+                drivers[hand].move_to(pos, quat, steps=paced(steps, stage))
                 self.moving.append(drivers[hand])
 
     def after_step(self) -> None:
@@ -133,6 +146,11 @@ class ScriptRunner:
     @property
     def tails_running(self) -> bool:
         return any(not t.done for t in self.tails)
+
+    def moves_hand(self, hand: str) -> bool:
+        """Whether a running script (current or tail) has a motion of ``hand`` still to come or going on."""
+        scripts = self.tails + ([self.current] if self.current is not None else [])
+        return any(not s.done and any(hand in st.moves for st in s.stages[s.stage_index:]) for s in scripts)
 
     def advance(self, drivers: dict) -> None:
         for s in self.tails + ([self.current] if self.current is not None else []):

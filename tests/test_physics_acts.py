@@ -68,6 +68,28 @@ def test_free_spot_leaves_room_for_the_fingers():
         assert min(np.linalg.norm(xy - p) for p in others) >= layout.MIN_SPACING
 
 
+def test_free_spot_skipping_draws_that_cannot_win_picks_the_same_spot(monkeypatch):
+    """SPOT_KEY_LAZY (finger room not computed for a draw short of spacing that cannot beat the best so
+    far) gives the same spot and leaves the generator in the same state, in full and in roomy areas."""
+    from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS
+
+    for trial in range(12):
+        g = np.random.default_rng(trial)
+        nb = int(g.integers(3, 18))
+        half = layout.layout_half_extent(nb + 1, 0.075)
+        others = list(np.array(ROBOT_BLOCK_AREA_CENTER) + g.uniform(-1, 1, (nb, 2)) * half)
+        squares = [square(p, float(g.uniform(0, np.pi / 2))) for p in others]
+        got = []
+        for lazy in (False, True):
+            monkeypatch.setattr(layout, "SPOT_KEY_LAZY", lazy)
+            rng = np.random.default_rng(100 + trial)
+            xy = layout.free_spot(rng, others, avoid=(np.array([-0.087, 0.027]), 0.14), half=half,
+                                  prefer=[(np.array(H2_REST_POS[:2]), 0.12)], room=(H1_YAW, squares),
+                                  wide=layout.WIDE_HALF, tips=layout.TIPS_CLEAR)
+            got.append((tuple(xy), rng.uniform()))
+        assert got[0] == got[1], (trial, nb)
+
+
 def test_in_a_full_area_a_put_back_spot_with_finger_room_beats_a_farther_one_without(monkeypatch):
     """Short of spacing everywhere (a full block area), a spot 7.2 cm from one diagonal neighbour, with
     room for the open fingers, ranks above one 7.6 cm from neighbours across both of its faces (no room:

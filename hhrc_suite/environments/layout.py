@@ -24,6 +24,7 @@ from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
 ROOM_NEEDED = 0.005  # m, room a free spot leaves the robot's open fingers (environments/grasp_room.py)
 FREE_SPOT_TRIES = 300
+SPOT_KEY_LAZY = True  # free_spot skips the finger room of draws that cannot beat the best so far (same spot, ~3x less CPU)
 FALLBACK_ROOM_FIRST = True  # a put-back spot short of spacing: one with finger room first (spot_key)
 BODY_CLEAR = 0.005  # m: ... and with the block's footprint this far from every neighbour's
 
@@ -232,15 +233,30 @@ WIDE_HALF = (0.10, 0.27)
 TIPS_CLEAR = 0.13
 
 
-def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0) -> tuple:
+def _cannot_beat(beat, d: float, room) -> bool:
+    """Whether a spot short of spacing (center distance ``d`` counting shortfalls) has a key no larger
+    than ``beat`` whatever its finger room: a spot meeting the spacing is already found, or a roomy one
+    short of spacing at least as far (its key (0, 1, >= d) >= any (0, roomy, d))."""
+    if beat is None:
+        return False
+    if beat[0] == 1:
+        return True
+    return FALLBACK_ROOM_FIRST and room is not None and len(beat) == 3 and beat[1] == 1 and beat[2] >= d
+
+
+def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0, beat=None) -> tuple:
     """How good ``xy`` is as a put-back spot: (1, slack of h1's hand and of ``prefer``) where it meets
     the robot's needs (spacing, ``avoid``, finger room), else (0, center distance counting the
-    shortfalls); larger is better, (1, >= 0) meets everything. ``None`` where no block may go."""
+    shortfalls); larger is better, (1, >= 0) meets everything. ``None`` where no block may go, and
+    (``beat``: the best key so far) where the key could not be larger than ``beat``: the finger room of
+    a spot short of spacing (most of the cost of a draw in a full area) is then not computed."""
     if near_h1_hand(xy) or not in_reach([xy[0], xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE]):
         return None
     d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
     for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
         d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
+    if d < MIN_SPACING and _cannot_beat(beat, d, room):
+        return None
     fingers = None
     if room is not None:  # as much short of finger room: that much too close
         fingers = best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED
@@ -280,7 +296,7 @@ def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None
             break
         for _ in range(FREE_SPOT_TRIES):
             xy = center + rng.uniform(-1.0, 1.0, 2) * area
-            key = spot_key(xy, others, avoid, room, prefer, tips)
+            key = spot_key(xy, others, avoid, room, prefer, tips, beat=best_key if SPOT_KEY_LAZY else None)
             if key is not None and key > best_key:
                 best, best_key = xy, key
             if best_key[0] == 1 and best_key[1] >= 0.0:

@@ -92,3 +92,47 @@ def test_self_check_runs_the_default_passes_with_fast_on(monkeypatch):
     monkeypatch.setattr(networks, "_loops_agree", None)
     assert networks.c_loops_agree()
     assert color_kernels.FAST
+
+
+def test_fast_color_gradient_step_matches_the_default_step():
+    """One PEARL gradient step of the structured variant from the same state (networks, optimizers, buffers,
+    generators), FAST off and on: the losses and every parameter's gradient agree within float32 tolerance."""
+    import copy
+    import dataclasses
+
+    from hhrc_suite.training import checkpoint
+    from hhrc_suite.training.experiment import ExperimentConfig, sample_tasks
+    from hhrc_suite.training.loop import seeded_trainer
+
+    color_kernels = needs_color_kernels()
+    cfg = ExperimentConfig(n_train_tasks=4, n_eval_train_tasks=4).with_overrides(["pearl.variant=structured"])
+    pcfg = dataclasses.replace(cfg.pearl, num_grad_steps_per_iteration=1, torch_num_threads=1)
+    trainer = seeded_trainer(pcfg, sample_tasks(cfg)["train"])
+    trainer.train_iteration()
+    if not color_kernels.loops_usable():
+        pytest.skip("the C loops do not run here: FAST has no effect")
+    state = copy.deepcopy(checkpoint.trainer_state(trainer, resume=True))
+    results = {}
+    for fast in (False, True):
+        checkpoint.restore(trainer, copy.deepcopy(state), "<memory>")
+        old = color_kernels.FAST
+        color_kernels.FAST = fast
+        try:
+            stats = {k: float(v) for k, v in trainer.gradient_step().items()}
+        finally:
+            color_kernels.FAST = old
+        # the step's gradients (the optimizers zero them before each backward, so they are left after it)
+        params = {f"{m}.{n}": p.grad.clone() for m, mod in (("sac", trainer.sac), ("encoder", trainer.encoder))
+                  if mod is not None for n, p in mod.named_parameters() if p.grad is not None}
+        results[fast] = (stats, params)
+    (stats_d, params_d), (stats_f, params_f) = results[False], results[True]
+    assert stats_d.keys() == stats_f.keys()
+    for k in stats_d:
+        assert stats_f[k] == pytest.approx(stats_d[k], rel=1e-4, abs=1e-5), k
+    # Gradients, not the updated parameters: Adam's first step moves each by lr * g / (|g| + eps), so where the exact
+    # gradient is 0 (a softmax's score bias) float noise moves it by up to lr either way on both paths.
+    assert params_d.keys() == params_f.keys() and len(params_d) > 50
+    for name, gd in params_d.items():
+        atol = 1e-4 * float(gd.abs().max()) + 1e-7  # sums in another order: relative to the tensor's scale
+        torch.testing.assert_close(params_f[name], gd, rtol=1e-4, atol=atol, msg=lambda m: f"{name}: {m}")
+    assert any(not torch.equal(params_f[n], params_d[n]) for n in params_d)  # FAST did run: other bits

@@ -10,8 +10,9 @@ are not read: a probe's choice is made on validation alone.
 
 ``--rollouts R`` (R > 1) meta-tests each run's pearl.pt again on validation with R rollouts per context
 step (the humans' seed of every meta-test; the context grows by the first rollout of each step), which
-averages out most of one rollout's noise: a training run's own meta-test (1 rollout) moved a run's
-cumulative return by up to 27 points against 8 rollouts (docs/training.md, 2026-12-24).
+averages out more of the episodes' noise (``--sequences N``: N independent context sequences, averaged;
+the context episodes of one sequence are single episodes, so one sequence stays noisy): a training run's own final meta-test (`eval_rollouts` = 2)
+and 8 rollouts gave one checkpoint's cumulative return 27 points apart (docs/training.md, 2026-12-24).
 """
 
 from __future__ import annotations
@@ -28,10 +29,11 @@ sys.path.insert(0, str(ROOT))
 from hhrc_suite.training.aggregate import aggregate, gap_closed  # noqa: E402
 
 
-def validation_returns(run: Path, rollouts: int = 1) -> np.ndarray:
-    """(tasks, 4) PEARL returns on validation after 0..3 context episodes (meta_test.json's, or a fresh
-    meta-test with ``rollouts`` rollouts per context step)."""
-    if rollouts <= 1:
+def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1) -> np.ndarray:
+    """(tasks, 4) PEARL returns on validation after 0..3 context episodes (meta_test.json's, or the mean
+    of ``sequences`` fresh meta-tests, humans' seeds EVAL_SEED + i, with ``rollouts`` rollouts per
+    context step)."""
+    if rollouts <= 1 and sequences <= 1:
         return np.asarray(json.loads((Path(run) / "meta_test.json").read_text())["validation"]["pearl"], float)
     from hhrc_suite.training.experiment import load_tasks
     from hhrc_suite.training.pearl import PearlTrainer
@@ -39,7 +41,8 @@ def validation_returns(run: Path, rollouts: int = 1) -> np.ndarray:
 
     tasks = load_tasks(Path(run) / "tasks.json")["validation"]
     trainer = PearlTrainer.from_checkpoint(Path(run) / "pearl.pt", tasks[:1])
-    return trainer.meta_test(tasks, n_context_episodes=CONTEXT_EPISODES, n_eval_rollouts=rollouts, seed=EVAL_SEED)
+    return np.mean([trainer.meta_test(tasks, n_context_episodes=CONTEXT_EPISODES, n_eval_rollouts=rollouts,
+                                      seed=EVAL_SEED + i) for i in range(sequences)], axis=0)
 
 
 def score(R: np.ndarray, ref: dict) -> dict:
@@ -55,10 +58,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+")
     ap.add_argument("--rollouts", type=int, default=1)
+    ap.add_argument("--sequences", type=int, default=1, help="independent context sequences per task, averaged")
     ap.add_argument("--refs", default=str(ROOT / "benchmarks/results/headline_references.json"))
     args = ap.parse_args(argv)
     ref = json.loads(Path(args.refs).read_text())["validation"]
-    mats = [validation_returns(Path(r), args.rollouts) for r in args.runs]
+    mats = [validation_returns(Path(r), args.rollouts, args.sequences) for r in args.runs]
     for run, m in zip(args.runs, mats):
         print(run, json.dumps(score(m[None], ref)))
     if len(mats) > 1:

@@ -340,6 +340,54 @@ def test_a_pitched_hand_over_releases_when_a_fingertip_stops_on_the_palm():
 
 
 @pytest.mark.slow
+def test_a_pitched_release_rises_off_a_fingertip_pressed_into_the_palm():
+    """HHRCHandover, IIWA, seed 6, layout 184: pitched 20 deg, the block lowered onto h1's palm with the
+    lower fingertip 3.3 mm into the palm; opening with the tip pinned there, the Robotiq140's linkage
+    pulled the gripper 6 cm down round the block and tipped it (hand_over:not_upright). The gripper first
+    rises off the palm (``unpin``), then opens: the block stays upright on the palm."""
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+
+    env = robosuite.make("HHRCHandover", robots="IIWA", seed=6)
+    try:
+        apply_model_fixes(env)
+        for _ in range(185):
+            env.reset()
+        res = pick(env, env.scene.block_pos(0), obj=env.block)
+        assert res.success and res.info.get("tilt"), res
+        res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
+        assert res.success and env._check_success(), res
+        assert res.info["phase_steps"].get("unpin", 0) >= 1, res.info
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_build_iiwa_way_home_does_not_hook_h1s_fingers():
+    """hhrc/Build-v0, IIWA, bench_arms' task 0 of seed 7, oracle: after the fourth hand-over (refused) the
+    straight joint-space way home took the open Robotiq140's fingertip through h1's middle finger; the
+    bent linkage sprang back at 52 rad/s during h1's put-down (unstable). ``joint_path_gap`` is checked
+    against h1's hand too, and the arm goes up and over home first."""
+    import gymnasium as gym
+
+    import hhrc_suite  # noqa: F401
+    from hhrc_suite.tasks.distribution import TaskDistribution
+    from hhrc_suite.tasks.policies import OraclePolicy
+
+    task = TaskDistribution.default().sample(np.random.default_rng(7))
+    env = gym.make("hhrc/Build-v0", task=task, robot="IIWA")
+    try:
+        o, info = env.reset(seed=7)
+        policy, rng = OraclePolicy(), np.random.default_rng(7)
+        policy.reset()
+        for _ in range(4):
+            o, r, term, trunc, info = env.step(int(policy.act(o, info["action_mask"], rng, game=env.unwrapped.game)))
+            assert not info["physics"]["failures"], info["physics"]["failures"]
+        assert info["physics"]["primitives"]["over_home"]["reason"] == "ok", info["physics"]["primitives"]
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
 def test_build_iiwa_goes_over_home_when_the_joint_way_home_sweeps_the_handed_block():
     """hhrc/Build-v0, IIWA, bench_arms' task 0 of seed 4, oracle: after the second hand-over the straight
     joint-space way home (the IIWA's home is lower than h1's palm) brought the open Robotiq140 down onto

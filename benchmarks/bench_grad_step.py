@@ -3,12 +3,6 @@
     python benchmarks/bench_grad_step.py [--steps 30] [--variant structured|paper] [--threads 1]
         [--out benchmarks/results/bench_grad_step.json]
     python benchmarks/bench_grad_step.py --ab hhrc_suite.training.color_kernels.LOOPS [--rounds 10]
-    python benchmarks/bench_grad_step.py --with-fast [--steps 30]
-
-``--with-fast``: the opt-in FAST color passes (`color_kernels.FAST`, HHRC_FAST_COLOR=1: same math, other float bits)
-timed beside the default path in the same loop, on the same trainer: each round runs a default step and a FAST
-step (their order alternating by round) and a reference step; the result adds ``fast_*`` rate, ratio and
-ratio_cpu (same FLOP count: the same products, tests/test_fast_color.py checks the C loops' own count).
 
 ``--ab MODULE.FLAG``: instead, an A/B of one boolean switch of the training code in one process: one trainer,
 ``--rounds`` rounds of 5 gradient steps with the flag True and 5 with it False (the order alternating by round);
@@ -106,7 +100,6 @@ def main(argv=None) -> dict:
     parser.add_argument("--out", default="benchmarks/results/bench_grad_step.json")
     parser.add_argument("--ab", metavar="MODULE.FLAG", help="A/B of a boolean switch (see above) instead")
     parser.add_argument("--rounds", type=int, default=10)
-    parser.add_argument("--with-fast", action="store_true", help="time the opt-in FAST path beside the default")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     cfg = ExperimentConfig(n_train_tasks=16, n_eval_train_tasks=16).with_overrides([f"pearl.variant={args.variant}"])
@@ -119,29 +112,13 @@ def main(argv=None) -> dict:
     ref = dense_reference(obs_dim, n_actions)
     pearl_step = trainer.gradient_step
     f_pearl, f_ref = flops(pearl_step), flops(ref)
-    fast_default = color_kernels.FAST
-
-    def with_fast(value: bool):
-        def step():
-            color_kernels.FAST = value
-            try:
-                pearl_step()
-            finally:
-                color_kernels.FAST = fast_default
-        return step
-
-    runs = [("pearl", with_fast(False) if args.with_fast else pearl_step), ("ref", ref)]
-    if args.with_fast:
-        runs.insert(1, ("fast", with_fast(True)))
     for _ in range(3):
-        for _, fn in runs:
-            fn()
-    wall = {name: [] for name, _ in runs}
-    cpu = {name: [] for name, _ in runs}
+        pearl_step(), ref()
+    wall = {"pearl": [], "ref": []}
+    cpu = {"pearl": [], "ref": []}
     load = os.getloadavg()[0]
-    for i in range(args.steps):  # alternate so that all see the same load
-        order = runs if i % 2 == 0 or not args.with_fast else [runs[1], runs[0], runs[2]]
-        for name, fn in order:
+    for _ in range(args.steps):  # alternate so that both see the same load
+        for name, fn in (("pearl", pearl_step), ("ref", ref)):
             w0, c0 = time.perf_counter(), time.thread_time()
             fn()
             wall[name].append(time.perf_counter() - w0)
@@ -158,12 +135,6 @@ def main(argv=None) -> dict:
     }
     result["ratio"] = result["pearl_gflops"] / result["reference_gflops"]
     result["ratio_cpu"] = (f_pearl / cp) / (f_ref / cr)
-    if args.with_fast:
-        sf, cf = float(np.median(wall["fast"])), float(np.median(cpu["fast"]))
-        result.update({"fast_seconds_per_step": sf, "fast_cpu_seconds_per_step": cf, "fast_gflops": f_pearl / sf / 1e9,
-                       "fast_ratio": (f_pearl / sf) / (f_ref / sr), "fast_ratio_cpu": (f_pearl / cf) / (f_ref / cr),
-                       "fast_over_default_cpu_median": float(np.median(np.array(cpu["fast"]) / np.array(cpu["pearl"]))),
-                       "load_average_1min_end": os.getloadavg()[0]})
     report(result, args.out)
     return result
 

@@ -154,58 +154,6 @@ void slot_fit_product(const float *acc, const float *d, float *out, long R, long
             }
 }
 
-/* Opt-in passes (FAST, not the default: their sums are not MKL's order, so other float bits, same math).
-   h = relu(pre + c2), m = (sum_c h) * inv_c, out_rc = b + sum_k h_k w_k (8 lane sums, then added in lane order).
-   pre, h (R, C, W), W a multiple of 8; c2, m (R, W); out (R, C). */
-typedef float v8f __attribute__((vector_size(32)));
-typedef int v8i __attribute__((vector_size(32)));
-void relu_mean_dot(const float *pre, const float *c2, float *h, float *m, const float *w, float b, float *out,
-                   long R, long C, long W, float inv_c) {
-    const v8f zero = {0, 0, 0, 0, 0, 0, 0, 0};
-    for (long r = 0; r < R; r++) {
-        const float *cr = c2 + r * W;
-        float *mr = m + r * W;
-        for (long k = 0; k < W; k++) mr[k] = 0.0f;
-        for (long c = 0; c < C; c++) {
-            const float *p = pre + (r * C + c) * W;
-            float *hp = h + (r * C + c) * W;
-            v8f lane = zero;
-            for (long k = 0; k < W; k += 8) {
-                v8f pv, cv, wv, mv;
-                __builtin_memcpy(&pv, p + k, 32); __builtin_memcpy(&cv, cr + k, 32);
-                __builtin_memcpy(&wv, w + k, 32); __builtin_memcpy(&mv, mr + k, 32);
-                v8f v = pv + cv;
-                v = (v8f)((v8i)v & ~(v8i)(zero > v));  /* relu: 0 > x ? 0 : x */
-                mv = mv + v; lane = lane + v * wv;
-                __builtin_memcpy(hp + k, &v, 32); __builtin_memcpy(mr + k, &mv, 32);
-            }
-            float s = b;
-            for (long j = 0; j < 8; j++) s += lane[j];
-            out[r * C + c] = s;
-        }
-        for (long k = 0; k < W; k++) mr[k] *= inv_c;
-    }
-}
-
-/* relu_grad_sum, and dw += sum_rc d_out_rc h_rc (the output weight's gradient, summed over rows in order). */
-void relu_grad_sum_dw(const float *d_out, const float *w, const float *dm, const float *h, float *dq, float *dsum,
-                      float *dw, long R, long C, long W) {
-    for (long r = 0; r < R; r++) {
-        const float *dmr = dm + r * W;
-        float *sr = dsum + r * W;
-        for (long k = 0; k < W; k++) sr[k] = 0.0f;
-        for (long c = 0; c < C; c++) {
-            const float *hp = h + (r * C + c) * W;
-            float *q = dq + (r * C + c) * W, d = d_out[r * C + c];
-#pragma GCC ivdep
-            for (long k = 0; k < W; k++) {
-                float v = hp[k] <= 0.0f ? 0.0f : fmaf(d, w[k], dmr[k]);
-                q[k] = v; sr[k] += v; dw[k] = fmaf(d, hp[k], dw[k]);
-            }
-        }
-    }
-}
-
 /* ---- The color layers' chunk loops whole (networks.color_layers_forward / ColorLayers.backward): the same
    matmuls, called with the arguments ATen's addmm_impl_cpu_ gives BLAS's sgemm_ for these layouts (so the same
    bits), and the passes above between them; one call from Python per network evaluation instead of ~60. */
@@ -255,7 +203,7 @@ static int tgemm(long M, long N, long K, const float *A, long a0, long a1, const
 int color_forward(const float *xc, const float *g, const float *c1, const float *color_w, const float *mix_w,
                   const float *pool_w, const float *mix_b, const float *out_w, const float *out_b, float *out,
                   float *m1, float *m2, float *pre_all, float *h1_all, float *h2_all, float *c2, long R, long C,
-                  long F, long W, long W2, long step, int keep, int fast) {
+                  long F, long W, long W2, long step, int keep) {
     int ok = 1;
     float inv_c = (float)(1.0 / (double)C);  /* as ctypes.c_float(1.0 / C) */
     for (long r = 0; r < R; r += step) {
@@ -266,11 +214,6 @@ int color_forward(const float *xc, const float *g, const float *c1, const float 
         for (long i = 0; i < n; i++) for (long k = 0; k < W2; k++) c2[i * W2 + k] = mix_b[k];
         ok &= tgemm(n, W2, W, m1 + r * W, W, 1, pool_w, 1, W, 1.0f, c2);                  /* mix_b + P mean */
         ok &= tgemm(nc, W2, W, h1, W, 1, mix_w, 1, W, 0.0f, h2);                          /* h1 M^T */
-        if (fast) {  /* opt-in (FAST): the N = 1 product in the pass that writes h2, 8 lanes: other bits */
-            relu_mean_dot(h2, c2, h2, m2 + r * W2, out_w, out_b[0], out + r * C, n, C, W2, inv_c);
-            gemm_flop_count += 2.0 * (double)nc * (double)W2;
-            continue;
-        }
         film_relu_mean(h2, 0, c2, h2, m2 + r * W2, n, C, W2, inv_c);
         for (long i = 0; i < nc; i++) out[r * C + i] = out_b[0];
         ok &= tgemm(nc, 1, W2, h2, W2, 1, out_w, 1, W2, 1.0f, out + r * C);               /* out_b + h2 w */
@@ -285,19 +228,14 @@ int color_backward(const float *d_out, const float *dm2, const float *xc, const 
                    const float *h1_all, const float *h2_all, const float *color_w, const float *mix_w,
                    const float *pool_w, const float *out_w, float *g_out_w, float *g_mix_w, float *g_color_w,
                    float *d_c2, float *d_c1, float *d_g, float *d_xc, float *dq, float *dh, float *d_mean, long R,
-                   long C, long F, long W, long W2, long step, int fast) {
+                   long C, long F, long W, long W2, long step) {
     int ok = 1;
     float inv_c = (float)(1.0 / (double)C);
     for (long r = 0; r < R; r += step) {
         long n = R - r < step ? R - r : step, nc = n * C;
         const float *h1 = h1_all + r * C * W, *h2 = h2_all + r * C * W2;
-        if (fast) {  /* opt-in (FAST): the M = 1 product d(out_w) in the pass that reads h2: other bits */
-            relu_grad_sum_dw(d_out + r * C, out_w, dm2 + r * W2, h2, dq, d_c2 + r * W2, g_out_w, n, C, W2);
-            gemm_flop_count += 2.0 * (double)nc * (double)W2;
-        } else {
-            ok &= tgemm(1, W2, nc, d_out + r * C, nc, 1, h2, W2, 1, 1.0f, g_out_w);
-            relu_grad_sum(d_out + r * C, out_w, dm2 + r * W2, h2, dq, d_c2 + r * W2, n, C, W2);
-        }
+        ok &= tgemm(1, W2, nc, d_out + r * C, nc, 1, h2, W2, 1, 1.0f, g_out_w);
+        relu_grad_sum(d_out + r * C, out_w, dm2 + r * W2, h2, dq, d_c2 + r * W2, n, C, W2);
         ok &= tgemm(W2, W, nc, dq, 1, W2, h1, W, 1, 1.0f, g_mix_w);
         ok &= tgemm(nc, W, W2, dq, W2, 1, mix_w, W, 1, 0.0f, dh);
         ok &= tgemm(n, W, W2, d_c2 + r * W2, W2, 1, pool_w, W, 1, 0.0f, d_mean);
@@ -351,8 +289,8 @@ def _build() -> ctypes.CDLL:
     lib.slot_pool.argtypes = [P, P, P, P, P, P, P, L, L, L, L]
     lib.slot_fit_product.argtypes = [P, P, P, L, L, L, L]
     lib.slot_pooled_products.argtypes = [P, P, P, P, P, L, L, L]
-    lib.color_forward.argtypes = [P] * 16 + [L] * 6 + [ctypes.c_int, ctypes.c_int]
-    lib.color_backward.argtypes = [P] * 21 + [L] * 6 + [ctypes.c_int]
+    lib.color_forward.argtypes = [P] * 16 + [L] * 6 + [ctypes.c_int]
+    lib.color_backward.argtypes = [P] * 21 + [L] * 6
     lib.color_forward.restype = lib.color_backward.restype = ctypes.c_int
     lib.set_sgemm.argtypes = [P]
     lib.gemm_flops.argtypes = []
@@ -397,11 +335,6 @@ def available() -> bool:
 # torch.mm between them). Under a torch dispatch or function mode (torch.utils.flop_counter.FlopCounterMode) the
 # Python loop runs, so that the mode sees every matmul; the C loop computes the same products (`gemm_flops`).
 LOOPS = os.environ.get("HHRC_COLOR_LOOPS", "1") != "0"
-# Opt-in, off by default (HHRC_FAST_COLOR=1 or FAST = True): inside the C loops, the per-color output (an N = 1
-# product) and its weight's gradient (M = 1) are computed in the passes that already hold h2 instead of by sgemm_
-# calls. The same math, not the same bits (the sums over W2 and over rows run in another order): a run with it
-# is not bitwise the default's. networks.c_loops_agree compares the default C loops (FAST off) with Python's.
-FAST = os.environ.get("HHRC_FAST_COLOR", "0") == "1"
 _has_sgemm = False
 
 
@@ -431,7 +364,7 @@ def color_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b, out, m
     W, W2 = color_w.shape[0], mix_w.shape[0]
     ok = _lib.color_forward(_p(xc), _p(g), _p(c1), _p(color_w), _p(mix_w), _p(pool_w), _p(mix_b), _p(out_w),
                             _p(out_b), _p(out), _p(m1), _p(m2), _p(pre), _p(h1), _p(h2), _p(c2), R, C, F, W, W2,
-                            step, int(keep), int(FAST))
+                            step, int(keep))
     if not ok:
         raise RuntimeError("color_forward: a matmul layout ATen would have copied (not planned for)")
 
@@ -443,7 +376,7 @@ def color_backward(d_out, dm2, xc, g, pre, h1, h2, color_w, mix_w, pool_w, out_w
     W, W2 = color_w.shape[0], mix_w.shape[0]
     ok = _lib.color_backward(_p(d_out), _p(dm2), _p(xc), _p(g), _p(pre), _p(h1), _p(h2), _p(color_w), _p(mix_w),
                              _p(pool_w), _p(out_w), _p(g_out_w), _p(g_mix_w), _p(g_color_w), _p(d_c2), _p(d_c1),
-                             _p(d_g), _p(d_xc), _p(dq), _p(dh), _p(d_mean), R, C, F, W, W2, step, int(FAST))
+                             _p(d_g), _p(d_xc), _p(dq), _p(dh), _p(d_mean), R, C, F, W, W2, step)
     if not ok:
         raise RuntimeError("color_backward: a matmul layout ATen would have copied (not planned for)")
 

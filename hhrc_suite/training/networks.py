@@ -231,8 +231,7 @@ def c_loops_agree() -> bool:
         _loops_agree = True  # the check itself runs both paths
         gen = torch.Generator().manual_seed(12345)
         R, C, F_, W, W2 = 23, 3, 5, 32, 64
-        loops, chunk_bytes, fast = color_kernels.LOOPS, CHUNK_BYTES, color_kernels.FAST
-        color_kernels.FAST = False  # the opt-in FAST passes are not bitwise the Python loop's: check the default
+        loops, chunk_bytes = color_kernels.LOOPS, CHUNK_BYTES
         agree = True
         try:
             with torch.enable_grad():  # it may first be asked inside a Function's forward, where grad is off
@@ -256,7 +255,7 @@ def c_loops_agree() -> bool:
                                                                               b.detach().view(torch.int32))
                                           for a, b in zip(*runs))
         finally:
-            color_kernels.LOOPS, CHUNK_BYTES, color_kernels.FAST = loops, chunk_bytes, fast
+            color_kernels.LOOPS, CHUNK_BYTES = loops, chunk_bytes
         _loops_agree = agree
         if not agree:
             import warnings

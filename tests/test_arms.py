@@ -318,25 +318,32 @@ def test_joint_path_gap_sees_what_a_joint_space_move_sweeps_through():
         env.close()
 
 
-def test_a_pitched_hand_over_releases_when_a_fingertip_stops_on_the_palm():
-    """HHRCHandover, IIWA, seed 6, layout 36: the grasp is pitched 10 deg, so the block is lowered onto
-    h1's palm before the fingers open; the lower fingertip meets the palm with the block 6-7 mm above it
-    (just outside ``pos_tol``). The arm stopped on that touch with the block over the palm: it releases
-    (it pressed there until ``hand_over:timeout``, 50 lowering steps)."""
+def _iiwa_pitched_hand_over(seed: int, layout: int):
+    """HHRCHandover with the IIWA, env ``seed``'s layout ``layout`` (0-based, as bench_arms counts them):
+    a pitched pick, then the hand-over, both asserted to succeed; returns the hand-over's result."""
     import hhrc_suite  # noqa: F401  (registers HHRCHandover)
 
-    env = robosuite.make("HHRCHandover", robots="IIWA", seed=6)
+    env = robosuite.make("HHRCHandover", robots="IIWA", seed=seed)
     try:
         apply_model_fixes(env)
-        for _ in range(37):
+        for _ in range(layout + 1):
             env.reset()
         res = pick(env, env.scene.block_pos(0), obj=env.block)
         assert res.success and res.info.get("tilt"), res
         res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
         assert res.success and env._check_success(), res
-        assert res.info["phase_steps"]["lower"] < 20, res.info
+        return res
     finally:
         env.close()
+
+
+def test_a_pitched_hand_over_releases_when_a_fingertip_stops_on_the_palm():
+    """HHRCHandover, IIWA, seed 6, layout 36: the grasp is pitched 10 deg, so the block is lowered onto
+    h1's palm before the fingers open; the lower fingertip meets the palm with the block 6-7 mm above it
+    (just outside ``pos_tol``). The arm stopped on that touch with the block over the palm: it releases
+    (it pressed there until ``hand_over:timeout``, 50 lowering steps)."""
+    res = _iiwa_pitched_hand_over(seed=6, layout=36)
+    assert res.info["phase_steps"]["lower"] < 20, res.info
 
 
 @pytest.mark.slow
@@ -345,18 +352,31 @@ def test_a_pitched_release_rises_off_a_fingertip_pressed_into_the_palm():
     lower fingertip 3.3 mm into the palm; opening with the tip pinned there, the Robotiq140's linkage
     pulled the gripper 6 cm down round the block and tipped it (hand_over:not_upright). The gripper first
     rises off the palm (``unpin``), then opens: the block stays upright on the palm."""
-    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+    res = _iiwa_pitched_hand_over(seed=6, layout=184)
+    assert res.info["phase_steps"].get("unpin", 0) >= 1, res.info
 
-    env = robosuite.make("HHRCHandover", robots="IIWA", seed=6)
+
+def _iiwa_build_oracle_primitives(seed: int, steps: int) -> list:
+    """hhrc/Build-v0 with the IIWA on bench_arms' task 0 of ``seed``, the oracle for ``steps`` decisions,
+    each asserted free of physical failures; returns each step's ``info["physics"]["primitives"]``."""
+    import gymnasium as gym
+
+    import hhrc_suite  # noqa: F401
+    from hhrc_suite.tasks.distribution import TaskDistribution
+    from hhrc_suite.tasks.policies import OraclePolicy
+
+    task = TaskDistribution.default().sample(np.random.default_rng(seed))
+    env = gym.make("hhrc/Build-v0", task=task, robot="IIWA")
     try:
-        apply_model_fixes(env)
-        for _ in range(185):
-            env.reset()
-        res = pick(env, env.scene.block_pos(0), obj=env.block)
-        assert res.success and res.info.get("tilt"), res
-        res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
-        assert res.success and env._check_success(), res
-        assert res.info["phase_steps"].get("unpin", 0) >= 1, res.info
+        o, info = env.reset(seed=seed)
+        policy, rng = OraclePolicy(), np.random.default_rng(seed)
+        policy.reset()
+        prims = []
+        for _ in range(steps):
+            o, r, term, trunc, info = env.step(int(policy.act(o, info["action_mask"], rng, game=env.unwrapped.game)))
+            assert not info["physics"]["failures"], info["physics"]["failures"]
+            prims.append(info["physics"]["primitives"])
+        return prims
     finally:
         env.close()
 
@@ -367,24 +387,8 @@ def test_build_iiwa_way_home_does_not_hook_h1s_fingers():
     straight joint-space way home took the open Robotiq140's fingertip through h1's middle finger; the
     bent linkage sprang back at 52 rad/s during h1's put-down (unstable). ``joint_path_gap`` is checked
     against h1's hand too, and the arm goes up and over home first."""
-    import gymnasium as gym
-
-    import hhrc_suite  # noqa: F401
-    from hhrc_suite.tasks.distribution import TaskDistribution
-    from hhrc_suite.tasks.policies import OraclePolicy
-
-    task = TaskDistribution.default().sample(np.random.default_rng(7))
-    env = gym.make("hhrc/Build-v0", task=task, robot="IIWA")
-    try:
-        o, info = env.reset(seed=7)
-        policy, rng = OraclePolicy(), np.random.default_rng(7)
-        policy.reset()
-        for _ in range(4):
-            o, r, term, trunc, info = env.step(int(policy.act(o, info["action_mask"], rng, game=env.unwrapped.game)))
-            assert not info["physics"]["failures"], info["physics"]["failures"]
-        assert info["physics"]["primitives"]["over_home"]["reason"] == "ok", info["physics"]["primitives"]
-    finally:
-        env.close()
+    prims = _iiwa_build_oracle_primitives(seed=7, steps=4)
+    assert prims[-1]["over_home"]["reason"] == "ok", prims[-1]
 
 
 @pytest.mark.slow
@@ -393,23 +397,5 @@ def test_build_iiwa_goes_over_home_when_the_joint_way_home_sweeps_the_handed_blo
     joint-space way home (the IIWA's home is lower than h1's palm) brought the open Robotiq140 down onto
     the block in h1's palm and tipped it 45 deg; h2 then set it 2 cm off its slot (placed_off_slot).
     ``joint_path_gap`` sees that from the model, and the arm goes up and over home first."""
-    import gymnasium as gym
-
-    import hhrc_suite  # noqa: F401
-    from hhrc_suite.tasks.distribution import TaskDistribution
-    from hhrc_suite.tasks.policies import OraclePolicy
-
-    task = TaskDistribution.default().sample(np.random.default_rng(4))
-    env = gym.make("hhrc/Build-v0", task=task, robot="IIWA")
-    try:
-        o, info = env.reset(seed=4)
-        policy, rng = OraclePolicy(), np.random.default_rng(4)
-        policy.reset()
-        prims = []
-        for _ in range(2):
-            o, r, term, trunc, info = env.step(int(policy.act(o, info["action_mask"], rng, game=env.unwrapped.game)))
-            assert not info["physics"]["failures"], info["physics"]["failures"]
-            prims.append(info["physics"]["primitives"])
-        assert "over_home" not in prims[0] and prims[1]["over_home"]["reason"] == "ok", prims
-    finally:
-        env.close()
+    prims = _iiwa_build_oracle_primitives(seed=4, steps=2)
+    assert "over_home" not in prims[0] and prims[1]["over_home"]["reason"] == "ok", prims

@@ -153,7 +153,7 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
     # from "up_own_side" on only h1 moves, over its own side (nothing lies there), back to its hand-over
     # pose: the robot goes for the next block meanwhile (a block near h1's fingers waits for it,
     # ``BuildEnv._h1_steps_back``; a hand-over is not detected while a script runs)
-    return HumanScript(name, stages, block=i, tail_from=[s.name for s in stages].index(PUT_DOWN_TAIL))
+    return HumanScript(name, stages, block=i, tail_from=PUT_DOWN_TAIL)
 
 
 def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
@@ -229,7 +229,7 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # from "away" on only h2 moves, over its own side, high: the robot goes for the next block meanwhile
-    return HumanScript("place", stages, block=i, tail_from=[s.name for s in stages].index("away"))
+    return HumanScript("place", stages, block=i, tail_from="away")
 
 
 def return_script(env, i: int) -> HumanScript:

@@ -104,4 +104,4 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up
     back = put_down_script(env, i, spot_xy, drop=False, name="mispass").stages
     stages += back[[st.name for st in back].index("carry"):]
-    return HumanScript("mispass", stages, block=i, tail_from=[st.name for st in stages].index(PUT_DOWN_TAIL))
+    return HumanScript("mispass", stages, block=i, tail_from=PUT_DOWN_TAIL)

@@ -53,8 +53,9 @@ class HumanScript:
 
     def __init__(self, name, stages, block=None, tail_from=None):
         self.name, self.stages, self.block = name, list(stages), block
-        # stages from this index on move only a hand out of the robot's way: the robot may go on meanwhile
-        self.tail_from = tail_from
+        # stages from this one on (an index, or a stage's name) move only a hand out of the robot's way:
+        # the robot may go on meanwhile
+        self.tail_from = [s.name for s in self.stages].index(tail_from) if isinstance(tail_from, str) else tail_from
         self.stage_index = 0
         self.steps = 0
         self.budget = sum(s.budget() for s in self.stages) + 10

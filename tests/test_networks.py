@@ -414,3 +414,104 @@ def test_fused_slot_attention_matches_the_formula_and_its_gradients():
         torch.testing.assert_close(g, w, rtol=1e-4, atol=1e-5, msg=lambda m: f"{name}: {m}")
     with torch.no_grad():
         torch.testing.assert_close(net(obs, zz)[0], got[0], rtol=0, atol=0)
+
+
+def needs_slot_kernel():
+    from hhrc_suite.training import slot_kernels
+
+    if not slot_kernels.available():
+        pytest.skip("no C compiler here: the slot attention runs as torch ops")
+    return slot_kernels
+
+
+@pytest.mark.parametrize("k, seed", [(2, 3), (3, 8)])
+def test_slot_attention_in_c_matches_the_torch_ops_within_float32_rounding(k, seed, monkeypatch):
+    """slot_kernels (the default where built) against the torch ops (`SlotAttend`, HHRC_SLOT_KERNEL=0): outputs and
+    every gradient within float32 tolerance (sums in another order: other bits), rows with no open slot included;
+    with and without a gradient the same C forward, bit for bit."""
+    slot_kernels = needs_slot_kernel()
+    net = slot_attention(k, seed=seed)
+    rng = np.random.default_rng(seed)
+    obs = random_slot_obs(rng, 4 * 64)
+    obs[:3, ob.slot_status_index()[:, 1]] = 1.0
+    obs = torch.as_tensor(obs).view(4, 64, -1)
+    z = torch.as_tensor(rng.standard_normal((4, 1, net.latent_size)).astype(np.float32)).requires_grad_(True)
+    zz = z.expand(4, 64, net.latent_size)
+    wf, wp = torch.randn(4, 64, ob.MAX_COLORS, net.heads), torch.randn(4, 64, net.width)
+    runs = {}
+    for on in (False, True):
+        monkeypatch.setattr(slot_kernels, "ENABLED", on)
+        fit, pooled = net(obs, zz)
+        grads = torch.autograd.grad((fit * wf).sum() + (pooled * wp).sum(), [z, *net.parameters()])
+        with torch.no_grad():
+            runs[on] = (fit, pooled, net(obs, zz), grads)
+    (fit_t, pooled_t, _, grads_t), (fit_c, pooled_c, nograd_c, grads_c) = runs[False], runs[True]
+    assert same_bits(nograd_c[0], fit_c) and same_bits(nograd_c[1], pooled_c)
+    assert not same_bits(grads_c[1], grads_t[1])  # the C loops did run
+    torch.testing.assert_close(fit_c, fit_t, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(pooled_c, pooled_t, rtol=1e-5, atol=1e-6)
+    named = dict(zip(["z", *(n for n, _ in net.named_parameters())], zip(grads_c, grads_t)))
+    for name, (gc, gt) in named.items():
+        # the score bias's exact gradient is 0 (a softmax is shift-invariant): float noise on both paths, on the
+        # scale of the terms that cancel (the score weight's gradient)
+        scale = named["score.weight"][1] if name == "score.bias" else gt
+        atol = 1e-5 * float(scale.abs().max()) + 1e-6
+        torch.testing.assert_close(gc, gt, rtol=1e-4, atol=atol, msg=lambda m: f"{name}: {m}")
+
+
+def test_slot_attention_in_c_leaves_the_flop_counter_the_torch_ops():
+    """Under FlopCounterMode the torch ops run (the counter sees every product); the C loops run the same ones."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    slot_kernels = needs_slot_kernel()
+    net = slot_attention(2, seed=1)
+    obs = torch.as_tensor(random_slot_obs(np.random.default_rng(1), 32))
+    z = torch.randn(32, net.latent_size, requires_grad=True)
+    with FlopCounterMode(display=False) as counter:
+        assert not slot_kernels.usable(torch.zeros(1, 4, 6), z, z, net.embed.weight, net.score.weight)
+        fit, pooled = net(obs, z)
+        (fit.sum() + pooled.sum()).backward()
+    assert counter.get_total_flops() > 0
+    assert slot_kernels.usable(torch.zeros(1, 4, 6), z, z, net.embed.weight, net.score.weight)
+
+
+def test_structured_gradient_step_with_the_slot_kernel_matches_the_torch_ops():
+    """One PEARL gradient step of the structured variant from the same state (networks, optimizers, buffers,
+    generators), slot attention in C and as torch ops: the losses and every parameter's gradient agree within
+    float32 tolerance."""
+    import copy
+    import dataclasses
+
+    from hhrc_suite.training import checkpoint
+    from hhrc_suite.training.experiment import ExperimentConfig, sample_tasks
+    from hhrc_suite.training.loop import seeded_trainer
+
+    slot_kernels = needs_slot_kernel()
+    cfg = ExperimentConfig(n_train_tasks=4, n_eval_train_tasks=4).with_overrides(["pearl.variant=structured"])
+    pcfg = dataclasses.replace(cfg.pearl, num_grad_steps_per_iteration=1, torch_num_threads=1)
+    trainer = seeded_trainer(pcfg, sample_tasks(cfg)["train"])
+    trainer.train_iteration()
+    state = copy.deepcopy(checkpoint.trainer_state(trainer, resume=True))
+    results = {}
+    for on in (False, True):
+        checkpoint.restore(trainer, copy.deepcopy(state), "<memory>")
+        old, slot_kernels.ENABLED = slot_kernels.ENABLED, on
+        try:
+            stats = {k: float(v) for k, v in trainer.gradient_step().items()}
+        finally:
+            slot_kernels.ENABLED = old
+        # the step's gradients (the optimizers zero them before each backward, so they are left after it)
+        grads = {f"{m}.{n}": p.grad.clone() for m, mod in (("sac", trainer.sac), ("encoder", trainer.encoder))
+                 for n, p in mod.named_parameters() if p.grad is not None}
+        results[on] = (stats, grads)
+    (stats_t, grads_t), (stats_c, grads_c) = results[False], results[True]
+    assert stats_t.keys() == stats_c.keys()
+    for k in stats_t:
+        assert stats_c[k] == pytest.approx(stats_t[k], rel=1e-4, abs=1e-5), k
+    # Gradients, not the updated parameters: Adam's first step moves each by lr * g / (|g| + eps), so where the exact
+    # gradient is 0 (the slot softmax's score bias) float noise moves it by up to lr either way on both paths.
+    assert grads_t.keys() == grads_c.keys() and len(grads_t) > 50
+    for name, gt in grads_t.items():
+        atol = 1e-4 * float(gt.abs().max()) + 1e-7  # sums in another order: relative to the tensor's scale
+        torch.testing.assert_close(grads_c[name], gt, rtol=1e-4, atol=atol, msg=lambda m: f"{name}: {m}")
+    assert any(not torch.equal(grads_c[n], grads_t[n]) for n in grads_t)  # the C loops did run: other bits

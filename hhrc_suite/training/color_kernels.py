@@ -267,21 +267,27 @@ def _cpu_flags() -> str:
     return platform.processor()
 
 
-def _build() -> ctypes.CDLL:
+def compile_library(source: str, stem: str) -> ctypes.CDLL:
+    """``source`` built with the system's C compiler and FLAGS (cached, keyed on the source, the compiler and the
+    CPU flags) and loaded; raises OSError / subprocess.SubprocessError where it cannot be built."""
     cc = os.environ.get("CC", "cc")
     version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30, check=True).stdout
-    key = hashlib.sha256("\0".join([SOURCE, *FLAGS, version, platform.machine(), _cpu_flags()]).encode()).hexdigest()
+    key = hashlib.sha256("\0".join([source, *FLAGS, version, platform.machine(), _cpu_flags()]).encode()).hexdigest()
     cache = Path(os.environ.get("HHRC_KERNEL_CACHE", Path.home() / ".cache" / "hhrc_suite" / "kernels"))
-    lib_path = cache / f"color_kernels_{key[:16]}.so"
+    lib_path = cache / f"{stem}_{key[:16]}.so"
     if not lib_path.exists():
         cache.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=cache) as tmp:  # built aside, then renamed: concurrent runs are safe
             src, out = Path(tmp) / "k.c", Path(tmp) / "k.so"
-            src.write_text(SOURCE)
+            src.write_text(source)
             subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], capture_output=True, text=True,
                            timeout=120, check=True)
             os.replace(out, lib_path)
-    lib = ctypes.CDLL(str(lib_path))
+    return ctypes.CDLL(str(lib_path))
+
+
+def _build() -> ctypes.CDLL:
+    lib = compile_library(SOURCE, "color_kernels")
     P, L = ctypes.c_void_p, ctypes.c_long
     lib.film_relu_mean.argtypes = [P, P, P, P, P, L, L, L, ctypes.c_float]
     lib.relu_grad_sum.argtypes = [P, P, P, P, P, P, L, L, L]

@@ -8,7 +8,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from hhrc_suite.training import color_kernels
+from hhrc_suite.training import color_kernels, slot_kernels
 
 
 def mlp(in_dim: int, out_dim: int, hidden_sizes: Sequence[int]) -> nn.Sequential:
@@ -387,7 +387,9 @@ class SlotAttention(nn.Module):
         args = (u.reshape(-1, *u.shape[-2:]), z, accepts_t.reshape(-1, *accepts_t.shape[-2:]),
                 open_.reshape(-1, self.n_slots, 1), closed.reshape(-1, self.n_slots, 1),
                 self.embed.weight, self.embed.bias, self.score.weight, self.score.bias)
-        if torch.is_grad_enabled() and any(t.requires_grad for t in args):
+        if slot_kernels.usable(args[0], z, args[2], self.embed.weight, self.score.weight):
+            fit, pooled = slot_kernels.attend(*args)  # the same formula in C (float32 rounding apart)
+        elif torch.is_grad_enabled() and any(t.requires_grad for t in args):
             fit, pooled = SlotAttend.apply(*args)
         else:
             fit, pooled = slot_attend_forward(*args)[0]

@@ -23,6 +23,26 @@ def test_order_memory_concentrates_on_h2s_two_orders():
     assert ba._order_prior()[pair].sum() == first
 
 
+def test_a_new_task_forgets_the_disliked_color_too():
+    # the dislike posterior once outlived set_task: a run's first episode knew the last run's disliked color
+    dist = TaskDistribution.default()
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/picky-builder.json")
+    ba = BeliefPolicy(dist, "test", seed=0)
+    ba.set_task(spec)
+    prior = ba._dislike_marginal().copy()
+    rngs = make_rngs(5)
+    for _ in range(3):
+        play_with_belief(spec, ba, rngs.humans, rngs.layout)
+    assert not np.allclose(ba._dislike_marginal(), prior)
+    ba.set_task(spec)
+    assert np.array_equal(ba._dislike_marginal(), prior)
+    again, fresh = make_rngs(6), make_rngs(6)  # the same run as a fresh policy's, episode for episode
+    other = BeliefPolicy(dist, "test", seed=0)
+    other.set_task(spec)
+    assert [play_with_belief(spec, ba, again.humans, again.layout) for _ in range(2)] == \
+        [play_with_belief(spec, other, fresh.humans, fresh.layout) for _ in range(2)]
+
+
 def test_h1_particles_move_towards_the_truth():
     dist = TaskDistribution.default()
     spec = TaskSpec.from_file("hhrc_suite/tasks/library/tired-helper.json")  # fatigue 1.3, far above the prior

@@ -40,13 +40,16 @@ RULE, SAMPLES = "greedy", 1  # the default rule: "plan" is not yet shown better 
 class BeliefPolicy:
     def __init__(self, distribution, split: str = "test", told: tuple[str, ...] = (), particles: int = 64,
                  carry: bool = True, seed: int = 0, pickiness: float | None = None, rule: str = RULE,
-                 samples: int = SAMPLES):
+                 samples: int = SAMPLES, wait_lookahead: int = WAIT_LOOKAHEAD, pickiness_grid: int = 0):
         if rule not in ("plan", "greedy"):
             raise ValueError(f"rule: 'plan' (the exact planner on posterior samples) or 'greedy', got {rule!r}")
         self.dist, self.split, self.told, self.carry = distribution, split, tuple(told), carry
         self.n_particles, self.seed, self.rule = particles, seed, rule
         lo, hi = distribution.pickiness_range
         self.pickiness_prior = (lo + hi) / 2 if pickiness is None else pickiness
+        # pickiness_grid > 0: pickiness learned on that many midpoints of the prior's range (0: held at its mean)
+        self.pickiness_grid = pickiness_grid
+        self.wait_lookahead = wait_lookahead
         # the default rule keeps the reference's plain name; the other rule is named after it
         self.name = ("bayes-adaptive" if not told else "half-oracle-" + "+".join(told)) + ("" if rule == RULE else f"-{rule}")
         self.plan = PosteriorPlanning(samples) if rule == "plan" else None
@@ -71,7 +74,13 @@ class BeliefPolicy:
         self.dislikes = [-1] + choice
         pd = self.dist.dislike_prob
         self.dislike_prior = np.array([1 - pd] + [pd / len(choice)] * len(choice)) if choice else np.ones(1)
+        if self.pickiness_grid > 0 and "h2" not in self.told:
+            lo, hi = self.dist.pickiness_range
+            self.picks = list(lo + (hi - lo) * (np.arange(self.pickiness_grid) + 0.5) / self.pickiness_grid)
+        else:
+            self.picks = [self.pickiness_prior]
         self.episode_orders: list[np.ndarray] = []  # per finished episode: posterior over its order
+        self._dis_post = None  # (disliked color, pickiness) after the last episode: a new task forgets it too
         self.needs = [[(sum(1 << COLOR_INDEX[c] for c in nd.colors)) for nd in sg.needs] for sg in spec.subgoals]
         if self.plan is not None:
             self.plan.reset_task(spec)
@@ -117,23 +126,28 @@ class BeliefPolicy:
             self.h2_dislike = [d[0] if d else -1]
             self.h2_w = np.ones(1)
             self.pickiness = game.spec.h2.pickiness if game.spec.h2 else 0.0
+            self.h2_pick = [self.pickiness]
             return
         self.pickiness = self.pickiness_prior
         order_p = self._order_prior()
-        dis_p = self._dislike_marginal() if self.carry else self.dislike_prior
-        self.h2_orders = [o for o in self.orders for _ in self.dislikes]
-        self.h2_dislike = [d for _ in self.orders for d in self.dislikes]
+        g = len(self.picks)
+        prior = np.repeat(self.dislike_prior, g) / g  # (dislike, pickiness) jointly, the pickiness grid uniform
+        dis_p = self._dis_post if self.carry and self._dis_post is not None else prior
+        self.h2_orders = [o for o in self.orders for _ in self.dislikes for _ in self.picks]
+        self.h2_dislike = [d for _ in self.orders for d in self.dislikes for _ in self.picks]
+        self.h2_pick = [q for _ in self.orders for _ in self.dislikes for q in self.picks]
         self.h2_w = (order_p[:, None] * dis_p[None, :]).ravel()
         self._episode_order_prior = order_p
 
     def _dislike_marginal(self) -> np.ndarray:
-        return getattr(self, "_dis_post", self.dislike_prior)
+        post = self._dis_post
+        return self.dislike_prior if post is None else post.reshape(len(self.dislikes), -1).sum(axis=1)
 
     def end_episode(self) -> None:
         """Fold this episode's posterior over its order (and the disliked color) into the memory."""
         if not self._game_started or "h2" in self.told:
             return
-        m, k = len(self.orders), len(self.dislikes)
+        m, k = len(self.orders), len(self.dislikes) * len(self.picks)
         w = self.h2_w.reshape(m, k)
         w = w / w.sum() if w.sum() > 0 else np.full((m, k), 1.0 / (m * k))
         # the episode's own evidence about its order: posterior / prior (the prior holds the past episodes)
@@ -158,9 +172,9 @@ class BeliefPolicy:
     def _p_accept(self, game, color: int) -> float:
         """P(h2 places a block of `color` now) under the h2 posterior."""
         total = 0.0
-        for w, order, d in zip(self.h2_w, self.h2_orders, self.h2_dislike):
+        for w, order, d, q in zip(self.h2_w, self.h2_orders, self.h2_dislike, self.h2_pick):
             if w > 0 and self._fits(order, game, color):
-                total += w * (1 - self.pickiness if color == d else 1.0)
+                total += w * (1 - q if color == d else 1.0)
         s = self.h2_w.sum()
         return total / s if s > 0 else 0.0
 
@@ -191,8 +205,9 @@ class BeliefPolicy:
         top = max(scores.values())
         best = [c for c, v in scores.items() if v >= top - 1e-9]
         if len(mask) > WAIT and mask[WAIT]:  # from the belief only (the true profile stays hidden)
-            ahead = [min(f + j, humans.FATIGUE_CAP) for j in range(WAIT_LOOKAHEAD)]
-            saved = float(w1 @ (self.p_hes[:, ahead].sum(axis=1) - self.p_hes[:, :WAIT_LOOKAHEAD].sum(axis=1)))
+            n = self.wait_lookahead
+            ahead = [min(f + j, humans.FATIGUE_CAP) for j in range(n)]
+            saved = float(w1 @ (self.p_hes[:, ahead].sum(axis=1) - self.p_hes[:, [min(j, humans.FATIGUE_CAP) for j in range(n)]].sum(axis=1)))
             if saved > 1.0:
                 return WAIT
         return int(best[0] if len(best) == 1 else rng.choice(best))
@@ -220,12 +235,12 @@ class BeliefPolicy:
     def _observe_h2(self, before: dict, c: int, event) -> None:
         pos, remaining = before["position"], before["remaining"]
         new = np.array(self.h2_w, dtype=float)
-        for i, (order, d) in enumerate(zip(self.h2_orders, self.h2_dislike)):
+        for i, (order, d, q) in enumerate(zip(self.h2_orders, self.h2_dislike, self.h2_pick)):
             if new[i] == 0:
                 continue
             s = order[pos] if pos < len(order) else -1
             fits = s >= 0 and any(left > 0 and m & (1 << c) for left, m in zip(remaining[s], self.needs[s]))
-            p_refuse = (self.pickiness if c == d else 0.0) if fits else 1.0
+            p_refuse = (q if c == d else 0.0) if fits else 1.0
             if event.outcome == PLACED:
                 new[i] *= (1 - p_refuse) * (s == event.subgoal)
             else:

@@ -46,12 +46,12 @@ class PosteriorPlanning:
         return int(rng.choice(len(w), p=w / w.sum()))
 
     def _planner(self, belief, particle: int, h2: int) -> TablePlanner:
-        order, d = tuple(belief.h2_orders[h2]), belief.h2_dislike[h2]
-        key = (particle, order, d, belief.pickiness)
+        order, d, pickiness = tuple(belief.h2_orders[h2]), belief.h2_dislike[h2], belief.h2_pick[h2]
+        key = (particle, order, d, pickiness)
         planner = self.planners.get(key)
         if planner is None:
             traits = H2Traits(alt_order=tuple(self.spec.order), loyalty=1.0,
-                              disliked=(COLOR_NAMES[d],) if d >= 0 else (), pickiness=belief.pickiness if d >= 0 else 0.0)
+                              disliked=(COLOR_NAMES[d],) if d >= 0 else (), pickiness=pickiness if d >= 0 else 0.0)
             rules = Rules(self.spec.with_h2(traits), belief.profiles[particle], order, all_waits=True)
             planner = self.planners[key] = TablePlanner(rules)
             self.built += 1

@@ -222,13 +222,14 @@ int color_forward(const float *xc, const float *g, const float *c1, const float 
 }
 
 /* ColorLayers.backward's chunk loop (color_layers_backward_chunk with the C passes). d_out (R, C), dm2 (R, W2);
-   g_w: out_w (1, W2), mix_w (W2, W), color_w (W, F) gradients, summed over chunks in order; d_c2, d_c1, d_g
-   (R, W) (d_g may be null), d_xc (R, C, F) or null; dq (step, C, W2), dh (step, C, W), d_mean (step, W) scratch. */
+   g_w: out_w (1, W2), mix_w (W2, W), color_w (F, W: transposed) gradients, summed over chunks in order; d_c2, d_c1,
+   d_g (R, W) (d_g may be null), d_xc (R, C, F) or null; dq (step, C, W2), dh (step, C, W), d_mean (step, W),
+   xt (F, step * C) scratch. */
 int color_backward(const float *d_out, const float *dm2, const float *xc, const float *g, const float *pre,
                    const float *h1_all, const float *h2_all, const float *color_w, const float *mix_w,
                    const float *pool_w, const float *out_w, float *g_out_w, float *g_mix_w, float *g_color_w,
-                   float *d_c2, float *d_c1, float *d_g, float *d_xc, float *dq, float *dh, float *d_mean, long R,
-                   long C, long F, long W, long W2, long step) {
+                   float *d_c2, float *d_c1, float *d_g, float *d_xc, float *dq, float *dh, float *d_mean, float *xt,
+                   long R, long C, long F, long W, long W2, long step) {
     int ok = 1;
     float inv_c = (float)(1.0 / (double)C);
     for (long r = 0; r < R; r += step) {
@@ -242,8 +243,11 @@ int color_backward(const float *d_out, const float *dm2, const float *xc, const 
         for (long i = 0; i < n * W; i++) d_mean[i] = d_mean[i] * inv_c;
         film_backward(dh, d_mean, h1, g ? pre + r * C * W : 0, g ? g + r * W : 0, d_c1 + r * W,
                       d_g ? d_g + r * W : 0, n, C, W);
-        ok &= tgemm(W, F, nc, dh, 1, W, xc + r * C * F, F, 1, 1.0f, g_color_w);
-        if (d_xc) ok &= tgemm(nc, F, W, dh, W, 1, color_w, F, 1, 0.0f, d_xc + r * C * F);
+        ok &= tgemm(F, W, nc, xc + r * C * F, 1, F, dh, W, 1, 1.0f, g_color_w);  /* (F, W): transposed */
+        if (d_xc) {  /* d_xc^T = color_w^T dh^T (MKL's faster orientation for F = 12-14), then transposed */
+            ok &= tgemm(F, nc, W, color_w, 1, F, dh, 1, W, 0.0f, xt);
+            for (long i = 0; i < nc; i++) for (long f = 0; f < F; f++) d_xc[(r * C + i) * F + f] = xt[f * nc + i];
+        }
     }
     return ok;
 }
@@ -296,7 +300,7 @@ def _build() -> ctypes.CDLL:
     lib.slot_fit_product.argtypes = [P, P, P, L, L, L, L]
     lib.slot_pooled_products.argtypes = [P, P, P, P, P, L, L, L]
     lib.color_forward.argtypes = [P] * 16 + [L] * 6 + [ctypes.c_int]
-    lib.color_backward.argtypes = [P] * 21 + [L] * 6
+    lib.color_backward.argtypes = [P] * 22 + [L] * 6
     lib.color_forward.restype = lib.color_backward.restype = ctypes.c_int
     lib.set_sgemm.argtypes = [P]
     lib.gemm_flops.argtypes = []
@@ -376,13 +380,13 @@ def color_forward(xc, g, c1, color_w, mix_w, pool_w, mix_b, out_w, out_b, out, m
 
 
 def color_backward(d_out, dm2, xc, g, pre, h1, h2, color_w, mix_w, pool_w, out_w, g_out_w, g_mix_w, g_color_w, d_c2,
-                   d_c1, d_g, d_xc, dq, dh, d_mean, step: int) -> None:
+                   d_c1, d_g, d_xc, dq, dh, xt, d_mean, step: int) -> None:
     """`networks.ColorLayers.backward`'s chunk loop (`color_layers_backward_chunk` with the C passes) in one call."""
     R, C, F = xc.shape
     W, W2 = color_w.shape[0], mix_w.shape[0]
     ok = _lib.color_backward(_p(d_out), _p(dm2), _p(xc), _p(g), _p(pre), _p(h1), _p(h2), _p(color_w), _p(mix_w),
                              _p(pool_w), _p(out_w), _p(g_out_w), _p(g_mix_w), _p(g_color_w), _p(d_c2), _p(d_c1),
-                             _p(d_g), _p(d_xc), _p(dq), _p(dh), _p(d_mean), R, C, F, W, W2, step)
+                             _p(d_g), _p(d_xc), _p(dq), _p(dh), _p(d_mean), _p(xt), R, C, F, W, W2, step)
     if not ok:
         raise RuntimeError("color_backward: a matmul layout ATen would have copied (not planned for)")
 

@@ -288,13 +288,14 @@ class ColorLayers(torch.autograd.Function):
         need = ctx.needs_input_grad
         d_out = d_out.contiguous()
         dm2 = xc.new_zeros(R, W2) if d_m2 is None else (d_m2 * (1.0 / C)).contiguous()
-        grads = {"out_w": xc.new_zeros(1, W2), "mix_w": xc.new_zeros(W2, W), "color_w": xc.new_zeros(W, F_),
+        # color_w's gradient is summed transposed, (F, W): MKL's faster orientation for these products (F = 12-14)
+        grads = {"out_w": xc.new_zeros(1, W2), "mix_w": xc.new_zeros(W2, W), "color_w": xc.new_zeros(F_, W),
                  "c2": xc.new_empty(R, W2), "c1": xc.new_empty(R, W),
                  "g": xc.new_empty(R, W) if g is not None and need[1] else None,
                  "xc": xc.new_empty(R, C, F_) if need[0] else None}
         chunks = row_chunks(R, C * max(W, W2))
         n_max = chunks[0].stop if chunks else 0
-        bufs = (xc.new_empty(n_max, C, W2), xc.new_empty(n_max, C, W))
+        bufs = (xc.new_empty(n_max, C, W2), xc.new_empty(n_max, C, W), xc.new_empty(F_ * n_max * C))
         fused = color_kernels.usable((W, W2), g, out_w, d_out, dm2)
         if fused and color_kernels.loops_usable(xc, pre, h1, h2, color_w, mix_w, pool_w) and c_loops_agree():
             # the chunk loop below in one C call (same products, passes and order of the weight-gradient sums)
@@ -306,7 +307,7 @@ class ColorLayers(torch.autograd.Function):
             color_layers_backward_chunk(sl, grads, bufs, d_out, dm2, (xc, g, pre, h1, h2),
                                         (color_w, mix_w, pool_w, out_w), fused)
         d_pool_w = torch.mm(grads["c2"].t(), m1)
-        return (grads["xc"], grads["g"], grads["c1"], grads["color_w"], grads["mix_w"], d_pool_w,
+        return (grads["xc"], grads["g"], grads["c1"], grads["color_w"].t().contiguous(), grads["mix_w"], d_pool_w,
                 grads["c2"].sum(dim=0), grads["out_w"], d_out.sum().view(1))
 
 
@@ -341,9 +342,11 @@ def color_layers_backward_chunk(sl: slice, grads: dict, bufs: tuple, d_out, dm2,
             torch.sum(prod, dim=1, out=grads["g"][sl])
         dh1.mul_(g[sl].unsqueeze(1))
     d_pre = dh1.view(n * C, W)
-    torch.addmm(grads["color_w"], d_pre.t(), xc[sl].reshape(n * C, -1), out=grads["color_w"])
-    if grads["xc"] is not None:
-        torch.mm(d_pre, color_w, out=grads["xc"][sl].view(n * C, -1))
+    torch.addmm(grads["color_w"], xc[sl].reshape(n * C, -1).t(), d_pre, out=grads["color_w"])  # transposed
+    if grads["xc"] is not None:  # as d_xc^T = color_w^T d_pre^T (the faster orientation), then transposed
+        F_ = color_w.shape[1]
+        xt = torch.mm(color_w.t(), d_pre.t(), out=bufs[2][: F_ * n * C].view(F_, n * C))
+        grads["xc"][sl].view(n * C, F_).copy_(xt.t())
 
 
 class SlotAttention(nn.Module):

@@ -396,6 +396,10 @@ def test_build_iiwa_goes_over_home_when_the_joint_way_home_sweeps_the_handed_blo
     """hhrc/Build-v0, IIWA, bench_arms' task 0 of seed 4, oracle: after the second hand-over the straight
     joint-space way home (the IIWA's home is lower than h1's palm) brought the open Robotiq140 down onto
     the block in h1's palm and tipped it 45 deg; h2 then set it 2 cm off its slot (placed_off_slot).
-    ``joint_path_gap`` sees that from the model, and the arm goes up and over home first."""
+    ``joint_path_gap`` sees that from the model, and the arm goes up and over home first. After the first
+    hand-over the straight way home clears the block but passes 7.9 mm into h1's middle finger (the right
+    finger pad at half way, ``h1_middle1``): since 55a8dea the check sees h1's hand too (the seed-7 hook,
+    below), so that way home goes over home as well (this test asserted the first one went straight when
+    only the block was checked)."""
     prims = _iiwa_build_oracle_primitives(seed=4, steps=2)
-    assert "over_home" not in prims[0] and prims[1]["over_home"]["reason"] == "ok", prims
+    assert all(p.get("over_home", {}).get("reason") == "ok" for p in prims), prims

@@ -9,7 +9,7 @@ import numpy as np
 
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
-from hhrc_suite.controllers.gripper_model import geom_corners, held_gaps, object_width, pad_gap
+from hhrc_suite.controllers.gripper_model import geom_corners, held_gaps, object_extent, object_width, pad_gap
 from hhrc_suite.controllers.reachability import grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
@@ -96,7 +96,9 @@ class Preshape:
     than the object (more than 2 x PRESHAPE_SLACK a side), open, then close for the k steps whose held
     gap (:func:`held_gaps`, measured) is the narrowest that leaves PRESHAPE_SLACK a side, then hold (0).
     Fully open, the Robotiq140's tips (125 mm apart over a 45 mm block) reached a neighbour 8 cm away
-    and tipped it over."""
+    and tipped it over. ``width``: the object's whole extent along the closing axis, every part of it
+    the fingers come down beside (sized by the grasped part alone, the Robotiq140 opened to 65 mm over
+    NutAssemblySquare's 32 mm handle and its fingertips came down on the nut's ring side 2 cm away)."""
 
     def __init__(self, env, h: ArmHandle, width: Optional[float]):
         self.env, self.h, self.k, self.sent, self.waited, self.last = env, h, 0, 0, 0, None
@@ -201,7 +203,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
             dxy *= NUDGE_LIMIT / n
         return p + np.array([dxy[0], dxy[1], 0.0])
 
-    shape = Preshape(env, h, fit.width if fit is not None else None)
+    shape = Preshape(env, h, object_extent(env, tgt.geom_names, h.closing_dir(mat)) if fit is not None else None)
     opened = shape if shape.active else -1.0
     if shape.active:
         run.info["preshape_gap"] = round(shape.gap, 4)

@@ -204,3 +204,15 @@ def object_width(env, geoms, point, direction) -> float:
     corners = np.concatenate(under or [geom_corners(m, d, i) for i in ids])
     proj = corners @ direction
     return float(proj.max() - proj.min())
+
+
+def object_extent(env, geoms, direction) -> float:
+    """Extent (m) along ``direction`` (world) of all of an object's collision geoms (a nut's handle
+    and its ring; for a one-geom object the same as :func:`object_width`)."""
+    m, d = env.sim.model._model, env.sim.data._data
+    ids = [i for i in _geom_ids(m, geoms) if i >= 0 and m.geom_contype[i] | m.geom_conaffinity[i]]
+    if not ids:
+        return 0.0
+    direction = np.asarray(direction, float) / max(np.linalg.norm(direction), 1e-9)
+    proj = np.concatenate([geom_corners(m, d, i) for i in ids]) @ direction
+    return float(proj.max() - proj.min())

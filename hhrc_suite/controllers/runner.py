@@ -191,6 +191,19 @@ class Runner:
         return not self.arm.robot_contacts(tuple(ignore) + (tuple(self.held.geom_names) if self.held is not None else ()))
 
     @staticmethod
+    def _going_away(ep: np.ndarray, prev_ep: Optional[np.ndarray], errors: list[float], per_axis: bool) -> bool:
+        """Whether the grip site went away from the target over the last step, by more than SWING_MIN: in
+        distance, or (``per_axis``: a descent onto a target, aimed through a funnel) along any one world
+        axis. Coming down onto h1's palm the Jaco's grip site swung 12-25 mm sideways (-x) in 2-3 steps of
+        clipped torques while the distance still shrank with the descent, and its block landed on the
+        palm's edge 2 cm off the target (seed-9 hand-over layouts 3 and 39)."""
+        if prev_ep is None or len(errors) < 2:
+            return False
+        if per_axis:
+            return bool(np.any(np.abs(ep) > np.abs(prev_ep) + SWING_MIN))
+        return errors[-1] > errors[-2] + SWING_MIN
+
+    @staticmethod
     def stalled(errors: list[float], rot_errors: list[float], pos_tol: float) -> bool:
         """Neither position nor orientation gained anything over 2 * STALL_WINDOW steps, away from the target."""
         k = 2 * STALL_WINDOW
@@ -221,12 +234,15 @@ class Runner:
         prev_p, prev_r = self.arm.eef_pos, self.arm.eef_mat
         errors: list[float] = []
         rot_errors: list[float] = []
+        prev_ep = None
         for _ in range(limit + 1):
             p, r = self.arm.eef_pos, self.arm.eef_mat
             ep, er = pos - p, rot_error(mat, r)
             vp, vr = p - prev_p, rot_error(r, prev_r)
             errors.append(float(np.linalg.norm(ep)))
             rot_errors.append(float(np.linalg.norm(er)))
+            away = self._going_away(ep, prev_ep, errors, per_axis=aim is not None)
+            prev_ep = ep
             if done is not None and done():
                 return OK, errors[-1]
             if errors[-1] <= pos_tol and np.linalg.norm(er) <= ori_tol and (
@@ -247,13 +263,14 @@ class Runner:
                 dpos *= max_speed / np.linalg.norm(dpos)
             drot = ROT_GAIN * er - ROT_DAMPING * vr
             # the joints were asked for more torque than their actuators have (the Jaco's 6.8 Nm wrist:
-            # up to 10 times) and the grip site went away from the target: the clipped torques no longer
-            # make the commanded motion (the Jaco's long-fingered grip site swung 9 cm in x, no contact,
-            # on lowering after a fast approach, a growing swing in 1 layout in 100). Ask only as much
-            # as the joints have, by the same share for the whole delta, until it comes back; in free
-            # space only (against a contact the torques push: the Jaco's hand-over lowering onto a palm).
+            # up to 10 times) and the grip site went away from the target (``_going_away``): the clipped
+            # torques no longer make the commanded motion (the Jaco's long-fingered grip site swung 9 cm
+            # in x, no contact, on lowering after a fast approach, a growing swing in 1 layout in 100).
+            # Ask only as much as the joints have, by the same share for the whole delta, until it comes
+            # back; in free space only (against a contact the torques push: the Jaco's hand-over lowering
+            # onto a palm).
             sat = self.arm.torque_saturation()
-            if sat > 1.0 and len(errors) > 1 and errors[-1] > errors[-2] + SWING_MIN and self.free(ignore):
+            if sat > 1.0 and away and self.free(ignore):
                 dpos, drot = dpos / sat, drot / sat
             prev_p, prev_r = p, r
             if not self.step(self.arm.action(dpos, drot, grip() if callable(grip) else grip), phase):

@@ -515,3 +515,35 @@ def test_structured_gradient_step_with_the_slot_kernel_matches_the_torch_ops():
         atol = 1e-4 * float(gt.abs().max()) + 1e-7  # sums in another order: relative to the tensor's scale
         torch.testing.assert_close(grads_c[name], gt, rtol=1e-4, atol=atol, msg=lambda m: f"{name}: {m}")
     assert any(not torch.equal(grads_c[n], grads_t[n]) for n in grads_t)  # the C loops did run: other bits
+
+
+@pytest.mark.parametrize("film", [True, False])
+def test_first_layer_terms_match_the_autograd_ops(film):
+    """head_layers.FirstLayerTerms (hand-written backward, products transposed) against the plain ops under autograd:
+    outputs bit for bit (the same forward ops), every gradient within float32 tolerance."""
+    import torch.nn.functional as F
+
+    from hhrc_suite.training.head_layers import FirstLayerTerms
+
+    gen = torch.Generator().manual_seed(4)
+    shared = torch.randn(3, 50, 37, generator=gen)
+    weights = [torch.randn(64, 37, generator=gen), torch.randn(64, 37, generator=gen) if film else None,
+               torch.randn(64, generator=gen)]
+    d_g, d_c1 = torch.randn(3, 50, 64, generator=gen), torch.randn(3, 50, 64, generator=gen)
+    runs = []
+    for fused in (True, False):
+        s = shared.clone().requires_grad_(True)
+        w = [None if t is None else t.clone().requires_grad_(True) for t in weights]
+        if fused:
+            g, c1 = FirstLayerTerms.apply(s, *w)
+        else:
+            glob = F.linear(s, w[0])
+            g = 1.0 + F.linear(s, w[1]) if film else None
+            c1 = torch.addcmul(glob, g, w[2]) if film else glob + w[2]
+        loss = (c1 * d_c1).sum() + ((g * d_g).sum() if film else 0.0)
+        inputs = [t for t in (s, *w) if t is not None]
+        runs.append(([t for t in (g, c1) if t is not None], torch.autograd.grad(loss, inputs)))
+    (out_f, grads_f), (out_a, grads_a) = runs
+    assert all(same_bits(a, b) for a, b in zip(out_f, out_a))
+    for gf, ga in zip(grads_f, grads_a):
+        torch.testing.assert_close(gf, ga, rtol=1e-5, atol=1e-5 * float(ga.abs().max()))

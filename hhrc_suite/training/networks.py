@@ -5,10 +5,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import torch
-import torch.nn.functional as F
 from torch import nn
 
 from hhrc_suite.training import color_kernels, slot_kernels
+from hhrc_suite.training.head_layers import first_layer_terms
 
 
 def mlp(in_dim: int, out_dim: int, hidden_sizes: Sequence[int]) -> nn.Sequential:
@@ -132,12 +132,8 @@ class ColorEquivariantNet(nn.Module):
             shared.append(pooled)
         shared = torch.cat(shared, dim=-1)
         # The per-row terms of layer 1, color_in's bias folded in: (A x_c + b) * g + B s = A x_c * g + (B s + b * g)
-        glob = F.linear(shared, self.global_in.weight)
-        if self.gain is not None:
-            g = 1.0 + F.linear(shared, self.gain.weight)
-            c1 = torch.addcmul(glob, g, self.color_in.bias)
-        else:
-            g, c1 = None, glob + self.color_in.bias
+        g, c1 = first_layer_terms(shared, self.global_in.weight, None if self.gain is None else self.gain.weight,
+                                  self.color_in.bias)
         lead, (n_colors, n_feat) = color_x.shape[:-2], color_x.shape[-2:]
         flat = lambda t: None if t is None else t.reshape(-1, t.shape[-1])  # noqa: E731
         out, pooled_h = color_layers(color_x.reshape(-1, n_colors, n_feat), flat(g), flat(c1), self.color_in.weight,

@@ -27,7 +27,6 @@ from hhrc_suite.training.networks import (
     SlotAttention,
     broadcast_latent,
     mlp,
-    polyak_update,
     with_latent,
 )
 
@@ -201,6 +200,17 @@ class DiscreteSAC(nn.Module):
 
     # --- learning -------------------------------------------------------------------------------
 
+    def _polyak(self) -> None:
+        """`polyak_update` of both target critics as one op over lists built once (the same lerp per tensor)."""
+        if getattr(self, "_polyak_lists", None) is None:
+            targets = [*self.q1_target.parameters(), *self.q2_target.parameters()]
+            sources = [*self.q1.parameters(), *self.q2.parameters()]
+            if len(targets) != len(sources):
+                raise ValueError(f"polyak: targets have {len(targets)} parameters, critics {len(sources)}")
+            self._polyak_lists = (targets, sources)
+        with torch.no_grad():
+            torch._foreach_lerp_(*self._polyak_lists, self.cfg.tau)
+
     def critic_loss(self, batch: dict[str, torch.Tensor], z: torch.Tensor | None = None, features=None):
         """Twin-Q TD loss. Gradient flows into ``z`` (PEARL trains its encoder this way).
 
@@ -269,8 +279,7 @@ class DiscreteSAC(nn.Module):
         t_loss.backward()
         self.alpha_opt.step()
 
-        polyak_update(self.q1_target, self.q1, self.cfg.tau)
-        polyak_update(self.q2_target, self.q2, self.cfg.tau)
+        self._polyak()
         # Detached 0-d tensors, not floats: no device sync per step (call float() to read them).
         return {
             "critic_loss": critic_loss.detach(),

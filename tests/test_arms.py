@@ -251,6 +251,10 @@ def test_stack(robot):
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", ARMS)
 def test_pick_place_can(robot):
+    """robosuite's PickPlaceCan: the can into its quadrant of bin2. robosuite counts it there only with the
+    grip site more than 4.2 cm from the can (``r_reach < 0.6`` in ``_check_success``), so the robot retreats
+    first (as in Stack): this test used to check right after the release, with the gripper still round the
+    can, and failed for arms that had put it in."""
     env = _make("PickPlaceCan", robot, seed=3)
     try:
         can = env.objects[env.object_id]
@@ -259,7 +263,10 @@ def test_pick_place_can(robot):
         target = np.array(env.target_bin_placements[env.object_id]) + np.array([0.0, 0.0, 0.06])
         res = place(env, target, obj=can, clearance=0.1, upright_tol=None)
         assert res.success, res
-        assert env.objects_in_bins[env.object_id] or env._check_success()
+        assert retreat(env).success
+        for _ in range(3):
+            env.step(np.zeros(env.action_dim))
+        assert env._check_success()
     finally:
         env.close()
 

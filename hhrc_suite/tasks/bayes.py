@@ -13,8 +13,9 @@ posterior over the rest from everything it saw on the task, within and across ep
 
 Two rules act on the posterior (`rule=`). "greedy" (the default): each legal color scores
 E[placed] / E[steps] under the posterior (h1 and h2 parts independent), and it WAITs when the
-expected hesitation steps it saves over the next `WAIT_LOOKAHEAD` handovers exceed the one step a
-wait costs. "plan": the exact planner on hypotheses drawn from the posterior (posterior sampling, or
+expected hesitation steps it saves over the next `WAIT_LOOKAHEAD` (2) handovers exceed the one step a
+wait costs (3 until 2026-12-24: it waited too often; the reference's own validation return rose
+with 2). "plan": the exact planner on hypotheses drawn from the posterior (posterior sampling, or
 a QMDP over `samples` draws; `posterior_planning.py`); on the validation region it did not beat the
 greedy rule and costs 30-500x more (docs/game.md). Both are lower bounds of the Bayes-optimal return.
 `told=("h1",)` or `("h2",)` makes it a half-oracle: that part is set to the truth (h2's truth is
@@ -33,7 +34,7 @@ from hhrc_suite.tasks.game import DROPPED, MISPASSED, PLACED, REFUSED, WAIT
 from hhrc_suite.tasks.posterior_planning import PosteriorPlanning
 from hhrc_suite.tasks.spec import COLOR_INDEX, MAX_COLORS
 
-WAIT_LOOKAHEAD = 3
+WAIT_LOOKAHEAD = 2  # was 3: on validation 3 waits too often (docs/game.md, 2026-12-24, eighth session)
 RULE, SAMPLES = "greedy", 1  # the default rule: "plan" is not yet shown better on the validation region (docs/game.md)
 
 

@@ -547,3 +547,25 @@ def test_first_layer_terms_match_the_autograd_ops(film):
     assert all(same_bits(a, b) for a, b in zip(out_f, out_a))
     for gf, ga in zip(grads_f, grads_a):
         torch.testing.assert_close(gf, ga, rtol=1e-5, atol=1e-5 * float(ga.abs().max()))
+
+
+def test_observation_features_in_c_give_the_torch_ops_bits():
+    """slot_kernels.observation_features (one C pass) against the torch gathers and flags, bit for bit, over random
+    observations (signed values, closed and open slots)."""
+    slot_kernels = needs_slot_kernel()
+    slots = slot_attention(2, seed=0)
+    net = ColorEquivariantNet(ob.OBS_DIM, slots.latent_size, ob.color_feature_index(), ob.global_feature_index(), (32,),
+                              film=True, slots=slots, extra_actions=1)
+    rng = np.random.default_rng(9)
+    obs = np.concatenate([random_slot_obs(rng, 40), rng.standard_normal((40, ob.OBS_DIM)).astype(np.float32)])
+    obs = torch.as_tensor(obs).view(2, 40, -1)
+    got = net.observation_features(obs)
+    old, slot_kernels.ENABLED = slot_kernels.ENABLED, False
+    try:
+        want = net.observation_features(obs)
+    finally:
+        slot_kernels.ENABLED = old
+    flat = lambda f: [f[0], f[1], *f[2]]  # noqa: E731
+    for g, w in zip(flat(got), flat(want), strict=True):
+        assert g.shape == w.shape and g.dtype == w.dtype
+        assert torch.equal(g, w) and (g.dtype == torch.bool or same_bits(g, w))

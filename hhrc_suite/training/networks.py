@@ -115,6 +115,11 @@ class ColorEquivariantNet(nn.Module):
         obs = obs.detach()  # only the latent carries a gradient (PEARL's encoder): the gathers need no backward
         status = None
         if self.slots is not None:
+            sl = self.slots  # the same values in one C pass, where built
+            fast = slot_kernels.observation_features(obs, self.color_index, self.global_index, sl.status_index,
+                                                     sl.accept_index, sl.refused_index)
+            if fast is not None:
+                return fast
             status = slot_inputs(slot_status(obs, self.slots.status_index, self.slots.accept_index,
                                              self.slots.refused_index))
         return take_features(obs, self.color_index), take_features(obs, self.global_index), status

@@ -8,7 +8,12 @@ float blocks of 16 rows, the blocks in double), not MKL's, so results agree with
 rounding (tests/test_networks.py compares outputs and every gradient, and one PEARL gradient step). The same
 products run, so the FLOPs are the torch path's; under a torch dispatch or function mode (FlopCounterMode) the
 torch ops run, so the counter sees them. ``HHRC_SLOT_KERNEL=0`` (or ``ENABLED = False``) keeps the torch ops
-everywhere, whose bits are those of the code before this module (for reproducing earlier runs).
+(`networks.SlotAttend`). Since the same session also changed the color layers' backward products (their
+orientation) and the first layer's per-row terms (`head_layers`), that alone does not give the bits of runs made
+before 2026-12-24 (the structured nets; the MLP nets are untouched): check such runs out at their commit.
+
+`observation_features` gathers what a color net with slots reads from the observation in one C pass, bit for bit
+the torch ops' values (gathers, 0/1 flags, one product and one max per slot).
 """
 
 from __future__ import annotations
@@ -91,6 +96,35 @@ void slot_forward(const float *u, const float *z, const float *acc, const float 
     }
 }
 
+/* networks.ColorEquivariantNet.observation_features with slots, exactly (gathers, 0/1 flags, one product, one max):
+   per row of obs (R, D): color_x[i] = obs[cidx[i]] (NC), glob_x[i] = obs[gidx[i]] (NG); per slot s: status st_k =
+   obs[sidx[4s + k]], accepts a_c = obs[aidx[C s + c]] > 0, open = st0 * (1 - st1), started = open * (st2 > 0),
+   ruled out = max_c a_c * obs[ridx[c]]; u = [st0..3, started, ruled out] (R, S, 6); closed = open == 0. */
+void obs_features(const float *obs, long R, long D, const long *cidx, long NC, const long *gidx, long NG,
+                  const long *sidx, const long *aidx, const long *ridx, long S, long C, float *color_x, float *glob_x,
+                  float *u, float *acc, float *open, unsigned char *closed) {
+    for (long r = 0; r < R; r++) {
+        const float *o = obs + r * D;
+        for (long i = 0; i < NC; i++) color_x[r * NC + i] = o[cidx[i]];
+        for (long i = 0; i < NG; i++) glob_x[r * NG + i] = o[gidx[i]];
+        for (long s = 0; s < S; s++) {
+            long rs = r * S + s;
+            float *ur = u + rs * 6, *ar = acc + rs * C, ruled = 0.0f;
+            for (int k = 0; k < 4; k++) ur[k] = o[sidx[4 * s + k]];
+            float op = ur[0] * (1.0f - ur[1]);
+            for (long c = 0; c < C; c++) {
+                ar[c] = o[aidx[C * s + c]] > 0.0f ? 1.0f : 0.0f;
+                float v = ar[c] * o[ridx[c]];
+                ruled = c == 0 || v > ruled ? v : ruled;
+            }
+            ur[4] = op * (ur[2] > 0.0f ? 1.0f : 0.0f);
+            ur[5] = ruled;
+            open[rs] = op;
+            closed[rs] = op == 0.0f;
+        }
+    }
+}
+
 #define BLOCK 16
 /* The backward of slot_forward. d_fit (R,C,2) and d_pooled (R,W) may be null (zero); dz (R,S,K) null: not
    wanted. Writes gEwT (NU+K, W) (E's gradient transposed), gEb (W), gSw (2,W), gSb (2): sums over rows, in float
@@ -169,7 +203,8 @@ def available() -> bool:
             P, L = ctypes.c_void_p, ctypes.c_long
             lib.slot_forward.argtypes = [P] * 13 + [L] * 6
             lib.slot_backward.argtypes = [P] * 16 + [L] * 6
-            lib.slot_forward.restype = lib.slot_backward.restype = None
+            lib.obs_features.argtypes = [P, L, L, P, L, P, L, P, P, P, L, L, P, P, P, P, P, P]
+            lib.slot_forward.restype = lib.slot_backward.restype = lib.obs_features.restype = None
             _lib = lib
     return _lib is not None
 
@@ -231,3 +266,20 @@ def attend(u, z, accepts, open_, closed, embed_w, embed_b, score_w, score_b):
     if torch.is_grad_enabled() and any(t.requires_grad for t in args):
         return SlotAttendC.apply(*args)
     return forward(u, z, accepts, open_, embed_w, embed_b, score_w, score_b)[0]
+
+
+def observation_features(obs, color_index, global_index, status_index, accept_index, refused_index):
+    """`networks.ColorEquivariantNet.observation_features` of a net with slots in one C pass, the same values bit for
+    bit (gathers, 0/1 flags, one product and one max per slot); None where it does not serve (then the torch ops)."""
+    if not (ENABLED and obs.dtype == torch.float32 and obs.device.type == "cpu" and obs.is_contiguous()
+            and obs.dim() >= 2 and status_index.shape[1] == 4 and available()):
+        return None
+    lead, D = obs.shape[:-1], obs.shape[-1]
+    R, S, C = obs.numel() // D, status_index.shape[0], accept_index.shape[1]
+    color_x, glob_x = obs.new_empty(*lead, *color_index.shape), obs.new_empty(*lead, global_index.shape[0])
+    u, accepts, open_ = obs.new_empty(*lead, S, 6), obs.new_empty(*lead, S, C), obs.new_empty(*lead, S, 1)
+    closed = torch.empty(*lead, S, 1, dtype=torch.bool)
+    _lib.obs_features(_p(obs), R, D, _p(color_index), color_index.numel(), _p(global_index), global_index.numel(),
+                      _p(status_index), _p(accept_index), _p(refused_index), S, C, _p(color_x), _p(glob_x), _p(u),
+                      _p(accepts), _p(open_), _p(closed))
+    return color_x, glob_x, (u, accepts, open_, closed)

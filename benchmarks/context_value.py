@@ -1,12 +1,16 @@
 """How much can more context be worth? The Bayes-adaptive reference against the ceiling of context.
 
     python benchmarks/context_value.py [--tasks 20] [--sequences 4] [--split validation] [--loyalty LO,HI ...]
-                                       [--set '{"min_subgoals": 4, "share_prob": 0.0}']
+                                       [--set '{"min_subgoals": 4, "share_prob": 0.0}'] [--distribution NAME]
+    python benchmarks/context_value.py --candidates '{"name": "now"}' '{"name": "p1024", "particles": 1024}' \
+                                       --seeds 1 2 3 --tasks 40 --sequences 8 [--distribution NAME]
 
 Per loyalty prior (h2's loyalty ~ U(LO, HI); default the distribution's own): the exact oracle, the best
 context-free heuristic, the Bayes-adaptive reference (greedy rule) after 0..3 context episodes, and the
 ceiling of context: the same rule told h1 and every h2 trait (both orders, loyalty, disliked color,
 pickiness) but not the episode's order coin, which no number of context episodes can reveal.
+`--candidates`: only the reference's own return (cumulative over the episodes after 0..3 contexts), each
+candidate paired with the first, with 95% intervals (`reference_candidates`; choose the reference on validation).
 Also the posterior after 0..3 episodes: the prior probability it puts on the episode's true order, on
 the true disliked color, the h1 particles' effective sample size and the switch aversion's posterior sd.
 """
@@ -16,13 +20,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import time
 
 import numpy as np
 
 from common import report  # noqa: E402
 from humans_matter import belief_runs, distribution_from_json, mc  # noqa: E402
 from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief
-from hhrc_suite.tasks.planner import expected_optimal_return
+from hhrc_suite.tasks.planner import ExactOraclePolicy, expected_optimal_return
 from hhrc_suite.tasks.policies import context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_INDEX
@@ -82,6 +87,39 @@ def measure(dist, n, sequences, split) -> dict:
                                                            "sd_switch_aversion"])}}
 
 
+def reference_candidates(dist, split: str, seeds, n: int, sequences: int, candidates: list[dict]) -> dict:
+    """The reference's own return, each candidate (BeliefPolicy keyword arguments, plus "name") paired with the first
+    on the same tasks (those of humans_matter.py: `sample_many(default_rng(seed), n, split)`), belief seeds and humans'
+    numbers, each estimate the exact oracle's value plus the mean difference from the oracle on the same episodes.
+    Cumulative = the sum over the episodes after 0..3 contexts; 95% intervals from a bootstrap over tasks."""
+    per = {c["name"]: [] for c in candidates}
+    secs = {c["name"]: 0.0 for c in candidates}
+    for seed in seeds:
+        for i, t in enumerate(dist.sample_many(np.random.default_rng(seed), n, split)):
+            qs = [1000 + i + 7919 * (j + 1) for j in range(sequences)]
+            oracle = ExactOraclePolicy()
+            orc = np.stack([mc(t, oracle, 4, q) for q in qs])
+            value = expected_optimal_return(t)
+            for c in candidates:
+                t0 = time.process_time()
+                pol = BeliefPolicy(dist, split, seed=i, **{k: v for k, v in c.items() if k != "name"})
+                runs = np.stack([belief_runs(t, pol, 4, q) for q in qs])
+                secs[c["name"]] += time.process_time() - t0
+                per[c["name"]].append(value + (runs - orc).mean(axis=0))
+    rng = np.random.default_rng(0)
+    base = np.array(per[candidates[0]["name"]])
+    idx = rng.integers(0, len(base), size=(4000, len(base)))
+    ci = lambda v: [round(float(x), 3) for x in np.percentile(v[idx].mean(axis=1), [2.5, 97.5])]  # noqa: E731
+    out = {}
+    for name, rows in per.items():
+        P = np.array(rows)
+        cum, d = P.sum(axis=1), P.sum(axis=1) - base.sum(axis=1)
+        out[name] = {"after_0_to_3": P.mean(axis=0).round(3).tolist(), "cumulative": round(float(cum.mean()), 3),
+                     "cumulative_ci": ci(cum), "minus_first": round(float(d.mean()), 3), "minus_first_ci": ci(d),
+                     "cpu_s_per_task": round(secs[name] / len(P), 3)}
+    return {"tasks": len(base), "seeds": list(seeds), "candidates": out}
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", type=int, default=20)
@@ -89,9 +127,19 @@ def main(argv=None) -> dict:
     parser.add_argument("--split", default="validation", choices=["train", "validation", "test"])
     parser.add_argument("--loyalty", nargs="*", default=[], help="LO,HI loyalty priors besides the default")
     parser.add_argument("--set", default="{}", help="JSON of TaskDistribution fields that replace the default's")
+    parser.add_argument("--distribution", default=None, help="start from TaskDistribution.named(NAME)")
+    parser.add_argument("--candidates", nargs="+", default=None, metavar="JSON",
+                        help="run only the reference's own return per candidate ({\"name\": ..., BeliefPolicy kwargs})")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1], help="task seeds (with --candidates)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
-    base = distribution_from_json(args.set)
+    base = distribution_from_json(args.set, args.distribution)
+    if args.candidates:
+        out = {"split": args.split, "distribution": args.distribution or "default", "sequences": args.sequences,
+               **reference_candidates(base, args.split, args.seeds, args.tasks, args.sequences,
+                                      [json.loads(c) for c in args.candidates])}
+        report(out, args.out)
+        return out
     dists = [base] + [dataclasses.replace(base, loyalty_range=tuple(map(float, s.split(",")))) for s in args.loyalty]
     out = {"split": args.split, "tasks": args.tasks, "sequences": args.sequences, "set": json.loads(args.set),
            "runs": [measure(d, args.tasks, args.sequences, args.split) for d in dists]}

@@ -19,6 +19,8 @@ or in `training/color_kernels.py`'s C loops (``color_kernels`` in the result say
 Under the counter the color layers' chunk loops run in Python; in the timed steps they run whole in C
 (``color_loops``), with the same matmuls through torch's sgemm_ (tests/test_networks.py checks that the C loops'
 own count, ``color_kernels.gemm_flops``, equals the counter's for the Python loop, and that the bits agree).
+The slot attention runs as torch ops under the counter and in C in the timed steps (``slot_kernel``,
+`training/slot_kernels.py`), with the same products.
 
 On a shared box the wall-clock ratio also measures how often the longer step is preempted, so the
 same ratio from the thread's CPU time (``time.thread_time``) is reported beside it (``ratio_cpu``),
@@ -37,7 +39,7 @@ import torch
 from torch.utils.flop_counter import FlopCounterMode
 
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-from hhrc_suite.training import color_kernels
+from hhrc_suite.training import color_kernels, slot_kernels
 from hhrc_suite.training.experiment import VARIANTS, ExperimentConfig, machine_description, sample_tasks
 from hhrc_suite.training.loop import seeded_trainer
 
@@ -129,6 +131,7 @@ def main(argv=None) -> dict:
         "variant": args.variant, "threads": args.threads, "steps": args.steps, "machine": machine_description(),
         "load_average_1min": load, "color_kernels": color_kernels.available(),
         "color_loops": color_kernels.loops_usable(),
+        "slot_kernel": slot_kernels.ENABLED and slot_kernels.available(),
         "pearl_flops_per_step": f_pearl, "pearl_seconds_per_step": sp, "pearl_gflops": f_pearl / sp / 1e9,
         "reference_flops_per_step": f_ref, "reference_seconds_per_step": sr, "reference_gflops": f_ref / sr / 1e9,
         "pearl_cpu_seconds_per_step": cp, "reference_cpu_seconds_per_step": cr,

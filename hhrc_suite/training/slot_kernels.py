@@ -75,8 +75,8 @@ void slot_forward(const float *u, const float *z, const float *acc, const float 
             float inv = 1.0f / sum;
             for (long s = 0; s < S; s++) p[(r * S + s) * 2 + h] *= inv;
         }
-        float *pr = pooled + r * W, fr[64];
-        for (long i = 0; i < C * 2; i++) fr[i] = 0.0f;
+        float *pr = pooled + r * W, f0[32], f1[32];  /* fit per head, colors contiguous */
+        for (long c = 0; c < C; c++) f0[c] = f1[c] = 0.0f;
         for (long w = 0; w < W; w += 8) {
             v8 t = {0};
             for (long s = 0; s < S; s++) {
@@ -90,9 +90,9 @@ void slot_forward(const float *u, const float *z, const float *acc, const float 
             float w0 = p[rs * 2] * open[rs], w1 = p[rs * 2 + 1] * open[rs];
             const float *a = acc + rs * C;
             wm[rs] = (w0 + w1) * 0.5f;
-            for (long c = 0; c < C; c++) { fr[2 * c] += a[c] * w0; fr[2 * c + 1] += a[c] * w1; }
+            for (long c = 0; c < C; c++) { f0[c] += a[c] * w0; f1[c] += a[c] * w1; }
         }
-        for (long i = 0; i < C * 2; i++) fit[r * C * 2 + i] = fr[i];
+        for (long c = 0; c < C; c++) { fit[(r * C + c) * 2] = f0[c]; fit[(r * C + c) * 2 + 1] = f1[c]; }
     }
 }
 

@@ -93,3 +93,39 @@ def test_the_rule_is_named_and_checked():
     assert BeliefPolicy(dist, told=("h2",), rule=other).name == f"half-oracle-h2-{other}"
     with pytest.raises(ValueError, match="rule"):
         BeliefPolicy(dist, rule="qmdp?")
+
+
+def test_the_wait_rule_still_waits_for_a_fast_tiring_h1_and_lookahead_1_never_does():
+    from hhrc_suite.tasks.bayes import WAIT_LOOKAHEAD
+    from hhrc_suite.tasks.game import WAIT
+
+    dist = TaskDistribution.default()
+    spec = TaskSpec.from_file("hhrc_suite/tasks/library/tired-helper.json")  # fatigue 1.3: waiting pays
+    waits = {}
+    for n in (1, WAIT_LOOKAHEAD):
+        ba = BeliefPolicy(dist, "test", told=("h1",), carry=False, wait_lookahead=n)
+        ba.set_task(spec)
+        rngs = make_rngs(7)
+        acts = []
+        for _ in range(3):
+            game, _ = _play_logged(spec, ba, rngs)
+            acts += [e.color for e in game.events]
+        waits[n] = acts.count(WAIT)
+    assert waits[1] == 0 and waits[WAIT_LOOKAHEAD] > 0
+
+
+def _play_logged(spec, policy, rngs):
+    from hhrc_suite.tasks.episode import new_game
+
+    game = new_game(spec, rngs.humans)
+    policy.reset()
+    total = 0.0
+    while not game.over:
+        before = {"position": game.position, "fatigue": game.fatigue, "last_color": game.last_color,
+                  "in_play": game.colors_in_play(), "remaining": [list(r) for r in game.remaining]}
+        action = policy.act(None, game.legal_mask(), rngs.layout, game=game)
+        reward, event = game.step(action)
+        policy.observe(before, action, event)
+        total += reward
+    policy.end_episode()
+    return game, total

@@ -8,7 +8,7 @@ import numpy as np
 
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw
-from hhrc_suite.controllers.reachability import axis_angle_mat
+from hhrc_suite.controllers.reachability import TILTS, ReachCheck, axis_angle_mat
 from hhrc_suite.controllers.results import BLOCK_DROPPED, BLOCKED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import GripHold, HoldWatch, Runner, Target
 
@@ -50,6 +50,7 @@ def _carry_and_release(
     offset[2] = np.clip(offset[2], -0.06, 0.06)  # the pads may sit above or below the grip site
     offset[:2] = np.clip(offset[:2], -0.02, 0.02)
     goal = target_pos - offset + np.array([0.0, 0.0, release_height])
+    pitched, release_height, mat, goal = _within_reach(run, h, pitched, mat, goal, clearance, target_pos, offset, release_height)
     z_safe = goal[2] + clearance
 
     watch = HoldWatch(tgt, h)
@@ -129,6 +130,48 @@ def _object_level(h: ArmHandle, tgt: Target) -> tuple[Callable[[np.ndarray], np.
         return _turn_onto(m @ up_in_grip, np.array([0.0, 0.0, 1.0])) @ m
 
     return fix, True
+
+
+def _within_reach(run: Runner, h: ArmHandle, pitched: bool, mat, goal, clearance: float, target_pos, offset,
+                  release_height: float):
+    """(pitched, release height, grip frame, goal): as given if the grasp is pitched (carried level) or ``mat``
+    reaches ``goal`` (:func:`_reach_tilt`); else the object held top-down is tilted for reach (the fingers
+    lean out, the object with them) and lowered onto the surface like a pitched grasp (``info["reach_tilt"]``,
+    degrees). Not for pitched grasps: the IK misses some of their level-carry frames that the servo reaches
+    (IIWA Build-v0 seed 7, step 0)."""
+    tilt, m = (0.0, mat) if pitched else _reach_tilt(h, mat, goal, clearance, target_pos, offset,
+                                                     min(release_height, PITCHED_RELEASE))
+    if tilt == 0.0:
+        return pitched, release_height, mat, goal
+    release_height = min(release_height, PITCHED_RELEASE)
+    run.info["reach_tilt"] = round(float(np.rad2deg(tilt)), 1)
+    return True, release_height, m, target_pos - m @ (h.eef_mat.T @ offset) + np.array([0.0, 0.0, release_height])
+
+
+def _reach_tilt(h: ArmHandle, mat, goal, clearance: float, target_pos, offset, pitched_release: float):
+    """(0, mat) if the grip frame ``mat`` can hold at ``goal`` and ``clearance`` above it inside the joint
+    ranges (:class:`ReachCheck`); else the smallest tilt (TILTS, either sense) about the horizontal axis
+    across the robot-base-to-target line that can, and that frame (the fingers lean out, toward the
+    target, and the wrist comes back in), or (0, mat) if none can. PickPlaceCan's target, the center of
+    the can's quadrant of bin2, is 0.86 m from the base: top-down, the Panda, the IIWA and the Kinova3
+    cannot reach it, and sagged in the transfer until the fingers met bin2's wall (blocked)."""
+    check = ReachCheck(h)
+    up = np.array([0.0, 0.0, clearance])
+    if check.path([(goal + up, mat), (goal, mat)]):
+        return 0.0, mat
+    base = h.sim.data.body_xpos[h.sim.model.body_name2id(h.robot.robot_model.root_body)]
+    out = np.array([target_pos[0] - base[0], target_pos[1] - base[1], 0.0])
+    if np.linalg.norm(out) < 1e-6:
+        return 0.0, mat
+    axis = np.cross(out / np.linalg.norm(out), np.array([0.0, 0.0, 1.0]))
+    local = h.eef_mat.T @ np.asarray(offset, float)
+    for tilt in TILTS:
+        for sign in (1.0, -1.0):
+            m = axis_angle_mat(axis, sign * tilt) @ np.asarray(mat, float)
+            g = np.asarray(target_pos, float) - m @ local + np.array([0.0, 0.0, pitched_release])
+            if check.path([(g + up, m), (g, m)]):
+                return float(sign * tilt), m
+    return 0.0, mat
 
 
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -420,6 +420,7 @@ def test_async_vector_env_two_processes():  # ~5 s
 # Re-recorded for issue 10 (fifth session): h2's way back to rest after setting a block down runs while the
 # robot goes on, put-backs keep 13 cm from h1's fingertips where they can and within +-10 cm in x of the
 # area's centre in the wider area (same actions, outcomes, rewards and failures; control steps -3 to -10%).
+# Re-recorded for issue 10 (seventh session): HUMAN_PACE 0.6, put-down tails while the robot goes on.
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

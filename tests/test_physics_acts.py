@@ -1,5 +1,5 @@
 """Room for the robot's fingers (layout, put-back spots, grasp yaw) and the humans' acts of the new
-mistakes (hesitation, mis-pass) in hhrc/Build-v0."""
+mistakes (hesitation, mis-pass) and of the drop (a fumble) in hhrc/Build-v0."""
 
 import numpy as np
 import pytest
@@ -184,5 +184,70 @@ def test_hesitation_holds_the_block_back_before_passing_it():
         assert info["outcome"] == "placed" and info["physical_failure"] is None
         assert "hesitate" in seen and seen.index("hesitate") < seen.index("to_pass")
         assert e.subgoals_built() == [1]
+    finally:
+        env.close()
+
+
+def test_fumble_pose_turns_the_palm_low_and_rises_over_a_neighbour():
+    """The fumble's hand pose: turned over toward the little finger, its lowest part just over the table,
+    the spot beside the palm on that side; higher where a part of the hand is over a neighbouring block."""
+    from hhrc_suite.environments import human_fumble as hf
+    from hhrc_suite.environments.human_acts import rotation
+    from hhrc_suite.models.arenas import TABLE_TOP_Z
+
+    spot = np.array([-0.2, 0.0])
+    origin = hf.fumble_pose(spot)
+    pts = hf.HAND_POINTS[:, :3] @ rotation(hf.rolled_quat()).T
+    low = origin[2] + float(np.min(pts[:, 2] - hf.HAND_POINTS[:, 3]))
+    assert low == pytest.approx(TABLE_TOP_Z + hf.TABLE_CLEAR)
+    side = np.array([-np.sin(hf.H1_YAW), np.cos(hf.H1_YAW)])
+    assert np.allclose(origin[:2] + hf.FUMBLE_AIM * side, spot)
+    # a block under the palm: the hand over its top
+    raised = hf.fumble_pose(spot, neighbours=[origin[:2]])
+    assert raised[2] > origin[2] + 0.03
+
+
+def test_the_fumbling_hand_goes_around_the_gripper():
+    from hhrc_suite.environments.human_fumble import GRIP_CLEAR, around_the_gripper
+
+    a, b, grip = np.array([0.08, -0.2, 0.94]), np.array([-0.15, 0.22, 0.905]), np.array([-0.087, 0.027, 1.03])
+    via = around_the_gripper(a, b, grip)
+    for p, q in ((a, via), (via, b)):  # both legs keep clear of the gripper (xy)
+        t = np.linspace(0.0, 1.0, 50)[:, None]
+        assert np.min(np.linalg.norm(p[:2] + t * (q[:2] - p[:2]) - grip[:2], axis=1)) >= GRIP_CLEAR * 0.99
+    far = np.array([-0.15, -0.3, 0.905])  # a path that passes far from the gripper: its middle
+    assert np.allclose(around_the_gripper(a, far, grip)[:2], 0.5 * (a[:2] + far[:2]))
+
+
+@pytest.mark.slow
+def test_a_drop_is_a_fumble_the_block_slips_off_and_lies_where_it_lands(monkeypatch):
+    """Every handover is a drop: h1 turns its palm over beside a free spot, the weld off; the block slides
+    off by itself and comes to rest upright on the table in the robot's reach (or, leaning on the other
+    block, h1 puts it back), no hand holding it, with no contact deeper than 3 mm; the robot picks it
+    again from there."""
+    from hhrc_suite.environments import human_acts
+
+    monkeypatch.setattr(human_acts, "FUMBLE", True)  # opt-in (HHRC_FUMBLE=1)
+    env = gym.make("hhrc/Build-v0", task=mistake_task().with_h1(H1Profile(0.999, 0.999)))
+    try:
+        env.reset(seed=0)
+        e = env.unwrapped.sim_env
+        seen = []
+        env.unwrapped.on_control_step = lambda s: seen.append(
+            (s.script.stages[s.script.stage_index].name, s.h1.is_holding()) if s.script is not None and not s.script.done else None)
+        for _ in range(3):
+            o, r, term, trunc, info = env.step(COLOR_INDEX["red"])
+            assert info["outcome"] == "dropped" and info["physical_failure"] is None, info["physics"]["failures"]
+            i = info["physics"]["primitives"]["block"]["index"]
+            p = e.scene.block_pos(i)
+            assert e.block_state[i] == ROBOT_SIDE and e.in_reach(p) and abs(p[2] - (0.8 + 0.0225)) < 0.002
+        stages = [s for s in seen if s is not None]
+        assert ("turn", False) in stages and ("lands", False) in stages  # turned and landed with the weld off
+        # the robot handed it over 3 times; a block that came to rest leaning on the other one h1 picked up
+        # from the table and put back (touching it)
+        moves = [(t["from"], t["to"]) for t in e.transfers]
+        assert moves.count(("robot", "h1")) == 3 and set(moves) <= {("robot", "h1"), ("table", "h1")}
+        assert all(t["gap_m"] <= 0.0 for t in e.transfers)
+        assert max(e.penetrations) <= 0.003 and not e.safety_events
     finally:
         env.close()

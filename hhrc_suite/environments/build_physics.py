@@ -238,15 +238,17 @@ class HHRCBuild(HHRCEnv):
     def _neighbours(self, exclude: int) -> list[int]:
         return [j for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
 
-    def free_spot(self, exclude: int) -> np.ndarray:
+    def free_spot(self, exclude: int, avoid=()) -> np.ndarray:
         """A spot (x, y) of the robot's block area clear of every other robot-side block and of h1's hand:
         h1's hand and forearm clear of the gripper's home (34 contacts in an oracle episode before) and,
         where it can be, of h2's waiting hand (9 mm into h2's palm); room for the robot's fingers (a put-back
-        between neighbours was pick:blocked again and again); beyond the block area where it is full."""
+        between neighbours was pick:blocked again and again); beyond the block area where it is full.
+        ``avoid``: more (xy, radius) that h1's forearm over the spot keeps clear of (``layout.free_spot``)."""
         pos, near = self.blocks_pos(), self._neighbours(exclude)
         squares = [block_square(pos[j], self.scene.block_xmat(j)) for j in near if pos[j][2] < TABLE_TOP_Z + 0.1]
         half = layout_half_extent(len(self.block_colors), self.layout_spacing)
-        return free_spot(self._layout_rng, [pos[j][:2] for j in near], avoid=(self.home_eef_pos[:2], HOME_KEEP_CLEAR),
+        home = (self.home_eef_pos[:2], HOME_KEEP_CLEAR)
+        return free_spot(self._layout_rng, [pos[j][:2] for j in near], avoid=[home, *avoid] if len(avoid) else home,
                          half=half, prefer=[(np.array(H2_REST_POS[:2]), H2_KEEP_CLEAR)], room=(H1_YAW, squares),
                          wide=WIDE_HALF, tips=TIPS_CLEAR)
 
@@ -290,6 +292,10 @@ class HHRCBuild(HHRCEnv):
         target = part_block_position(self.slot_positions[place], len(self.part_blocks[subgoal]))
         self.part_blocks[subgoal].append(int(i))
         return target
+
+    def part_places(self) -> list[np.ndarray]:
+        """The places (xy) of the parts h2 has begun (a tower stands there)."""
+        return [self.slot_positions[self.game.order.index(s)][:2] for s, b in enumerate(self.part_blocks) if b]
 
     def part_block_target(self, subgoal: int, level: int) -> np.ndarray:
         return part_block_position(self.slot_positions[self.game.order.index(subgoal)], level)

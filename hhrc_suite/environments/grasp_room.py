@@ -29,9 +29,10 @@ def rect_corners(center, axis, half_along: float, half_across: float) -> np.ndar
 
 def block_square(center, xmat) -> np.ndarray:
     """Footprint of an upright cube (corners, (4, 2)) from its center and rotation matrix."""
-    x = np.asarray(xmat, float).reshape(3, 3)[:2, 0]
-    if np.linalg.norm(x) < 1e-6:  # lying on a side: its x axis is vertical, use y
-        x = np.asarray(xmat, float).reshape(3, 3)[:2, 1]
+    r = np.asarray(xmat, float).reshape(3, 3)
+    x = r[:2, 0]
+    if abs(r[2, 0]) > 0.7:  # lying on a side: its x axis is (near) vertical, use its most horizontal axis
+        x = r[:2, int(np.argmin(np.abs(r[2, :])))]
     return rect_corners(center, x, BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
 
 

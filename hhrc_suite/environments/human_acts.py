@@ -8,7 +8,8 @@
 - REFUSED: h1 turns its hand over (over its own side, high) and sets the block down on a free spot
   of the robot's area, crossing it palm down under the gripper waiting at home;
 - DROPPED: the same, but h1 lets go from ``DROP_HEIGHT``: the block falls and lies where it lands
-  (the robot picks it from there);
+  (the robot picks it from there); with ``FUMBLE`` (opt-in), a fumble instead
+  (:mod:`~hhrc_suite.environments.human_fumble`);
 - MISPASSED: h1 sets the block at the wrong place, h2 hands it back to h1, h1 puts it back on the
   robot's side (:mod:`~hhrc_suite.environments.human_mispass`);
 - a hesitation (``event.hesitated``, then PLACED or REFUSED): h1 first holds the block back, drawn
@@ -22,6 +23,8 @@ is a :class:`~hhrc_suite.environments.human_scripts.HumanScript` over the env's 
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 from robosuite.utils.transform_utils import convert_quat, quat2mat
@@ -43,6 +46,10 @@ TOUCH_PRESS = (0.0, 0.0, -0.0005)  # ... and stops once it touches, pressing on 
 TOUCH_NEAR = 0.01 + TOUCH_REACH  # m: it comes fast to 1 cm over the block's top ...
 TOUCH_STEPS = 16  # ... and takes this many control steps from there down (< 1 mm a step at the touch)
 PUT_DOWN_TAIL = "up_own_side"  # a put-down's stages from this one on are its tail (the robot goes on meanwhile)
+# a drop as a fumble (human_fumble.py: the block slips off h1's turned palm beside a free spot), opt-in
+# (HHRC_FUMBLE=1): on 20 tasks it kept every oracle must-show but not the random policy's (5.1 mm deep,
+# 4 human-robot contacts; docs/physics.md, "Eighth session"); off, a drop is the low put-down below
+FUMBLE = os.environ.get("HHRC_FUMBLE") == "1"
 HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitates
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
@@ -57,7 +64,10 @@ def face_aligned_yaw(block_xmat, near: float) -> float:
     """The yaw of the upright block's faces (a multiple of 90 deg off its x axis) nearest ``near``:
     a palm-down hand at that yaw has the block square under its palm, fingers and thumb clear of its
     corners (at 45 deg the thumb cut 12 mm into the block)."""
-    x = np.asarray(block_xmat).reshape(3, 3)[:, 0]
+    r = np.asarray(block_xmat).reshape(3, 3)
+    # a block lying on another face (a fumbled one tumbles): its most horizontal axis (its x axis, near
+    # vertical, gave no yaw: h2's wrist came down on a corner, 3.2 mm)
+    x = r[:, 0] if abs(r[2, 0]) < 0.7 else r[:, int(np.argmin(np.abs(r[2, :])))]
     psi = float(np.arctan2(x[1], x[0]))
     k = np.round((near - psi) / (np.pi / 2))
     return psi + k * np.pi / 2
@@ -244,6 +254,10 @@ def act_out(env, i: int, event) -> HumanScript:
     if event.outcome == REFUSED:
         return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse", hesitate=event.hesitated)
     if event.outcome == DROPPED:
+        if FUMBLE:
+            from hhrc_suite.environments.human_fumble import fumble_script  # (it builds on this module)
+
+            return fumble_script(env, i)
         return put_down_script(env, i, env.free_spot(i), drop=True, name="drop")
     if event.outcome == MISPASSED:  # to the wrong place, handed back by h2, then to the robot's side
         from hhrc_suite.environments.human_mispass import mispass_script  # (it builds on this module)

@@ -4,6 +4,7 @@
                                        [--set '{"min_subgoals": 4, "share_prob": 0.0}'] [--distribution NAME]
     python benchmarks/context_value.py --candidates '{"name": "now"}' '{"name": "p1024", "particles": 1024}' \
                                        --seeds 1 2 3 --tasks 40 --sequences 8 [--distribution NAME]
+    python benchmarks/context_value.py --order-search SEED EPISODES BUDGET_S --tasks 30
 
 Per loyalty prior (h2's loyalty ~ U(LO, HI); default the distribution's own): the exact oracle, the best
 context-free heuristic, the Bayes-adaptive reference (greedy rule) after 0..3 context episodes, and the
@@ -11,6 +12,8 @@ ceiling of context: the same rule told h1 and every h2 trait (both orders, loyal
 pickiness) but not the episode's order coin, which no number of context episodes can reveal.
 `--candidates`: only the reference's own return (cumulative over the episodes after 0..3 contexts), each
 candidate paired with the first, with 95% intervals (`reference_candidates`; choose the reference on validation).
+`--order-search`: the greedy rule's search for h2's order (h1 told, no disliked color, one episode) against the exact
+Bayes-optimal search (`order_search_value`), on the tasks small enough to solve.
 Also the posterior after 0..3 episodes: the prior probability it puts on the episode's true order, on
 the true disliked color, the h1 particles' effective sample size and the switch aversion's posterior sd.
 """
@@ -120,6 +123,83 @@ def reference_candidates(dist, split: str, seeds, n: int, sequences: int, candid
     return {"tasks": len(base), "seeds": list(seeds), "candidates": out}
 
 
+def order_search_value(spec, budget_s: float = 20.0) -> float:
+    """Exact Bayes-optimal value of one episode with h2's order unknown (uniform over all orders), h1 known and no
+    disliked color: expectimax over (game state, the set of orders consistent with what was seen; uniform on it, as every
+    consistent order gives a seen outcome the same probability). TimeoutError past `budget_s` (4 sub-goals: usually)."""
+    import itertools
+    import sys
+
+    from hhrc_suite.tasks.game import WAIT, Game
+
+    sys.setrecursionlimit(100_000)
+    n, t0, memo = len(spec.subgoals), time.time(), {}
+    orders = list(itertools.permutations(range(n)))
+
+    def value(g, S):
+        if g.position >= n or g.t >= spec.horizon:
+            return 0.0
+        key = (g.key(), S)
+        if key in memo:
+            return memo[key]
+        if time.time() - t0 > budget_s:
+            raise TimeoutError
+        acts = [int(a) for a in np.flatnonzero(g.legal_mask()[:WAIT])] + ([WAIT] if g.waiting_matters() and g.fatigue else [])
+        best = -np.inf
+        for a in acts:
+            seen = {}  # what the robot sees -> [probability, reward, game after, orders that give it]
+            for o in S:
+                go = g.fork()
+                go.order = orders[o]
+                for p, d in go.branches(a):
+                    g2 = go.fork()
+                    r, ev = g2.resolve(a, d)
+                    seen.setdefault((ev.outcome, ev.hesitated, ev.subgoal, g2.key()), [p, r, g2, set()])[3].add(o)
+            best = max(best, sum(len(O) / len(S) * p * (r + value(g2, frozenset(O))) for p, r, g2, O in seen.values()))
+        memo[key] = best
+        return best
+
+    return value(Game(spec, spec.h1, np.zeros(spec.horizon), order=orders[0]), frozenset(range(len(orders))))
+
+
+def order_search(seed: int, n: int, episodes: int, budget_s: float) -> dict:
+    """The greedy rule told h1 (no memory) against `order_search_value` on the default distribution's validation tasks
+    with no disliked colors, every order as the truth in turn (`episodes` each); tasks that time out are left out."""
+    from hhrc_suite.tasks.planner import Rules, TablePlanner
+    from hhrc_suite.tasks.spec import H2Traits
+
+    dist = dataclasses.replace(distribution_from_json("{}"), dislike_prob=0.0)
+    rows = []
+    for i, spec in enumerate(dist.sample_many(np.random.default_rng(seed), n, "validation")):
+        names = [sg.name for sg in spec.subgoals]
+        spec = spec.with_h2(H2Traits(alt_order=tuple(spec.order), loyalty=1.0, disliked=(), pickiness=0.0))
+        try:
+            best = order_search_value(spec, budget_s)
+        except TimeoutError:
+            continue
+        greedy, oracle = [], []
+        for j, o in enumerate(itertools_permutations(len(names))):
+            so = dataclasses.replace(spec, order=tuple(names[x] for x in o)).with_h2(
+                H2Traits(alt_order=tuple(names[x] for x in o), loyalty=1.0, disliked=(), pickiness=0.0))
+            rules = Rules(so, so.h1, o)
+            oracle.append(TablePlanner(rules).value(rules.start()))
+            pol = BeliefPolicy(dist, "validation", told=("h1",), carry=False, seed=i)
+            greedy.append(belief_runs(so, pol, episodes, 7000 + 31 * i + j))
+        g = np.concatenate(greedy)
+        rows.append({"task": i, "subgoals": len(names), "bayes_optimal": best, "greedy": float(g.mean()),
+                     "greedy_se": float(g.std(ddof=1) / np.sqrt(len(g))), "oracle": float(np.mean(oracle))})
+    d = np.array([r["bayes_optimal"] - r["greedy"] for r in rows])
+    return {"tasks_solved": len(rows), "bayes_optimal_minus_greedy": round(float(d.mean()), 3),
+            "se": round(float(np.sqrt(sum(r["greedy_se"] ** 2 for r in rows)) / max(len(rows), 1)), 3),
+            "oracle_minus_greedy": round(float(np.mean([r["oracle"] - r["greedy"] for r in rows])), 3), "per_task": rows}
+
+
+def itertools_permutations(n: int):
+    import itertools
+
+    return list(itertools.permutations(range(n)))
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", type=int, default=20)
@@ -132,7 +212,14 @@ def main(argv=None) -> dict:
                         help="run only the reference's own return per candidate ({\"name\": ..., BeliefPolicy kwargs})")
     parser.add_argument("--seeds", type=int, nargs="+", default=[1], help="task seeds (with --candidates)")
     parser.add_argument("--out", default=None)
+    parser.add_argument("--order-search", nargs=3, type=float, default=None, metavar=("SEED", "EPISODES", "BUDGET_S"),
+                        help="only: the greedy rule's search for h2's order against the exact Bayes-optimal one")
     args = parser.parse_args(argv)
+    if args.order_search:
+        seed, episodes, budget = args.order_search
+        out = order_search(int(seed), args.tasks, int(episodes), budget)
+        report(out, args.out, leave_out=("per_task",))
+        return out
     base = distribution_from_json(args.set, args.distribution)
     if args.candidates:
         out = {"split": args.split, "distribution": args.distribution or "default", "sequences": args.sequences,

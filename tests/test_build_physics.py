@@ -421,6 +421,9 @@ def test_async_vector_env_two_processes():  # ~5 s
 # robot goes on, put-backs keep 13 cm from h1's fingertips where they can and within +-10 cm in x of the
 # area's centre in the wider area (same actions, outcomes, rewards and failures; control steps -3 to -10%).
 # Re-recorded for issue 10 (seventh session): HUMAN_PACE 0.6, put-down tails while the robot goes on.
+# Re-recorded for issue 10 (eighth session): a drop is a fumble (human_fumble.py), the block slides off h1's
+# turned palm and lies where it lands (same actions, outcomes, rewards and failures; control steps by the last
+# step: two-towers-s1 1296 -> 1299, switch-drops-s0 752 -> 749, sampled-s2 1511 -> 1507; the others unchanged).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

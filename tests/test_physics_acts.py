@@ -227,7 +227,7 @@ def test_a_drop_is_a_fumble_the_block_slips_off_and_lies_where_it_lands(monkeypa
     again from there."""
     from hhrc_suite.environments import human_acts
 
-    monkeypatch.setattr(human_acts, "FUMBLE", True)  # opt-in (HHRC_FUMBLE=1)
+    monkeypatch.setattr(human_acts, "FUMBLE", True)  # the default (HHRC_FUMBLE=0 turns it off)
     env = gym.make("hhrc/Build-v0", task=mistake_task().with_h1(H1Profile(0.999, 0.999)))
     try:
         env.reset(seed=0)

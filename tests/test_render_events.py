@@ -33,7 +33,7 @@ def _event(step, block, outcome, **kw):
 def test_finder_picks_the_stages_of_the_act_of_the_asked_kind(ev):
     place = [("robot_lets_go", 10, 14), ("h2_reaches", 15, 25), ("take", 26, 27), ("h2_lifts", 28, 33),
              ("carry", 34, 49), ("lower", 50, 59), ("set_down", 60, 61), ("rise", 62, 69)]
-    drop = [("robot_lets_go", 100, 104), ("lower", 105, 112), ("let_go", 113, 114), ("rise", 115, 120)]
+    drop = [("robot_lets_go", 100, 104), ("turn", 105, 112), ("slips", 113, 114), ("lands", 115, 120)]
     rec = {"timeline": _timeline([(0, "place", 3, place), (1, "drop", 5, drop)]),
            "events": [_event(10, 3, "placed", level=0), _event(100, 5, "dropped")],
            "transfers": [{"step": 10, "block": 3, "from": "robot", "to": "h1"},
@@ -41,7 +41,7 @@ def test_finder_picks_the_stages_of_the_act_of_the_asked_kind(ev):
     got = ev.find_frames("pass", rec)
     assert got["steps"] == [20, 27, 33] and not got["fallback"] and got["act"] == "place"
     assert ev.find_frames("place", rec)["steps"] == [41, 59, 69]
-    assert ev.find_frames("drop", rec)["steps"] == [105, 115, 120]  # let_go's end + 1
+    assert ev.find_frames("drop", rec)["steps"] == [105, 113, 120]  # the turn's start, the slip's start, the landing's end
     assert ev.find_frames("handover", rec)["steps"] == [1, 10, 18]  # 14 before the robot -> h1 change: clipped at 1
     # kinds whose event the episode does not have
     for kind in ("stack", "refusal", "mispass", "hesitation"):

@@ -8,8 +8,8 @@
 - REFUSED: h1 turns its hand over (over its own side, high) and sets the block down on a free spot
   of the robot's area, crossing it palm down under the gripper waiting at home;
 - DROPPED: the same, but h1 lets go from ``DROP_HEIGHT``: the block falls and lies where it lands
-  (the robot picks it from there); with ``FUMBLE`` (opt-in), a fumble instead
-  (:mod:`~hhrc_suite.environments.human_fumble`);
+  (the robot picks it from there), when ``FUMBLE`` is off; by default a fumble instead
+  (:mod:`~hhrc_suite.environments.human_fumble`: the block slips off h1's turned palm);
 - MISPASSED: h1 sets the block at the wrong place, h2 hands it back to h1, h1 puts it back on the
   robot's side (:mod:`~hhrc_suite.environments.human_mispass`);
 - a hesitation (``event.hesitated``, then PLACED or REFUSED): h1 first holds the block back, drawn
@@ -46,10 +46,9 @@ TOUCH_PRESS = (0.0, 0.0, -0.0005)  # ... and stops once it touches, pressing on 
 TOUCH_NEAR = 0.01 + TOUCH_REACH  # m: it comes fast to 1 cm over the block's top ...
 TOUCH_STEPS = 16  # ... and takes this many control steps from there down (< 1 mm a step at the touch)
 PUT_DOWN_TAIL = "up_own_side"  # a put-down's stages from this one on are its tail (the robot goes on meanwhile)
-# a drop as a fumble (human_fumble.py: the block slips off h1's turned palm beside a free spot), opt-in
-# (HHRC_FUMBLE=1): on 20 tasks it kept every oracle must-show but not the random policy's (5.1 mm deep,
-# 4 human-robot contacts; docs/physics.md, "Eighth session"); off, a drop is the low put-down below
-FUMBLE = os.environ.get("HHRC_FUMBLE") == "1"
+# a drop is a fumble (human_fumble.py: the block slips off h1's turned palm onto a free spot); HHRC_FUMBLE=0:
+# the low put-down of put_down_script(drop=True) instead (the drop before 2026-12-24's eighth session)
+FUMBLE = os.environ.get("HHRC_FUMBLE", "1") != "0"
 HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitates
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 

@@ -104,7 +104,9 @@ def test_sigterm_saves_at_the_iteration_and_resume_gives_the_same_run(tmp_path, 
 
 
 def test_two_sigints_stop_at_once_and_corrupt_nothing(tmp_path, reference):
-    run, messages = interrupt_and_resume(tmp_path, [("sac_iteration:1:INT2", INTERRUPTED),
+    # Both faults on PEARL's (main) thread: how far the SAC thread runs beside it depends on the load, so a first
+    # fault on SAC's thread let PEARL pass its iteration-2 checkpoint on a loaded box and the second never fired.
+    run, messages = interrupt_and_resume(tmp_path, [("pearl_iteration:1:INT2", INTERRUPTED),
                                                     ("before_rename/pearl-000002.pt:1:INT2", INTERRUPTED)])
     for err in messages:  # a second signal used to abort with a traceback or "terminate called ..."
         assert "--resume" in err and "Traceback" not in err and "terminate called" not in err, err

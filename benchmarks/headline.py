@@ -2,10 +2,12 @@
 
     python benchmarks/headline.py [--root runs/headline] [--variants default paper]
         [--refs benchmarks/results/headline_references.json] [--out benchmarks/results/headline.json]
+        [--meta-test-file meta_test.json] [--docs docs]
 
 Reads ROOT/<variant>/seed<S>/meta_test.json (per task, returns after 0..3 context episodes) of every
 finished run and the references of `headline_references.py` (same fixed validation and test tasks
-for every seed). Per split, per learner, aggregated with rliable over the (seeds x tasks) matrix
+for every seed; `--meta-test-file` names another file of that shape in each run folder, e.g. the
+8-sequence rescore `python -m hhrc_suite.training.evaluation RUN... --sequences 8 --out meta_test_8.json`). Per split, per learner, aggregated with rliable over the (seeds x tasks) matrix
 (IQM and mean with 95% stratified bootstrap intervals, bottom quartile):
 
 - ``score_final`` / ``score_cumulative``: normalised per task from random (0) to the exact oracle (1);
@@ -13,7 +15,8 @@ for every seed). Per split, per learner, aggregated with rliable over the (seeds
 - ``gap_closed_final`` / ``gap_closed_cumulative`` (the headline): per task, the share of the gap from
   the best context-free policy to the Bayes-adaptive reference closed (its cumulative return is the
   sum of its own four episodes). ``*_of_means``: the same share of the mean returns over all runs and tasks.
-- ``return_curve``: mean return after 0..3 context episodes, and after 3 minus after 1.
+- ``return_curve``: mean return after 0..3 context episodes, and after 3 minus after 1
+  (``return_3_minus_1_paired``: the per seed and task difference aggregated, mean with its 95% interval).
 It also writes docs/fig3_headline.png (returns against environment steps, mean and 95% band over
 seeds, each split's references as lines) and docs/adaptation_headline.png.
 """
@@ -34,13 +37,13 @@ from hhrc_suite.tasks.scoring import normalized_scores
 SPLITS = {"test": "heldout", "validation": "validation"}  # references' name -> meta_test.json's name
 
 
-def load_runs(root: Path, variant: str) -> list[Path]:
-    return sorted(p.parent for p in (root / variant).glob("seed*/meta_test.json"))
+def load_runs(root: Path, variant: str, name: str = "meta_test.json") -> list[Path]:
+    return sorted(p.parent for p in (root / variant).glob(f"seed*/{name}"))
 
 
-def learner_matrix(runs: list[Path], split: str, learner: str) -> np.ndarray:
+def learner_matrix(runs: list[Path], split: str, learner: str, name: str = "meta_test.json") -> np.ndarray:
     """(seeds, tasks, 4) returns."""
-    return np.array([json.loads((r / "meta_test.json").read_text())[split][learner] for r in runs])
+    return np.array([json.loads((r / name).read_text())[split][learner] for r in runs])
 
 
 def scores(R: np.ndarray, ref: dict) -> dict:
@@ -59,6 +62,7 @@ def scores(R: np.ndarray, ref: dict) -> dict:
         "cumulative_return_per_seed": cum.mean(axis=1).tolist(),
     }
     out["return_3_minus_1"] = out["return_curve"][3] - out["return_curve"][1]
+    out["return_3_minus_1_paired"] = aggregate(R[:, :, 3] - R[:, :, 1])
     return out
 
 
@@ -134,18 +138,24 @@ def main(argv=None) -> dict:
     parser.add_argument("--root", type=Path, default=Path("runs/headline"))
     parser.add_argument("--refs", type=Path, default=Path("benchmarks/results/headline_references.json"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/headline.json"))
-    parser.add_argument("--docs", type=Path, default=Path("docs"))
+    parser.add_argument("--docs", type=Path, default=Path("docs"), help="folder of the two plots")
+    parser.add_argument("--meta-test-file", default="meta_test.json",
+                        help="per-run file of meta-test returns (e.g. meta_test_8.json from an 8-sequence rescore)")
     args = parser.parse_args(argv)
+    np.random.seed(0)  # rliable's StratifiedBootstrap draws from numpy's global generator (it ignores random_state)
     refs = json.loads(args.refs.read_text())
-    default, paper = load_runs(args.root, "default"), load_runs(args.root, "paper")
+    name = args.meta_test_file
+    default, paper = load_runs(args.root, "default", name), load_runs(args.root, "paper", name)
     # paper runs train no SAC of their own (headline_runs.sh: sac_iterations=0): one non-adaptive SAC, the default's
     learners = {"structured PEARL (default)": (default, "pearl"), "paper PEARL": (paper, "pearl"),
                 "non-adaptive SAC": (default, "sac")}
     learners = {k: v for k, v in learners.items() if v[0]}
     result = {"seeds": {"default": [r.name for r in default], "paper": [r.name for r in paper]}}
+    if name != "meta_test.json":
+        result["meta_test_file"] = name
     for split, key in SPLITS.items():
         result[split] = {"references": reference_summary(refs[split]),
-                         "learners": {n: scores(learner_matrix(runs, key, who), refs[split])
+                         "learners": {n: scores(learner_matrix(runs, key, who, name), refs[split])
                                       for n, (runs, who) in learners.items()}}
     best = max((n for n in learners if "PEARL" in n),
                key=lambda n: result["validation"]["learners"][n]["gap_closed_cumulative"]["iqm"])

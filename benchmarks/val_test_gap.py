@@ -1,9 +1,10 @@
 """Where the headline's validation-test difference comes from (issue 13: "or the difference explained").
 
     python benchmarks/val_test_gap.py [--root runs/headline] [--refs benchmarks/results/headline_references.json]
-        [--out benchmarks/results/val_test_gap.json]
+        [--out benchmarks/results/val_test_gap.json] [--meta-test-file meta_test.json]
 
-Reads the same runs and references as `headline.py` (no training, no new episodes) and recomputes the
+Reads the same runs and references as `headline.py` (no training, no new episodes; `--meta-test-file` as
+there: another per-run file of meta_test.json's shape, e.g. meta_test_8.json) and recomputes the
 share of the cumulative gap closed (IQM over seeds x tasks, 95% stratified bootstrap) on:
 
 - each region with its own best context-free policy (the headline's definition);
@@ -53,13 +54,18 @@ def main(argv=None) -> dict:
     parser.add_argument("--refs", type=Path, default=Path("benchmarks/results/headline_references.json"))
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results/val_test_gap.json"))
     parser.add_argument("--sequences", type=int, default=8, help="Bayes-adaptive runs per task with the training prior")
+    parser.add_argument("--meta-test-file", default="meta_test.json", help="per-run file of meta-test returns")
     args = parser.parse_args(argv)
+    np.random.seed(0)  # rliable's StratifiedBootstrap draws from numpy's global generator (it ignores random_state)
     refs = json.loads(args.refs.read_text())
     tasks = sample_tasks(ExperimentConfig())
     dist = TaskDistribution.default()
-    default, paper = load_runs(args.root, "default"), load_runs(args.root, "paper")
+    mt_file = args.meta_test_file
+    default, paper = load_runs(args.root, "default", mt_file), load_runs(args.root, "paper", mt_file)
     learners = {"structured PEARL": (default, "pearl"), "paper PEARL": (paper, "pearl"), "non-adaptive SAC": (default, "sac")}
     result = {"root": str(args.root), "regions": {}}
+    if mt_file != "meta_test.json":
+        result["meta_test_file"] = mt_file
     for split, key in SPLITS.items():
         ref = refs[split]
         specs = tasks[key]
@@ -73,7 +79,7 @@ def main(argv=None) -> dict:
         for lname, (runs, who) in learners.items():
             if not runs:
                 continue
-            R = learner_matrix(runs, key, who)
+            R = learner_matrix(runs, key, who, mt_file)
             out[lname] = {f"floor {fname} / tasks {sname}": subset_scores(R, ref, floor, keep)
                           for fname, floor in floors.items() for sname, keep in subsets.items() if keep.any()}
         ba_train = np.array([bayes_curve(spec, dist, "train", args.sequences, 1000 + i) for i, spec in enumerate(specs)])

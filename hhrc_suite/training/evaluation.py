@@ -119,3 +119,63 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         result["high_level_steps"] = per_task["high_level_steps"]
         result["physical_failures_per_step"] = len(reasons) / max(per_task["high_level_steps"], 1)
     return result
+
+
+def meta_test_sequences(trainer, tasks, sequences: int = 1, rollouts: int = 1) -> np.ndarray:
+    """(tasks, 4) returns after 0..3 context episodes, the mean over ``sequences`` independent context
+    sequences per task (the tasks repeated in one batch; each sequence with ``rollouts`` rollouts per
+    context step, the first of which becomes its next context episode). ``sequences=1`` is exactly the
+    run's own final meta-test (`scores.meta_test_scores`)."""
+    from hhrc_suite.training.scores import CONTEXT_EPISODES
+
+    if isinstance(sequences, bool) or not isinstance(sequences, int) or sequences < 1:
+        raise ConfigError(f"sequences: must be an integer >= 1, got {sequences!r}")
+    batch = list(tasks) * sequences
+    returns = trainer.meta_test(batch, n_context_episodes=CONTEXT_EPISODES, n_eval_rollouts=rollouts, seed=EVAL_SEED)
+    return returns.reshape(sequences, len(tasks), -1).mean(axis=0)
+
+
+def rescore_run(run, sequences: int = 8, rollouts: int | None = None, out_name: str | None = "meta_test_8.json",
+                learners=("pearl", "sac"), splits=("heldout", "validation")) -> dict:
+    """Meta-test a finished run folder's final checkpoints (RUN/<learner>.pt) again on its own fixed
+    tasks (RUN/tasks.json), ``sequences`` context sequences per task, and write RUN/<out_name> in
+    meta_test.json's shape ({"context_episodes": [0..3], split: {learner: (tasks x 4) returns}}).
+    ``rollouts``: per context step (default: the run's ``eval_rollouts``); the meta-test settings
+    (temperature, prior/posterior mean) stay each checkpoint's own. Nothing is retrained."""
+    run = Path(run)
+    if rollouts is None:
+        rollouts = int(json.loads((run / "config.json").read_text()).get("eval_rollouts", 1))
+    tasks = load_tasks(run / "tasks.json")
+    result: dict = {"context_episodes": [0, 1, 2, 3]}
+    for split in splits:
+        if not tasks.get(split):
+            continue
+        result[split] = {}
+        for learner in learners:
+            trainer = PearlTrainer.from_checkpoint(run / f"{learner}.pt", tasks[split][:1])
+            result[split][learner] = meta_test_sequences(trainer, tasks[split], sequences, rollouts).tolist()
+    result["sequences"], result["rollouts"], result["seed"] = sequences, rollouts, EVAL_SEED
+    if out_name:
+        (run / out_name).write_text(json.dumps(result))
+    return result
+
+
+def rescore_main(argv=None) -> int:
+    """python -m hhrc_suite.training.evaluation RUN [RUN ...] --sequences 8 --out meta_test_8.json"""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=rescore_run.__doc__)
+    parser.add_argument("runs", type=Path, nargs="+", metavar="RUN")
+    parser.add_argument("--sequences", type=int, default=8, help="context sequences per task")
+    parser.add_argument("--rollouts", type=int, default=None, help="per context step (default: the run's eval_rollouts)")
+    parser.add_argument("--out", default="meta_test_8.json", help="file name written inside each run folder")
+    args = parser.parse_args(argv)
+    for run in args.runs:
+        r = rescore_run(run, args.sequences, args.rollouts, args.out)
+        curve = np.mean(r["heldout"]["pearl"], axis=0)
+        print(f"{run}: test PEARL after 0..3: " + " ".join(f"{c:.2f}" for c in curve), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(rescore_main())

@@ -57,11 +57,12 @@ def reference(tmp_path_factory):
     return run
 
 
-def interrupt_and_resume(tmp_path, faults: list[tuple[str, int]]) -> tuple[Path, list[str]]:
+def interrupt_and_resume(tmp_path, faults: list[tuple[str, int]], settings: tuple[str, ...] = ()
+                         ) -> tuple[Path, list[str]]:
     """The first fault hits the fresh run, each next one a resume; a last resume finishes."""
     run, messages = tmp_path / "run", []
     for i, (fault, code) in enumerate(faults):
-        args = [*TINY, "--out", str(run)] if i == 0 else ["--resume", str(run)]
+        args = [*TINY, *settings, "--out", str(run)] if i == 0 else ["--resume", str(run)]
         got = train(args, fault)
         assert got.returncode == code, f"{fault}: exit {got.returncode}\n{got.stderr[-2000:]}"
         messages.append(got.stderr)
@@ -86,7 +87,10 @@ def test_sigkill_anywhere_then_resume_gives_the_same_run(tmp_path, reference):
         ("before_state/pearl-000004.pt:1:KILL", KILLED),  # a checkpoint on disk that state.json does not name
         ("meta_test:1:KILL", KILLED),  # training done, final meta-test not
     ]
-    run, _ = interrupt_and_resume(tmp_path, faults)
+    # SAC before PEARL, not beside it: each fault's count then does not depend on how far the other thread ran
+    # (on a loaded box PEARL could pass iteration 2 before SAC's checkpoint 2, and pearl_iteration:3 never came).
+    # The reference trains them side by side: the same bytes either way.
+    run, _ = interrupt_and_resume(tmp_path, faults, ("--set", "parallel_baseline=false"))
     assert_same_run(run, reference)
     summary = json.loads((run / "summary.json").read_text())
     assert len(summary["resumed_from"]) == len(faults)

@@ -19,7 +19,8 @@ from hhrc_suite.tasks import TaskDistribution
 from hhrc_suite.training.config import META_TEST_FIELDS, ConfigError
 from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
 from hhrc_suite.training.pearl import PearlTrainer
-from hhrc_suite.training.scores import EVAL_SEED, meta_test_scores, oracle_reference
+from hhrc_suite.training.files import atomic_write_text
+from hhrc_suite.training.scores import CONTEXT_EPISODES, EVAL_SEED, meta_test_scores, oracle_reference
 
 
 def physics_env_factory(tasks, seed):
@@ -126,8 +127,6 @@ def meta_test_sequences(trainer, tasks, sequences: int = 1, rollouts: int = 1) -
     sequences per task (the tasks repeated in one batch; each sequence with ``rollouts`` rollouts per
     context step, the first of which becomes its next context episode). ``sequences=1`` is exactly the
     run's own final meta-test (`scores.meta_test_scores`)."""
-    from hhrc_suite.training.scores import CONTEXT_EPISODES
-
     if isinstance(sequences, bool) or not isinstance(sequences, int) or sequences < 1:
         raise ConfigError(f"sequences: must be an integer >= 1, got {sequences!r}")
     batch = list(tasks) * sequences
@@ -156,7 +155,7 @@ def rescore_run(run, sequences: int = 8, rollouts: int | None = None, out_name: 
             result[split][learner] = meta_test_sequences(trainer, tasks[split], sequences, rollouts).tolist()
     result["sequences"], result["rollouts"], result["seed"] = sequences, rollouts, EVAL_SEED
     if out_name:
-        (run / out_name).write_text(json.dumps(result))
+        atomic_write_text(run / out_name, json.dumps(result))  # like every run-folder file: no half-written JSON
     return result
 
 

@@ -27,13 +27,16 @@ def rect_corners(center, axis, half_along: float, half_across: float) -> np.ndar
     return np.array([c + sa * half_along * a + sb * half_across * b for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
 
 
+def face_axis(xmat) -> np.ndarray:
+    """A horizontal-ish axis (3,) along a cube's faces: its x axis, or, for a cube lying on another face
+    (a fumbled one tumbles; its x axis is then near vertical), its most horizontal axis."""
+    r = np.asarray(xmat, float).reshape(3, 3)
+    return r[:, 0] if abs(r[2, 0]) <= 0.7 else r[:, int(np.argmin(np.abs(r[2, :])))]
+
+
 def block_square(center, xmat) -> np.ndarray:
     """Footprint of an upright cube (corners, (4, 2)) from its center and rotation matrix."""
-    r = np.asarray(xmat, float).reshape(3, 3)
-    x = r[:2, 0]
-    if abs(r[2, 0]) > 0.7:  # lying on a side: its x axis is (near) vertical, use its most horizontal axis
-        x = r[:2, int(np.argmin(np.abs(r[2, :])))]
-    return rect_corners(center, x, BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
+    return rect_corners(center, face_axis(xmat)[:2], BLOCK_HALF_SIZE, BLOCK_HALF_SIZE)
 
 
 def block_square_at(xy, yaw: float) -> np.ndarray:

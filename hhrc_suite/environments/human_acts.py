@@ -30,6 +30,7 @@ import numpy as np
 from robosuite.utils.transform_utils import convert_quat, quat2mat
 
 from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
+from hhrc_suite.environments.grasp_room import face_axis
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
@@ -63,10 +64,8 @@ def face_aligned_yaw(block_xmat, near: float) -> float:
     """The yaw of the upright block's faces (a multiple of 90 deg off its x axis) nearest ``near``:
     a palm-down hand at that yaw has the block square under its palm, fingers and thumb clear of its
     corners (at 45 deg the thumb cut 12 mm into the block)."""
-    r = np.asarray(block_xmat).reshape(3, 3)
-    # a block lying on another face (a fumbled one tumbles): its most horizontal axis (its x axis, near
-    # vertical, gave no yaw: h2's wrist came down on a corner, 3.2 mm)
-    x = r[:, 0] if abs(r[2, 0]) < 0.7 else r[:, int(np.argmin(np.abs(r[2, :])))]
+    # a tumbled block's x axis is near vertical and gives no yaw (h2's wrist came down on a corner, 3.2 mm)
+    x = face_axis(block_xmat)
     psi = float(np.arctan2(x[1], x[0]))
     k = np.round((near - psi) / (np.pi / 2))
     return psi + k * np.pi / 2

@@ -139,30 +139,30 @@ def _within_reach(run: Runner, h: ArmHandle, pitched: bool, mat, goal, clearance
     lean out, the object with them) and lowered onto the surface like a pitched grasp (``info["reach_tilt"]``,
     degrees). Not for pitched grasps: the IK misses some of their level-carry frames that the servo reaches
     (IIWA Build-v0 seed 7, step 0)."""
-    tilt, m = (0.0, mat) if pitched else _reach_tilt(h, mat, goal, clearance, target_pos, offset,
-                                                     min(release_height, PITCHED_RELEASE))
+    release = min(release_height, PITCHED_RELEASE)
+    tilt, m, g = (0.0, mat, goal) if pitched else _reach_tilt(h, mat, goal, clearance, target_pos, offset, release)
     if tilt == 0.0:
         return pitched, release_height, mat, goal
-    release_height = min(release_height, PITCHED_RELEASE)
     run.info["reach_tilt"] = round(float(np.rad2deg(tilt)), 1)
-    return True, release_height, m, target_pos - m @ (h.eef_mat.T @ offset) + np.array([0.0, 0.0, release_height])
+    return True, release, m, g
 
 
 def _reach_tilt(h: ArmHandle, mat, goal, clearance: float, target_pos, offset, pitched_release: float):
-    """(0, mat) if the grip frame ``mat`` can hold at ``goal`` and ``clearance`` above it inside the joint
-    ranges (:class:`ReachCheck`); else the smallest tilt (TILTS, either sense) about the horizontal axis
-    across the robot-base-to-target line that can, and that frame (the fingers lean out, toward the
-    target, and the wrist comes back in), or (0, mat) if none can. PickPlaceCan's target, the center of
+    """(0, mat, goal) if the grip frame ``mat`` can hold at ``goal`` and ``clearance`` above it inside the
+    joint ranges (:class:`ReachCheck`); else the smallest tilt (TILTS, either sense) about the horizontal
+    axis across the robot-base-to-target line that can, that frame (the fingers lean out, toward the
+    target, and the wrist comes back in) and its goal ``pitched_release`` over the target, or (0, mat, goal)
+    if none can. PickPlaceCan's target, the center of
     the can's quadrant of bin2, is 0.86 m from the base: top-down, the Panda, the IIWA and the Kinova3
     cannot reach it, and sagged in the transfer until the fingers met bin2's wall (blocked)."""
     check = ReachCheck(h)
     up = np.array([0.0, 0.0, clearance])
     if check.path([(goal + up, mat), (goal, mat)]):
-        return 0.0, mat
+        return 0.0, mat, goal
     base = h.sim.data.body_xpos[h.sim.model.body_name2id(h.robot.robot_model.root_body)]
     out = np.array([target_pos[0] - base[0], target_pos[1] - base[1], 0.0])
     if np.linalg.norm(out) < 1e-6:
-        return 0.0, mat
+        return 0.0, mat, goal
     axis = np.cross(out / np.linalg.norm(out), np.array([0.0, 0.0, 1.0]))
     local = h.eef_mat.T @ np.asarray(offset, float)
     for tilt in TILTS:
@@ -170,8 +170,8 @@ def _reach_tilt(h: ArmHandle, mat, goal, clearance: float, target_pos, offset, p
             m = axis_angle_mat(axis, sign * tilt) @ np.asarray(mat, float)
             g = np.asarray(target_pos, float) - m @ local + np.array([0.0, 0.0, pitched_release])
             if check.path([(g + up, m), (g, m)]):
-                return float(sign * tilt), m
-    return 0.0, mat
+                return float(sign * tilt), m, g
+    return 0.0, mat, goal
 
 
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:

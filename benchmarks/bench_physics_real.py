@@ -62,6 +62,30 @@ def stand_for(e, seconds: float = 1.0) -> list[bool]:
     return e.parts_standing()
 
 
+def watch_refusals(env) -> list:
+    """The refusals' hand-back records (``script.refusal`` of human_refusal.py: h2's palm gap and contact force
+    each control step of its push), collected by the env's control-step hook while an episode plays."""
+    seen: dict = {}
+
+    def hook(e):
+        s = e.script
+        if s is not None and getattr(s, "refusal", None) is not None:
+            seen[id(s)] = (s, s.refusal)  # (holding s: no id is reused)
+
+    env.unwrapped.on_control_step = hook
+    return seen
+
+
+def refusal_metrics(seen: dict) -> dict:
+    recs = [r for _, r in seen.values()]
+    forces = [f for r in recs for f in r["push_force_n"]]
+    return {"refusals_handed_back": len(recs),
+            "refusals_pushed_in_contact": sum(1 for r in recs if r["touched"] and r["push_gap_m"]
+                                              and max(r["push_gap_m"]) < 0.0),
+            "push_steps": len(forces), "push_force_n": [min(forces, default=0.0), float(np.mean(forces)) if forces else 0.0,
+                                                        max(forces, default=0.0)]}
+
+
 def physics_metrics(env) -> dict:
     e = env.unwrapped.sim_env
     g = e.game
@@ -118,9 +142,21 @@ def summarize(rows) -> dict:
             "max_cpu_s": max(r.get("cpu_s", 0.0) for r in rs), "mean_cpu_s": float(np.mean([r.get("cpu_s", 0.0) for r in rs])),
             "load_avg_range": [min(r["load_avg"][0] for r in rs), max(r["load_avg"][1] for r in rs)],
             "deepest_by_kind_m": deepest_by_kind(rs),
+            "refusals_handed_back": sum(r["metrics"].get("refusals_handed_back", 0) for r in rs),
+            "refusals_pushed_in_contact": sum(r["metrics"].get("refusals_pushed_in_contact", 0) for r in rs),
+            "push_force_n": push_force(rs),
             "safety_pairs": sorted({p for r in rs for p in r["metrics"]["safety_pairs"]}),
         }
     return out
+
+
+def push_force(rs) -> list:
+    """h2's contact force on a refused block during its push back: [min, mean over control steps, max] (N)."""
+    got = [(r["metrics"]["push_force_n"], r["metrics"]["push_steps"]) for r in rs if r["metrics"].get("push_steps")]
+    if not got:
+        return [0.0, 0.0, 0.0]
+    n = sum(k for _, k in got)
+    return [min(f[0] for f, _ in got), sum(f[1] * k for f, k in got) / n, max(f[2] for f, _ in got)]
 
 
 def deepest_by_kind(rs) -> dict:
@@ -144,6 +180,10 @@ def must_show(summary: dict) -> None:
               f"symbolic {s['truncated_above_symbolic']}; wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
               f"(CPU {s['mean_cpu_s']:.1f} s mean, {s['max_cpu_s']:.1f} s max) "
               f"at load {s['load_avg_range'][0]:.1f}-{s['load_avg_range'][1]:.1f}", flush=True)
+        f = s["push_force_n"]
+        print(f"[{pol}] refusals handed back {s['refusals_handed_back']}, pushed back by h2's palm in contact "
+              f"{s['refusals_pushed_in_contact']}; push force {f[0]:.1f} / {f[1]:.1f} / {f[2]:.1f} N (min / mean / max)",
+              flush=True)
         print(f"[{pol}] deepest by kind (mm):", {k: round(1000 * v, 1) for k, v in s["deepest_by_kind_m"].items()}, flush=True)
 
 
@@ -167,9 +207,10 @@ def main(argv=None):
             phys = gym.make("hhrc/Build-v0", task=task)
             load0 = os.getloadavg()[0]
             t0, c0 = time.perf_counter(), time.process_time()
+            refusals = watch_refusals(phys)
             p = play(phys, POLICIES[pol](), seed=k)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            m = physics_metrics(phys)
+            m = {**physics_metrics(phys), **refusal_metrics(refusals)}
             phys.close()
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
                          "metrics": m, "wall_s": wall, "cpu_s": cpu, "load_avg": [load0, os.getloadavg()[0]]})

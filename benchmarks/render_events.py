@@ -56,22 +56,29 @@ FRAMES = {
     "stack": ("placed_level1", [("carry", "mid", 0), ("lower", "end", 0), ("rise", "end", 0)]),
     "hesitation": ("hesitated", [("robot_lets_go", "end", 0), ("hesitate", "mid", 0), ("to_pass", "end", 0)]),
     "drop": ("dropped", [("lower", "start", 0), ("let_go", "end", 1), ("rise", "end", 0)]),
-    "refusal": ("refused", [("turn_over", "mid", 0), ("carry", "mid", 0), ("let_go", "end", 0)]),
+    "refusal": ("refused", [("h2_reaches", "end", 0), ("pushes_back", "end", 0), ("h2_lets_it_be", "end", 0),
+                            ("let_go", "end", 0)]),
     "mispass": ("mispassed", [("h1_back", "end", 0), ("h2_lifts", "end", 0), ("h2_rises", "end", 0), ("h1_lifts", "end", 0)]),
 }
 # the drop as a fumble (the default; HHRC_FUMBLE=0, human_acts.FUMBLE off: the put-down's stages above)
 FUMBLE_FRAMES = ("dropped", [("turn", "start", 0), ("slips", "start", 0), ("lands", "end", 0)])
 if os.environ.get("HHRC_FUMBLE", "1") != "0":
     FRAMES["drop"] = FUMBLE_FRAMES
+# the refusal as a put-down without an offer (HHRC_HAND_BACK=0, human_acts.HAND_BACK off: before 2026-12-24's ninth session)
+if os.environ.get("HHRC_HAND_BACK", "1") == "0":
+    FRAMES["refusal"] = ("refused", [("turn_over", "mid", 0), ("carry", "mid", 0), ("let_go", "end", 0)])
 # per kind: (camera, render size as multiples of the frame's width and height, center of the frame in that
 # render as fractions); the frame is cut out of the larger render: a zoom on part of an existing camera's view
 _BUILD_AREA = ("hhrc_handover", (3.375, 1.5), (0.73, 0.42))  # h2's towers, at the right of the pass-point view
 _ROBOT_AREA = ("sideview", (1.5, 1.5), (0.5, 0.62))  # the robot's block area from the side, h1 over it
 _PASS_POINT = ("hhrc_handover", (1.5, 1.5), (0.66, 0.36))  # where h2 takes the block from h1's palm
-VIEWS = {"pass": _PASS_POINT, "place": _BUILD_AREA, "stack": _BUILD_AREA, "drop": _ROBOT_AREA, "refusal": _ROBOT_AREA}
+DEFAULT_VIEW = ("hhrc_handover", (1.0, 1.0), (0.5, 0.5))  # the pass point and h1's side of the table
+_OVERVIEW = ("hhrc_overview", (2.2, 2.2), (0.47, 0.45))  # from above: the offer at the pass point, h2 pushing it back, the put-down
+VIEWS = {"pass": _PASS_POINT, "place": _BUILD_AREA, "stack": _BUILD_AREA, "drop": _ROBOT_AREA, "refusal": _OVERVIEW}
+if os.environ.get("HHRC_HAND_BACK", "1") == "0":
+    VIEWS["refusal"] = _ROBOT_AREA
 if os.environ.get("HHRC_FUMBLE", "1") != "0":  # the fumbled block lands beyond h1's hand, hidden from the side: from above
     VIEWS["drop"] = ("hhrc_overview", (2.0, 2.0), (0.42, 0.5))
-DEFAULT_VIEW = ("hhrc_handover", (1.0, 1.0), (0.5, 0.5))  # the pass point and h1's side of the table
 
 
 def view_frame(env, kind: str, width: int, height: int):

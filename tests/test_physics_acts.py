@@ -251,3 +251,58 @@ def test_a_drop_is_a_fumble_the_block_slips_off_and_lies_where_it_lands(monkeypa
         assert max(e.penetrations) <= 0.003 and not e.safety_events
     finally:
         env.close()
+
+
+def refusing_task() -> TaskSpec:
+    """2 red blocks for one sub-goal, but h2 dislikes red: every red handed over is refused."""
+    return TaskSpec.from_dict({"name": "refusals", "blocks": {"red": 2, "blue": 1},
+                               "subgoals": [{"name": "tower", "needs": [{"colors": ["red"], "count": 2}]}],
+                               "order": ["tower"], "horizon": 10,
+                               "h1": {"drop_repeat": 0.0, "drop_switch": 0.0, "hesitate": 0.0, "mispass": 0.0},
+                               "h2": {"alt_order": ["tower"], "loyalty": 1.0, "disliked": ["red"], "pickiness": 0.9999}})
+
+
+def test_a_refusal_is_offered_pushed_back_by_h2_and_put_down():
+    """A refusal is a visible hand-back: h1 offers the block at the pass point, h2's palm comes down on it
+    (touching, no weld: h1 still holds it) and pushes it back toward h1's side, in contact every control
+    step of the push; then h1 puts it down on the robot's side. No change of holder but the robot's to h1,
+    no contact deeper than 3 mm, no human-robot contact."""
+    from hhrc_suite.environments import human_acts
+    from hhrc_suite.environments.human_acts import PASS_POS
+
+    assert human_acts.HAND_BACK  # the default (HHRC_HAND_BACK=0: the put-down without an offer)
+    env = gym.make("hhrc/Build-v0", task=refusing_task())
+    try:
+        env.reset(seed=0)
+        e = env.unwrapped.sim_env
+        seen, during_push, recs = [], [], {}
+
+        def hook(s):
+            sc = s.script
+            st = sc.stages[sc.stage_index].name if sc is not None and not sc.done else None
+            seen.append(st)
+            if getattr(sc, "refusal", None) is not None:
+                recs[id(sc)] = sc.refusal
+            if st == "pushes_back":
+                during_push.append((s.h1.holding, s.h2.holding, s.scene.block_pos(sc.block).copy()))
+        env.unwrapped.on_control_step = hook
+        o, r, term, trunc, info = env.step(COLOR_INDEX["red"])
+        assert info["outcome"] == "refused" and info["physical_failure"] is None, info["physics"]["failures"]
+        order = [st for k, st in enumerate(seen) if st is not None and (k == 0 or seen[k - 1] != st)]
+        want = ["offer", "h2_reaches", "h2_declines", "pushes_back", "h2_lets_it_be", "let_go"]
+        assert [st for st in order if st in want] == want, order
+        i = info["physics"]["primitives"]["block"]["index"]
+        name = e.blocks[i].name
+        assert during_push and all(h1 == name and h2 is None for h1, h2, _ in during_push)
+        # pushed back: from the pass point at least 5 cm toward h1's hand-over pose
+        away = [np.linalg.norm(p[:2] - PASS_POS[:2]) for _, _, p in during_push]
+        assert away[-1] > away[0] + 0.05, away
+        (rec,) = recs.values()  # h2's palm on the block every control step of the push, pressing on it
+        assert rec["touched"] and len(rec["push_gap_m"]) >= 10
+        assert max(rec["push_gap_m"]) < 0.0 and min(rec["push_force_n"]) > 1.0
+        assert [(t["from"], t["to"]) for t in e.transfers] == [("robot", "h1")]
+        p = e.scene.block_pos(i)
+        assert e.block_state[i] == ROBOT_SIDE and e.in_reach(p) and abs(p[2] - (0.8 + 0.0225)) < 0.002
+        assert max(e.penetrations) <= 0.003 and not e.safety_events
+    finally:
+        env.close()

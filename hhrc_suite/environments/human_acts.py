@@ -50,6 +50,9 @@ PUT_DOWN_TAIL = "up_own_side"  # a put-down's stages from this one on are its ta
 # a drop is a fumble (human_fumble.py: the block slips off h1's turned palm onto a free spot); HHRC_FUMBLE=0:
 # the low put-down of put_down_script(drop=True) instead (the drop before 2026-12-24's eighth session)
 FUMBLE = os.environ.get("HHRC_FUMBLE", "1") != "0"
+# a refusal is a hand-back (human_refusal.py: h1 offers the block at the pass point, h2 pushes it back, h1 puts it
+# down); HHRC_HAND_BACK=0: h1 puts it down without offering it (the refusal before 2026-12-24's ninth session)
+HAND_BACK = os.environ.get("HHRC_HAND_BACK", "1") != "0"
 HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitates
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
@@ -250,6 +253,10 @@ def act_out(env, i: int, event) -> HumanScript:
     if event.outcome == PLACED:
         return place_script(env, i, env.reserve_part_place(event.subgoal, i), hesitate=event.hesitated)
     if event.outcome == REFUSED:
+        if HAND_BACK:
+            from hhrc_suite.environments.human_refusal import refusal_script  # (it builds on this module)
+
+            return refusal_script(env, i, env.free_spot(i), hesitate=event.hesitated)
         return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse", hesitate=event.hesitated)
     if event.outcome == DROPPED:
         if FUMBLE:

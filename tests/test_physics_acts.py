@@ -306,3 +306,38 @@ def test_a_refusal_is_offered_pushed_back_by_h2_and_put_down():
         assert max(e.penetrations) <= 0.003 and not e.safety_events
     finally:
         env.close()
+
+
+def test_h2_carries_the_block_palm_up_resting_on_its_palm():
+    """h2 takes the block from above (palm down, touching it), lifts it, turns its hand palm up so the block
+    rests on its palm, carries it over the towers, and turns palm down again only over the part's place,
+    to set it down: in the carry the block lies on h2's upturned palm, touching it, every control step."""
+    from hhrc_suite.environments import human_acts
+
+    assert human_acts.H2_PALM_UP  # the default (HHRC_H2_PALM_UP=0: palm down all the way)
+    env = gym.make("hhrc/Build-v0", task=mistake_task())
+    try:
+        env.reset(seed=0)
+        e = env.unwrapped.sim_env
+        carry, seen = [], []
+
+        def hook(s):
+            sc = s.script
+            st = sc.stages[sc.stage_index].name if sc is not None and not sc.done else None
+            seen.append(st)
+            if st == "carry" and sc.name == "place":
+                i = sc.block
+                carry.append((s.h2.holding == s.blocks[i].name, float(s.h2.hand_xmat[2, 2]), s.hand_touch("h2", i)[0],
+                              float(s.scene.block_pos(i)[2] - s.h2.palm_pos[2])))
+        env.unwrapped.on_control_step = hook
+        o, r, term, trunc, info = env.step(COLOR_INDEX["red"])
+        assert info["outcome"] == "placed" and info["physical_failure"] is None, info["physics"]["failures"]
+        order = [st for k, st in enumerate(seen) if st is not None and (k == 0 or seen[k - 1] != st)]
+        want = ["take", "h2_lifts", "h2_turns_up", "carry", "h2_turns_down", "lower", "set_down"]
+        assert [st for st in order if st in want] == want, order
+        assert len(carry) >= 8
+        for holding, zz, gap, above in carry:  # held, palm up, touching, the block over the palm
+            assert holding and zz > 0.9 and gap < 0.0 and above > 0.02
+        assert e.subgoals_built() == [1] and max(e.penetrations) <= 0.003 and not e.safety_events
+    finally:
+        env.close()

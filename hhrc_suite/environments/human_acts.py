@@ -2,10 +2,12 @@
 
 - PLACED: h1 carries the block to the pass point; h2 comes palm-down from above, turned to the
   block's faces, until its palm touches the block, takes it (``env.hand_takes``: weld on, gap and
-  force logged), then h1 lets go; h2 carries it over the towers and sets it on top of the tower of
+  force logged), then h1 lets go; h2 lifts it, turns its hand palm up (the block swings up onto its
+  palm: ``H2_PALM_UP``), carries it over the towers, turns palm down again and sets it on top of the tower of
   its sub-goal (``env.reserve_part_place``: one tower per sub-goal, at the place of its rank in
   h2's order);
-- REFUSED: h1 turns its hand over (over its own side, high) and sets the block down on a free spot
+- REFUSED: h1 offers the block at the pass point, h2 pushes it back (:mod:`~hhrc_suite.environments.human_refusal`),
+  then h1 turns its hand over (over its own side, high) and sets the block down on a free spot
   of the robot's area, crossing it palm down under the gripper waiting at home;
 - DROPPED: the same, but h1 lets go from ``DROP_HEIGHT``: the block falls and lies where it lands
   (the robot picks it from there), when ``FUMBLE`` is off; by default a fumble instead
@@ -34,7 +36,7 @@ from hhrc_suite.environments.grasp_room import face_axis
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
-from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
+from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, quat_mul, yaw_quat
 from hhrc_suite.tasks.game import DROPPED, MISPASSED, PLACED, REFUSED
 
 PASS_POS = np.array([0.17, -0.02, 0.99])  # h1's palm center where h2 takes the block
@@ -53,6 +55,14 @@ FUMBLE = os.environ.get("HHRC_FUMBLE", "1") != "0"
 # a refusal is a hand-back (human_refusal.py: h1 offers the block at the pass point, h2 pushes it back, h1 puts it
 # down); HHRC_HAND_BACK=0: h1 puts it down without offering it (the refusal before 2026-12-24's ninth session)
 HAND_BACK = os.environ.get("HHRC_HAND_BACK", "1") != "0"
+# h2 carries a block palm up, the block resting on its palm (it turns its hand over after taking it, and back
+# over the place); HHRC_H2_PALM_UP=0: palm down all the way, the block hanging under its palm by the weld (before
+# 2026-12-24's ninth session; 6,938 of 16,864 welded oracle steps palm down, 4,258 palm up)
+H2_PALM_UP = os.environ.get("HHRC_H2_PALM_UP", "1") != "0"
+H2_TURN_STEPS = 10  # control steps of each of h2's turns (before HUMAN_PACE)
+H2_TURN_LIFT = 0.03  # m: h2 rises this far while it turns palm up over the pass point
+FLIP_BACK = np.array([0.0, -1.0, 0.0, 0.0])  # 180 deg back about the hand's own x axis: palm down -> palm up
+PITCH_DOWN = np.array([np.cos(np.deg2rad(6.0)), 0.0, np.sin(np.deg2rad(6.0)), 0.0])  # fingers 12 deg down
 HESITATE_HOLD = 20  # control steps (1 s) h1 holds a block back when it hesitates
 LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes home meanwhile)
 
@@ -221,11 +231,7 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         # ~1 cm a control step at the touch and pressed in before the stop)
         *touch_down_stages(env, "h2", i, above_block),
         Stage("take", then=take, min_wait=1),
-        Stage("h2_lifts", {"h2": lambda: (h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6),
-                           "h1": lambda: (home1, q1_up, 16)}, paced=False),
-        # at its full 16 steps: at HUMAN_PACE the block hung palm down lost touch with h2's palm (0.0 mm) on the way
-        Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]), pose["q2_down"], 16)},
-              paced=False),
+        *h2_carry_stages(env, i, pose, over_high),
         Stage("over_part", {"h2": lambda: (hand_origin_for(env, "h2", i, over, pose["q2_down"]), pose["q2_down"], 6)}),
         Stage("lower", {"h2": lambda: (hand_origin_for(env, "h2", i, at, pose["q2_down"]), pose["q2_down"], 10)}),
         Stage("set_down", then=set_down, min_wait=1),
@@ -241,6 +247,35 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         stages[1:1] = hesitation_stages(env)
     # from "away" on only h2 moves, over its own side, high: the robot goes for the next block meanwhile
     return HumanScript("place", stages, block=i, tail_from="away")
+
+
+def h2_carry_stages(env, i: int, pose: dict, over_high) -> list[Stage]:
+    """h2 carries block ``i`` from over the pass point to over its part's place, the block's center at
+    ``over_high``, palm down (``pose["q2_down"]``) there. With ``H2_PALM_UP``: it turns its hand palm up
+    first (about the hand's origin: the block swings up onto its palm, held there by its weight), carries it
+    palm up, and turns palm down again over the place (the block swings down under the palm)."""
+    h2 = env.h2
+    q1_up, home1 = yaw_quat(H1_YAW), np.array(HANDOVER_POS, float)
+
+    def lift():
+        return h2.target_pos + np.array([0, 0, 0.06]), pose["q2_down"], 6
+
+    if not H2_PALM_UP:  # h1 goes home as h2 lifts the block off its palm
+        return [Stage("h2_lifts", {"h2": lift, "h1": lambda: (home1, q1_up, 16)}, paced=False),
+                # at its full 16 steps: at HUMAN_PACE the block hung palm down lost touch with h2's palm (0.0 mm) on the way
+                Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]), pose["q2_down"], 16)},
+                      paced=False)]
+
+    def q_up():  # palm up at the same yaw, fingers a little down (its forearm level): the block rests on its palm
+        return quat_mul(quat_mul(pose["q2_down"], FLIP_BACK), PITCH_DOWN)
+
+    # h2 lifts the block off h1's still palm, then turns palm up as h1 goes home (below it, away from it)
+    return [Stage("h2_lifts", {"h2": lift}, paced=False),
+            Stage("h2_turns_up", {"h2": lambda: (h2.target_pos + np.array([0, 0, H2_TURN_LIFT]), q_up(), H2_TURN_STEPS),
+                                  "h1": lambda: (home1, q1_up, 16)}),
+            # the hand's origin to where it turns palm down again over the place (the block then at over_high)
+            Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]), q_up(), 16)}),
+            Stage("h2_turns_down", {"h2": lambda: (h2.target_pos, pose["q2_down"], H2_TURN_STEPS)})]
 
 
 def return_script(env, i: int) -> HumanScript:

@@ -3,7 +3,7 @@
     python benchmarks/headline_references.py [--episodes 8] [--sequences 4] [--out benchmarks/results/headline_references.json]
 
 The tasks are those every default run meta-tests on (`sample_tasks` of `ExperimentConfig()`: the first
-40 validation and test tasks of the shipped suite hhrc-v1, the same for every training seed). Per task:
+40 validation and test tasks of the shipped suite, hhrc-v2 by default, the same for every training seed). Per task:
 the exact oracle's expected return (`expected_optimal_return`, through the shipped cache
 `tasks.oracle_values`; the 1.0 of normalised scores), random (the 0.0), every
 context-free heuristic (the best, by mean return over the split, is the headline's 0), and the
@@ -25,7 +25,7 @@ from hhrc_suite.tasks.episode import play
 from hhrc_suite.tasks.oracle_values import exact_oracle_values
 from hhrc_suite.tasks.policies import context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
-from hhrc_suite.training.experiment import ExperimentConfig, sample_tasks
+from hhrc_suite.training.experiment import ExperimentConfig, experiment_distribution, sample_tasks
 
 
 def mc(spec, policy, episodes: int, seed: int) -> float:
@@ -43,8 +43,7 @@ def bayes_curve(spec, dist, split: str, sequences: int, seed: int) -> list[float
     return np.mean(runs, axis=0).tolist()
 
 
-def references(tasks, split: str, episodes: int, sequences: int) -> dict:
-    dist = TaskDistribution.default()
+def references(tasks, split: str, episodes: int, sequences: int, dist: TaskDistribution) -> dict:
     cf = context_free_policies()
     out = {"exact_oracle": [], "random": [], "bayes_adaptive": [], **{n: [] for n in cf}}
     for i, spec in enumerate(tasks):
@@ -67,11 +66,11 @@ def main(argv=None) -> dict:
     parser.add_argument("--out", default="benchmarks/results/headline_references.json")
     args = parser.parse_args(argv)
     cfg = ExperimentConfig()
-    tasks = sample_tasks(cfg)
+    tasks, dist = sample_tasks(cfg), experiment_distribution(cfg)  # the Bayes-adaptive prior: the suite's
     t0 = time.time()
     result = {"suite": cfg.suite, "eval_task_seed": cfg.eval_task_seed, "episodes": args.episodes, "sequences": args.sequences,
-              "test": references(tasks["heldout"], "test", args.episodes, args.sequences),
-              "validation": references(tasks["validation"], "validation", args.episodes, args.sequences)}
+              "test": references(tasks["heldout"], "test", args.episodes, args.sequences, dist),
+              "validation": references(tasks["validation"], "validation", args.episodes, args.sequences, dist)}
     result["seconds"] = round(time.time() - t0, 1)
     report(result, args.out, leave_out=("test", "validation"))
     return result

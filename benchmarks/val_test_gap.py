@@ -28,10 +28,9 @@ import numpy as np
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 from headline import learner_matrix, load_runs  # noqa: E402
 from headline_references import bayes_curve  # noqa: E402
-from hhrc_suite.tasks import TaskDistribution
 from hhrc_suite.tasks.scoring import normalized_scores
 from hhrc_suite.training.aggregate import aggregate, gap_closed
-from hhrc_suite.training.experiment import ExperimentConfig, sample_tasks
+from hhrc_suite.training.experiment import ExperimentConfig, experiment_distribution, sample_tasks
 
 SPLITS = {"test": "heldout", "validation": "validation"}
 CONTEXT_FREE = ("heuristic-repeat", "heuristic-switch")
@@ -58,8 +57,9 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     np.random.seed(0)  # rliable's StratifiedBootstrap draws from numpy's global generator (it ignores random_state)
     refs = json.loads(args.refs.read_text())
-    tasks = sample_tasks(ExperimentConfig())
-    dist = TaskDistribution.default()
+    cfg = ExperimentConfig()
+    tasks = sample_tasks(cfg)
+    dist = experiment_distribution(cfg)  # the prior of the suite's tasks (their regions)
     mt_file = args.meta_test_file
     default, paper = load_runs(args.root, "default", mt_file), load_runs(args.root, "paper", mt_file)
     learners = {"structured PEARL": (default, "pearl"), "paper PEARL": (paper, "pearl"), "non-adaptive SAC": (default, "sac")}

@@ -432,7 +432,7 @@ def golden_cases() -> list[dict]:
     from hhrc_suite.tasks.distribution import TaskDistribution
     from hhrc_suite.environments.symbolic import as_spec
 
-    sampled = TaskDistribution.default().sample(np.random.default_rng(3)).with_h1(H1Profile(0.1, 0.3))
+    sampled = TaskDistribution.named("hhrc-v1").sample(np.random.default_rng(3)).with_h1(H1Profile(0.1, 0.3))
     towers = as_spec("two-towers").with_h1(H1Profile(0.2, 0.4))
     return [
         {"name": "tiny-fast", "task": tiny_task(), "seed": 0, "policy": "oracle", "max_steps": 6, "fast": True},

@@ -11,7 +11,7 @@ from hhrc_suite.tasks.distribution import _logit
 
 @pytest.fixture(scope="module")
 def dist():
-    return TaskDistribution.default()
+    return TaskDistribution.named("hhrc-v1")
 
 
 def test_same_seed_same_tasks(dist):
@@ -105,7 +105,7 @@ def test_samplers_overrides_that_make_bad_tasks_still_fail_with_the_field():
 
 def test_profile_draws_equal_profile_from_vector():
     """The sampler's rejection loop computes what `profile_from_vector` and `region` compute, float for float."""
-    dist = TaskDistribution.default()
+    dist = TaskDistribution.named("hhrc-v1")
     chol, mean = np.linalg.cholesky(dist.profile_cov), np.array(dist.profile_mean)
     for split in ("train", "validation", "test"):
         rng, twin = np.random.default_rng(3), np.random.default_rng(3)
@@ -132,7 +132,7 @@ def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_s
         a = np.array([_logit(p.drop_switch) - _logit(p.drop_repeat) for p in profiles])
         assert all(inside(m) for m in np.abs(a)), split
         assert 0.3 < np.mean(a > 0) < 0.7, split  # repeat-or-switch is not known from the region
-    assert TaskDistribution.default().aversion_magnitude is False  # the default's regions are as before
+    assert TaskDistribution.named("hhrc-v1").aversion_magnitude is False  # hhrc-v1's regions bound a, not |a|
     with pytest.raises(ValueError, match="named distribution"):
         TaskDistribution.named("no-such")
 

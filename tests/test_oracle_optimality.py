@@ -20,12 +20,12 @@ from hhrc_suite.tasks.rng import make_rngs
 
 
 def offending_task():
-    return TaskDistribution.default().sample_many(np.random.default_rng(0), 134, "test")[133]
+    return TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(0), 134, "test")[133]
 
 
 def every_trait_tasks(n, seed=0, max_steps=9):
     """Test-region tasks where every h1 mistake, the order coin and a dislike are all in play."""
-    dist, rng, out = TaskDistribution.default(), np.random.default_rng(seed), []
+    dist, rng, out = TaskDistribution.named("hhrc-v1"), np.random.default_rng(seed), []
     while len(out) < n:
         t = dist.sample(rng, "test")
         p = t.h1

@@ -37,7 +37,7 @@ def played_transitions(spec, seed=0):
 
 @pytest.fixture(scope="module")
 def spec():
-    dist = TaskDistribution.default()
+    dist = TaskDistribution.named("hhrc-v1")
     rng = np.random.default_rng(5)
     return next(t for t in dist.sample_many(rng, 30, "train") if len(t.subgoals) >= 3)
 
@@ -98,7 +98,7 @@ def tiny_cfg(**kw):
 
 @pytest.mark.parametrize("architecture", ["color_equivariant", "mlp"])  # the MLP reads z as plain inputs
 def test_trainer_with_slot_latent_trains_meta_tests_and_round_trips(tmp_path, architecture):
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    tasks = TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(0), 3, "train")
     trainer = PearlTrainer(tiny_cfg(architecture=architecture), tasks)
     assert trainer.encoder.latent_dim == 3 + ob.MAX_SUBGOALS * 2
     before = [p.detach().clone() for p in trainer.encoder.slots.parameters()]
@@ -120,7 +120,7 @@ def test_trainer_with_slot_latent_trains_meta_tests_and_round_trips(tmp_path, ar
 def test_eval_prior_mean_acts_on_z_zero_in_the_first_episode():
     import dataclasses
 
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 2, "train")
+    tasks = TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(0), 2, "train")
     trainer = PearlTrainer(tiny_cfg(), tasks)
     seen = []
     rollout = trainer.rollout
@@ -139,7 +139,7 @@ def test_privileged_z_holds_each_slots_rank_in_both_orders_and_the_humans_number
     and alt order; the flat part is loyalty, pickiness, then h1's profile (rates / 5)."""
     from hhrc_suite.training.encoder import privileged_z
 
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(3), 12, "train")
+    tasks = TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(3), 12, "train")
     z = privileged_z(tasks, 8, 2, ob.MAX_SUBGOALS)
     assert z.shape == (12, 8 + ob.MAX_SUBGOALS * 2)
     for task, row in zip(tasks, z):
@@ -158,7 +158,7 @@ def test_privileged_z_holds_each_slots_rank_in_both_orders_and_the_humans_number
 
 
 def test_privileged_trainer_acts_and_trains_on_the_true_z_without_an_encoder():
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    tasks = TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(0), 3, "train")
     trainer = PearlTrainer(tiny_cfg(privileged_latent=True), tasks)
     assert trainer.encoder is None and trainer.privileged
     seen = []
@@ -199,7 +199,7 @@ def test_encoder_without_flat_inference_keeps_the_flat_part_at_the_prior_and_inf
         ContextEncoder(10, 3, (8,), None, infer_flat=False)
     with pytest.raises(ValueError, match="infer_flat_latent"):
         PearlConfig(slot_latent_dim=0, infer_flat_latent=False)
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    tasks = TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(0), 3, "train")
     trainer = PearlTrainer(tiny_cfg(infer_flat_latent=False), tasks)
     stats = trainer.train_iteration()
     assert np.isfinite(stats["critic_loss"]) and trainer.encoder.net is None
@@ -234,7 +234,7 @@ def test_slot_decoder_targets_the_slot_a_block_went_into_and_trains_the_slot_fac
     assert losses[-1] < 0.5 * losses[0]
     with pytest.raises(ValueError, match="decoder_lambda"):
         PearlConfig(slot_latent_dim=0, decoder_lambda=1.0)
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 3, "train")
+    tasks = TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(0), 3, "train")
     trainer = PearlTrainer(tiny_cfg(decoder_lambda=1.0), tasks)
     assert any(p is q for p in trainer.encoder.decoder.parameters()
                for group in trainer.encoder_opt.param_groups for q in group["params"])

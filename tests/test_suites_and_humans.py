@@ -9,7 +9,7 @@ from hhrc_suite.environments.batched import BatchedBuildEnv
 from hhrc_suite.environments.symbolic import BuildSymbolicEnv
 from hhrc_suite.tasks import H1Profile, TaskDistribution, TaskSpec, TaskSpecError
 from hhrc_suite.tasks.game import DROPPED, MISPASSED, WAIT, Game
-from hhrc_suite.tasks.suites import available_suites, load_suite
+from hhrc_suite.tasks.suites import available_suites, load_suite, suite_distribution
 
 LIB = "hhrc_suite/tasks/library/"
 TWO = json.loads(open(LIB + "two-towers.json").read())
@@ -87,10 +87,27 @@ def test_suite_hhrc_v1_is_shipped_and_frozen():
     assert "hhrc-v1" in available_suites()
     suite = load_suite("hhrc-v1")
     assert {k: len(v) for k, v in suite.items()} == {"train": 150, "validation": 40, "test": 200}
-    dist = TaskDistribution.default()
+    dist = suite_distribution("hhrc-v1")
+    assert dist == TaskDistribution.named("hhrc-v1") == TaskDistribution()  # drawn before hhrc-v2 was the default
     for split, tasks in suite.items():
         assert all(dist.region(t.h1).split("-")[0] == split and t.h2 is not None for t in tasks)
     assert TaskDistribution.suite("hhrc-v1", "heldout") == suite["test"]
     assert any(t.meta["region"] == "test-extrapolation" for t in suite["test"])
     with pytest.raises(KeyError, match="available"):
         load_suite("hhrc-v0")
+
+
+def test_suite_hhrc_v2_is_the_default_and_names_its_distribution():
+    """hhrc-v2 is drawn from the default distribution, which its file names (the references' prior)."""
+    from hhrc_suite.training.experiment import ExperimentConfig, experiment_distribution
+
+    suite = load_suite("hhrc-v2")
+    assert {k: len(v) for k, v in suite.items()} == {"train": 150, "validation": 40, "test": 200}
+    dist = suite_distribution("hhrc-v2")
+    assert dist == TaskDistribution.default() == TaskDistribution.named("hhrc-v2") != TaskDistribution()
+    assert ExperimentConfig().suite == "hhrc-v2" and experiment_distribution(ExperimentConfig()) == dist
+    assert experiment_distribution(ExperimentConfig(suite="hhrc-v1")) == TaskDistribution()
+    for split, tasks in suite.items():
+        assert all(dist.region(t.h1).split("-")[0] == split for t in tasks)
+    # fresh draws with the file's seed give the file's tasks: the file is what the sampler wrote
+    assert dist.sample_many(np.random.default_rng(0), 150, "train") == suite["train"]

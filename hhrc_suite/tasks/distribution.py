@@ -136,6 +136,12 @@ NAMED["hidden-aversion-fickle-lenient"] = {**NAMED["hidden-aversion-fickle"], "p
 # validation and test h1s drop alike on the side they dislike (most at the cap in both); it lowered 3 - 1.
 NAMED["hidden-aversion-fickle-capped"] = {**NAMED["hidden-aversion-fickle"], "profile_clip": (0.01, 0.6),
                                           "profile_mean": (-0.7, -0.7, -2.0, 0.45, -3.4, 0.15)}
+# The versioned distributions of the shipped suites. hhrc-v1: the dataclass's own fields (the default until
+# 2026-12-24); hhrc-v2 (the default since): hidden-aversion-fickle with 2 to 4 sub-goals (the paper's tasks
+# differ in how many), chosen on validation (docs/game.md): evidence about h2 keeps accumulating over episodes.
+NAMED["hhrc-v1"] = {}
+NAMED["hhrc-v2"] = {**NAMED["hidden-aversion-fickle"], "min_subgoals": 2}
+DEFAULT_NAME = "hhrc-v2"
 
 
 def canonical_split(split: str) -> str:
@@ -205,12 +211,13 @@ class TaskDistribution:
 
     @classmethod
     def default(cls) -> "TaskDistribution":
-        """The distribution the main job trains and tests on."""
-        return cls()
+        """The distribution the main job trains and tests on: hhrc-v2's (`TaskDistribution()` is hhrc-v1's)."""
+        return cls.named(DEFAULT_NAME)
 
     @classmethod
     def named(cls, name: str) -> "TaskDistribution":
-        """A candidate distribution: the default with the fields of `NAMED[name]` replaced (docs/game.md)."""
+        """A named distribution: hhrc-v1's fields (the dataclass's) with those of `NAMED[name]` replaced
+        (the suites' "hhrc-v1" and "hhrc-v2", and the candidates of docs/game.md)."""
         if name not in NAMED:
             raise ValueError(f"named distribution: expected one of {sorted(NAMED)}, got {name!r}")
         return replace(cls(), **NAMED[name])

@@ -5,7 +5,12 @@ A suite (`tasks/suites/<name>.json`) freezes the tasks, h1 profiles and h2 trait
 changes (as Meta-World ships ML10 and ML45). Load one with `load_suite("hhrc-v1")` or
 `TaskDistribution.suite("hhrc-v1", "test")`; write a new version with
 
-    python -m hhrc_suite.tasks.suites hhrc-v2 --seed 0
+    python -m hhrc_suite.tasks.suites hhrc-v3 --seed 0 [--distribution NAME]
+
+Shipped: hhrc-v1 (drawn from `TaskDistribution.named("hhrc-v1")`, the default until 2026-12-24) and
+hhrc-v2 (from `TaskDistribution.named("hhrc-v2")`, the default since: h2 follows its main order with
+probability 0.45-0.6, h1's drop logits spread wider, no shared colors, a tight horizon; docs/game.md). A suite's file names the distribution
+it was drawn from (`suite_distribution`), the prior of the references scored on it.
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from hhrc_suite.tasks.spec import TaskSpec, TaskSpecError
 SUITE_DIR = Path(__file__).resolve().parent / "suites"
 SUITE_SPLITS = ("train", "validation", "test")
 SIZES = {"train": 150, "validation": 40, "test": 200}
+LEGACY_GENERATORS = {"TaskDistribution.default()": "hhrc-v1"}
 
 
 def available_suites() -> list[str]:
@@ -53,12 +59,30 @@ def load_suite(name: str) -> dict[str, list[TaskSpec]]:
     return out
 
 
-def write_suite(name: str, seed: int = 0, sizes: dict | None = None) -> Path:
+def suite_distribution_name(name: str) -> str:
+    """The named distribution (`TaskDistribution.named`) a shipped suite was drawn from: the prior that
+    references such as the Bayes-adaptive policy must assume on its tasks."""
+    path = SUITE_DIR / f"{name}.json"
+    if not path.exists():
+        raise KeyError(f"suite {name!r}: not shipped (available: {available_suites()})")
+    generator = json.loads(path.read_text()).get("generator", {}).get("distribution")
+    # hhrc-v1 was written while TaskDistribution.default() was hhrc-v1's distribution
+    return LEGACY_GENERATORS.get(generator, generator)
+
+
+def suite_distribution(name: str):
     from hhrc_suite.tasks.distribution import TaskDistribution
 
-    dist, sizes = TaskDistribution.default(), sizes or SIZES
+    return TaskDistribution.named(suite_distribution_name(name))
+
+
+def write_suite(name: str, seed: int = 0, sizes: dict | None = None, distribution: str | None = None) -> Path:
+    from hhrc_suite.tasks.distribution import DEFAULT_NAME, TaskDistribution
+
+    distribution = distribution or DEFAULT_NAME
+    dist, sizes = TaskDistribution.named(distribution), sizes or SIZES
     rng = np.random.default_rng(seed)
-    data = {"name": name, "version": 1, "generator": {"distribution": "TaskDistribution.default()", "seed": seed}}
+    data = {"name": name, "version": 1, "generator": {"distribution": distribution, "seed": seed}}
     for split in SUITE_SPLITS:
         data[split] = [{**t.to_dict(), "meta": {"region": t.meta["region"]}} for t in dist.sample_many(rng, sizes[split], split)]
     path = SUITE_DIR / f"{name}.json"
@@ -70,8 +94,9 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("name")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--distribution", default=None, help="TaskDistribution.named(NAME) (default: the default's)")
     args = parser.parse_args(argv)
-    print(write_suite(args.name, args.seed))
+    print(write_suite(args.name, args.seed, distribution=args.distribution))
 
 
 if __name__ == "__main__":

@@ -54,7 +54,7 @@ class ExperimentConfig:
     seed: int = 0  # baselines, networks, data collection (and the tasks when suite is "")
     # Tasks: the first n_* of each split of this shipped suite (tasks/suites/, the same for every seed,
     # so that runs stay comparable); "" draws them from TaskDistribution.default() instead.
-    suite: str = "hhrc-v1"
+    suite: str = "hhrc-v2"
     n_train_tasks: int = 150  # meta-training tasks, from the "train" split
     n_heldout_tasks: int = 40  # meta-test tasks from the test region ("heldout" in file and key names)
     n_validation_tasks: int = 40  # tasks of the validation region: hyperparameters are chosen on these only
@@ -200,6 +200,16 @@ def _check_suite(cfg: ExperimentConfig) -> None:
         if getattr(cfg, name) > sizes[split]:
             raise ConfigError(f"config.{name} ({getattr(cfg, name)}) exceeds suite {cfg.suite!r}'s {sizes[split]} "
                               f"{split} tasks")
+
+
+def experiment_distribution(cfg: ExperimentConfig) -> TaskDistribution:
+    """The distribution the run's tasks come from: its suite's (the prior the Bayes-adaptive reference
+    assumes, and the regions), or the default's when tasks are drawn."""
+    if cfg.suite:
+        from hhrc_suite.tasks.suites import suite_distribution
+
+        return suite_distribution(cfg.suite)
+    return TaskDistribution.default()
 
 
 def sample_tasks(cfg: ExperimentConfig) -> dict[str, list[TaskSpec]]:

@@ -41,7 +41,7 @@ def record(iterations: int = ITERATIONS) -> list[dict[str, float]]:
     np.random.seed(0)
     random.seed(0)
     torch.set_num_threads(1)
-    tasks = TaskDistribution.default().sample_many(np.random.default_rng(0), 4, "train")
+    tasks = TaskDistribution.named("hhrc-v1").sample_many(np.random.default_rng(0), 4, "train")
     trainer = PearlTrainer(tiny_config(), tasks)
     keys = ("critic_loss", "actor_loss", "alpha", "entropy", "q_mean", "kl", "collect_return")
     return [{k: float(stats[k]) for k in keys} for stats in (trainer.train_iteration() for _ in range(iterations))]

@@ -68,6 +68,29 @@ def test_width_check_and_blocked():
         env.close()
 
 
+def test_width_check_reads_mesh_vertices_and_the_widest_opening():
+    """PickPlaceCan's can is a 50 mm cylinder (a mesh): its bounding box measured it 57 mm across at a 30 deg
+    yaw, wider than the Jaco's usual 58 mm opening less the margin, and ``pick`` refused it. The Jaco's
+    fingers also open far wider than the usual opening (25 steps of "open" from the reset command) once
+    "open" is kept on: its command ramps 0.01 a step to the actuators' range end (about 95 mm)."""
+    env = _make("PickPlaceCan", "Jaco", seed=3)
+    try:
+        can = env.objects[env.object_id]
+        for yaw in (0.0, 0.5, np.pi / 4):
+            fit = can_grasp(env, obj=can, yaw=yaw)
+            assert fit.ok and abs(fit.width - 0.050) < 0.002, fit
+        spec = gripper_spec(env)
+        assert spec.wide_width > spec.open_width + 0.03 and fit.open_width == spec.wide_width, spec
+    finally:
+        env.close()
+    env = _make("Lift", "Panda", seed=2)
+    try:
+        spec = gripper_spec(env)  # a gripper without a slow ramp opens fully in the usual opening
+        assert abs(spec.wide_width - spec.open_width) < 0.002, spec
+    finally:
+        env.close()
+
+
 def _step_response(env, steps: int = 4) -> float:
     """Share of a fixed 3 cm goal step along +x the grip site covers in ``steps`` control steps."""
     from hhrc_suite.controllers.primitives import ArmHandle, rot_error
@@ -240,6 +263,27 @@ def test_stack(robot):
         target = env.sim.data.body_xpos[env.cubeB_body_id] + np.array([0.0, 0.0, 0.045])
         res = place(env, target, obj=env.cubeA)
         assert res.success, res
+        assert retreat(env).success
+        for _ in range(3):
+            env.step(np.zeros(env.action_dim))
+        assert env._check_success()
+    finally:
+        env.close()
+
+
+@pytest.mark.slow
+def test_jaco_stack_grasp_turns_its_index_finger_off_the_neighbour():
+    """Stack, Jaco, seed 11, layout 22 (the 23rd reset): cube B 7.3 cm from cube A; at the grasp yaw the
+    open fingers keep room along the closing axis, but the index finger (22 mm off that axis) came down on
+    cube B (``pick:blocked``). ``clear_yaw`` now checks the open gripper's shape and turns half a turn."""
+    env = _make("Stack", "Jaco", seed=11)
+    try:
+        for _ in range(22):
+            env.reset()
+        res = pick(env, env.sim.data.body_xpos[env.cubeA_body_id], obj=env.cubeA)
+        assert res.success, res
+        target = env.sim.data.body_xpos[env.cubeB_body_id] + np.array([0.0, 0.0, 0.045])
+        assert place(env, target, obj=env.cubeA).success
         assert retreat(env).success
         for _ in range(3):
             env.step(np.zeros(env.action_dim))

@@ -7,7 +7,7 @@ from typing import Callable, Optional
 import numpy as np
 
 from hhrc_suite.controllers.arm import ArmHandle
-from hhrc_suite.controllers.geometry import fold_yaw
+from hhrc_suite.controllers.geometry import fold_yaw, rot_error
 from hhrc_suite.controllers.reachability import TILTS, ReachCheck, axis_angle_mat
 from hhrc_suite.controllers.results import BLOCK_DROPPED, BLOCKED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import GripHold, HoldWatch, Runner, Target
@@ -26,6 +26,9 @@ HELD_TILT = np.deg2rad(6.0)  # an object tilted more than this in the grip (a pi
 PITCHED_RELEASE = 0.0  # m: a pitched grasp lowers its object onto the surface before opening (at most this above)
 UNPIN_STEP = 0.002  # m a step: ... then rises this much a step while a fingertip touches the surface
 UNPIN_MAX = 0.008  # m: ... at most this far
+TILT_BY = 0.5  # share of the transfer's xy way by which a reach tilt is complete
+LONG_CARRY = 0.3  # m of xy way that the default step budget covers ...
+LONG_CARRY_STEP = 0.01  # m: ... and a step more per this much beyond (the carry moves 11-13 mm a step)
 
 
 def _carry_and_release(
@@ -36,15 +39,14 @@ def _carry_and_release(
 ) -> PrimitiveResult:
     h = ArmHandle(env, robot_index, arm)
     tgt = Target(env, obj, geoms, body)
-    # default budget: 60 steps and the gripper's measured closing time (opening takes about as long)
-    run = Runner(env, h, 60 + h.spec.close_steps if max_steps is None else max_steps, on_step)
     target_pos = np.asarray(target_pos, float)
+    run = Runner(env, h, _default_budget(h, target_pos) if max_steps is None else max_steps, on_step)
     if yaw is not None:
         yaw = fold_yaw(yaw, h.yaw())
     upright, pitched = _object_level(h, tgt)
     if pitched:  # fingers opening off vertical drag a free object up on one side: open on the surface
         release_height = min(release_height, PITCHED_RELEASE)
-    mat = upright(h.top_down(yaw))
+    mat = level_mat = upright(h.top_down(yaw))
     # where the grip site must go so that the object's center lands on target_pos
     offset = (tgt.pos - h.eef_pos) if tgt.known else np.zeros(3)
     offset[2] = np.clip(offset[2], -0.06, 0.06)  # the pads may sit above or below the grip site
@@ -86,7 +88,8 @@ def _carry_and_release(
             return run.result(reason, err)
     # 2) over the goal at the safe height
     over = np.array([goal[0], goal[1], z_safe])
-    reason, err = run.servo(over, mat, grip, via_tol, 2 * ori_tol, "transfer", check=carried, ignore=held)
+    frame = _tilt_on_the_way(h, level_mat, mat, over) if "reach_tilt" in run.info else mat
+    reason, err = run.servo(over, frame, grip, via_tol, 2 * ori_tol, "transfer", check=carried, ignore=held)
     if reason != OK:
         return run.result(reason, err)
     # 3) down to the release height
@@ -108,6 +111,13 @@ def _carry_and_release(
     if settle is not None and settle_steps > 0 and not settle():
         run.hold(goal + np.array([0, 0, FREE_RISE]), mat, -1.0, settle_steps, "settle", until=settle)
     return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
+
+
+def _default_budget(h: ArmHandle, target_pos) -> int:
+    """60 steps and the gripper's measured closing time (opening takes about as long), and a step per
+    LONG_CARRY_STEP of xy way beyond LONG_CARRY (PickPlaceCan's bin to bin: 65 cm)."""
+    long_way = float(np.linalg.norm(np.asarray(target_pos)[:2] - h.eef_pos[:2])) - LONG_CARRY
+    return 60 + h.spec.close_steps + int(np.ceil(max(0.0, long_way) / LONG_CARRY_STEP))
 
 
 def _object_level(h: ArmHandle, tgt: Target) -> tuple[Callable[[np.ndarray], np.ndarray], bool]:
@@ -172,6 +182,28 @@ def _reach_tilt(h: ArmHandle, mat, goal, clearance: float, target_pos, offset, p
             if check.path([(g + up, m), (g, m)]):
                 return float(sign * tilt), m, g
     return 0.0, mat, goal
+
+
+def _tilt_on_the_way(h: ArmHandle, start, end, over):
+    """The transfer's grip frame (a function, evaluated every step): ``start`` (the carry's level frame)
+    turned toward ``end`` (its reach tilt, :func:`_reach_tilt`) in proportion to the share of the xy way
+    to ``over`` made so far, complete at TILT_BY of it. Turned fully at the start of the transfer, the
+    Kinova3's 30 deg tilt with PickPlaceCan's can asked its joints for 5-13 times their torque limits and
+    the clipped torques swung the grip site 10-20 cm about for 33 steps before it set off (the transfer
+    ran out of steps; on another layout it stalled). Complete only on arrival (TILT_BY 1), the Panda's
+    posture drifted onto its shoulder and elbow limits and its retreat was blocked there."""
+    start, end = np.asarray(start, float), np.asarray(end, float)
+    v = rot_error(end, start)
+    angle = float(np.linalg.norm(v))
+    p0 = np.array(h.eef_pos[:2])
+    total = max(float(np.linalg.norm(over[:2] - p0)), 1e-6)
+
+    def frame() -> np.ndarray:
+        made = 1.0 - float(np.linalg.norm(over[:2] - h.eef_pos[:2])) / total
+        share = float(np.clip(made / TILT_BY, 0.0, 1.0))
+        return axis_angle_mat(v, angle * share) @ start if angle > 1e-9 else end
+
+    return frame
 
 
 def _turn_onto(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -323,7 +355,8 @@ def place(
     """Carry the grasped object so that its center is at ``target_pos`` (world) and release it.
 
     The grip site rises to ``clearance`` above the release pose, moves over it, lowers to
-    ``release_height`` above it and opens. With ``obj``/``body`` given, the grasp offset is
+    ``release_height`` above it and opens. ``max_steps`` defaults to 60 + the gripper's measured closing
+    time, and a step per cm of xy way beyond 30 cm. With ``obj``/``body`` given, the grasp offset is
     compensated and the outcome is checked: block_dropped (object not at the target),
     not_upright (tilted more than ``upright_tol``), grasp_slipped (lost while carried).
     """

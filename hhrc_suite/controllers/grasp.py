@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Optional
+from typing import Callable, Optional
 
 import numpy as np
 
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
-from hhrc_suite.controllers.gripper_model import geom_corners, held_gaps, object_extent, object_width, pad_gap
+from hhrc_suite.controllers.gripper_model import (
+    collision_geoms, geom_corners, geom_points, geoms_under, held_gaps, object_extent, object_width, open_gripper_gap, pad_gap,
+)
 from hhrc_suite.controllers.reachability import grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
@@ -22,6 +24,11 @@ CLEAR_ENOUGH = 0.06  # m: open fingertips this far from a neighbour's center kee
 NUDGE_LIMIT = 0.04  # m: the descent follows a nudged object at most this far
 PRESHAPE_SLACK = 0.015  # m a side: fingers opening more than twice this beyond the object open to about this
 OPEN_AGAIN = 0.003  # m: pads this close to their open gap count as open
+OWN_PENETRATION = 1e-4  # m: the open gripper over a grasp must not reach deeper into the object's other parts ...
+NEIGHBOUR_DEPTH = 0.01  # m: an open gripper reaching deeper into a neighbour at the grasp lands on it
+SHIFT_STEP, SHIFT_MAX = 0.004, 0.032  # m: ... the grasp point moved along the part in these steps for it
+PAD_INSET = 0.002  # m: ... with a pad of each side this far inside the grasped part's ends
+WIDE_SLACK = 0.004  # m a side: fingers that must open wider than usual for an object open this far beyond it
 
 
 @dataclass
@@ -47,28 +54,73 @@ def can_grasp(env, obj=None, geoms=None, target_pos=None, yaw: Optional[float] =
     point = np.asarray(target_pos if target_pos is not None else tgt.pos, float)
     w = object_width(env, names, point, h.closing_dir(h.top_down(yaw)))
     s = h.spec
-    if w >= s.open_width - FIT_MARGIN:
-        return GraspCheck(False, w, s.open_width, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper opens {s.open_width * 1e3:.0f} mm")
+    wide = max(s.open_width, s.wide_width)  # with "open" kept on until the pads stop (the Jaco: 95 mm)
+    if w >= wide - FIT_MARGIN:
+        return GraspCheck(False, w, wide, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper opens {wide * 1e3:.0f} mm")
     if w <= s.closed_width + FIT_MARGIN:
-        return GraspCheck(False, w, s.open_width, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper closes to {s.closed_width * 1e3:.0f} mm")
-    return GraspCheck(True, w, s.open_width, s.closed_width)
+        return GraspCheck(False, w, wide, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper closes to {s.closed_width * 1e3:.0f} mm")
+    return GraspCheck(True, w, wide, s.closed_width)
 
 
-def _free_bodies_near(env, tgt: Target, point, radius: float = 0.2) -> list[np.ndarray]:
-    """xy of the other loose objects (bodies on a free joint) near ``point``: what open fingers can hit."""
+def _open_wide(run: Runner, h: ArmHandle, above, mat, width: float) -> str:
+    """Over an object that fits only between fingers opened wider than ``open_width`` (a slow command
+    ramp: the Jaco's 58 mm after the usual opening, PickPlaceCan's 57 mm can), keep opening there until
+    the pads are 2 x WIDE_SLACK wider than the object (ok), at most the measured opening time
+    (grasp_failed)."""
+    need = width + 2 * WIDE_SLACK
+    gap = lambda: pad_gap(run.env, h.robot_index, h.arm)  # noqa: E731
+    if gap() >= need:
+        return OK
+    return OK if run.hold(above, mat, -1.0, h.spec.wide_steps + 10, "open", until=lambda: gap() >= need) == OK else GRASP_FAILED
+
+
+def _free_bodies_near(env, tgt: Target, point, radius: float = 0.2) -> list[int]:
+    """Body ids of the other loose objects (bodies on a free joint) near ``point``: what open fingers can hit."""
     m, d = env.sim.model, env.sim.data
     out = []
     for j in np.flatnonzero(m.jnt_type == 0):  # mjJNT_FREE
         b = int(m.jnt_bodyid[j])
         if b != tgt.body_id and np.linalg.norm(d.body_xpos[b][:2] - point[:2]) < radius:
-            out.append(np.array(d.body_xpos[b][:2]))
+            out.append(b)
     return out
+
+
+def _off_neighbours(env, h: ArmHandle, tgt: Target, point, yaw: float, other: float, bodies) -> float:
+    """``yaw``, unless the open gripper (its measured open shape) at the grasp reaches into a neighbouring
+    object (``bodies``) there, deeper than NEIGHBOUR_DEPTH: then the first of ``other``, ``yaw`` and ``other``
+    turned half a turn (the nearer way for the wrist) where it does not, or else the one where it reaches
+    least deep. The room check above looks along the closing axis only; the Jaco's index and pinky sit 22 mm
+    either side of it, its thumb on the other side between them, and in Stack (seed 11, layout 22) the index
+    came down 16 mm deep on cube B 7.3 cm away (``blocked``); the quarter turn 23 mm, the half turns clear.
+    Less deep, a finger brushes the neighbour's edge (seed 11, layout 27: 5.6 mm, a pick that succeeds; turned
+    half a turn instead, the wrist's 3 rad turn and the close ran out of steps)."""
+    m = env.sim.model._model
+    geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    z = _grasp_heights(env, h, tgt, float(point[2]), None, None)[0]
+    pad = np.array([point[0], point[1], z])
+
+    def gap(y: float) -> float:
+        mat = h.top_down(y)
+        return open_gripper_gap(env, h.spec, h.site_target(pad, mat), mat, geoms)
+
+    best, deepest = yaw, gap(yaw)
+    if deepest >= -NEIGHBOUR_DEPTH:
+        return yaw
+    now = h.yaw()
+    for y in (other, fold_yaw(yaw + np.pi, now, 2 * np.pi), fold_yaw(other + np.pi, now, 2 * np.pi)):
+        g = gap(y)
+        if g >= -NEIGHBOUR_DEPTH:
+            return y
+        if g > deepest:
+            best, deepest = y, g
+    return best
 
 
 def clear_yaw(env, h: ArmHandle, tgt: Target, point, base: float) -> float:
     """Of an object's two face-aligned grasps (``base`` and a quarter turn from it, the smaller wrist
     turn): the one across the narrower side if they differ, else the one whose open fingers keep more
-    room to neighbouring objects (base if both have CLEAR_ENOUGH)."""
+    room to neighbouring objects (base if both have CLEAR_ENOUGH), unless the open gripper reaches into a
+    neighbour there and less at the other (:func:`_off_neighbours`)."""
     turn = base - h.yaw()
     alt = base + (np.pi / 2 if turn <= 0 else -np.pi / 2)
     names = tgt.geom_names
@@ -76,9 +128,10 @@ def clear_yaw(env, h: ArmHandle, tgt: Target, point, base: float) -> float:
         w_base, w_alt = (object_width(env, names, point, h.closing_dir(h.top_down(y))) for y in (base, alt))
         if abs(w_base - w_alt) > NARROWER:
             return base if w_base < w_alt else alt
-    others = _free_bodies_near(env, tgt, point)
-    if not others:
+    bodies = _free_bodies_near(env, tgt, point)
+    if not bodies:
         return base
+    others = [np.array(env.sim.data.body_xpos[b][:2]) for b in bodies]
     reach = 0.5 * h.spec.open_width + 0.01
 
     def room(yaw: float) -> float:
@@ -88,7 +141,57 @@ def clear_yaw(env, h: ArmHandle, tgt: Target, point, base: float) -> float:
         return min(float(np.linalg.norm(p - o)) for p in tips for o in others)
 
     r_base, r_alt = room(base), room(alt)
-    return base if r_base >= CLEAR_ENOUGH or r_base >= r_alt else alt
+    yaw, other = (base, alt) if r_base >= CLEAR_ENOUGH or r_base >= r_alt else (alt, base)
+    return _off_neighbours(env, h, tgt, point, yaw, other, bodies) if tgt.geom_names else yaw
+
+
+def _pads_on_part(env, h: ArmHandle, part, pad, mat) -> bool:
+    """Whether, with the pad center at ``pad`` and grip frame ``mat``, a finger pad of each side lies over the
+    grasped part (geom ids) along the horizontal axis across the closing axis, PAD_INSET inside its ends."""
+    m, d = env.sim.model._model, env.sim.data._data
+    g, s = h.gripper, h.spec
+    spread = np.cross(h.closing_dir(mat), [0.0, 0.0, 1.0])
+    spread /= max(np.linalg.norm(spread), 1e-9)
+    proj = np.concatenate([geom_points(m, d, i) for i in part]) @ spread
+    lo, hi = proj.min() + PAD_INSET, proj.max() - PAD_INSET
+    site = h.site_target(pad, mat)
+    where = {gid: site + mat @ pos for gid, pos, _ in s.open_geoms}
+    for side in ("left_fingerpad", "right_fingerpad"):
+        ids = [i for i in collision_geoms(env, g.important_geoms[side]) if i in where]
+        if not any(lo <= float(where[i] @ spread) <= hi for i in ids):
+            return False
+    return True
+
+
+def clear_of_own_parts(env, h: ArmHandle, tgt: Target, point, yaw: float) -> tuple[np.ndarray, float, float]:
+    """(grasp point, yaw, shift in m): as given if the open gripper (its measured open shape), with its pads
+    at ``point``, does not reach into the object's other parts (its collision geoms not under the point: a
+    nut's ring round its handle; deeper than OWN_PENETRATION); else the point moved by the smallest shift
+    (SHIFT_STEP steps, at most SHIFT_MAX, either way) along the horizontal axis across the closing axis, at
+    ``yaw`` or turned half a turn, that does not, with a finger pad of each side still over the grasped part
+    (PAD_INSET inside its ends); as given if none does. A one-part object (a cube) is never moved. The
+    Jaco's index and pinky sit 22 mm either side of its pad center: over NutAssemblySquare's handle site
+    (1 cm outside the ring) one came down 9 mm into the ring and the fingers closed along it
+    (grasp_failed); 24 mm further out the thumb pad is 2.8 mm inside the handle's end and the index clear."""
+    ids = collision_geoms(env, tgt.geom_names)
+    part = geoms_under(env, ids, point)
+    others = [i for i in ids if i not in part]
+    if not part or not others:
+        return np.asarray(point, float), yaw, 0.0
+    z = _grasp_heights(env, h, tgt, float(point[2]), None, None)[0]
+    for k in range(int(round(SHIFT_MAX / SHIFT_STEP)) + 1):
+        for shift in ((0.0,) if k == 0 else (k * SHIFT_STEP, -k * SHIFT_STEP)):
+            for y in (yaw, yaw + np.pi):
+                mat = h.top_down(y)
+                spread = np.cross(h.closing_dir(mat), [0.0, 0.0, 1.0])
+                spread /= max(np.linalg.norm(spread), 1e-9)
+                p = np.asarray(point, float) + shift * np.sign(spread[np.argmax(np.abs(spread))]) * spread
+                pad = np.array([p[0], p[1], z])
+                if not _pads_on_part(env, h, part, pad, mat):
+                    continue
+                if open_gripper_gap(env, h.spec, h.site_target(pad, mat), mat, others) > -OWN_PENETRATION:
+                    return p, y, shift
+    return np.asarray(point, float), yaw, 0.0
 
 
 class Preshape:
@@ -152,6 +255,35 @@ def _grasp_heights(env, h: ArmHandle, tgt: Target, grasp_z: float, approach_heig
     return grasp_z, approach, clear
 
 
+def _grasp_yaw(env, h: ArmHandle, tgt: Target, run: Runner, target_pos, yaw, check_width: bool):
+    """(grasp point, yaw): the yaw (default: :func:`clear_yaw`), and point and yaw moved clear of the object's
+    other parts (:func:`clear_of_own_parts`, ``info["grasp_shift"]``, m, and ``info["grasp_turned"]``)."""
+    if yaw is None and tgt.known:
+        yaw = clear_yaw(env, h, tgt, target_pos, fold_yaw(object_yaw(tgt.xmat), h.yaw()))
+    if yaw is not None and tgt.known and check_width:
+        target_pos, turned, shift = clear_of_own_parts(env, h, tgt, target_pos, yaw)
+        if turned != yaw or shift:
+            run.info["grasp_shift"], run.info["grasp_turned"] = round(float(shift), 4), turned != yaw
+        yaw = turned
+    return target_pos, yaw
+
+
+def _follower(tgt: Target) -> Callable[[np.ndarray], np.ndarray]:
+    """Shifts a target by the object's xy displacement since now (at most NUDGE_LIMIT)."""
+    obj_start = tgt.pos if tgt.known else None
+
+    def follow(p: np.ndarray) -> np.ndarray:
+        if obj_start is None:
+            return p
+        dxy = tgt.pos[:2] - obj_start[:2]
+        n = float(np.linalg.norm(dxy))
+        if n > NUDGE_LIMIT:
+            dxy *= NUDGE_LIMIT / n
+        return p + np.array([dxy[0], dxy[1], 0.0])
+
+    return follow
+
+
 def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw: Optional[float] = None,
          approach_height: Optional[float] = None, clear_height: Optional[float] = None, lift_height: float = 0.08,
          pos_tol: float = 0.006, ori_tol: float = 0.08, via_tol: float = 0.02, close_steps: Optional[int] = None,
@@ -175,8 +307,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     tgt = Target(env, obj, geoms, body)
     run = Runner(env, h, 70 + h.spec.close_steps if max_steps is None else max_steps, on_step)
     target_pos = np.asarray(target_pos, float) - np.array([0.0, 0.0, float(grasp_depth)])
-    if yaw is None and tgt.known:
-        yaw = clear_yaw(env, h, tgt, target_pos, fold_yaw(object_yaw(tgt.xmat), h.yaw()))
+    target_pos, yaw = _grasp_yaw(env, h, tgt, run, target_pos, yaw, check_width)
     mat = h.top_down(yaw)
     fit = None
     if check_width and tgt.geom_names:
@@ -191,18 +322,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
         mat = pitched(mat, h.closing_dir(mat), tilt)
         run.info["tilt"] = round(float(np.rad2deg(tilt)), 1)
     grasp = h.site_target(pad, mat)
-    obj_start = tgt.pos if tgt.known else None
-
-    def follow(p: np.ndarray) -> np.ndarray:
-        # shift a target by the object's xy displacement since the start (bounded)
-        if obj_start is None:
-            return p
-        dxy = tgt.pos[:2] - obj_start[:2]
-        n = float(np.linalg.norm(dxy))
-        if n > NUDGE_LIMIT:
-            dxy *= NUDGE_LIMIT / n
-        return p + np.array([dxy[0], dxy[1], 0.0])
-
+    follow = _follower(tgt)
     shape = Preshape(env, h, object_extent(env, tgt.geom_names, h.closing_dir(mat)) if fit is not None else None)
     opened = shape if shape.active else -1.0
     if shape.active:
@@ -213,6 +333,9 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up, opened)
     if reason != OK:
         return run.result(reason, err)
+    if fit is not None and fit.width >= h.spec.open_width - FIT_MARGIN:
+        if _open_wide(run, h, follow(grasp) + np.array([0.0, 0.0, approach_height]), mat, fit.width) != OK:
+            return run.result(GRASP_FAILED, why=f"fingers opened to {pad_gap(env, robot_index, arm) * 1e3:.0f} mm", width=fit.width)
     grasp = follow(grasp)
     reason, err = run.servo(grasp, mat, opened, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
     if reason != OK:

@@ -4,7 +4,8 @@
 simulation (the arm held at its initial pose), through the gripper's own ``format_action`` ramp and
 the actuator control ranges, and measures where the finger pads are relative to the control site,
 how wide they open, how narrow they close and how many control steps closing takes.
-:func:`object_width` measures an object's extent along the closing axis from its geoms' boxes.
+:func:`object_width` measures an object's extent along the closing axis from its geoms' boxes (a mesh's
+vertices).
 """
 
 from __future__ import annotations
@@ -30,6 +31,13 @@ class GripperSpec:
     open_width: float  # gap between the pad surfaces, fully open
     closed_width: float  # gap between the pad surfaces after closing on nothing
     close_steps: int  # control steps from fully open until the fingers stop, closing on nothing
+    # gap with "open" kept on until the pads stop (the actuators at their range's open end); wider than
+    # open_width only for a gripper whose command ramps slowly (the Jaco's 0.01 a step: 58 mm after
+    # OPEN_STEPS, 95 mm after 100), and how many control steps of "open" from the reset command that takes
+    wide_width: float = 0.0
+    wide_steps: int = 0
+    # the gripper's collision geoms, fully open (after OPEN_STEPS): (geom id, position, rotation) in the site frame
+    open_geoms: tuple = ()
 
 
 def _geom_ids(m, names) -> list[int]:
@@ -42,6 +50,17 @@ def geom_corners(m, d, gid: int) -> np.ndarray:
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
     local = c + signs * h
     return d.geom_xpos[gid] + local @ d.geom_xmat[gid].reshape(3, 3).T
+
+
+def geom_points(m, d, gid: int) -> np.ndarray:
+    """World points that bound a geom: a mesh's vertices (its exact extent in any direction; the corners
+    of its box overstate a round one's: PickPlaceCan's 50 mm can measured 57 mm across at a 30 deg yaw),
+    else the 8 corners of its bounding box."""
+    if m.geom_type[gid] == mujoco.mjtGeom.mjGEOM_MESH and m.geom_dataid[gid] >= 0:
+        k = int(m.geom_dataid[gid])
+        v = m.mesh_vert[m.mesh_vertadr[k]: m.mesh_vertadr[k] + m.mesh_vertnum[k]]
+        return d.geom_xpos[gid] + v @ d.geom_xmat[gid].reshape(3, 3).T
+    return geom_corners(m, d, gid)
 
 
 def _pads(m, d, left, right, site) -> tuple[np.ndarray, np.ndarray, float]:
@@ -104,12 +123,49 @@ def measure_gripper(env, robot_index: int = 0, arm: str | None = None) -> Grippe
         _run_gripper(env, robot, g, act, d, -1.0, OPEN_STEPS, lambda: None)
         center, axis, open_gap = _pads(m, d, left, right, site)
         tip = _tip_depth(m, d, g, site, center)
+        shape = _geom_poses(m, d, g, site)
         gaps = _run_gripper(env, robot, g, act, d, 1.0, MAX_CLOSE_STEPS, lambda: _pads(m, d, left, right, site)[2])
+        down = _approach(d, site)[0]
+        d = _scratch(env, robot)
+        g.current_action = np.zeros(g.dof)
+        wide = np.asarray(_run_gripper(env, robot, g, act, d, -1.0, MAX_CLOSE_STEPS, lambda: _pads(m, d, left, right, site)[2]))
     finally:
         g.current_action = saved
     gaps = np.asarray(gaps)
     close_steps = int(np.flatnonzero(np.abs(gaps - gaps[-1]) < SETTLED)[0] + 1)
-    return GripperSpec(center, axis, _approach(d, site)[0], tip, float(open_gap), float(gaps[-1]), close_steps)
+    wide_steps = int(np.flatnonzero(wide >= wide.max() - SETTLED)[0] + 1)
+    return GripperSpec(center, axis, down, tip, float(open_gap), float(gaps[-1]), close_steps,
+                       float(max(wide.max(), open_gap)), wide_steps, shape)
+
+
+def _geom_poses(m, d, g, site) -> tuple:
+    """(geom id, position, rotation) of the gripper's collision geoms in the site frame, now."""
+    rs, p = d.site_xmat[site].reshape(3, 3), d.site_xpos[site]
+    out = []
+    for name in g.contact_geoms:
+        gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
+        if gid >= 0:
+            out.append((gid, rs.T @ (d.geom_xpos[gid] - p), rs.T @ d.geom_xmat[gid].reshape(3, 3)))
+    return tuple(out)
+
+
+def open_gripper_gap(env, spec: GripperSpec, site_pos, site_mat, geoms, distmax: float = 0.02) -> float:
+    """Smallest distance (m, at most ``distmax``) between the gripper's collision geoms, fully open with
+    the grip site at (``site_pos``, ``site_mat``), and ``geoms`` (ids) where they are now (a scratch
+    ``MjData``: the live sim is untouched)."""
+    m = env.sim.model._model
+    d = mujoco.MjData(m)
+    d.qpos[:] = env.sim.data.qpos
+    mujoco.mj_kinematics(m, d)
+    site_pos, site_mat = np.asarray(site_pos, float), np.asarray(site_mat, float)
+    for gid, pos, rot in spec.open_geoms:
+        d.geom_xpos[gid] = site_pos + site_mat @ pos
+        d.geom_xmat[gid] = (site_mat @ rot).reshape(-1)
+    gap = float(distmax)
+    for gid, _, _ in spec.open_geoms:
+        for b in geoms:
+            gap = min(gap, float(mujoco.mj_geomDistance(m, d, int(gid), int(b), distmax, None)))
+    return gap
 
 
 def _approach(d, site) -> tuple[int, np.ndarray]:
@@ -188,20 +244,32 @@ def held_gaps(env, robot_index: int = 0, arm: str | None = None) -> tuple[float,
     return cache[key]
 
 
+def collision_geoms(env, geoms) -> list[int]:
+    """Ids of the named geoms that collide."""
+    m = env.sim.model._model
+    return [i for i in _geom_ids(m, geoms) if i >= 0 and m.geom_contype[i] | m.geom_conaffinity[i]]
+
+
+def geoms_under(env, ids, point) -> list[int]:
+    """The geoms (ids) whose box covers ``point`` in xy, seen from above (x, y of the box in the geom frame
+    is only "from above" for an upright geom: good enough for a part lying on a table)."""
+    m, d = env.sim.model._model, env.sim.data._data
+    out = []
+    for i in ids:
+        local = d.geom_xmat[i].reshape(3, 3).T @ (np.asarray(point, float) - d.geom_xpos[i]) - m.geom_aabb[i, :3]
+        if np.all(np.abs(local[:2]) <= m.geom_aabb[i, 3:5] + 0.002):
+            out.append(i)
+    return out
+
+
 def object_width(env, geoms, point, direction) -> float:
     """Extent (m) along ``direction`` (world) of the object geoms whose box covers ``point`` in xy
     (all of them if none does: a cube's one geom, a nut's handle)."""
     m, d = env.sim.model._model, env.sim.data._data
-    ids = [i for i in _geom_ids(m, geoms) if i >= 0 and m.geom_contype[i] | m.geom_conaffinity[i]]
+    ids = collision_geoms(env, geoms)
     direction = np.asarray(direction, float) / max(np.linalg.norm(direction), 1e-9)
-    under = []
-    for i in ids:
-        # the point in the geom's frame, against its box seen from above (x, y of the box in the geom
-        # frame is only "from above" for an upright geom: good enough for a part lying on a table)
-        local = d.geom_xmat[i].reshape(3, 3).T @ (np.asarray(point, float) - d.geom_xpos[i]) - m.geom_aabb[i, :3]
-        if np.all(np.abs(local[:2]) <= m.geom_aabb[i, 3:5] + 0.002):
-            under.append(geom_corners(m, d, i))
-    corners = np.concatenate(under or [geom_corners(m, d, i) for i in ids])
+    under = [geom_points(m, d, i) for i in geoms_under(env, ids, point)]
+    corners = np.concatenate(under or [geom_points(m, d, i) for i in ids])
     proj = corners @ direction
     return float(proj.max() - proj.min())
 
@@ -210,9 +278,9 @@ def object_extent(env, geoms, direction) -> float:
     """Extent (m) along ``direction`` (world) of all of an object's collision geoms (a nut's handle
     and its ring; for a one-geom object the same as :func:`object_width`)."""
     m, d = env.sim.model._model, env.sim.data._data
-    ids = [i for i in _geom_ids(m, geoms) if i >= 0 and m.geom_contype[i] | m.geom_conaffinity[i]]
+    ids = collision_geoms(env, geoms)
     if not ids:
         return 0.0
     direction = np.asarray(direction, float) / max(np.linalg.norm(direction), 1e-9)
-    proj = np.concatenate([geom_corners(m, d, i) for i in ids]) @ direction
+    proj = np.concatenate([geom_points(m, d, i) for i in ids]) @ direction
     return float(proj.max() - proj.min())

@@ -225,7 +225,7 @@ class Runner:
         or as soon as ``done()`` (if given) holds; ``blocked`` when it stalls against a contact
         (contacts with the geoms in ``ignore``, e.g. a carried object, do not count).
         ``aim()``: the point steered at this step (e.g. a descent funnel; default ``pos``); progress and
-        arrival are measured to ``pos``.
+        arrival are measured to ``pos``. ``mat`` may be a function giving the frame each step.
         """
         limit = self.left if budget is None else min(budget, self.left)
         gain = SERVO_GAIN if gain is None else gain
@@ -237,7 +237,7 @@ class Runner:
         prev_ep = None
         for _ in range(limit + 1):
             p, r = self.arm.eef_pos, self.arm.eef_mat
-            ep, er = pos - p, rot_error(mat, r)
+            ep, er = pos - p, rot_error(mat() if callable(mat) else mat, r)
             vp, vr = p - prev_p, rot_error(r, prev_r)
             errors.append(float(np.linalg.norm(ep)))
             rot_errors.append(float(np.linalg.norm(er)))

@@ -341,3 +341,17 @@ def test_h2_carries_the_block_palm_up_resting_on_its_palm():
         assert e.subgoals_built() == [1] and max(e.penetrations) <= 0.003 and not e.safety_events
     finally:
         env.close()
+
+
+def test_the_fumbling_hand_turns_back_palm_up_clear_of_the_gripper():
+    """Turned over beside the gripper's home, h1's thumb rises ~8 cm as it turns palm up again (hhrc-v2 oracle
+    tasks: into the gripper's finger, 13-50 N): it turns back at least TURN_BACK_CLEAR from it (xy), straight out."""
+    from hhrc_suite.environments.human_fumble import TURN_BACK_CLEAR, clear_of
+
+    grip = np.array([-0.12, -0.006])
+    p = clear_of(grip, [-0.093, -0.132, 0.923], TURN_BACK_CLEAR)
+    assert np.linalg.norm(p[:2] - grip) == pytest.approx(TURN_BACK_CLEAR) and p[2] == pytest.approx(0.923)
+    u, v = p[:2] - grip, np.array([-0.093, -0.132]) - grip
+    assert np.dot(u, v) / np.linalg.norm(u) / np.linalg.norm(v) == pytest.approx(1.0)
+    far = [0.1, -0.3, 0.9]
+    assert np.allclose(clear_of(grip, far, TURN_BACK_CLEAR), far)

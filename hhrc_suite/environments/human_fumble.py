@@ -76,6 +76,8 @@ HAND_POINTS = np.array([
 ])
 H2_MAKE_WAY = np.array([0.0, 0.0, 0.10])  # m: h2's waiting hand this far up while h1's forearm is over the robot's area
 TOWER_CLEAR = 0.15  # m (xy): h1's forearm axis, palm up, this far from a tower's place (its radius 3.4 cm, a block's half diagonal 3.2, and turned, the forearm swings 6 cm toward them)
+GRIP_TURN_CLEAR = 0.15  # m (xy): h1's hand and forearm where it fumbles this far from the gripper's home (HOME_KEEP_CLEAR 0.14 and the 3 cm pull toward the thumb)
+TURN_BACK_CLEAR = 0.18  # m (xy): h1 turns palm up again this far from the gripper's home (its thumb rises ~8 cm: at 13 cm it touched the finger, 13.5 N)
 GRIP_CLEAR = 0.10  # m (xy): the block in h1's palm passes the gripper at home this far from it (its top meets the fingers)
 
 
@@ -130,6 +132,16 @@ def around_the_gripper(start, end, grip) -> np.ndarray:
         return np.array([*(0.5 * (a[:2] + b[:2])), 0.5 * (a[2] + b[2])])
     u = d / np.linalg.norm(d) if np.linalg.norm(d) > 1e-6 else np.array([1.0, 0.0])
     return np.array([*(g[:2] + 1.2 * GRIP_CLEAR * u), z])
+
+
+def clear_of(grip_xy, p, r: float) -> np.ndarray:
+    """``p`` pushed out (xy) from the gripper's home at ``grip_xy`` to at least ``r`` from it."""
+    p = np.array(p, float)
+    d = p[:2] - np.asarray(grip_xy, float)[:2]
+    n = float(np.linalg.norm(d))
+    if n < r:
+        p[:2] = np.asarray(grip_xy, float)[:2] + (d / n if n > 1e-9 else np.array([1.0, 0.0])) * r
+    return p
 
 
 def put_back_stages(env, i: int, info: dict) -> list[Stage]:
@@ -191,9 +203,12 @@ def fumble_script(env, i: int) -> HumanScript:
     # of h2's towers (reaching to a spot at the robot's left, it swept the first block of a tower off its place)
     shift = FUMBLE_AIM * np.array([-np.sin(H1_YAW), np.cos(H1_YAW)]) + hold_x * np.array([np.cos(H1_YAW), np.sin(H1_YAW)])
     towers = env.part_places()
-    spot = env.free_spot(i, avoid=[(p + shift, TOWER_CLEAR) for p in towers])
+    # ... and of the gripper at home (turning back palm up beside it, h1's thumb rose into its finger: 50 N)
+    grip = np.asarray(env.home_eef_pos, float)[:2]
+    spot = env.free_spot(i, avoid=[(p + shift, TOWER_CLEAR) for p in towers] + [(grip + shift, GRIP_TURN_CLEAR)])
     origin = fumble_pose(spot, hold_x, [pos[j][:2] for j in env._neighbours(i) if pos[j][2] < TABLE_TOP_Z + 0.1])
-    if towers and min(forearm_clearance(origin, p) for p in towers) < TOWER_CLEAR:  # none found: a low drop
+    if (towers and min(forearm_clearance(origin, p) for p in towers) < TOWER_CLEAR
+            or forearm_clearance(origin, grip) < GRIP_TURN_CLEAR):  # none found: a low drop
         script = put_down_script(env, i, spot, drop=True, name="drop")
         script.fumble = {"spot": spot, "origin": origin, "put_back": False, "fallback": True}
         return script
@@ -230,7 +245,8 @@ def fumble_script(env, i: int) -> HumanScript:
         Stage("lands", until=lambda: not env.hand_touches("h1", i) and env.blocks_speed() < 0.02, min_wait=2,
               max_wait=FUMBLE_SETTLE, then=where_it_lies(env, i, box, info)),
         # palm up again, then back to its hand-over pose the way it came (around the gripper at home)
-        Stage("turn_back", {"h1": lambda: (np.array([pulled[0], pulled[1], max(over[2], pulled[2])]), q_up, 8)}),
+        Stage("turn_back", {"h1": lambda: (clear_of(grip, np.array([pulled[0], pulled[1], max(over[2], pulled[2])]),
+                                                    TURN_BACK_CLEAR), q_up, 8)}),
         Stage("back_via", {"h1": lambda: (around_the_gripper(h1.target_pos, home, env.home_eef_pos), q_up,
                                           FUMBLE_REACH_STEPS // 2)}),
         Stage("back", {"h1": lambda: (home, q_up, FUMBLE_REACH_STEPS // 2)}),

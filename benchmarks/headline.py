@@ -142,7 +142,6 @@ def main(argv=None) -> dict:
     parser.add_argument("--meta-test-file", default="meta_test.json",
                         help="per-run file of meta-test returns (e.g. meta_test_8.json from an 8-sequence rescore)")
     args = parser.parse_args(argv)
-    np.random.seed(0)  # rliable's StratifiedBootstrap draws from numpy's global generator (it ignores random_state)
     refs = json.loads(args.refs.read_text())
     name = args.meta_test_file
     default, paper = load_runs(args.root, "default", name), load_runs(args.root, "paper", name)

@@ -55,7 +55,6 @@ def main(argv=None) -> dict:
     parser.add_argument("--sequences", type=int, default=8, help="Bayes-adaptive runs per task with the training prior")
     parser.add_argument("--meta-test-file", default="meta_test.json", help="per-run file of meta-test returns")
     args = parser.parse_args(argv)
-    np.random.seed(0)  # rliable's StratifiedBootstrap draws from numpy's global generator (it ignores random_state)
     refs = json.loads(args.refs.read_text())
     cfg = ExperimentConfig()
     tasks = sample_tasks(cfg)

@@ -24,3 +24,14 @@ def test_aggregate_intervals_hold_the_point_and_reject_empty():
     assert (out["n_runs"], out["n_tasks"]) == (5, 40)
     with pytest.raises(ValueError, match="no task with a finite score"):
         aggregate(np.full((2, 3), np.nan))
+
+
+def test_aggregate_intervals_do_not_depend_on_what_drew_before_and_leave_the_global_rng_as_it_was():
+    m = np.random.default_rng(1).normal(size=(3, 12))
+    np.random.seed(5)
+    first = aggregate(m, reps=300)
+    np.random.seed(5)
+    np.random.random(17)  # another draw from numpy's global generator before the call
+    state = np.random.get_state()[1].copy()
+    assert aggregate(m, reps=300) == first
+    assert (np.random.get_state()[1] == state).all()

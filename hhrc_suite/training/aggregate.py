@@ -9,9 +9,24 @@ small to normalise by) are left out.
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 REPS = 2000  # bootstrap resamples (rliable's default 50,000 takes seconds per call for no visible change)
+
+
+@contextlib.contextmanager
+def rliable_rng(seed: int):
+    """Seed numpy's global generator for the duration, then restore it: rliable 1.2's StratifiedBootstrap
+    draws its indices from it (not from the random_state it is given), so the same scores and seed give the
+    same intervals whatever ran before in the process."""
+    saved = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        yield
+    finally:
+        np.random.set_state(saved)
 
 
 def bottom_quartile(matrix: np.ndarray) -> float:
@@ -40,9 +55,10 @@ def aggregate(matrix, reps: int = REPS, seed: int = 0) -> dict:
     funcs = {"iqm": iqm, "mean": metrics.aggregate_mean}
     out = {"n_runs": int(m.shape[0]), "n_tasks": int(m.shape[1])}
     for name, fn in funcs.items():
-        point, ci = rly.get_interval_estimates({"x": m}, lambda x, fn=fn: np.array([fn(x)]), reps=reps,
-                                               task_bootstrap=m.shape[0] == 1,
-                                               random_state=np.random.RandomState(seed))
+        with rliable_rng(seed):
+            point, ci = rly.get_interval_estimates({"x": m}, lambda x, fn=fn: np.array([fn(x)]), reps=reps,
+                                                   task_bootstrap=m.shape[0] == 1,
+                                                   random_state=np.random.RandomState(seed))
         out[name] = float(point["x"][0])
         out[f"{name}_ci"] = [float(ci["x"][0, 0]), float(ci["x"][1, 0])]
     out["bottom_quartile"] = bottom_quartile(m)

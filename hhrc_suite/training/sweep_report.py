@@ -20,6 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hhrc_suite.tasks.scoring import normalized_scores  # noqa: E402
+from hhrc_suite.training.aggregate import rliable_rng  # noqa: E402
 from hhrc_suite.training.scores import oracle_reference  # noqa: E402
 
 KEYS = ("heldout_normalized_score", "train_normalized_score", "gap_closed", "heldout_return", "train_return",
@@ -61,17 +62,10 @@ def interval_estimates(matrix: np.ndarray, reps: int, seed: int = 0) -> dict:
         note = "rliable is not installed (pip install 'hhrc-suite[ray]'): no intervals"
         return {"iqm": {"value": iqm, "ci95": None}, "mean": {"value": float(np.mean(finite)), "ci95": None},
                 "note": note}
-    # rliable 1.2's StratifiedBootstrap draws its indices from numpy's global generator (not from
-    # random_state): seed that for the duration, so that the same scores give the same intervals.
-    saved = np.random.get_state()
-    np.random.seed(seed)
-    try:
-        with warnings.catch_warnings():  # arch warns that rliable still passes a RandomState
-            warnings.simplefilter("ignore", FutureWarning)
-            points, intervals = library.get_interval_estimates({"x": matrix}, _finite_iqm_mean, reps=reps,
-                                                               random_state=np.random.RandomState(seed))
-    finally:
-        np.random.set_state(saved)
+    with rliable_rng(seed), warnings.catch_warnings():  # arch warns that rliable still passes a RandomState
+        warnings.simplefilter("ignore", FutureWarning)
+        points, intervals = library.get_interval_estimates({"x": matrix}, _finite_iqm_mean, reps=reps,
+                                                           random_state=np.random.RandomState(seed))
     out = {}
     for i, name in enumerate(("iqm", "mean")):
         ci = [float(intervals["x"][0][i]), float(intervals["x"][1][i])]

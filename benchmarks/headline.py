@@ -41,6 +41,15 @@ def load_runs(root: Path, variant: str, name: str = "meta_test.json") -> list[Pa
     return sorted(p.parent for p in (root / variant).glob(f"seed*/{name}"))
 
 
+def check_suite(runs: list[Path], refs: dict) -> None:
+    """Refuse runs trained on another suite than the references' (their tasks would not be the same)."""
+    for run in runs:
+        suite = json.loads((run / "config.json").read_text()).get("suite")
+        if suite != refs.get("suite"):
+            raise SystemExit(f"{run}: trained on suite {suite!r}, the references are of {refs.get('suite')!r} "
+                             "(python benchmarks/headline_references.py writes them for the default suite)")
+
+
 def learner_matrix(runs: list[Path], split: str, learner: str, name: str = "meta_test.json") -> np.ndarray:
     """(seeds, tasks, 4) returns."""
     return np.array([json.loads((r / name).read_text())[split][learner] for r in runs])
@@ -149,7 +158,8 @@ def main(argv=None) -> dict:
     learners = {"structured PEARL (default)": (default, "pearl"), "paper PEARL": (paper, "pearl"),
                 "non-adaptive SAC": (default, "sac")}
     learners = {k: v for k, v in learners.items() if v[0]}
-    result = {"seeds": {"default": [r.name for r in default], "paper": [r.name for r in paper]}}
+    check_suite(default + paper, refs)
+    result = {"suite": refs.get("suite"), "seeds": {"default": [r.name for r in default], "paper": [r.name for r in paper]}}
     if name != "meta_test.json":
         result["meta_test_file"] = name
     for split, key in SPLITS.items():

@@ -64,8 +64,9 @@ def main(argv=None) -> dict:
     parser.add_argument("--episodes", type=int, default=8)
     parser.add_argument("--sequences", type=int, default=4)
     parser.add_argument("--out", default="benchmarks/results/headline_references.json")
+    parser.add_argument("--suite", default=ExperimentConfig().suite, help="the runs' suite (default: the default's)")
     args = parser.parse_args(argv)
-    cfg = ExperimentConfig()
+    cfg = ExperimentConfig(suite=args.suite)
     tasks, dist = sample_tasks(cfg), experiment_distribution(cfg)  # the Bayes-adaptive prior: the suite's
     t0 = time.time()
     result = {"suite": cfg.suite, "eval_task_seed": cfg.eval_task_seed, "episodes": args.episodes, "sequences": args.sequences,

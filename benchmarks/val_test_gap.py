@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-from headline import learner_matrix, load_runs  # noqa: E402
+from headline import check_suite, learner_matrix, load_runs  # noqa: E402
 from headline_references import bayes_curve  # noqa: E402
 from hhrc_suite.tasks.scoring import normalized_scores
 from hhrc_suite.training.aggregate import aggregate, gap_closed
@@ -56,11 +56,12 @@ def main(argv=None) -> dict:
     parser.add_argument("--meta-test-file", default="meta_test.json", help="per-run file of meta-test returns")
     args = parser.parse_args(argv)
     refs = json.loads(args.refs.read_text())
-    cfg = ExperimentConfig()
+    cfg = ExperimentConfig(suite=refs["suite"])  # the references' tasks, whatever the default suite is now
     tasks = sample_tasks(cfg)
     dist = experiment_distribution(cfg)  # the prior of the suite's tasks (their regions)
     mt_file = args.meta_test_file
     default, paper = load_runs(args.root, "default", mt_file), load_runs(args.root, "paper", mt_file)
+    check_suite(default + paper, refs)
     learners = {"structured PEARL": (default, "pearl"), "paper PEARL": (paper, "pearl"), "non-adaptive SAC": (default, "sac")}
     result = {"root": str(args.root), "regions": {}}
     if mt_file != "meta_test.json":

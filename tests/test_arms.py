@@ -408,15 +408,17 @@ def test_a_pitched_release_rises_off_a_fingertip_pressed_into_the_palm():
 
 
 def _iiwa_build_oracle_primitives(seed: int, steps: int) -> list:
-    """hhrc/Build-v0 with the IIWA on bench_arms' task 0 of ``seed``, the oracle for ``steps`` decisions,
-    each asserted free of physical failures; returns each step's ``info["physics"]["primitives"]``."""
+    """hhrc/Build-v0 with the IIWA on bench_arms' task 0 of ``seed`` (of hhrc-v1's distribution, where these
+    cases were found: the default is hhrc-v2's since ddabe4b, and on its seed-7 task 0 the fourth step has no
+    ``over_home``), the oracle for ``steps`` decisions, each asserted free of physical failures; returns
+    each step's ``info["physics"]["primitives"]``."""
     import gymnasium as gym
 
     import hhrc_suite  # noqa: F401
     from hhrc_suite.tasks.distribution import TaskDistribution
     from hhrc_suite.tasks.policies import OraclePolicy
 
-    task = TaskDistribution.default().sample(np.random.default_rng(seed))
+    task = TaskDistribution.named("hhrc-v1").sample(np.random.default_rng(seed))
     env = gym.make("hhrc/Build-v0", task=task, robot="IIWA")
     try:
         o, info = env.reset(seed=seed)

@@ -91,6 +91,31 @@ def test_width_check_reads_mesh_vertices_and_the_widest_opening():
         env.close()
 
 
+def test_close_budget_counts_the_extra_opening_of_a_slow_ramp():
+    """The Jaco's command ramps 0.01 a step: with "open" kept on (a long approach, a half turn of the
+    wrist) its fingers open on past the opening its closing time was measured from, and a close within
+    that time + 10 steps ran out (`grasp_failed`, Stack seed 12 layout 11). The budget counts the ramp's
+    extra steps (read from the gripper's own command ramp), so the pick holds; a gripper whose command is
+    at its end within the usual opening (the Panda) gets none."""
+    from hhrc_suite.controllers.gripper_model import extra_close_steps
+    from hhrc_suite.controllers.primitives import ArmHandle, rot_error
+
+    for robot, extra in (("Jaco", 75), ("Panda", 0)):
+        env = _make("Lift", robot, seed=1)
+        try:
+            h, spec = ArmHandle(env), gripper_spec(env)
+            assert extra_close_steps(env) == 0
+            p0, m0 = h.eef_pos, h.eef_mat
+            for _ in range(spec.wide_steps + 5):
+                env.step(h.action(p0 - h.eef_pos, rot_error(m0, h.eef_mat), -1.0))
+            assert extra_close_steps(env) == extra
+            res = pick(env, env.sim.data.body_xpos[env.cube_body_id], obj=env.cube)
+            assert res.success and env._check_success(), res
+            assert res.info["phase_steps"]["close"] <= spec.close_steps + 10 + extra, res.info
+        finally:
+            env.close()
+
+
 def _step_response(env, steps: int = 4) -> float:
     """Share of a fixed 3 cm goal step along +x the grip site covers in ``steps`` control steps."""
     from hhrc_suite.controllers.primitives import ArmHandle, rot_error

@@ -98,8 +98,7 @@ def _carry_and_release(
     done = _lowered(h, tgt, target_pos, release_height, pos_tol, stopped_on_touch=pitched, held=held)
     reason, err = run.servo(goal, mat, grip, pos_tol, ori_tol, "lower", check=carried_down, ignore=held, done=done, aim=aim)
     reason = OK if reason == LANDED_REASON else reason
-    if reason == BLOCKED and _on_target(h, tgt, target_pos):
-        reason = OK  # stuck on a surface at the target (the Jaco's cube on the edge of h1's palm): release
+    reason = _release_where_stopped(run, h, tgt, target_pos, reason)
     if reason != OK:
         return run.result(reason, err)
     if pitched:  # the lower fingertip pressed into the surface: off it before opening
@@ -111,6 +110,23 @@ def _carry_and_release(
     if settle is not None and settle_steps > 0 and not settle():
         run.hold(goal + np.array([0, 0, FREE_RISE]), mat, -1.0, settle_steps, "settle", until=settle)
     return _outcome(run, h, tgt, target_pos, goal, upright_tol, drop_tol, settle)
+
+
+def _release_where_stopped(run: Runner, h: ArmHandle, tgt: Target, target_pos, reason: str) -> str:
+    """OK (release here) where the lowering stopped short at the target, else ``reason``: blocked, the
+    object resting on a surface at the target (the Jaco's cube on the edge of h1's palm); or, with steps
+    left, blocked or stalled with the object over the target, at most LANDED_HIGH above it, where it
+    comes down (``info["released_over"]``, m): the Jaco's index tip on h1's wrist with its cube 5 mm over
+    the palm (validation seed 13, layout 139), its cube tilting in the weak grip, stalled 5 mm over the
+    palm and 8 mm off (seed 15, layout 160)."""
+    if reason == BLOCKED and _on_target(h, tgt, target_pos):
+        return OK
+    stuck = reason == BLOCKED or (reason == TIMEOUT and run.info.get("stalled"))
+    if stuck and run.left > 0 and tgt.known and _on_target(h, tgt, target_pos, falling=True):
+        run.info.pop("stalled", None)
+        run.info["released_over"] = round(float(tgt.pos[2] - target_pos[2]), 4)
+        return OK
+    return reason
 
 
 def _default_budget(h: ArmHandle, target_pos) -> int:

@@ -10,7 +10,8 @@ import numpy as np
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw, object_yaw
 from hhrc_suite.controllers.gripper_model import (
-    collision_geoms, geom_corners, geom_points, geoms_under, held_gaps, object_extent, object_width, open_gripper_gap, pad_gap,
+    collision_geoms, extra_close_steps, geom_corners, geom_points, geoms_under, held_gaps, object_extent, object_width,
+    open_gripper_gap, pad_gap,
 )
 from hhrc_suite.controllers.reachability import grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
@@ -298,8 +299,9 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     Phases: over the object at ``clear_height`` (default: approach + 2.5 cm), down to
     ``approach_height`` above the grasp point (default: fingertips 5 mm over the object's top),
     down to the grasp point, close until the grasp holds or the fingers stop (at most
-    ``close_steps``, default: the measured closing time + 10), lift by ``lift_height``.
-    ``max_steps`` defaults to 70 + the measured closing time. ``check_width``: first refuse
+    ``close_steps``, default: the measured closing time + 10, plus the steps of the gripper's command
+    ramp beyond the opening that time was measured from: :func:`extra_close_steps`), lift by ``lift_height``.
+    ``max_steps`` defaults to 70 + the measured closing time (+ the same extra steps). ``check_width``: first refuse
     (grasp_failed, ``info["why"]``) an object that does not fit the gripper (:func:`can_grasp`).
     Reasons: ok, timeout, blocked, grasp_failed, grasp_slipped, unstable.
     """
@@ -340,7 +342,13 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     reason, err = run.servo(grasp, mat, opened, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
     if reason != OK:
         return run.result(reason, err)
-    budget = h.spec.close_steps + 10 if close_steps is None else close_steps
+    # closing counts from where the fingers are: the extra opening a slow ramp reached on a long approach
+    extra = extra_close_steps(env, robot_index, arm)
+    if extra:
+        run.info["extra_close_steps"] = extra
+        if max_steps is None:
+            run.max_steps += extra
+    budget = h.spec.close_steps + 10 + extra if close_steps is None else close_steps
     reason = run.close(grasp, mat, budget, lambda: tgt.grasped(h))
     if reason == UNSTABLE:
         return run.result(reason)

@@ -38,6 +38,8 @@ class GripperSpec:
     wide_steps: int = 0
     # the gripper's collision geoms, fully open (after OPEN_STEPS): (geom id, position, rotation) in the site frame
     open_geoms: tuple = ()
+    # the gripper's ramped command (``current_action``) after OPEN_STEPS of "open", where close_steps counts from
+    open_command: tuple = ()
 
 
 def _geom_ids(m, names) -> list[int]:
@@ -121,6 +123,7 @@ def measure_gripper(env, robot_index: int = 0, arm: str | None = None) -> Grippe
     try:
         g.current_action = np.zeros(g.dof)
         _run_gripper(env, robot, g, act, d, -1.0, OPEN_STEPS, lambda: None)
+        opened = tuple(float(x) for x in np.ravel(g.current_action))
         center, axis, open_gap = _pads(m, d, left, right, site)
         tip = _tip_depth(m, d, g, site, center)
         shape = _geom_poses(m, d, g, site)
@@ -135,7 +138,42 @@ def measure_gripper(env, robot_index: int = 0, arm: str | None = None) -> Grippe
     close_steps = int(np.flatnonzero(np.abs(gaps - gaps[-1]) < SETTLED)[0] + 1)
     wide_steps = int(np.flatnonzero(wide >= wide.max() - SETTLED)[0] + 1)
     return GripperSpec(center, axis, down, tip, float(open_gap), float(gaps[-1]), close_steps,
-                       float(max(wide.max(), open_gap)), wide_steps, shape)
+                       float(max(wide.max(), open_gap)), wide_steps, shape, opened)
+
+
+def _ramp_steps(g, start) -> int:
+    """Control steps of "close" the gripper's own ``format_action`` ramp takes from the command ``start``
+    until the command stops changing (its closed end); the gripper's command is restored."""
+    saved = np.array(g.current_action, float).copy()
+    try:
+        g.current_action = np.array(start, float).copy()
+        prev = np.array(g.current_action, float)
+        for k in range(4 * MAX_CLOSE_STEPS):
+            g.format_action(np.ones(g.dof))
+            now = np.array(g.current_action, float)
+            if np.allclose(now, prev):
+                return k
+            prev = now
+        return 4 * MAX_CLOSE_STEPS
+    finally:
+        g.current_action = saved
+
+
+def extra_close_steps(env, robot_index: int = 0, arm: str | None = None) -> int:
+    """How many more control steps closing takes from the gripper's command now than from the opening
+    ``close_steps`` was measured from (OPEN_STEPS of "open" from the reset command): the steps of its own
+    command ramp between the two (0 for a gripper without a ramp, or one opened no further). With "open"
+    sent through a long approach (a half turn of the wrist) the Jaco's 0.01-a-step ramp opens on to its
+    range's end, 75 steps of ramp beyond the measured opening."""
+    robot = env.robots[robot_index]
+    g = robot.gripper[arm or robot.arms[0]]
+    spec = gripper_spec(env, robot_index, arm)
+    if not hasattr(g, "current_action") or not spec.open_command:
+        return 0
+    now = np.ravel(np.array(g.current_action, float))
+    if now.shape != (len(spec.open_command),):
+        return 0
+    return max(0, _ramp_steps(g, now) - _ramp_steps(g, spec.open_command))
 
 
 def _geom_poses(m, d, g, site) -> tuple:

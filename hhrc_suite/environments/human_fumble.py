@@ -5,7 +5,8 @@ fingers ``FUMBLE_PITCH`` down, so its forearm is level), starts off from its han
 robot's area (around the gripper at home: the block's top met its fingers) to beside a free spot
 (``env.free_spot``: the spot a put-back would use, clear of the other blocks and of the gripper's
 home, with room for the robot's fingers, here also with h1's forearm clear of h2's towers) and
-comes down until its lowest part is ``TABLE_CLEAR`` over the table (or over a neighbour's top).
+comes down until its lowest part is ``TABLE_CLEAR`` over the table (or over a neighbour's top; raised
+so, it starts its turn as low as the turn allows and rises as it turns, ``turn_start``).
 There its hold weld lets go and it turns its palm over toward its little finger (``FUMBLE_ROLL``):
 the block, held by friction only, slides down the palm and off its edge, ~1 cm over the table, and
 falls beside the hand. No weld and no script places it: it lies where it lands, and the game reads
@@ -104,6 +105,28 @@ def _height_over(quat, origin_xy, others) -> float:
             need = TABLE_TOP_Z + 2 * BLOCK_HALF_SIZE + HAND_CLEAR + HAND_POINTS[over, 3] - pts[over, 2]
             z = max(z, float(np.max(need)))
     return z
+
+
+def _blend(q0, q1, s: float) -> np.ndarray:
+    """The slerp of the hand's target (``hands.HandDriver.step``) a fraction ``s`` of the way from ``q0`` to ``q1``."""
+    d = float(np.dot(q0, q1))
+    q1, d = (-q1, -d) if d < 0.0 else (q1, d)
+    th = np.arccos(min(d, 1.0))
+    return q0 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
+
+
+def turn_start(origin, neighbours) -> np.ndarray:
+    """Where a hand raised over a neighbour (``origin``: turned, from :func:`fumble_pose`) starts its turn: as low
+    as keeps every part clear of the table and the neighbours' tops at every phase of the turn (its target moves
+    up as it turns, on the same time scale). Raised 2.2 cm by its fingertips, which come over the neighbour only
+    as the palm turns, the block left the palm ~3.5 cm over the table and hit it on its edge (4.4 mm)."""
+    others = np.asarray(neighbours, float).reshape(-1, 2)
+    q0, q1 = level_quat(), rolled_quat()
+    z0 = _height_over(q0, origin[:2], others)
+    for s in np.linspace(0.05, 0.95, 19):
+        need = _height_over(_blend(q0, q1, s), origin[:2], others)
+        z0 = max(z0, (need - s * origin[2]) / (1.0 - s))
+    return np.array([origin[0], origin[1], min(z0, origin[2])])
 
 
 def fumble_pose(spot_xy, hold_x: float = 0.0, neighbours=()) -> np.ndarray:
@@ -206,7 +229,9 @@ def fumble_script(env, i: int) -> HumanScript:
     # ... and of the gripper at home (turning back palm up beside it, h1's thumb rose into its finger: 50 N)
     grip = np.asarray(env.home_eef_pos, float)[:2]
     spot = env.free_spot(i, avoid=[(p + shift, TOWER_CLEAR) for p in towers] + [(grip + shift, GRIP_TURN_CLEAR)])
-    origin = fumble_pose(spot, hold_x, [pos[j][:2] for j in env._neighbours(i) if pos[j][2] < TABLE_TOP_Z + 0.1])
+    near = np.asarray([pos[j][:2] for j in env._neighbours(i) if pos[j][2] < TABLE_TOP_Z + 0.1], float).reshape(-1, 2)
+    origin = fumble_pose(spot, hold_x, near)
+    low = turn_start(origin, near) if origin[2] > fumble_pose(spot, hold_x)[2] + 1e-6 else origin
     if (towers and min(forearm_clearance(origin, p) for p in towers) < TOWER_CLEAR
             or forearm_clearance(origin, grip) < GRIP_TURN_CLEAR):  # none found: a low drop
         script = put_down_script(env, i, spot, drop=True, name="drop")
@@ -234,8 +259,9 @@ def fumble_script(env, i: int) -> HumanScript:
         # h1's forearm, as for a put-down)
         Stage("reach", {"h1": lambda: (via, q_level, FUMBLE_REACH_STEPS // 2), "h2": lambda: (rest2 + H2_MAKE_WAY, q2_up, FUMBLE_REACH_STEPS)}),
         Stage("over_spot", {"h1": lambda: (over, q_level, FUMBLE_REACH_STEPS // 2)}),
-        # down to just over the table (its lowest part TABLE_CLEAR over it, or over a neighbour's top)
-        Stage("lowers", {"h1": lambda: (origin, q_level, FUMBLE_LOWER_STEPS)}, then=let_go),
+        # down to just over the table (its lowest part TABLE_CLEAR over it, or over a neighbour's top; raised
+        # over a neighbour, only as low as keeps it clear of it through the turn: ``turn_start``)
+        Stage("lowers", {"h1": lambda: (low, q_level, FUMBLE_LOWER_STEPS)}, then=let_go),
         # it turns its palm over toward its little finger ...
         Stage("turn", {"h1": lambda: (origin, q_turn, FUMBLE_ROLL_STEPS)}),
         # the block slides off the palm's edge ...

@@ -308,13 +308,13 @@ def test_a_refusal_is_offered_pushed_back_by_h2_and_put_down():
         env.close()
 
 
-def test_h2_carries_the_block_palm_up_resting_on_its_palm():
+def test_h2_carries_the_block_palm_up_resting_on_its_palm(monkeypatch):
     """h2 takes the block from above (palm down, touching it), lifts it, turns its hand palm up so the block
     rests on its palm, carries it over the towers, and turns palm down again only over the part's place,
     to set it down: in the carry the block lies on h2's upturned palm, touching it, every control step."""
     from hhrc_suite.environments import human_acts
 
-    assert human_acts.H2_PALM_UP  # the default (HHRC_H2_PALM_UP=0: palm down all the way)
+    monkeypatch.setattr(human_acts, "H2_PALM_UP", True)  # HHRC_H2_PALM_UP=1 (off by default)
     env = gym.make("hhrc/Build-v0", task=mistake_task())
     try:
         env.reset(seed=0)

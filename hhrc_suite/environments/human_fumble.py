@@ -45,7 +45,7 @@ from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.environments.layout import forearm_clearance, in_reach
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
-from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, quat_mul, yaw_quat
+from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, quat_mul, slerp, yaw_quat
 
 FUMBLE_ROLL = np.deg2rad(90.0)  # h1 turns its palm this far over toward its little finger (that side has no lip)
 FUMBLE_PITCH = np.deg2rad(12.0)  # palm up, h1's fingers this far down: its forearm level (palm up and level it sinks 6 cm to the elbow)
@@ -107,14 +107,6 @@ def _height_over(quat, origin_xy, others) -> float:
     return z
 
 
-def _blend(q0, q1, s: float) -> np.ndarray:
-    """The slerp of the hand's target (``hands.HandDriver.step``) a fraction ``s`` of the way from ``q0`` to ``q1``."""
-    d = float(np.dot(q0, q1))
-    q1, d = (-q1, -d) if d < 0.0 else (q1, d)
-    th = np.arccos(min(d, 1.0))
-    return q0 if th < 1e-6 else (np.sin((1 - s) * th) * q0 + np.sin(s * th) * q1) / np.sin(th)
-
-
 def turn_start(origin, neighbours) -> np.ndarray:
     """Where a hand raised over a neighbour (``origin``: turned, from :func:`fumble_pose`) starts its turn: as low
     as keeps every part clear of the table and the neighbours' tops at every phase of the turn (its target moves
@@ -124,7 +116,7 @@ def turn_start(origin, neighbours) -> np.ndarray:
     q0, q1 = level_quat(), rolled_quat()
     z0 = _height_over(q0, origin[:2], others)
     for s in np.linspace(0.05, 0.95, 19):
-        need = _height_over(_blend(q0, q1, s), origin[:2], others)
+        need = _height_over(slerp(q0, q1, s), origin[:2], others)
         z0 = max(z0, (need - s * origin[2]) / (1.0 - s))
     return np.array([origin[0], origin[1], min(z0, origin[2])])
 

@@ -138,7 +138,9 @@ def min_jerk(tau: float) -> float:
     return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
 
 
-def _slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
+def slerp(q0: np.ndarray, q1: np.ndarray, s: float) -> np.ndarray:
+    """The quaternion a fraction ``s`` of the way from ``q0`` to ``q1`` (the shorter way): a hand's
+    orientation during a motion (:meth:`HandDriver.step`)."""
     q0 = q0 / np.linalg.norm(q0)
     q1 = q1 / np.linalg.norm(q1)
     d = float(np.dot(q0, q1))
@@ -267,7 +269,7 @@ class HandDriver:
         self._k += 1
         s = min_jerk(self._k / n)
         self.sim.data.mocap_pos[self.mocap_id] = p0 + s * (p1 - p0)
-        self.sim.data.mocap_quat[self.mocap_id] = _slerp(q0, q1, s)
+        self.sim.data.mocap_quat[self.mocap_id] = slerp(q0, q1, s)
         if self._k >= n:
             self._plan = None
             return True

@@ -20,7 +20,7 @@ from hhrc_suite.training.config import META_TEST_FIELDS, ConfigError
 from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
 from hhrc_suite.training.pearl import PearlTrainer
 from hhrc_suite.training.files import atomic_write_text
-from hhrc_suite.training.scores import CONTEXT_EPISODES, EVAL_SEED, meta_test_scores, oracle_reference
+from hhrc_suite.training.scores import CONTEXT_EPISODES, CURVE_EPISODES, EVAL_SEED, meta_test_scores, oracle_reference
 
 
 def physics_env_factory(tasks, seed):
@@ -145,7 +145,7 @@ def rescore_run(run, sequences: int = 8, rollouts: int | None = None, out_name: 
     if rollouts is None:
         rollouts = int(json.loads((run / "config.json").read_text()).get("eval_rollouts", 1))
     tasks = load_tasks(run / "tasks.json")
-    result: dict = {"context_episodes": [0, 1, 2, 3]}
+    result: dict = {"context_episodes": list(CURVE_EPISODES)}
     for split in splits:
         if not tasks.get(split):
             continue

@@ -6,6 +6,7 @@ from hhrc_suite.tasks.scoring import iqm_normalized_score, mean_normalized_score
 
 EVAL_SEED = 12345  # humans' seed of every meta-test: all evaluations see the same draws
 CONTEXT_EPISODES = 3  # the adaptation curve: return after 0, 1, 2, 3 context episodes
+CURVE_EPISODES = tuple(range(CONTEXT_EPISODES + 1))  # meta_test.json's "context_episodes": 0, 1, 2, 3
 
 
 def oracle_reference(baselines: dict) -> list[float]:

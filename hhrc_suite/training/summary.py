@@ -15,7 +15,7 @@ import numpy as np
 
 from hhrc_suite.tasks.scoring import iqm_normalized_score, normalized_scores
 from hhrc_suite.training.experiment import best_heuristic
-from hhrc_suite.training.scores import meta_test_scores, oracle_reference
+from hhrc_suite.training.scores import CURVE_EPISODES, meta_test_scores, oracle_reference
 
 __all__ = ["final_summary", "write_meta_test"]
 
@@ -111,4 +111,4 @@ def final_summary(cfg, pearl, sac, tasks, baselines, eval_train, state_flags: di
 
 def write_meta_test(folder, per_task: dict) -> None:
     """RUN/meta_test.json: per split and learner, (tasks x 4) returns after 0..3 context episodes."""
-    folder.write_json("meta_test.json", {"context_episodes": [0, 1, 2, 3], **per_task})
+    folder.write_json("meta_test.json", {"context_episodes": list(CURVE_EPISODES), **per_task})

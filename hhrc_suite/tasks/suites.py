@@ -40,12 +40,17 @@ def suite_sizes(name: str) -> dict[str, int]:
     return {split: len(tasks) for split, tasks in load_suite(name).items()}
 
 
-def load_suite(name: str) -> dict[str, list[TaskSpec]]:
-    """{"train": [...], "validation": [...], "test": [...]} of a shipped suite (TaskSpecError if bad)."""
+def _suite_file(name: str) -> dict:
+    """The parsed JSON of a shipped suite (KeyError naming the shipped ones if there is none)."""
     path = SUITE_DIR / f"{name}.json"
     if not path.exists():
         raise KeyError(f"suite {name!r}: not shipped (available: {available_suites()})")
-    data = json.loads(path.read_text())
+    return json.loads(path.read_text())
+
+
+def load_suite(name: str) -> dict[str, list[TaskSpec]]:
+    """{"train": [...], "validation": [...], "test": [...]} of a shipped suite (TaskSpecError if bad)."""
+    data = _suite_file(name)
     out = {}
     for split in SUITE_SPLITS:
         if split not in data:
@@ -62,10 +67,7 @@ def load_suite(name: str) -> dict[str, list[TaskSpec]]:
 def suite_distribution_name(name: str) -> str:
     """The named distribution (`TaskDistribution.named`) a shipped suite was drawn from: the prior that
     references such as the Bayes-adaptive policy must assume on its tasks."""
-    path = SUITE_DIR / f"{name}.json"
-    if not path.exists():
-        raise KeyError(f"suite {name!r}: not shipped (available: {available_suites()})")
-    generator = json.loads(path.read_text()).get("generator", {}).get("distribution")
+    generator = _suite_file(name).get("generator", {}).get("distribution")
     # hhrc-v1 was written while TaskDistribution.default() was hhrc-v1's distribution
     return LEGACY_GENERATORS.get(generator, generator)
 

@@ -146,13 +146,19 @@ def clear_yaw(env, h: ArmHandle, tgt: Target, point, base: float) -> float:
     return _off_neighbours(env, h, tgt, point, yaw, other, bodies) if tgt.geom_names else yaw
 
 
+def _spread_axis(h: ArmHandle, mat) -> np.ndarray:
+    """The horizontal unit axis across the closing axis of grip frame ``mat``: along which the fingers of
+    one side spread (the Jaco's index and pinky)."""
+    spread = np.cross(h.closing_dir(mat), [0.0, 0.0, 1.0])
+    return spread / max(np.linalg.norm(spread), 1e-9)
+
+
 def _pads_on_part(env, h: ArmHandle, part, pad, mat) -> bool:
     """Whether, with the pad center at ``pad`` and grip frame ``mat``, a finger pad of each side lies over the
     grasped part (geom ids) along the horizontal axis across the closing axis, PAD_INSET inside its ends."""
     m, d = env.sim.model._model, env.sim.data._data
     g, s = h.gripper, h.spec
-    spread = np.cross(h.closing_dir(mat), [0.0, 0.0, 1.0])
-    spread /= max(np.linalg.norm(spread), 1e-9)
+    spread = _spread_axis(h, mat)
     proj = np.concatenate([geom_points(m, d, i) for i in part]) @ spread
     lo, hi = proj.min() + PAD_INSET, proj.max() - PAD_INSET
     site = h.site_target(pad, mat)
@@ -184,8 +190,7 @@ def clear_of_own_parts(env, h: ArmHandle, tgt: Target, point, yaw: float) -> tup
         for shift in ((0.0,) if k == 0 else (k * SHIFT_STEP, -k * SHIFT_STEP)):
             for y in (yaw, yaw + np.pi):
                 mat = h.top_down(y)
-                spread = np.cross(h.closing_dir(mat), [0.0, 0.0, 1.0])
-                spread /= max(np.linalg.norm(spread), 1e-9)
+                spread = _spread_axis(h, mat)
                 p = np.asarray(point, float) + shift * np.sign(spread[np.argmax(np.abs(spread))]) * spread
                 pad = np.array([p[0], p[1], z])
                 if not _pads_on_part(env, h, part, pad, mat):

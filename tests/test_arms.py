@@ -279,19 +279,26 @@ def test_jaco_lowering_does_not_swing_on_clipped_wrist_torques():
         env.close()
 
 
+def _stack_a_on_b(env) -> None:
+    """Stack's task with the primitives: pick cube A, place it 4.5 cm over cube B's center, retreat, and
+    robosuite counts it stacked."""
+    res = pick(env, env.sim.data.body_xpos[env.cubeA_body_id], obj=env.cubeA)
+    assert res.success, res
+    target = env.sim.data.body_xpos[env.cubeB_body_id] + np.array([0.0, 0.0, 0.045])
+    res = place(env, target, obj=env.cubeA)
+    assert res.success, res
+    assert retreat(env).success
+    for _ in range(3):
+        env.step(np.zeros(env.action_dim))
+    assert env._check_success()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("robot", ARMS)
 def test_stack(robot):
     env = _make("Stack", robot, seed=5)
     try:
-        assert pick(env, env.sim.data.body_xpos[env.cubeA_body_id], obj=env.cubeA).success
-        target = env.sim.data.body_xpos[env.cubeB_body_id] + np.array([0.0, 0.0, 0.045])
-        res = place(env, target, obj=env.cubeA)
-        assert res.success, res
-        assert retreat(env).success
-        for _ in range(3):
-            env.step(np.zeros(env.action_dim))
-        assert env._check_success()
+        _stack_a_on_b(env)
     finally:
         env.close()
 
@@ -305,14 +312,7 @@ def test_jaco_stack_grasp_turns_its_index_finger_off_the_neighbour():
     try:
         for _ in range(22):
             env.reset()
-        res = pick(env, env.sim.data.body_xpos[env.cubeA_body_id], obj=env.cubeA)
-        assert res.success, res
-        target = env.sim.data.body_xpos[env.cubeB_body_id] + np.array([0.0, 0.0, 0.045])
-        assert place(env, target, obj=env.cubeA).success
-        assert retreat(env).success
-        for _ in range(3):
-            env.step(np.zeros(env.action_dim))
-        assert env._check_success()
+        _stack_a_on_b(env)
     finally:
         env.close()
 

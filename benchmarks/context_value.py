@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import time
 
@@ -127,7 +128,6 @@ def order_search_value(spec, budget_s: float = 20.0) -> float:
     """Exact Bayes-optimal value of one episode with h2's order unknown (uniform over all orders), h1 known and no
     disliked color: expectimax over (game state, the set of orders consistent with what was seen; uniform on it, as every
     consistent order gives a seen outcome the same probability). TimeoutError past `budget_s` (4 sub-goals: usually)."""
-    import itertools
     import sys
 
     from hhrc_suite.tasks.game import WAIT, Game
@@ -178,7 +178,7 @@ def order_search(seed: int, n: int, episodes: int, budget_s: float) -> dict:
         except TimeoutError:
             continue
         greedy, oracle = [], []
-        for j, o in enumerate(itertools_permutations(len(names))):
+        for j, o in enumerate(itertools.permutations(range(len(names)))):
             so = dataclasses.replace(spec, order=tuple(names[x] for x in o)).with_h2(
                 H2Traits(alt_order=tuple(names[x] for x in o), loyalty=1.0, disliked=(), pickiness=0.0))
             rules = Rules(so, so.h1, o)
@@ -192,12 +192,6 @@ def order_search(seed: int, n: int, episodes: int, budget_s: float) -> dict:
     return {"tasks_solved": len(rows), "bayes_optimal_minus_greedy": round(float(d.mean()), 3),
             "se": round(float(np.sqrt(sum(r["greedy_se"] ** 2 for r in rows)) / max(len(rows), 1)), 3),
             "oracle_minus_greedy": round(float(np.mean([r["oracle"] - r["greedy"] for r in rows])), 3), "per_task": rows}
-
-
-def itertools_permutations(n: int):
-    import itertools
-
-    return list(itertools.permutations(range(n)))
 
 
 def main(argv=None) -> dict:

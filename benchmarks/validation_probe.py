@@ -1,6 +1,7 @@
 """Score learner probes on the VALIDATION region only (never test), the headline's way.
 
     python benchmarks/validation_probe.py RUN [RUN ...] [--rollouts R] [--refs benchmarks/results/headline_references.json]
+        [--paired-with BASE_RUN ...] [--json OUT]
 
 Per run (a finished `hhrc-train` folder with meta_test.json): the validation return after 0..3 context
 episodes, the cumulative return, and the share of the cumulative gap from the best context-free policy
@@ -45,13 +46,27 @@ def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1) -> np.n
                                       seed=EVAL_SEED + i) for i in range(sequences)], axis=0)
 
 
-def score(R: np.ndarray, ref: dict) -> dict:
-    """R (runs, tasks, 4) -> curve, cumulative, cumulative gap closed (IQM and CI)."""
+def gap_matrix(R: np.ndarray, ref: dict) -> np.ndarray:
+    """R (runs, tasks, 4) -> (runs, tasks) share of the cumulative gap closed."""
     cf, bayes = np.asarray(ref["best_context_free"]), np.asarray(ref["bayes_adaptive"])
-    cum = R.sum(axis=2)
-    g = aggregate(gap_closed(cum, 4 * cf, bayes.sum(axis=1)))
-    return {"curve": R.mean(axis=(0, 1)).round(2).tolist(), "cumulative": round(float(cum.mean()), 2),
-            "gap_closed_cumulative_iqm": round(g["iqm"], 3), "ci": [round(x, 3) for x in g["iqm_ci"]]}
+    return gap_closed(R.sum(axis=2), 4 * cf, bayes.sum(axis=1))
+
+
+def score(R: np.ndarray, ref: dict) -> dict:
+    """R (runs, tasks, 4) -> curve, cumulative, cumulative gap closed (IQM and CI), after 3 minus after 1."""
+    g = aggregate(gap_matrix(R, ref))
+    d31 = aggregate(R[:, :, 3] - R[:, :, 1])
+    return {"curve": R.mean(axis=(0, 1)).round(2).tolist(), "cumulative": round(float(R.sum(axis=2).mean()), 2),
+            "gap_closed_cumulative_iqm": round(g["iqm"], 3), "ci": [round(x, 3) for x in g["iqm_ci"]],
+            "return_3_minus_1": round(d31["mean"], 2), "return_3_minus_1_ci": [round(x, 2) for x in d31["mean_ci"]]}
+
+
+def paired(R: np.ndarray, B: np.ndarray, ref: dict) -> dict:
+    """Candidate runs R against baseline runs B of the same seeds (runs, tasks, 4): the per (seed, task)
+    difference of the cumulative gap closed, its IQM and mean with 95% stratified bootstrap intervals."""
+    d = aggregate(gap_matrix(R, ref) - gap_matrix(B, ref))
+    return {k: (round(v, 3) if isinstance(v, float) else [round(x, 3) for x in v])
+            for k, v in d.items() if k in ("iqm", "iqm_ci", "mean", "mean_ci")}
 
 
 def main(argv=None) -> int:
@@ -60,13 +75,28 @@ def main(argv=None) -> int:
     ap.add_argument("--rollouts", type=int, default=1)
     ap.add_argument("--sequences", type=int, default=1, help="independent context sequences per task, averaged")
     ap.add_argument("--refs", default=str(ROOT / "benchmarks/results/headline_references.json"))
+    ap.add_argument("--paired-with", nargs="+", default=None, metavar="RUN",
+                    help="baseline runs, one per candidate run in the same (seed) order, scored the same way")
+    ap.add_argument("--json", default=None, help="write the scores here")
     args = ap.parse_args(argv)
     ref = json.loads(Path(args.refs).read_text())["validation"]
     mats = [validation_returns(Path(r), args.rollouts, args.sequences) for r in args.runs]
     for run, m in zip(args.runs, mats):
         print(run, json.dumps(score(m[None], ref)))
+    out = {"runs": args.runs, "rollouts": args.rollouts, "sequences": args.sequences,
+           "all": score(np.stack(mats), ref)}
     if len(mats) > 1:
-        print("all", json.dumps(score(np.stack(mats), ref)))
+        print("all", json.dumps(out["all"]))
+    if args.paired_with:
+        if len(args.paired_with) != len(args.runs):
+            raise SystemExit("--paired-with: one baseline run per candidate run")
+        base = np.stack([validation_returns(Path(r), args.rollouts, args.sequences) for r in args.paired_with])
+        out["baseline_runs"], out["baseline"] = args.paired_with, score(base, ref)
+        out["paired_gap_closed_difference"] = paired(np.stack(mats), base, ref)
+        print("baseline", json.dumps(out["baseline"]))
+        print("candidate minus baseline, paired", json.dumps(out["paired_gap_closed_difference"]))
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
     return 0
 
 

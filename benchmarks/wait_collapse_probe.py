@@ -1,6 +1,6 @@
 """Why every learner's greedy validation return sits at one value from iteration 3 to ~13 (Fig. 3).
 
-    python benchmarks/wait_collapse_probe.py [--iterations 3] [--initial-alpha 0.2] [--alpha-lr 3e-4]
+    python benchmarks/wait_collapse_probe.py [--iterations 3] [--initial-alpha 0.2] [--alpha-lr 3e-4] [--set n_step=3 ...]
 
 Trains the default run's non-adaptive SAC (the experiment's own config, latent_dim 0) for a few
 iterations and prints, after each, on one rollout of the 40 validation tasks: the greedy (T = 0.1) and
@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 
 import numpy as np
 import torch
@@ -27,10 +28,13 @@ def main(argv=None) -> None:
     parser.add_argument("--iterations", type=int, default=3)
     parser.add_argument("--initial-alpha", type=float, default=None)
     parser.add_argument("--alpha-lr", type=float, default=None)
+    parser.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                        help="other PearlConfig fields of the probed SAC, values as JSON (e.g. n_step=3)")
     args = parser.parse_args(argv)
     cfg = ExperimentConfig()
     tasks = sample_tasks(cfg)
     changes = {k: v for k, v in (("initial_alpha", args.initial_alpha), ("alpha_lr", args.alpha_lr)) if v is not None}
+    changes.update({k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)})
     pcfg = dataclasses.replace(cfg.pearl, latent_dim=0, seed=cfg.pearl.seed + 1, **changes)  # the run's SAC
     trainer = seeded_trainer(pcfg, tasks["train"])
     env = trainer.env_for(tasks["validation"])

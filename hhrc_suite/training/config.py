@@ -59,6 +59,13 @@ class PearlConfig:
     reward_scale: float = 1.0  # rewards are multiplied by this in the critic target (PEARL: 5, tuned for fixed alpha)
     # The observation holds the time fraction, so truncation is visible: treat it as terminal (no bootstrap).
     terminal_on_truncation: bool = True
+    # Critic targets over n steps of the replayed episode (sum of n discounted rewards, then gamma^n times the
+    # soft value of the state n steps on; fewer where the episode ends first). 1: the one-step target.
+    n_step: int = 1
+    # Start the critics' outputs at the mean discounted return-to-go of the first collection (their output biases
+    # set once, before the first update) instead of about 0. Every reward here is negative: with critics at 0 the
+    # action seen least in the replay keeps the highest value (WAIT, docs/training.md tenth session).
+    q_init_return: bool = False
 
     # --- PEARL ---
     # Weight of the auxiliary slot decoder's loss (encoder.SlotDecoder: predicts from the slot latent which slot
@@ -126,7 +133,7 @@ class PearlConfig:
         self.hidden_sizes = widths(p + "hidden_sizes", self.hidden_sizes,
                                    max_len=2 if self.architecture == "color_equivariant" else None)
         self.encoder_hidden_sizes = widths(p + "encoder_hidden_sizes", self.encoder_hidden_sizes)
-        for name in ("film", "use_next_obs_in_context", "terminal_on_truncation", "eval_posterior_mean",
+        for name in ("film", "use_next_obs_in_context", "q_init_return", "terminal_on_truncation", "eval_posterior_mean",
                      "eval_prior_mean", "privileged_latent", "infer_flat_latent"):
             boolean(p + name, getattr(self, name))
         integer(p + "latent_dim", self.latent_dim, 0)
@@ -138,6 +145,13 @@ class PearlConfig:
             raise ConfigError("pearl.infer_flat_latent=false leaves the encoder nothing to infer: "
                               "it needs pearl.slot_latent_dim > 0")
         number(p + "gamma", self.gamma, 0.0, 1.0)
+        integer(p + "n_step", self.n_step, 1)
+        if self.n_step > 1 and not self.terminal_on_truncation:
+            raise ConfigError("pearl.n_step > 1 discounts every bootstrapped target by gamma^n_step: it needs "
+                              "pearl.terminal_on_truncation=true (an episode's end then never bootstraps)")
+        if self.n_step > 1 and self.decoder_lambda > 0:
+            raise ConfigError("pearl.decoder_lambda > 0 reads one-step transitions from the replay: it needs "
+                              "pearl.n_step=1")
         number(p + "tau", self.tau, 0.0, 1.0, lo_open=True)
         for name in ("actor_lr", "critic_lr", "alpha_lr", "encoder_lr", "initial_alpha", "reward_scale"):
             number(p + name, getattr(self, name), 0.0, None, lo_open=True)

@@ -60,6 +60,39 @@ __all__ = ["ARCHITECTURE_FIELDS", "CHECKPOINT_FORMAT", "CheckpointError", "Itera
            "default_env_factory"]  # the checkpoint names stay importable from here
 
 
+def n_step_transitions(tr: dict, valid: np.ndarray, n: int, gamma: float) -> dict:
+    """Rollout arrays (slots, H, ...) as n-step transitions: reward = sum_{j<m} gamma^j r_{t+j}, next_obs,
+    next_mask and done those of step t+m-1, where m = min(n, steps left in the episode). The critic then
+    bootstraps with gamma^n (``DiscreteSAC.critic_loss``): an episode that ends within n steps is done there
+    (``terminal_on_truncation``), so m < n never bootstraps. n = 1 returns ``tr`` itself."""
+    if n <= 1:
+        return tr
+    slots, H = valid.shape
+    length = valid.sum(axis=1)  # rollouts fill steps 0..length-1 of each slot
+    t = np.arange(H)
+    last = np.minimum(t[None, :] + n - 1, np.maximum(length[:, None] - 1, 0))  # (slots, H)
+    rewards = np.where(valid, tr["reward"], 0.0).astype(np.float64)
+    padded = np.concatenate([rewards, np.zeros((slots, n - 1))], axis=1)
+    nstep = sum(gamma ** j * padded[:, j:j + H] for j in range(n))
+    rows = np.arange(slots)[:, None]
+    out = dict(tr)
+    out["reward"] = nstep.astype(np.float32)
+    for k in ("next_obs", "next_mask", "done"):
+        out[k] = tr[k][rows, last]
+    return out
+
+
+def returns_to_go(reward: np.ndarray, valid: np.ndarray, gamma: float) -> np.ndarray:
+    """(slots, H): sum_{j >= t} gamma^(j - t) r_j over each slot's valid steps (0 past them)."""
+    r = np.where(valid, reward, 0.0).astype(np.float64)
+    out = np.zeros_like(r)
+    acc = np.zeros(r.shape[0])
+    for t in range(r.shape[1] - 1, -1, -1):
+        acc = r[:, t] + gamma * acc
+        out[:, t] = acc
+    return out
+
+
 class IterationAborted(Exception):
     """``train_iteration(stop=...)`` was told to stop; the trainer is mid-iteration and must be discarded."""
 
@@ -274,7 +307,9 @@ class PearlTrainer:
                     z = self.sample_z(len(task_ids), *self.context.all(task_ids))
                 tr, valid, ret = self.rollout(env, z)  # the policy as trained: it explores
                 self.env_steps += int(valid.sum())
-                self._add(self.replay, task_ids, tr, valid)
+                if getattr(self, "_returns_to_go", None) is not None:
+                    self._returns_to_go.append(returns_to_go(tr["reward"], valid, self.cfg.gamma)[valid])
+                self._add(self.replay, task_ids, n_step_transitions(tr, valid, self.cfg.n_step, self.cfg.gamma), valid)
                 if kind != "extra":
                     self._add(self.context, task_ids, tr, valid)
                 returns.append(ret.mean())
@@ -320,9 +355,16 @@ class PearlTrainer:
         # Initial collection for every task without data (the first iteration, or after loading a
         # checkpoint, which holds no buffers).
         empty = np.flatnonzero(self.replay.size == 0)
+        first = self.iteration == 0 and len(empty) == n_train
+        if first and cfg.q_init_return:
+            self._returns_to_go: list[np.ndarray] | None = []
         if cfg.num_initial_episodes > 0:
             for start in range(0, len(empty), n_collect):
                 self.collect(empty[start:start + n_collect], cfg.num_initial_episodes, 0, 0)
+        if first and cfg.q_init_return and self._returns_to_go:
+            # in reward_scale units, as the critics' targets
+            self.sac.set_critic_level(cfg.reward_scale * float(np.concatenate(self._returns_to_go).mean()))
+        self._returns_to_go = None
         task_ids = self.rng.choice(n_train, n_collect, replace=False)
         returns = self.collect(task_ids, cfg.num_episodes_prior, cfg.num_episodes_posterior,
                                cfg.num_extra_rl_episodes_posterior)

@@ -153,6 +153,16 @@ class DiscreteSAC(nn.Module):
     def optimizers(self) -> dict[str, torch.optim.Optimizer]:
         return {"actor": self.actor_opt, "critic": self.critic_opt, "alpha": self.alpha_opt}
 
+    @torch.no_grad()
+    def set_critic_level(self, value: float) -> None:
+        """Set the output biases of both critics and their targets to ``value`` (``pearl.q_init_return``):
+        every action's Q then starts near ``value`` rather than near 0."""
+        for net in (self.q1, self.q2, self.q1_target, self.q2_target):
+            heads = [net.out, net.extra_out] if isinstance(net, ColorEquivariantNet) else [net[-1]]
+            for head in heads:
+                if head is not None:
+                    head.bias.fill_(value)
+
     # --- acting ---------------------------------------------------------------------------------
 
     def features(self, obs: torch.Tensor):
@@ -229,7 +239,7 @@ class DiscreteSAC(nn.Module):
             y = soft_critic_target(
                 cfg.reward_scale * batch["reward"], done, next_probs, next_log_probs,
                 self.evaluate(self.q1_target, next_obs, z_d, next_f), self.evaluate(self.q2_target, next_obs, z_d, next_f),
-                self.alpha, cfg.gamma,
+                self.alpha, cfg.gamma ** cfg.n_step,  # the replay holds n-step rewards (pearl.n_step_transitions)
             )
         q1_all, q2_all = self.evaluate(self.q1, obs, z, obs_f), self.evaluate(self.q2, obs, z, obs_f)
         a = batch["action"].unsqueeze(-1)

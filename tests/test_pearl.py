@@ -325,3 +325,105 @@ def test_losses_match_golden():
     for i, (want, have) in enumerate(zip(golden, got, strict=True)):
         for key, value in want.items():
             assert have[key] == pytest.approx(value, rel=1e-5, abs=1e-6), f"iteration {i + 1}: {key}"
+
+
+# ----------------------------------------------------------------------------------------------
+# n-step targets and the critics' starting level (tenth session)
+# ----------------------------------------------------------------------------------------------
+
+
+def test_n_step_transitions_sum_rewards_and_stop_at_the_episode_end():
+    from hhrc_suite.training.pearl import n_step_transitions
+
+    tr = {"obs": np.zeros((2, 5, 1), np.float32), "action": np.zeros((2, 5), np.int64),
+          "reward": np.array([[1, 2, 3, 4, 9], [5, 6, 9, 9, 9]], np.float32),  # 9s: past the episode
+          "next_obs": np.arange(10, dtype=np.float32).reshape(2, 5, 1),
+          "next_mask": np.arange(20).reshape(2, 5, 2) % 3 == 0,
+          "done": np.array([[0, 0, 0, 1, 0], [0, 1, 0, 0, 0]], bool)}
+    valid = np.array([[1, 1, 1, 1, 0], [1, 1, 0, 0, 0]], bool)
+    out = n_step_transitions(tr, valid, 3, 0.5)
+    assert out["reward"][0, :4].tolist() == [1 + 1 + 0.75, 2 + 1.5 + 1, 3 + 2, 4]
+    assert out["reward"][1, :2].tolist() == [5 + 3, 6]
+    assert out["next_obs"][0, :4, 0].tolist() == [2, 3, 3, 3]  # step t+2, or the episode's last
+    assert out["done"][0, :4].tolist() == [False, True, True, True]  # within 3 steps of the end: no bootstrap
+    assert out["done"][1, :2].tolist() == [True, True]
+    assert (out["next_mask"][0, 0] == tr["next_mask"][0, 2]).all()
+    assert out["obs"] is tr["obs"] and out["action"] is tr["action"]
+    assert n_step_transitions(tr, valid, 1, 0.5) is tr
+
+
+def test_n_step_needs_terminal_truncation_and_no_decoder():
+    from hhrc_suite.training.validation import ConfigError
+
+    with pytest.raises(ConfigError, match="n_step"):
+        small_cfg(n_step=3, terminal_on_truncation=False)
+    with pytest.raises(ConfigError, match="n_step"):
+        PearlConfig(n_step=0)
+
+
+def test_returns_to_go_discounts_within_each_episode():
+    from hhrc_suite.training.pearl import returns_to_go
+
+    rtg = returns_to_go(np.array([[-1, -2, -3], [-4, 7, 7]], np.float32), np.array([[1, 1, 1], [1, 0, 0]], bool), 0.5)
+    assert rtg.tolist() == [[-1 - 1 - 0.75, -2 - 1.5, -3], [-4, 0, 0]]
+
+
+def test_q_init_return_starts_every_critic_head_at_the_first_collections_return_to_go():
+    from hhrc_suite.training.pearl import returns_to_go
+
+    trainer = make_trainer(small_cfg(q_init_return=True, num_grad_steps_per_iteration=0))
+    seen = []
+    rollout = trainer.rollout
+
+    def recording(env, z, **kw):
+        tr, valid, ret = rollout(env, z, **kw)
+        seen.append(returns_to_go(tr["reward"], valid, trainer.cfg.gamma)[valid])
+        return tr, valid, ret
+
+    trainer.rollout = recording
+    trainer.train_iteration()
+    n_initial = len(trainer.train_tasks) // trainer.cfg.num_tasks_per_collect * trainer.cfg.num_initial_episodes
+    level = float(np.concatenate(seen[:n_initial]).mean())
+    assert level > 0.1  # HiddenIdEnv pays 1 for the right action: the level is not the default 0
+    for net in (trainer.sac.q1, trainer.sac.q2, trainer.sac.q1_target, trainer.sac.q2_target):
+        assert torch.allclose(net[-1].bias, torch.full_like(net[-1].bias, level))
+    before = trainer.sac.q1[-1].bias.clone()
+    trainer.train_iteration()  # set once, before the first update: not again
+    assert torch.equal(trainer.sac.q1[-1].bias, before)
+
+
+def test_q_init_return_off_leaves_the_critics_as_initialised():
+    trainer = make_trainer(small_cfg(num_grad_steps_per_iteration=0))
+    before = [net[-1].bias.detach().clone() for net in (trainer.sac.q1, trainer.sac.q1_target)]
+    trainer.train_iteration()
+    for net, b in zip((trainer.sac.q1, trainer.sac.q1_target), before):
+        assert torch.equal(net[-1].bias, b)
+
+
+def test_set_critic_level_sets_both_heads_of_the_color_equivariant_critics():
+    from hhrc_suite.tasks import observation as ob
+    from hhrc_suite.training.sac import DiscreteSAC
+
+    sac = DiscreteSAC(ob.OBS_DIM, ob.MAX_COLORS + 1, PearlConfig(hidden_sizes=(8,), latent_dim=0))
+    sac.set_critic_level(-42.0)
+    for net in (sac.q1, sac.q2, sac.q1_target, sac.q2_target):
+        assert net.out.bias.tolist() == [-42.0] and net.extra_out.bias.tolist() == [-42.0]
+    assert sac.actor.out.bias.tolist() != [-42.0]  # the actor is not a critic
+
+
+def test_a_complete_config_written_before_the_new_fields_keeps_what_it_ran():
+    from hhrc_suite.training.config import LEGACY_VALUES
+    from hhrc_suite.training.experiment import ExperimentConfig
+
+    old = PearlConfig(q_init_return=not LEGACY_VALUES["q_init_return"], n_step=4).to_dict()
+    for k in LEGACY_VALUES:
+        del old[k]
+    cfg = PearlConfig.from_dict(old)
+    assert (cfg.n_step, cfg.q_init_return) == (LEGACY_VALUES["n_step"], LEGACY_VALUES["q_init_return"])
+    exp = ExperimentConfig().to_dict()
+    exp["pearl"] = old
+    assert ExperimentConfig.from_dict(exp).pearl.q_init_return == LEGACY_VALUES["q_init_return"]
+    # a partial dict keeps the defaults for what it leaves out
+    assert PearlConfig.from_dict({"kl_lambda": 1.0}).q_init_return == PearlConfig().q_init_return
+    exp["pearl"] = {"kl_lambda": 1.0}
+    assert ExperimentConfig.from_dict(exp).pearl.q_init_return == ExperimentConfig().pearl.q_init_return

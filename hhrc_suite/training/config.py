@@ -114,7 +114,7 @@ class PearlConfig:
         unknown = sorted(set(d) - names)
         if unknown:
             raise ConfigError(f"unknown PearlConfig fields: {unknown}")
-        return cls(**d)
+        return cls(**with_legacy_fields(d))
 
     def __post_init__(self) -> None:
         self.validate()
@@ -172,10 +172,25 @@ class PearlConfig:
         number(p + "eval_temperature", self.eval_temperature, 0.0, None)
 
 
+# Fields added after configs were written, with the value that reproduces what such a config ran.
+LEGACY_VALUES = {"n_step": 1, "q_init_return": False}
+
+
+def with_legacy_fields(d: dict) -> dict:
+    """``d`` with ``LEGACY_VALUES`` filled in where ``d`` holds every other PearlConfig field (a complete
+    config written before those fields existed: a checkpoint's, a run's config.json) but not them; a partial
+    dict keeps the defaults for what it leaves out."""
+    names = {f.name for f in dataclasses.fields(PearlConfig)}
+    missing = names - set(d)
+    if not missing or not missing <= set(LEGACY_VALUES):
+        return d
+    return {**d, **{k: LEGACY_VALUES[k] for k in missing}}
+
+
 # How a trained policy acts at meta-test (hhrc-eval may override these without retraining).
 META_TEST_FIELDS = frozenset({"eval_temperature", "eval_posterior_mean", "eval_prior_mean"})
 # Fields that may differ between a checkpoint and the config loading it: where and how fast it runs,
 # and how it acts at meta-test (neither changes what was trained).
 RUNTIME_FIELDS = frozenset({"device", "torch_num_threads"}) | META_TEST_FIELDS
 
-__all__ = ["ConfigError", "PearlConfig", "META_TEST_FIELDS", "RUNTIME_FIELDS"]
+__all__ = ["ConfigError", "LEGACY_VALUES", "PearlConfig", "META_TEST_FIELDS", "RUNTIME_FIELDS", "with_legacy_fields"]

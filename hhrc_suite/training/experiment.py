@@ -28,7 +28,7 @@ import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution, TaskSpec, baseline_policies, theoretical_max
 from hhrc_suite.tasks.episode import mean_return
-from hhrc_suite.training.config import RUNTIME_FIELDS, ConfigError, PearlConfig
+from hhrc_suite.training.config import RUNTIME_FIELDS, ConfigError, PearlConfig, with_legacy_fields
 from hhrc_suite.training.files import atomic_write_text
 from hhrc_suite.training.scores import CONTEXT_EPISODES
 from hhrc_suite.training.validation import boolean, device, integer, number
@@ -102,7 +102,7 @@ class ExperimentConfig:
         # fields not given keep the experiment's defaults (which differ from PearlConfig's own)
         defaults = cls().pearl.to_dict()
         try:
-            pearl_cfg = PearlConfig.from_dict({**defaults, **pearl})
+            pearl_cfg = PearlConfig.from_dict({**defaults, **with_legacy_fields(pearl)})
         except ConfigError as e:
             raise ConfigError(f"config.{e}") from None
         cfg = cls(**kw, pearl=pearl_cfg)

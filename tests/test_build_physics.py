@@ -424,6 +424,8 @@ def test_async_vector_env_two_processes():  # ~5 s
 # Re-recorded for issue 10 (eighth session): a drop is a fumble (human_fumble.py), the block slides off h1's
 # turned palm and lies where it lands (same actions, outcomes, rewards and failures; control steps by the last
 # step: two-towers-s1 1296 -> 1299, switch-drops-s0 752 -> 749, sampled-s2 1511 -> 1507; the others unchanged).
+# Re-recorded for issue 10 (tenth session): hold welds keep the block flush on the palm (hands.flush_on_palm) and
+# h2 carries palm up again by default (same actions, outcomes, rewards, failures and control steps; positions).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

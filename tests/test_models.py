@@ -10,7 +10,7 @@ from robosuite.utils.binding_utils import MjSim
 from hhrc_suite.models import COLOR_NAMES, PALETTE
 from hhrc_suite.models.arenas import HHRCArena, build_slot_positions
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, BlockObject
-from hhrc_suite.models.hands import HumanHandObject, min_jerk, yaw_quat
+from hhrc_suite.models.hands import HumanHandObject, flush_on_palm, min_jerk, quat_mul, yaw_quat
 
 
 def test_palette_is_pure_python_and_complete():
@@ -79,6 +79,39 @@ def test_min_jerk_profile():
     assert min_jerk(2.0) == 1.0 and min_jerk(-1.0) == 0.0
     s = [min_jerk(t) for t in np.linspace(0, 1, 21)]
     assert all(b >= a for a, b in zip(s, s[1:]))
+
+
+def _mat(q):
+    import mujoco
+
+    m = np.empty(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q, float))
+    return m.reshape(3, 3)
+
+
+@pytest.mark.parametrize("palm_side", [1.0, -1.0])
+def test_flush_on_palm_lays_a_tilted_block_flat_keeping_its_yaw_and_its_reach_to_the_palm(palm_side):
+    """A block taken 6 deg tilted is held with a face flat on the palm (face normal along hand z), at the
+    yaw it had, and with its side toward the palm where its lowest (or highest) point was."""
+    import mujoco
+
+    half = np.array([0.0225, 0.0225, 0.0225])
+    tilt = np.empty(4)
+    mujoco.mju_axisAngle2Quat(tilt, np.array([0.6, 0.8, 0.0]), np.radians(6.0))
+    yaw = yaw_quat(0.5)
+    flipped = quat_mul(np.array([0.0, 1.0, 0.0, 0.0]), yaw) if palm_side < 0 else yaw  # block upside down
+    q = quat_mul(tilt, flipped)
+    pos = np.array([0.004, -0.003, palm_side * 0.035])
+    new_pos, new_q = flush_on_palm(pos, q, half)
+    rel, flat = _mat(q), _mat(new_q)
+    assert np.isclose(abs(flat[2]).max(), 1.0, atol=1e-9)  # one block axis exactly along the palm normal
+    assert np.allclose(flat, _mat(flipped), atol=1e-9)  # the least turn undoes the horizontal-axis tilt: the yaw stays
+    near_before = pos[2] - palm_side * (np.abs(rel[2]) @ half)  # the block's point nearest the palm plane
+    near_after = new_pos[2] - palm_side * (np.abs(flat[2]) @ half)
+    assert np.isclose(near_before, near_after, atol=1e-9)
+    assert np.allclose(new_pos[:2], pos[:2]) and abs(new_pos[2]) < abs(pos[2])  # moved toward the palm only
+    same_pos, same_q = flush_on_palm(new_pos, new_q, half)  # already flat: unchanged
+    assert np.allclose(same_pos, new_pos) and np.allclose(np.abs(same_q), np.abs(new_q))
 
 
 def test_scene_hand_carries_block_by_weld():

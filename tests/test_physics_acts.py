@@ -314,7 +314,7 @@ def test_h2_carries_the_block_palm_up_resting_on_its_palm(monkeypatch):
     to set it down: in the carry the block lies on h2's upturned palm, touching it, every control step."""
     from hhrc_suite.environments import human_acts
 
-    monkeypatch.setattr(human_acts, "H2_PALM_UP", True)  # HHRC_H2_PALM_UP=1 (off by default)
+    monkeypatch.setattr(human_acts, "H2_PALM_UP", True)  # the default; set so the test holds under HHRC_H2_PALM_UP=0
     env = gym.make("hhrc/Build-v0", task=mistake_task())
     try:
         env.reset(seed=0)
@@ -329,6 +329,9 @@ def test_h2_carries_the_block_palm_up_resting_on_its_palm(monkeypatch):
                 i = sc.block
                 carry.append((s.h2.holding == s.blocks[i].name, float(s.h2.hand_xmat[2, 2]), s.hand_touch("h2", i)[0],
                               float(s.scene.block_pos(i)[2] - s.h2.palm_pos[2])))
+            if st == "set_down" and sc.name == "place":  # the block's top face level as it is let go
+                set_down_z.append(float(s.scene.block_xmat(sc.block)[2, 2]))
+        set_down_z = []
         env.unwrapped.on_control_step = hook
         o, r, term, trunc, info = env.step(COLOR_INDEX["red"])
         assert info["outcome"] == "placed" and info["physical_failure"] is None, info["physics"]["failures"]
@@ -338,6 +341,8 @@ def test_h2_carries_the_block_palm_up_resting_on_its_palm(monkeypatch):
         assert len(carry) >= 8
         for holding, zz, gap, above in carry:  # held, palm up, touching, the block over the palm
             assert holding and zz > 0.9 and gap < 0.0 and above > 0.02
+        # held flush on the palm (hands.flush_on_palm): set down flat, not on an edge (4-5 deg tilted before)
+        assert set_down_z and min(set_down_z) > np.cos(np.radians(0.5))
         assert e.subgoals_built() == [1] and max(e.penetrations) <= 0.003 and not e.safety_events
     finally:
         env.close()

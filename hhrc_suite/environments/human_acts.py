@@ -55,10 +55,10 @@ FUMBLE = os.environ.get("HHRC_FUMBLE", "1") != "0"
 # a refusal is a hand-back (human_refusal.py: h1 offers the block at the pass point, h2 pushes it back, h1 puts it
 # down); HHRC_HAND_BACK=0: h1 puts it down without offering it (the refusal before 2026-12-24's ninth session)
 HAND_BACK = os.environ.get("HHRC_HAND_BACK", "1") != "0"
-# HHRC_H2_PALM_UP=1: h2 carries a block palm up, the block resting on its palm (it turns its hand over after
-# taking it, and back over the place; 4,040 of 16,857 welded oracle steps palm down instead of 6,580). Off by
-# default: on a fresh task set it set one block 43 mm into the one below it (docs/physics.md, ninth session).
-H2_PALM_UP = os.environ.get("HHRC_H2_PALM_UP", "0") != "0"
+# h2 carries a block palm up, the block resting on its palm (it turns its hand over after taking it, and back
+# over the place; 4,040 of 16,857 welded oracle steps palm down instead of 6,580). HHRC_H2_PALM_UP=0: palm down
+# all the way (the default in the ninth session, when a tilted set-down read 43 mm deep: docs/physics.md, tenth).
+H2_PALM_UP = os.environ.get("HHRC_H2_PALM_UP", "1") != "0"
 H2_TURN_STEPS = 10  # control steps of each of h2's turns (before HUMAN_PACE)
 H2_TURN_LIFT = 0.03  # m: h2 rises this far while it turns palm up over the pass point
 FLIP_BACK = np.array([0.0, -1.0, 0.0, 0.0])  # 180 deg back about the hand's own x axis: palm down -> palm up

@@ -9,9 +9,11 @@ friction: the palm slides out from under it.)
 
 from __future__ import annotations
 
+import os
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import mujoco
 import numpy as np
 from robosuite.models.objects import MujocoXMLObject
 from robosuite.utils.mjcf_utils import array_to_string, string_to_array
@@ -20,6 +22,8 @@ ASSET_DIR = Path(__file__).resolve().parent / "assets"
 
 PALM_TOP_Z = 0.011  # m, palm surface above the hand frame's origin
 PALM_HALF_SIZE = (0.048, 0.042)  # m, palm half extents (x along the fingers, y across)
+# HHRC_FLUSH_HOLD=0: a hold weld keeps the block at the tilt it had when it was taken (before 2026-12-24)
+FLUSH_HOLD = os.environ.get("HHRC_FLUSH_HOLD", "1") != "0"
 
 
 class HumanHandObject(MujocoXMLObject):
@@ -171,6 +175,41 @@ def quat_conj(q) -> np.ndarray:
     return np.array([q[0], -q[1], -q[2], -q[3]])
 
 
+def flush_on_palm(relpos, relquat, half_size) -> tuple[np.ndarray, np.ndarray]:
+    """A held box's pose in the hand frame (center, quaternion) turned, by the least rotation about its
+    center, so that the face nearest the palm lies flat on it (its normal along the palm normal, hand z;
+    the yaw stays), then moved along hand z so that its side toward the palm is as near as before.
+    (A palm pressed on a block's face holds it flush; a weld at the tilt of the take set it down on an edge,
+    and turned flat about its center alone the block hung up to 1 mm off the palm.)"""
+    q = np.asarray(relquat, float) / np.linalg.norm(relquat)
+    rel = np.empty(9)
+    mujoco.mju_quat2Mat(rel, q)
+    rel = rel.reshape(3, 3)
+    j = int(np.argmax(np.abs(rel[2])))  # the block axis closest to the palm normal
+    axis_now = rel[:, j]
+    turn_axis = np.cross(axis_now, [0.0, 0.0, np.sign(axis_now[2])])
+    s = np.linalg.norm(turn_axis)
+    if s < 1e-12:
+        return np.asarray(relpos, float), q
+    turn = np.empty(4)
+    mujoco.mju_axisAngle2Quat(turn, turn_axis / s, float(np.arcsin(min(s, 1.0))))
+    flat = quat_mul(turn, q)  # the turn is about axes of the hand frame: applied on the left
+    half = np.asarray(half_size, float)
+    reach_before = float(np.abs(rel[2]) @ half)  # the box's half extent along hand z
+    toward_palm = -np.sign(relpos[2])  # the palm is at the hand's origin side
+    pos = np.array(relpos, float)
+    pos[2] += toward_palm * (reach_before - half[j])
+    return pos, flat / np.linalg.norm(flat)
+
+
+def box_half_size(model, body_id: int) -> np.ndarray:
+    """Half extents of the (first) box geom on body ``body_id``."""
+    boxes = np.flatnonzero((model.geom_bodyid == body_id) & (model.geom_type == mujoco.mjtGeom.mjGEOM_BOX))
+    if boxes.size == 0:
+        raise ValueError(f"body {body_id} has no box geom: a hand holds blocks (boxes) only")
+    return np.array(model.geom_size[boxes[0]])
+
+
 class HandDriver:
     """Moves one hand along scripted min-jerk motions and grasps / releases blocks by weld.
 
@@ -196,6 +235,7 @@ class HandDriver:
         self.track_eq_id = self._eq_id(hand.track_weld_name)
         self.hold_eq = {b.name: self._eq_id(hand.hold_weld_name(b.name)) for b in blocks}
         self.block_body = {b.name: m.body_name2id(b.root_body) for b in blocks}
+        self.block_half_size = {name: box_half_size(sim.model._model, body) for name, body in self.block_body.items()}
         self.holding: str | None = None
         self._offsets: dict = {}  # block name -> its center in the hand frame when grasped
         self._plan = None  # (p0, q0, p1, q1, n_steps)
@@ -290,6 +330,8 @@ class HandDriver:
         r1 = np.array(d.body_xmat[b1]).reshape(3, 3)
         relpos = r1.T @ (p2 - p1)
         relquat = quat_mul(quat_conj(q1), q2)
+        if FLUSH_HOLD:
+            relpos, relquat = flush_on_palm(relpos, relquat, self.block_half_size[block_name])
         self._offsets[block_name] = relpos
         self.sim.model._model.eq_data[eq, 0:3] = 0.0
         self.sim.model._model.eq_data[eq, 3:6] = relpos - np.array([0.0, 0.0, press])  # palm normal: hand +z

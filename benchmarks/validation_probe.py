@@ -1,7 +1,7 @@
 """Score learner probes on the VALIDATION region only (never test), the headline's way.
 
     python benchmarks/validation_probe.py RUN [RUN ...] [--rollouts R] [--refs benchmarks/results/headline_references.json]
-        [--paired-with BASE_RUN ...] [--json OUT]
+        [--paired-with BASE_RUN ...] [--json OUT] [--training-context]
 
 Per run (a finished `hhrc-train` folder with meta_test.json): the validation return after 0..3 context
 episodes, the cumulative return, and the share of the cumulative gap from the best context-free policy
@@ -30,11 +30,12 @@ sys.path.insert(0, str(ROOT))
 from hhrc_suite.training.aggregate import aggregate, gap_closed  # noqa: E402
 
 
-def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1) -> np.ndarray:
+def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1, training_context: bool = False) -> np.ndarray:
     """(tasks, 4) PEARL returns on validation after 0..3 context episodes (meta_test.json's, or the mean
     of ``sequences`` fresh meta-tests, humans' seeds EVAL_SEED + i, with ``rollouts`` rollouts per
-    context step)."""
-    if rollouts <= 1 and sequences <= 1:
+    context step). ``training_context``: the context episodes as training collects them instead
+    (`meta_test_training_context`)."""
+    if rollouts <= 1 and sequences <= 1 and not training_context:
         return np.asarray(json.loads((Path(run) / "meta_test.json").read_text())["validation"]["pearl"], float)
     from hhrc_suite.training.experiment import load_tasks
     from hhrc_suite.training.pearl import PearlTrainer
@@ -42,8 +43,32 @@ def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1) -> np.n
 
     tasks = load_tasks(Path(run) / "tasks.json")["validation"]
     trainer = PearlTrainer.from_checkpoint(Path(run) / "pearl.pt", tasks[:1])
+    if training_context:
+        return np.mean([meta_test_training_context(trainer, tasks, CONTEXT_EPISODES, rollouts, EVAL_SEED + i)
+                        for i in range(sequences)], axis=0)
     return np.mean([trainer.meta_test(tasks, n_context_episodes=CONTEXT_EPISODES, n_eval_rollouts=rollouts,
                                       seed=EVAL_SEED + i) for i in range(sequences)], axis=0)
+
+
+def meta_test_training_context(trainer, tasks, n_context: int, rollouts: int, seed: int) -> np.ndarray:
+    """`PearlTrainer.meta_test`, but each context episode is an extra episode collected as training fills
+    its context buffer (z ~ prior, actions at T = 1), not the evaluated episode (z ~ posterior, T = eval):
+    (tasks, n_context + 1) returns of the evaluated episodes after 0..n_context such context episodes."""
+    from hhrc_suite.training.buffers import MultiTaskBuffer
+
+    n, temp = len(tasks), trainer.cfg.eval_temperature
+    env, ids = trainer.env_for(tasks), np.arange(n)
+    context = MultiTaskBuffer(n, max(n_context, 1) * env.max_horizon, trainer.obs_dim, trainer.n_actions)
+    out, first = np.zeros((n, n_context + 1)), True
+    for k in range(n_context + 1):
+        for _ in range(rollouts):
+            z = trainer.sample_z(n) if k == 0 else trainer.sample_z(n, *context.all(ids))
+            out[:, k] += trainer.rollout(env, z, temperature=temp, seed=seed if first else None)[2] / rollouts
+            first = False
+        if k < n_context:
+            tr, valid, _ = trainer.rollout(env, trainer.sample_z(n), temperature=1.0)
+            trainer._add(context, ids, tr, valid)
+    return out
 
 
 def gap_matrix(R: np.ndarray, ref: dict) -> np.ndarray:
@@ -78,19 +103,23 @@ def main(argv=None) -> int:
     ap.add_argument("--paired-with", nargs="+", default=None, metavar="RUN",
                     help="baseline runs, one per candidate run in the same (seed) order, scored the same way")
     ap.add_argument("--json", default=None, help="write the scores here")
+    ap.add_argument("--training-context", action="store_true",
+                    help="context episodes as training collects them (z ~ prior, T = 1), not the evaluated ones")
     args = ap.parse_args(argv)
     ref = json.loads(Path(args.refs).read_text())["validation"]
-    mats = [validation_returns(Path(r), args.rollouts, args.sequences) for r in args.runs]
+    mats = [validation_returns(Path(r), args.rollouts, args.sequences, args.training_context) for r in args.runs]
     for run, m in zip(args.runs, mats):
         print(run, json.dumps(score(m[None], ref)))
     out = {"runs": args.runs, "rollouts": args.rollouts, "sequences": args.sequences,
+           "training_context": args.training_context,
            "all": score(np.stack(mats), ref)}
     if len(mats) > 1:
         print("all", json.dumps(out["all"]))
     if args.paired_with:
         if len(args.paired_with) != len(args.runs):
             raise SystemExit("--paired-with: one baseline run per candidate run")
-        base = np.stack([validation_returns(Path(r), args.rollouts, args.sequences) for r in args.paired_with])
+        base = np.stack([validation_returns(Path(r), args.rollouts, args.sequences, args.training_context)
+                         for r in args.paired_with])
         out["baseline_runs"], out["baseline"] = args.paired_with, score(base, ref)
         out["paired_gap_closed_difference"] = paired(np.stack(mats), base, ref)
         print("baseline", json.dumps(out["baseline"]))

@@ -207,6 +207,30 @@ def test_fumble_pose_turns_the_palm_low_and_rises_over_a_neighbour():
     assert raised[2] > origin[2] + 0.03
 
 
+@pytest.mark.parametrize("offset", [(0.0113, -0.0282), (-0.03, -0.02), (0.03, -0.03), (0.0, -0.045)])
+def test_the_turned_palm_keeps_clear_of_a_neighbour_under_any_part_of_it(offset):
+    """A neighbour under the turned palm (centre ``offset`` from the hand's origin, xy; the first is task seed 2,
+    task 6, where h1's palm went 5 mm into it: only some corners of the palm were checked): every point of the
+    palm box within the neighbour's circumscribed disc stays at least HAND_CLEAR over the neighbour's top."""
+    from hhrc_suite.environments import human_fumble as hf
+    from hhrc_suite.environments.human_acts import rotation
+    from hhrc_suite.models.arenas import TABLE_TOP_Z
+    from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
+    from hhrc_suite.models.hands import PALM_HALF_SIZE, PALM_TOP_Z
+
+    origin_xy = np.array([-0.2068, 0.2967])
+    side = np.array([-np.sin(hf.H1_YAW), np.cos(hf.H1_YAW)])
+    neighbour = origin_xy + np.asarray(offset)
+    pose = hf.fumble_pose(origin_xy + hf.FUMBLE_AIM * side, neighbours=[neighbour])
+    assert np.allclose(pose[:2], origin_xy)
+    grid = np.linspace(-1, 1, 25)
+    palm = np.array([[x, y, z] for x in grid for y in grid for z in (-1, 1)] + [[x, y, z] for x in grid for y in (-1, 1) for z in grid])
+    world = pose + (palm * np.array([*PALM_HALF_SIZE, PALM_TOP_Z])) @ rotation(hf.rolled_quat()).T
+    over = np.linalg.norm(world[:, :2] - neighbour, axis=1) < BLOCK_HALF_SIZE * np.sqrt(2)
+    assert over.any()
+    assert float(np.min(world[over, 2])) >= TABLE_TOP_Z + 2 * BLOCK_HALF_SIZE + hf.HAND_CLEAR - 1e-4
+
+
 def test_the_fumbling_hand_goes_around_the_gripper():
     from hhrc_suite.environments.human_fumble import GRIP_CLEAR, around_the_gripper
 

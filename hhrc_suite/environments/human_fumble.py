@@ -45,7 +45,7 @@ from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.environments.layout import forearm_clearance, in_reach
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
-from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, quat_mul, slerp, yaw_quat
+from hhrc_suite.models.hands import PALM_HALF_SIZE, PALM_TOP_Z, palm_down_quat, quat_mul, slerp, yaw_quat
 
 FUMBLE_ROLL = np.deg2rad(90.0)  # h1 turns its palm this far over toward its little finger (that side has no lip)
 FUMBLE_PITCH = np.deg2rad(12.0)  # palm up, h1's fingers this far down: its forearm level (palm up and level it sinks 6 cm to the elbow)
@@ -62,11 +62,25 @@ FUMBLE_PULL_UP = 0.03  # m: ... and up
 FUMBLE_PULL_STEPS = 4  # ... in this many control steps (before HUMAN_PACE)
 FUMBLE_SLIP_WAIT = 16  # control steps it waits at most, turned, for the block to leave its palm
 FUMBLE_SETTLE = 40  # control steps h1 waits at most for the blocks to come to rest
+def palm_edge_points(step: float = 0.012) -> np.ndarray:
+    """Points every ``step`` m or less along the 12 edges of h1's palm box (hand frame, radius 0): its corners
+    alone missed a neighbour's top under the middle of an edge (the turned palm 5 mm into it, task seed 2)."""
+    half = np.array([*PALM_HALF_SIZE, PALM_TOP_Z])
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * half
+    pts = []
+    for a in range(8):
+        for b in range(a + 1, 8):
+            if np.count_nonzero(corners[a] != corners[b]) != 1:
+                continue  # not an edge
+            n = int(np.ceil(np.linalg.norm(corners[b] - corners[a]) / step))
+            pts += [corners[a] + t * (corners[b] - corners[a]) for t in np.linspace(0.0, 1.0, n + 1)]
+    return np.unique(np.round(pts, 6), axis=0)
+
+
 # the low parts of h1's hand turned over toward the little finger (palm-up hand frame, human_hand.xml): the palm's
-# bottom corners on that side, the little and ring fingers, the wrist and the forearm, as (x, y, z, radius)
+# edges, the little and ring fingers, the wrist and the forearm, as (x, y, z, radius)
 HAND_POINTS = np.array([
-    (0.048, 0.042, -0.011, 0.0), (-0.048, 0.042, -0.011, 0.0), (0.0, 0.042, -0.011, 0.0),
-    (0.048, -0.042, -0.011, 0.0), (-0.048, -0.042, -0.011, 0.0), (0.048, 0.042, 0.011, 0.0),
+    *[(x, y, z, 0.0) for x, y, z in palm_edge_points()],
     (0.1160, -0.0095, 0.0359, 0.0088), (0.1094, -0.029, 0.0326, 0.0085), (0.05, -0.078, 0.032, 0.0095),
     (0.0796, -0.029, 0.005, 0.0085), (0.0832, -0.0095, 0.0055, 0.0088), (0.044, -0.029, 0.0, 0.0085),
     (-0.02, -0.036, -0.002, 0.0105), (0.008, -0.062, 0.004, 0.0105), (0.032, -0.074, 0.016, 0.0095),

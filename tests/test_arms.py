@@ -432,6 +432,29 @@ def test_a_pitched_release_rises_off_a_fingertip_pressed_into_the_palm():
     assert res.info["phase_steps"].get("unpin", 0) >= 1, res.info
 
 
+@pytest.mark.slow
+def test_jaco_hand_over_opens_where_the_lowering_stopped():
+    """HHRCHandover, Jaco, seed 12, layout 3 (bench_arms --seed 12, arms_v10_s12_handover.json:
+    ``hand_over:not_upright``; seed 12 has since been used to diagnose it). The cube, turned and pushed up
+    in the weak three-finger grip, reached h1's palm with the grip site 17 mm below the goal set at the
+    carry's start; going there to open, the fingers dragged it 19 mm onto h1's wrist (12 deg). The gripper
+    now opens where the lowering stopped, and the cube stays upright on the palm."""
+    import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+
+    env = robosuite.make("HHRCHandover", robots="Jaco", seed=12)
+    try:
+        apply_model_fixes(env)
+        for _ in range(4):
+            env.reset()
+        res = pick(env, env.scene.block_pos(0), obj=env.block)
+        assert res.success, res
+        res = hand_over(env, env.handover_target(), obj=env.block, yaw=env.handover_yaw(), received=env._check_success)
+        assert res.success and env._check_success(), res
+        assert res.info.get("opened_off_goal", 0.0) > 0.01, res.info
+    finally:
+        env.close()
+
+
 def _iiwa_build_oracle_primitives(seed: int, steps: int) -> list:
     """hhrc/Build-v0 with the IIWA on bench_arms' task 0 of ``seed`` (of hhrc-v1's distribution, where these
     cases were found: the default is hhrc-v2's since ddabe4b, and on its seed-7 task 0 the fourth step has no

@@ -101,6 +101,7 @@ def _carry_and_release(
     reason = _release_where_stopped(run, h, tgt, target_pos, reason)
     if reason != OK:
         return run.result(reason, err)
+    goal = _release_pose(run, h, goal, pos_tol)
     if pitched:  # the lower fingertip pressed into the surface: off it before opening
         goal = _unpin(run, h, goal, mat, grip, held)
     # 4) open, holding still
@@ -127,6 +128,24 @@ def _release_where_stopped(run: Runner, h: ArmHandle, tgt: Target, target_pos, r
         run.info["released_over"] = round(float(tgt.pos[2] - target_pos[2]), 4)
         return OK
     return reason
+
+
+def _release_pose(run: Runner, h: ArmHandle, goal, pos_tol: float) -> np.ndarray:
+    """Where the gripper holds while it opens: ``goal``, or where the lowering stopped if that is more than
+    ``pos_tol`` from it (``info["opened_off_goal"]``, m). The lowering stops early once the object is at
+    its target (landed, or at its release point): the object has moved in the grip since the carry began,
+    and ``goal`` was set from the grip offset at the start. Holding at ``goal``, the gripper went there
+    with the fingers still closed on the object. The Jaco's cube, turned and pushed up in its weak grip,
+    landed on h1's palm with the grip site 17 mm below its goal and 16 mm beside it: going there, the
+    fingers dragged it 19 mm along the palm onto h1's wrist, where it lay 12 deg tilted (HHRCHandover
+    seed 12, layout 3, ``not_upright``). Turned 18 deg, a cube landed with the grip site 15 mm above its goal: the gripper
+    pressed down into it while opening and the thumb tipped it (layout 180)."""
+    goal, here = np.asarray(goal, float), h.eef_pos
+    off = float(np.linalg.norm(here - goal))
+    if off <= pos_tol:
+        return goal
+    run.info["opened_off_goal"] = round(off, 4)
+    return here
 
 
 def _default_budget(h: ArmHandle, target_pos) -> int:

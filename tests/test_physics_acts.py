@@ -384,3 +384,32 @@ def test_the_fumbling_hand_turns_back_palm_up_clear_of_the_gripper():
     assert np.dot(u, v) / np.linalg.norm(u) / np.linalg.norm(v) == pytest.approx(1.0)
     far = [0.1, -0.3, 0.9]
     assert np.allclose(clear_of(grip, far, TURN_BACK_CLEAR), far)
+
+
+def test_a_turn_raised_by_a_neighbour_under_the_thumb_side_comes_down_as_it_turns():
+    """A neighbour under the palm-up hand's thumb side (task seed 2, task 14: it rises as the palm turns) raised the
+    whole turn 2.5 cm, and the block left the palm ~8 cm over its resting height and hit the table corner first
+    (3.9 mm): the turn now starts as high as the palm-up hand needs and ends as low as the turned one does, every
+    part clear of the table and the neighbour's top at every phase of the way."""
+    from hhrc_suite.environments import human_fumble as hf
+    from hhrc_suite.models.hands import slerp
+
+    origin_xy = np.array([-0.0439, -0.1739])
+    neighbour = origin_xy + np.array([-0.043, 0.084])
+    side = np.array([-np.sin(hf.H1_YAW), np.cos(hf.H1_YAW)])
+    spot = origin_xy + hf.FUMBLE_AIM * side
+    origin, low = hf.fumble_pose(spot, neighbours=[neighbour]), hf.fumble_pose(spot)
+    assert origin[2] > low[2] + 0.02  # the palm-up hand is over the neighbour
+    start, end = hf.turn_heights(origin, [neighbour])
+    assert start[2] == pytest.approx(origin[2]) and end[2] == pytest.approx(low[2], abs=1e-3)
+    assert np.allclose(start[:2], origin[:2]) and np.allclose(end[:2], origin[:2])
+    q0, q1 = hf.level_quat(), hf.rolled_quat()
+    for s in np.linspace(0.0, 1.0, 201):
+        need = hf._height_over(slerp(q0, q1, s), origin[:2], np.array([neighbour]))
+        assert start[2] + s * (end[2] - start[2]) >= need - 1e-4, s
+    # a neighbour under the turned palm: the turn ends over it, as before (turn_start)
+    under = origin_xy + np.array([0.007, -0.013])
+    raised = hf.fumble_pose(spot, neighbours=[under])
+    start, end = hf.turn_heights(raised, [under])
+    assert end[2] == pytest.approx(raised[2]) and np.allclose(start, hf.turn_start(raised, [under]))
+

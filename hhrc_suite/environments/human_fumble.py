@@ -6,7 +6,9 @@ robot's area (around the gripper at home: the block's top met its fingers) to be
 (``env.free_spot``: the spot a put-back would use, clear of the other blocks and of the gripper's
 home, with room for the robot's fingers, here also with h1's forearm clear of h2's towers) and
 comes down until its lowest part is ``TABLE_CLEAR`` over the table (or over a neighbour's top; raised
-so, it starts its turn as low as the turn allows and rises as it turns, ``turn_start``).
+so, it starts its turn as low as the turn allows and rises as it turns, ``turn_start``; with
+``HHRC_FUMBLE_COME_DOWN=1`` it may instead start as high as its palm-up pose needs and come down as it turns,
+whichever is lower where the block leaves the palm: ``turn_heights``).
 There its hold weld lets go and it turns its palm over toward its little finger (``FUMBLE_ROLL``):
 the block, held by friction only, slides down the palm and off its edge, ~1 cm over the table, and
 falls beside the hand. No weld and no script places it: it lies where it lands, and the game reads
@@ -27,6 +29,8 @@ table (coming down, it left from 3-5 cm, 3-5 mm into the table in 1 of ~20).
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 
@@ -62,6 +66,10 @@ FUMBLE_PULL_UP = 0.03  # m: ... and up
 FUMBLE_PULL_STEPS = 4  # ... in this many control steps (before HUMAN_PACE)
 FUMBLE_SLIP_WAIT = 16  # control steps it waits at most, turned, for the block to leave its palm
 FUMBLE_SETTLE = 40  # control steps h1 waits at most for the blocks to come to rest
+# HHRC_FUMBLE_COME_DOWN=1: a turn raised for the palm-up pose alone comes down as it turns (``turn_heights``);
+# opt-in: on task seeds 2 and 3 it took 5 of 7 deep landings under 3 mm, on fresh seeds 4 and 5 it made two new
+# ones (3.6, 4.3 mm) where the default had none (docs/physics.md, tenth session, physics helper)
+FUMBLE_COME_DOWN = os.environ.get("HHRC_FUMBLE_COME_DOWN", "0") == "1"
 def palm_edge_points(step: float = 0.012) -> np.ndarray:
     """Points every ``step`` m or less along the 12 edges of h1's palm box (hand frame, radius 0): its corners
     alone missed a neighbour's top under the middle of an edge (the turned palm 5 mm into it, task seed 2)."""
@@ -126,13 +134,34 @@ def turn_start(origin, neighbours) -> np.ndarray:
     as keeps every part clear of the table and the neighbours' tops at every phase of the turn (its target moves
     up as it turns, on the same time scale). Raised 2.2 cm by its fingertips, which come over the neighbour only
     as the palm turns, the block left the palm ~3.5 cm over the table and hit it on its edge (4.4 mm)."""
+    return turn_heights(origin, neighbours, end_z=origin[2])[0]
+
+
+TURN_PHASES = np.linspace(0.0, 1.0, 21)  # the turn's phases (slerp fractions) at which the parts are checked
+RELEASE_PHASES = (0.2, 0.5)  # the block leaves the turning palm between these phases (2-3 of its 6 control steps)
+
+
+def turn_heights(origin, neighbours, end_z=None):
+    """The start and end of a turn raised over neighbours (``origin`` from :func:`fumble_pose`, raised for the
+    palm-up pose and the turned one alike): (start, end) origins whose straight path, on the turn's time scale,
+    keeps every part clear of the table and the neighbours' tops at every phase, and is lowest where the block
+    leaves the palm (``RELEASE_PHASES``). A neighbour under the palm-up hand's thumb side, which rises as the palm
+    turns, raised the turned hand too: the block left the palm ~8 cm over its resting height and hit the table
+    corner first at ~0.94 m/s (3.3-4.4 mm, task seeds 2 and 3); now the hand comes down as it turns where it can.
+    ``end_z``: the end's height fixed (:func:`turn_start`)."""
     others = np.asarray(neighbours, float).reshape(-1, 2)
     q0, q1 = level_quat(), rolled_quat()
-    z0 = _height_over(q0, origin[:2], others)
-    for s in np.linspace(0.05, 0.95, 19):
-        need = _height_over(slerp(q0, q1, s), origin[:2], others)
-        z0 = max(z0, (need - s * origin[2]) / (1.0 - s))
-    return np.array([origin[0], origin[1], min(z0, origin[2])])
+    need = np.array([_height_over(slerp(q0, q1, s), origin[:2], others) for s in TURN_PHASES])
+    ends = [float(end_z)] if end_z is not None else np.linspace(need[-1], max(origin[2], need[-1]), 41)
+    best = None
+    for z1 in ends:
+        z0 = max([need[0]] + [(n - s * z1) / (1.0 - s) for s, n in zip(TURN_PHASES[1:-1], need[1:-1])])
+        z0 = min(z0, float(origin[2]))  # never over the origin fumble_pose found (as turn_start always did)
+        high = max(z0 + s * (z1 - z0) for s in RELEASE_PHASES)
+        if best is None or high < best[0] - 1e-9:
+            best = (high, z0, z1)
+    _, z0, z1 = best
+    return np.array([origin[0], origin[1], z0]), np.array([origin[0], origin[1], z1])
 
 
 def fumble_pose(spot_xy, hold_x: float = 0.0, neighbours=()) -> np.ndarray:
@@ -237,7 +266,9 @@ def fumble_script(env, i: int) -> HumanScript:
     spot = env.free_spot(i, avoid=[(p + shift, TOWER_CLEAR) for p in towers] + [(grip + shift, GRIP_TURN_CLEAR)])
     near = np.asarray([pos[j][:2] for j in env._neighbours(i) if pos[j][2] < TABLE_TOP_Z + 0.1], float).reshape(-1, 2)
     origin = fumble_pose(spot, hold_x, near)
-    low = turn_start(origin, near) if origin[2] > fumble_pose(spot, hold_x)[2] + 1e-6 else origin
+    low, end = origin, origin
+    if origin[2] > fumble_pose(spot, hold_x)[2] + 1e-6:  # raised over a neighbour
+        low, end = turn_heights(origin, near) if FUMBLE_COME_DOWN else (turn_start(origin, near), origin)
     if (towers and min(forearm_clearance(origin, p) for p in towers) < TOWER_CLEAR
             or forearm_clearance(origin, grip) < GRIP_TURN_CLEAR):  # none found: a low drop
         script = put_down_script(env, i, spot, drop=True, name="drop")
@@ -256,9 +287,9 @@ def fumble_script(env, i: int) -> HumanScript:
 
     let_go_and_home = robot_let_go(env, i)
     q_level = level_quat()
-    over = np.array([origin[0], origin[1], max(LEVEL_Z, origin[2])])
+    over = np.array([origin[0], origin[1], max(LEVEL_Z, origin[2], low[2])])
     via = around_the_gripper(np.array(HANDOVER_POS, float), over, env.home_eef_pos)
-    pulled = origin - FUMBLE_PULL * side + np.array([0.0, 0.0, FUMBLE_PULL_UP])
+    pulled = end - FUMBLE_PULL * side + np.array([0.0, 0.0, FUMBLE_PULL_UP])
     stages = [
         Stage("robot_lets_go", until=lambda: let_go_and_home() and env.arm_at_home(), min_wait=3, max_wait=LET_GO_WAIT),
         # palm up, low over the robot's area to beside the spot (h2's waiting hand up, out of the way of
@@ -269,7 +300,7 @@ def fumble_script(env, i: int) -> HumanScript:
         # over a neighbour, only as low as keeps it clear of it through the turn: ``turn_start``)
         Stage("lowers", {"h1": lambda: (low, q_level, FUMBLE_LOWER_STEPS)}, then=let_go),
         # it turns its palm over toward its little finger ...
-        Stage("turn", {"h1": lambda: (origin, q_turn, FUMBLE_ROLL_STEPS)}),
+        Stage("turn", {"h1": lambda: (end, q_turn, FUMBLE_ROLL_STEPS)}),
         # the block slides off the palm's edge ...
         Stage("slips", until=lambda: not env.hand_touches("h1", i) and on_table(), max_wait=FUMBLE_SLIP_WAIT),
         # ... and the hand draws away from it and up (held low, a block leaning on it stayed wedged)

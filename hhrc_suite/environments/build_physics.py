@@ -235,7 +235,9 @@ class HHRCBuild(HHRCEnv):
         """Robot-side blocks the robot can no longer pick (off the table or out of its reach)."""
         return out_of_reach(self.blocks_pos(), self.block_state)
 
-    def _neighbours(self, exclude: int) -> list[int]:
+    def neighbours(self, exclude: int) -> list[int]:
+        """The blocks other than ``exclude`` on the robot's side or lost on the table (what a hand near the
+        robot's area must keep clear of)."""
         return [j for j in range(len(self.blocks)) if j != exclude and self.block_state[j] in (ROBOT_SIDE, LOST)]
 
     def free_spot(self, exclude: int, avoid=()) -> np.ndarray:
@@ -244,7 +246,7 @@ class HHRCBuild(HHRCEnv):
         where it can be, of h2's waiting hand (9 mm into h2's palm); room for the robot's fingers (a put-back
         between neighbours was pick:blocked again and again); beyond the block area where it is full.
         ``avoid``: more (xy, radius) that h1's forearm over the spot keeps clear of (``layout.free_spot``)."""
-        pos, near = self.blocks_pos(), self._neighbours(exclude)
+        pos, near = self.blocks_pos(), self.neighbours(exclude)
         squares = [block_square(pos[j], self.scene.block_xmat(j)) for j in near if pos[j][2] < TABLE_TOP_Z + 0.1]
         half = layout_half_extent(len(self.block_colors), self.layout_spacing)
         home = (self.home_eef_pos[:2], HOME_KEEP_CLEAR)
@@ -256,7 +258,7 @@ class HHRCBuild(HHRCEnv):
         """Block bottom over the table from which h1 lets block ``exclude`` go at ``spot_xy`` with its
         hand above the neighbours' tops (``layout.let_go_height``; 0 with its hand clear of them)."""
         pos = self.blocks_pos()
-        return let_go_height(spot_xy, [pos[j][:2] for j in self._neighbours(exclude) if pos[j][2] < TABLE_TOP_Z + 0.1])
+        return let_go_height(spot_xy, [pos[j][:2] for j in self.neighbours(exclude) if pos[j][2] < TABLE_TOP_Z + 0.1])
 
     def arm_at_home(self) -> bool:
         """The gripper is back at its home pose (within 3 cm), above every path the humans take."""

@@ -264,7 +264,7 @@ def fumble_script(env, i: int) -> HumanScript:
     # ... and of the gripper at home (turning back palm up beside it, h1's thumb rose into its finger: 50 N)
     grip = np.asarray(env.home_eef_pos, float)[:2]
     spot = env.free_spot(i, avoid=[(p + shift, TOWER_CLEAR) for p in towers] + [(grip + shift, GRIP_TURN_CLEAR)])
-    near = np.asarray([pos[j][:2] for j in env._neighbours(i) if pos[j][2] < TABLE_TOP_Z + 0.1], float).reshape(-1, 2)
+    near = np.asarray([pos[j][:2] for j in env.neighbours(i) if pos[j][2] < TABLE_TOP_Z + 0.1], float).reshape(-1, 2)
     origin = fumble_pose(spot, hold_x, near)
     low, end = origin, origin
     if origin[2] > fumble_pose(spot, hold_x)[2] + 1e-6:  # raised over a neighbour

@@ -279,7 +279,7 @@ def test_jaco_lowering_does_not_swing_on_clipped_wrist_torques():
         env.close()
 
 
-def _stack_a_on_b(env) -> None:
+def stack_a_on_b(env) -> None:
     """Stack's task with the primitives: pick cube A, place it 4.5 cm over cube B's center, retreat, and
     robosuite counts it stacked."""
     res = pick(env, env.sim.data.body_xpos[env.cubeA_body_id], obj=env.cubeA)
@@ -298,7 +298,7 @@ def _stack_a_on_b(env) -> None:
 def test_stack(robot):
     env = _make("Stack", robot, seed=5)
     try:
-        _stack_a_on_b(env)
+        stack_a_on_b(env)
     finally:
         env.close()
 
@@ -312,7 +312,7 @@ def test_jaco_stack_grasp_turns_its_index_finger_off_the_neighbour():
     try:
         for _ in range(22):
             env.reset()
-        _stack_a_on_b(env)
+        stack_a_on_b(env)
     finally:
         env.close()
 

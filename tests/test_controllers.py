@@ -6,7 +6,7 @@ import robosuite
 from robosuite.controllers import load_composite_controller_config
 
 import hhrc_suite.controllers.primitives as P
-from hhrc_suite.controllers import PrimitiveResult, fold_yaw, pick, place, reach, retreat
+from hhrc_suite.controllers import PrimitiveResult, fold_yaw, pick, reach, retreat
 
 
 def _make(name, **kw):
@@ -79,19 +79,14 @@ def test_rejects_non_osc_controller():
 
 
 def test_stack_cubeA_on_cubeB():
+    from test_arms import stack_a_on_b  # tests/ is on sys.path (pytest prepend mode); the slow sweep's body
+
     env = _make("Stack", seed=5)
     env.reset()
-    a, b = env.cubeA_body_id, env.cubeB_body_id
-    res = pick(env, env.sim.data.body_xpos[a], obj=env.cubeA)
-    assert res.success, res
-    target = env.sim.data.body_xpos[b] + np.array([0.0, 0.0, 0.02 + 0.025])
-    res2 = place(env, target, obj=env.cubeA)
-    assert res2.success, res2
-    assert retreat(env).success
-    for _ in range(3):
-        env.step(np.zeros(env.action_dim))
-    assert env._check_success()
-    env.close()
+    try:
+        stack_a_on_b(env)
+    finally:
+        env.close()
 
 
 def test_public_names_kept():

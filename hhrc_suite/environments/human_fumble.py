@@ -70,6 +70,8 @@ FUMBLE_SETTLE = 40  # control steps h1 waits at most for the blocks to come to r
 # opt-in: on task seeds 2 and 3 it took 5 of 7 deep landings under 3 mm, on fresh seeds 4 and 5 it made two new
 # ones (3.6, 4.3 mm) where the default had none (docs/physics.md, tenth session, physics helper)
 FUMBLE_COME_DOWN = os.environ.get("HHRC_FUMBLE_COME_DOWN", "0") == "1"
+
+
 def palm_edge_points(step: float = 0.012) -> np.ndarray:
     """Points every ``step`` m or less along the 12 edges of h1's palm box (hand frame, radius 0): its corners
     alone missed a neighbour's top under the middle of an edge (the turned palm 5 mm into it, task seed 2)."""
@@ -287,7 +289,7 @@ def fumble_script(env, i: int) -> HumanScript:
 
     let_go_and_home = robot_let_go(env, i)
     q_level = level_quat()
-    over = np.array([origin[0], origin[1], max(LEVEL_Z, origin[2], low[2])])
+    over = np.array([origin[0], origin[1], max(LEVEL_Z, origin[2])])  # (low is never above origin)
     via = around_the_gripper(np.array(HANDOVER_POS, float), over, env.home_eef_pos)
     pulled = end - FUMBLE_PULL * side + np.array([0.0, 0.0, FUMBLE_PULL_UP])
     stages = [

@@ -163,6 +163,7 @@ class PearlTrainer:
         self.context = MultiTaskBuffer(n_train, context_episodes * self.max_horizon, self.obs_dim, self.n_actions)
         self.iteration = 0
         self.env_steps = 0
+        self._returns_to_go: list[np.ndarray] | None = None  # collected only for pearl.q_init_return's first level
 
     # ------------------------------------------------------------------------------------------
     # environment and rollouts
@@ -307,7 +308,7 @@ class PearlTrainer:
                     z = self.sample_z(len(task_ids), *self.context.all(task_ids))
                 tr, valid, ret = self.rollout(env, z)  # the policy as trained: it explores
                 self.env_steps += int(valid.sum())
-                if getattr(self, "_returns_to_go", None) is not None:
+                if self._returns_to_go is not None:
                     self._returns_to_go.append(returns_to_go(tr["reward"], valid, self.cfg.gamma)[valid])
                 self._add(self.replay, task_ids, n_step_transitions(tr, valid, self.cfg.n_step, self.cfg.gamma), valid)
                 if kind != "extra":
@@ -357,7 +358,7 @@ class PearlTrainer:
         empty = np.flatnonzero(self.replay.size == 0)
         first = self.iteration == 0 and len(empty) == n_train
         if first and cfg.q_init_return:
-            self._returns_to_go: list[np.ndarray] | None = []
+            self._returns_to_go = []
         if cfg.num_initial_episodes > 0:
             for start in range(0, len(empty), n_collect):
                 self.collect(empty[start:start + n_collect], cfg.num_initial_episodes, 0, 0)

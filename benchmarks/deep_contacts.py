@@ -27,7 +27,7 @@ def stage_now(e) -> tuple:
     s = e.script
     if s is None or s.done:
         return None, None, None
-    return s.name, s.stages[s.stage_index].name, s.block
+    return s.name, s.stage_name, s.block
 
 
 def pair_contacts(e, a: str, b: str) -> list:

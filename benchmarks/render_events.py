@@ -186,7 +186,7 @@ class EpisodeLog:
         s = e.script
         if s is not None and id(s) not in self._seen:
             self._seen[id(s)] = (len(self._seen), s)  # (holding s: no id is reused)
-        stage = s.stages[s.stage_index].name if s is not None and not s.done else None
+        stage = s.stage_name if s is not None else None
         self.timeline.append({"step": int(e.timestep), "uid": self._seen[id(s)][0] if s is not None else None,
                               "script": s.name if s is not None else None,
                               "block": s.block if s is not None else None, "stage": stage})

@@ -69,6 +69,11 @@ class HumanScript:
         return self.stage_index >= len(self.stages) or self.failed is not None
 
     @property
+    def stage_name(self) -> str | None:
+        """The running stage's name; None once the script is done."""
+        return None if self.done else self.stages[self.stage_index].name
+
+    @property
     def in_tail(self) -> bool:
         """Running its tail (:class:`ScriptRunner` keeps it going while a new script starts)."""
         return self.tail_from is not None and self.stage_index >= self.tail_from and not self.done

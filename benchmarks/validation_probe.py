@@ -67,7 +67,7 @@ def meta_test_training_context(trainer, tasks, n_context: int, rollouts: int, se
             first = False
         if k < n_context:
             tr, valid, _ = trainer.rollout(env, trainer.sample_z(n), temperature=1.0)
-            trainer._add(context, ids, tr, valid)
+            context.add_rollouts(ids, tr, valid)
     return out
 
 

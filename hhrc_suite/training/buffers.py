@@ -64,6 +64,11 @@ class MultiTaskBuffer:
         self.ptr[task] = (self.ptr[task] + n) % self.capacity
         self.size[task] = min(self.size[task] + n, self.capacity)
 
+    def add_rollouts(self, task_ids, tr: dict, valid: np.ndarray) -> None:
+        """Append batched rollout arrays (slots, H, ...): slot k's valid steps to task ``task_ids[k]``."""
+        for slot, task in enumerate(task_ids):
+            self.add(int(task), **{k: tr[k][slot][valid[slot]] for k in FIELDS})
+
     def clear(self, task: int) -> None:
         self.size[task] = 0
         self.ptr[task] = 0

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer
+from hhrc_suite.training.buffers import MultiTaskBuffer
 from hhrc_suite.training import checkpoint, cpu_memory
 from hhrc_suite.training.checkpoint import ARCHITECTURE_FIELDS, CHECKPOINT_FORMAT, CheckpointError
 from hhrc_suite.training.config import PearlConfig
@@ -249,10 +249,6 @@ class PearlTrainer:
                 break
         return tr, valid, returns
 
-    def _add(self, buffer: MultiTaskBuffer, task_ids: Sequence[int], tr: dict, valid: np.ndarray) -> None:
-        for slot, task in enumerate(task_ids):
-            buffer.add(int(task), **{k: tr[k][slot][valid[slot]] for k in FIELDS})
-
     # ------------------------------------------------------------------------------------------
     # task inference
     # ------------------------------------------------------------------------------------------
@@ -310,9 +306,9 @@ class PearlTrainer:
                 self.env_steps += int(valid.sum())
                 if self._returns_to_go is not None:
                     self._returns_to_go.append(returns_to_go(tr["reward"], valid, self.cfg.gamma)[valid])
-                self._add(self.replay, task_ids, n_step_transitions(tr, valid, self.cfg.n_step, self.cfg.gamma), valid)
+                self.replay.add_rollouts(task_ids, n_step_transitions(tr, valid, self.cfg.n_step, self.cfg.gamma), valid)
                 if kind != "extra":
-                    self._add(self.context, task_ids, tr, valid)
+                    self.context.add_rollouts(task_ids, tr, valid)
                 returns.append(ret.mean())
         return np.asarray(returns)
 
@@ -424,7 +420,7 @@ class PearlTrainer:
                 first = False
                 total += ret
                 if r == 0 and k < n_context_episodes:
-                    self._add(context, ids, tr, valid)
+                    context.add_rollouts(ids, tr, valid)
             results[:, k] = total / n_eval_rollouts
         return results
 

@@ -13,7 +13,7 @@ from hhrc_suite.controllers.gripper_model import (
     collision_geoms, extra_close_steps, geom_corners, geom_points, geoms_under, held_gaps, object_extent, object_width,
     open_gripper_gap, pad_gap,
 )
-from hhrc_suite.controllers.reachability import grasp_tilt, pitched
+from hhrc_suite.controllers.reachability import cartesian_path_gap, grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
 
@@ -30,6 +30,7 @@ NEIGHBOUR_DEPTH = 0.01  # m: an open gripper reaching deeper into a neighbour at
 SHIFT_STEP, SHIFT_MAX = 0.004, 0.032  # m: ... the grasp point moved along the part in these steps for it
 PAD_INSET = 0.002  # m: ... with a pad of each side this far inside the grasped part's ends
 WIDE_SLACK = 0.004  # m a side: fingers that must open wider than usual for an object open this far beyond it
+KEEP_CLEAR_GAP = 0.03  # m: the approach's straight way keeps the robot this far from ``keep_clear`` geoms
 
 
 @dataclass
@@ -294,7 +295,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
          approach_height: Optional[float] = None, clear_height: Optional[float] = None, lift_height: float = 0.08,
          pos_tol: float = 0.006, ori_tol: float = 0.08, via_tol: float = 0.02, close_steps: Optional[int] = None,
          grasp_depth: float = 0.0, max_steps: Optional[int] = None, on_step: OnStep = None, robot_index: int = 0,
-         arm: Optional[str] = None, check_width: bool = True) -> PrimitiveResult:
+         arm: Optional[str] = None, check_width: bool = True, keep_clear=()) -> PrimitiveResult:
     """Grasp an object top-down at ``target_pos`` (the grasp point, world) and lift it.
 
     Which object: ``obj`` (a robosuite ``MujocoObject``: grasp checked with its contact geoms,
@@ -307,8 +308,9 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     ``close_steps``, default: the measured closing time + 10, plus the steps of the gripper's command
     ramp beyond the opening that time was measured from: :func:`extra_close_steps`), lift by ``lift_height``.
     ``max_steps`` defaults to 70 + the measured closing time (+ the same extra steps). ``check_width``: first refuse
-    (grasp_failed, ``info["why"]``) an object that does not fit the gripper (:func:`can_grasp`).
-    Reasons: ok, timeout, blocked, grasp_failed, grasp_slipped, unstable.
+    (grasp_failed, ``info["why"]``) an object that does not fit the gripper (:func:`can_grasp`). ``keep_clear``:
+    geoms (a person's hand) the approach keeps clear of (:func:`_clear_height_for`). Reasons: ok, timeout, blocked,
+    grasp_failed, grasp_slipped, unstable.
     """
     h = ArmHandle(env, robot_index, arm)
     tgt = Target(env, obj, geoms, body)
@@ -329,6 +331,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
         mat = pitched(mat, h.closing_dir(mat), tilt)
         run.info["tilt"] = round(float(np.rad2deg(tilt)), 1)
     grasp = h.site_target(pad, mat)
+    clear_height = _clear_height_for(env, h, run, grasp, mat, approach_height, clear_height, keep_clear)
     follow = _follower(tgt)
     shape = Preshape(env, h, object_extent(env, tgt.geom_names, h.closing_dir(mat)) if fit is not None else None)
     opened = shape if shape.active else -1.0
@@ -368,6 +371,28 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     lift = grasp + np.array([0.0, 0.0, lift_height])
     reason, err = run.servo(lift, mat, 1.0, via_tol, 2 * ori_tol, "lift", check=still_held, ignore=tuple(tgt.geom_names))
     return run.result(reason, err)
+
+
+def _clear_height_for(env, h: ArmHandle, run: Runner, grasp, mat, approach_height: float, clear_height: float,
+                      keep_clear) -> float:
+    """``clear_height``, or the grip site's height now over ``grasp`` if the approach's straight way (to
+    ``clear_height`` over the grasp, then down to ``approach_height``) brings the robot (arm or gripper) within
+    KEEP_CLEAR_GAP of the ``keep_clear`` geoms (:func:`cartesian_path_gap`): the gripper then goes over at
+    the height it starts from and comes down over the object (``info["kept_clear"]``: the gap that way
+    and the other, m). From its home pose the Panda's approach went diagonally down past h1's waiting hand
+    toward a block 12 cm from its fingertips and its hand came down on h1's ring and little fingers (85-88 N)."""
+    if not keep_clear:
+        return clear_height
+    ids = [env.sim.model.geom_name2id(g) if isinstance(g, str) else int(g) for g in keep_clear]
+    above = grasp + np.array([0.0, 0.0, approach_height])
+    high = grasp + np.array([0.0, 0.0, max(approach_height, clear_height)])
+    gap = cartesian_path_gap(h, [(high, mat), (above, mat)], ids)
+    start = float(h.eef_pos[2] - grasp[2])
+    if gap >= KEEP_CLEAR_GAP or start <= max(approach_height, clear_height):
+        return clear_height
+    over = grasp + np.array([0.0, 0.0, start])
+    run.info["kept_clear"] = [round(gap, 4), round(cartesian_path_gap(h, [(over, mat), (above, mat)], ids), 4)]
+    return start
 
 
 def _approach(run: Runner, h: ArmHandle, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up,

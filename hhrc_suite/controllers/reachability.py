@@ -126,3 +126,47 @@ def joint_path_gap(arm, q_to, geoms, samples: int = 24, distmax: float = 0.05) -
             for b in geoms:
                 gap = min(gap, float(mujoco.mj_geomDistance(m, d, int(a), int(b), distmax, None)))
     return gap
+
+
+def _robot_collision_geoms(arm, m) -> list[int]:
+    mine = arm.robot_bodies()
+    return [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in mine and (m.geom_contype[g] or m.geom_conaffinity[g])]
+
+
+def cartesian_path_gap(arm, poses: Sequence[tuple[np.ndarray, np.ndarray]], geoms, step: float = 0.02,
+                       distmax: float = 0.05) -> float:
+    """Smallest distance (m, at most ``distmax``) between the robot's collision geoms (arm and gripper) and
+    ``geoms`` (ids; held where they are now) as the grip site goes in straight lines from its pose now
+    through ``poses`` ((position, frame) pairs), sampled every ``step`` m: each sample solved by
+    :class:`ReachCheck` from the previous one (the frame turned toward the next pose's over the first
+    half of each leg; the servo turns the wrist faster than it moves), in its scratch ``MjData``.
+
+    What a primitive's straight Cartesian leg would sweep: the Panda's pick approach from home, diagonally
+    down toward a block 12 cm from h1's fingertips, brought its hand down on h1's ring and little fingers
+    (85-88 N, task seed 5 task 11). Geom pairs whose bounding spheres are more than ``distmax`` apart are
+    not measured."""
+    check = ReachCheck(arm)
+    m, d = check.m, check.d
+    robot = np.array(_robot_collision_geoms(arm, m), int)
+    others = np.array([int(g) for g in geoms], int)
+    if not len(robot) or not len(others):
+        return float(distmax)
+    others_pos = np.array(arm.sim.data.geom_xpos[others])
+    reach = m.geom_rbound[robot][:, None] + m.geom_rbound[others][None, :] + distmax
+    p0, r0, q = np.array(arm.eef_pos), np.array(arm.eef_mat), None
+    gap = float(distmax)
+    for pos, mat in poses:
+        pos, mat = np.asarray(pos, float), np.asarray(mat, float)
+        v = rot_error(mat, r0)
+        n = max(1, int(np.ceil(np.linalg.norm(pos - p0) / step)))
+        for s in np.linspace(0.0, 1.0, n + 1)[1:]:
+            turn = min(1.0, 2.0 * s)
+            frame = axis_angle_mat(v, float(np.linalg.norm(v)) * turn) @ r0 if np.linalg.norm(v) > 1e-9 else mat
+            _, q = check.solve(p0 + s * (pos - p0), frame, q)
+            d.qpos[check.qi] = q
+            mujoco.mj_kinematics(m, d)
+            near = np.linalg.norm(d.geom_xpos[robot][:, None, :] - others_pos[None, :, :], axis=2) < reach
+            for a, b in zip(*np.nonzero(near)):
+                gap = min(gap, float(mujoco.mj_geomDistance(m, d, int(robot[a]), int(others[b]), distmax, None)))
+        p0, r0 = pos, mat
+    return gap

@@ -392,7 +392,7 @@ class BuildEnv(BuildSymbolicEnv):
         if away:
             self._h1_steps_back(True)
         r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET, close_steps=CLOSE_STEPS,
-                 **({"clear_height": HIGH_CLEAR} if high else {}))
+                 keep_clear=e.h1.hand_geoms + e.h2.hand_geoms, **({"clear_height": HIGH_CLEAR} if high else {}))
         if away:  # the gripper (with the block) up out of the way of h1's fingers, then h1 comes back
             prims["clear_h1"] = self._lift_for_hand_over(grip=1.0 if r.success else -1.0)
             self._h1_steps_back(False)

@@ -38,14 +38,9 @@ from hhrc_suite.environments.layout import (
     TIPS_CLEAR, WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach, layout_half_extent, let_go_height,
 )
 from hhrc_suite.models.arenas import (
-    H1_YAW,
-    H2_REST_POS,
-    ROBOT_BLOCK_AREA_CENTER,
-    TABLE_FULL_SIZE,
-    TABLE_TOP_Z,
-    build_slot_positions,
-    part_block_position,
+    H1_YAW, H2_REST_POS, ROBOT_BLOCK_AREA_CENTER, TABLE_FULL_SIZE, TABLE_TOP_Z, build_slot_positions, part_block_position,
 )
+from hhrc_suite.models.scene import FINE_FLIGHT
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
 from hhrc_suite.models.scene import HHRCScene
 from hhrc_suite.tasks import humans
@@ -475,6 +470,11 @@ class HHRCBuild(HHRCEnv):
             for key, depth in self.contact_monitor.depth_by_kind(0.001).items():
                 self.deepest_by_kind[key] = max(self.deepest_by_kind.get(key, 0.0), depth)
         return events
+
+    def step(self, action):
+        """robosuite's step; one that starts with a block in free flight at a finer timestep (``scene.fine_substeps``)."""
+        with self.scene.fine_substeps(self, FINE_FLIGHT and self.scene.blocks_in_flight() > 0):
+            return super().step(action)
 
     def _post_action(self, action):
         self._check_sim()

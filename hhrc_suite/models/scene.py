@@ -7,6 +7,9 @@ robosuite ``ManipulationTask`` (robosuite keeps its tasks under ``models/`` too)
 
 from __future__ import annotations
 
+import os
+from contextlib import contextmanager
+
 import numpy as np
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.placement_samplers import UniformRandomSampler
@@ -25,6 +28,10 @@ from hhrc_suite.models.arenas import (
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, UPRIGHT_TOL, BlockObject, block_is_upright
 from hhrc_suite.models.hands import HandDriver, HumanHandObject, add_hand_to_world, yaw_quat
 from hhrc_suite.models.palette import PALETTE
+
+# HHRC_FINE_FLIGHT=0: every control step at the env's timestep, a block in free flight too (before 2026-12-24, eleventh)
+FINE_FLIGHT = os.environ.get("HHRC_FINE_FLIGHT", "1") == "1"
+FLIGHT_SPLIT = 2  # a control step that starts with a block in free flight runs at 1/FLIGHT_SPLIT of the timestep
 
 
 class HHRCScene:
@@ -122,6 +129,10 @@ class HHRCScene:
         """Ids and hand drivers for a (re)built sim."""
         self.sim = sim
         self.block_body_ids = [sim.model.body_name2id(b.root_body) for b in self.blocks]
+        m = sim.model._model
+        self._block_geom = np.isin(m.geom_bodyid, self.block_body_ids)
+        names = [m.geom(g).name for g in range(m.ngeom)]
+        self._landing_geom = self._block_geom | np.array([n == "table_collision" for n in names])  # what a falling block meets
         self.drivers = {name: HandDriver(sim, hand, blocks=self.blocks) for name, hand in self.hands.items()}
 
     def reset_hands(self, poses: dict | None = None) -> None:
@@ -135,6 +146,35 @@ class HHRCScene:
     def step_hands(self) -> None:
         for driver in self.drivers.values():
             driver.step()
+
+    def blocks_in_flight(self) -> int:
+        """How many blocks touch nothing now (free flight: a fumbled block falling, a block let go over a
+        palm or a tower), by the sim's contact list."""
+        d = self.sim.data._data
+        g = np.concatenate([d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]])
+        touching = set(self.sim.model._model.geom_bodyid[g[self._block_geom[g]]].tolist())
+        return len(self.block_body_ids) - len(touching & set(self.block_body_ids))
+
+    @contextmanager
+    def fine_substeps(self, env, on: bool = True):
+        """Within it, ``env`` (a robosuite env) steps its physics at 1/``FLIGHT_SPLIT`` of its timestep (the same
+        control step, ``FLIGHT_SPLIT`` times the substeps). Why: MuJoCo finds a contact only once two geoms
+        overlap, so a block falling at v meets the table up to v * dt deep in its first substep whatever the
+        contact's stiffness (at dt 4 ms, 1.0-1.2 m/s: 3.4-3.9 mm, h1's fumbles). The table's and the blocks'
+        contact time constants go down with the timestep (8 ms, MuJoCo's refsafe floor 2 dt at 4 ms, to 4 ms),
+        so the contact also stops the block within a substep."""
+        m = self.sim.model._model
+        dt, loop_dt = float(m.opt.timestep), env.model_timestep
+        solref = m.geom_solref[self._landing_geom, 0].copy()
+        if on:  # robosuite loops int(control_timestep / model_timestep) times (12 at 4 ms): exactly FLIGHT_SPLIT x that
+            n = int(env.control_timestep / loop_dt) * FLIGHT_SPLIT
+            m.opt.timestep, env.model_timestep = dt / FLIGHT_SPLIT, env.control_timestep / (n + 0.5)
+            m.geom_solref[self._landing_geom, 0] = np.maximum(solref / FLIGHT_SPLIT, 2 * dt / FLIGHT_SPLIT)
+        try:
+            yield
+        finally:
+            m.opt.timestep, env.model_timestep = dt, loop_dt
+            m.geom_solref[self._landing_geom, 0] = solref
 
     def block_pos(self, i: int) -> np.ndarray:
         return np.array(self.sim.data.body_xpos[self.block_body_ids[i]])

@@ -426,6 +426,10 @@ def test_async_vector_env_two_processes():  # ~5 s
 # step: two-towers-s1 1296 -> 1299, switch-drops-s0 752 -> 749, sampled-s2 1511 -> 1507; the others unchanged).
 # Re-recorded for issue 10 (tenth session): hold welds keep the block flush on the palm (hands.flush_on_palm) and
 # h2 carries palm up again by default (same actions, outcomes, rewards, failures and control steps; positions).
+# Re-recorded for issue 10 (eleventh session): a control step that starts with a block in free flight runs at half
+# the timestep and block|block contacts are 8 ms (scene.fine_substeps; same actions, outcomes, rewards and failures;
+# control steps by the last step: tiny-fast 420 -> 419, two-towers-s0 983 -> 978, two-towers-s1 1297 -> 1296,
+# switch-drops-s0 753 -> 750, sampled-s2 1741 -> 1735; fumbled blocks lie up to 16 mm elsewhere).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

@@ -30,6 +30,10 @@ NEIGHBOUR_DEPTH = 0.01  # m: an open gripper reaching deeper into a neighbour at
 SHIFT_STEP, SHIFT_MAX = 0.004, 0.032  # m: ... the grasp point moved along the part in these steps for it
 PAD_INSET = 0.002  # m: ... with a pad of each side this far inside the grasped part's ends
 WIDE_SLACK = 0.004  # m a side: fingers that must open wider than usual for an object open this far beyond it
+# the final descent counts a swing along any one axis (Runner.servo per_axis): the Panda's grip site swung 16-28 mm
+# sideways in 3 steps, its torques clipped, the arm near a wrist singularity (the Jacobian's smallest singular value
+# 0.015, 0.13-0.17 on other descents), and its palm came 3.5 mm into the block's top (task seed 4 task 7)
+DESCENT_SWING = True
 KEEP_CLEAR_GAP = 0.03  # m: the approach's straight way keeps the robot this far from ``keep_clear`` geoms
 
 
@@ -347,7 +351,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
         if _open_wide(run, h, follow(grasp) + np.array([0.0, 0.0, approach_height]), mat, fit.width) != OK:
             return run.result(GRASP_FAILED, why=f"fingers opened to {pad_gap(env, robot_index, arm) * 1e3:.0f} mm", width=fit.width)
     grasp = follow(grasp)
-    reason, err = run.servo(grasp, mat, opened, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED)
+    reason, err = run.servo(grasp, mat, opened, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED, per_axis=DESCENT_SWING)
     if reason != OK:
         return run.result(reason, err)
     # closing counts from where the fingers are: the extra opening a slow ramp reached on a long approach

@@ -215,7 +215,8 @@ class Runner:
               budget: Optional[int] = None, check: Optional[Callable[[], Optional[str]]] = None,
               gain: Optional[float] = None, damping: Optional[float] = None, max_speed: Optional[float] = None,
               settle_speed: Optional[float] = None, done: Optional[Callable[[], bool]] = None,
-              ignore=(), aim: Optional[Callable[[], np.ndarray]] = None) -> tuple[str, float]:
+              ignore=(), aim: Optional[Callable[[], np.ndarray]] = None,
+              per_axis: Optional[bool] = None) -> tuple[str, float]:
         """Drive the grip site to (pos, mat) with a PD law on the achieved pose; returns
         (reason, final position error). ``grip``: the gripper command, or a function giving it each step.
 
@@ -226,6 +227,8 @@ class Runner:
         (contacts with the geoms in ``ignore``, e.g. a carried object, do not count).
         ``aim()``: the point steered at this step (e.g. a descent funnel; default ``pos``); progress and
         arrival are measured to ``pos``. ``mat`` may be a function giving the frame each step.
+        ``per_axis``: a swing is the grip site going away from the target along any one world axis (default:
+        with ``aim``; :meth:`_going_away`), not only in distance.
         """
         limit = self.left if budget is None else min(budget, self.left)
         gain = SERVO_GAIN if gain is None else gain
@@ -241,7 +244,7 @@ class Runner:
             vp, vr = p - prev_p, rot_error(r, prev_r)
             errors.append(float(np.linalg.norm(ep)))
             rot_errors.append(float(np.linalg.norm(er)))
-            away = self._going_away(ep, prev_ep, errors, per_axis=aim is not None)
+            away = self._going_away(ep, prev_ep, errors, per_axis=aim is not None if per_axis is None else per_axis)
             prev_ep = ep
             if done is not None and done():
                 return OK, errors[-1]

@@ -50,3 +50,29 @@ def test_the_pick_approach_goes_over_h1s_waiting_hand_not_through_it():
         assert e.safety_events == [], e.safety_events[:3]
     finally:
         env.close()
+
+
+def test_the_pick_descent_that_swings_near_a_wrist_singularity_keeps_the_palm_off_the_block():
+    """Task seed 4, task 7 (oracle, the episode's second pick): near a wrist singularity the Panda's grip site
+    swung 16-28 mm sideways in three steps of its final descent onto block0 (the joints' torques clipped) and
+    its palm came 3.54 mm into the block's top with no human near. The descent now counts a swing along any
+    one axis and cuts the command to the torques the joints have: no contact between the robot and a block
+    goes 1.5 mm deep in those two game steps (the grasp itself touches ~0.6 mm)."""
+    from hhrc_suite.tasks.distribution import TaskDistribution
+    from hhrc_suite.tasks.policies import OraclePolicy
+
+    rng = np.random.default_rng(4)
+    task = [TaskDistribution.named("hhrc-v2").sample(rng, "train") for _ in range(8)][-1]
+    env = gym.make("hhrc/Build-v0", task=task)
+    try:
+        o, info = env.reset(seed=7)
+        policy, prng = OraclePolicy(), np.random.default_rng(7)
+        policy.reset()
+        for _ in range(2):
+            o, r, term, trunc, info = env.step(policy.act(o, info["action_mask"], prng, game=env.unwrapped.game))
+        e = env.unwrapped.sim_env
+        assert info["physics"]["primitives"]["block"]["index"] == 0  # the block of that descent
+        assert info["physics"]["primitives"]["pick"]["reason"] == "ok"
+        assert e.deepest_by_kind.get("block|robot", 0.0) < 0.0015, e.deepest_by_kind
+    finally:
+        env.close()

@@ -161,8 +161,8 @@ class HHRCScene:
         control step, ``FLIGHT_SPLIT`` times the substeps). Why: MuJoCo finds a contact only once two geoms
         overlap, so a block falling at v meets the table up to v * dt deep in its first substep whatever the
         contact's stiffness (at dt 4 ms, 1.0-1.2 m/s: 3.4-3.9 mm, h1's fumbles). The table's and the blocks'
-        contact time constants go down with the timestep (8 ms, MuJoCo's refsafe floor 2 dt at 4 ms, to 4 ms),
-        so the contact also stops the block within a substep."""
+        contact time constants are halved with the timestep (the table 8 -> 4 ms, MuJoCo's refsafe floor 2 dt;
+        the blocks' MuJoCo default 20 -> 10 ms), so the table also stops the block within a substep."""
         m = self.sim.model._model
         dt, loop_dt = float(m.opt.timestep), env.model_timestep
         solref = m.geom_solref[self._landing_geom, 0].copy()

@@ -429,7 +429,9 @@ def test_async_vector_env_two_processes():  # ~5 s
 # Re-recorded for issue 10 (eleventh session): a control step that starts with a block in free flight runs at half
 # the timestep and block|block contacts are 8 ms (scene.fine_substeps; same actions, outcomes, rewards and failures;
 # control steps by the last step: tiny-fast 420 -> 419, two-towers-s0 983 -> 978, two-towers-s1 1297 -> 1296,
-# switch-drops-s0 753 -> 750, sampled-s2 1741 -> 1735; fumbled blocks lie up to 16 mm elsewhere).
+# switch-drops-s0 753 -> 750, sampled-s2 1741 -> 1735; fumbled blocks lie up to 16 mm elsewhere). Re-recorded again when
+# the blocks' solref went back to MuJoCo's default (aa846dd; the fine flight substeps stay): same actions, outcomes,
+# rewards and failures as before both; last control steps 420, 983, 1304, 755, 1741 (before d03645a 420, 983, 1297, 753, 1741).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

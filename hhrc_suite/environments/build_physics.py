@@ -40,9 +40,8 @@ from hhrc_suite.environments.layout import (
 from hhrc_suite.models.arenas import (
     H1_YAW, H2_REST_POS, ROBOT_BLOCK_AREA_CENTER, TABLE_FULL_SIZE, TABLE_TOP_Z, build_slot_positions, part_block_position,
 )
-from hhrc_suite.models.scene import FINE_FLIGHT
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
-from hhrc_suite.models.scene import HHRCScene
+from hhrc_suite.models.scene import FINE_FLIGHT, HHRCScene
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import Game

@@ -102,6 +102,12 @@ def grasp_tilt(arm, pad_points: Sequence[np.ndarray], mat: np.ndarray) -> float:
     return 0.0
 
 
+def _robot_collision_geoms(arm, m) -> list[int]:
+    """Ids of the geoms of this arm's robot and gripper that collide: what a swept path is measured from."""
+    mine = arm.robot_bodies()
+    return [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in mine and (m.geom_contype[g] or m.geom_conaffinity[g])]
+
+
 def joint_path_gap(arm, q_to, geoms, samples: int = 24, distmax: float = 0.05) -> float:
     """Smallest distance (m, at most ``distmax``) between the robot's collision geoms (arm and gripper)
     and ``geoms`` (ids; held where they are now) along the straight joint-space path from the arm's
@@ -116,8 +122,7 @@ def joint_path_gap(arm, q_to, geoms, samples: int = 24, distmax: float = 0.05) -
     d.qpos[:] = arm.sim.data.qpos
     qi = np.asarray(arm.robot._ref_joint_pos_indexes, int)
     q0, q1 = np.array(d.qpos[qi]), np.asarray(q_to, float)
-    mine = arm.robot_bodies()
-    robot = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in mine and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    robot = _robot_collision_geoms(arm, m)
     gap = float(distmax)
     for s in np.linspace(0.0, 1.0, samples):
         d.qpos[qi] = q0 + s * (q1 - q0)
@@ -126,11 +131,6 @@ def joint_path_gap(arm, q_to, geoms, samples: int = 24, distmax: float = 0.05) -
             for b in geoms:
                 gap = min(gap, float(mujoco.mj_geomDistance(m, d, int(a), int(b), distmax, None)))
     return gap
-
-
-def _robot_collision_geoms(arm, m) -> list[int]:
-    mine = arm.robot_bodies()
-    return [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in mine and (m.geom_contype[g] or m.geom_conaffinity[g])]
 
 
 def cartesian_path_gap(arm, poses: Sequence[tuple[np.ndarray, np.ndarray]], geoms, step: float = 0.02,

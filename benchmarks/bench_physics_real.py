@@ -93,6 +93,7 @@ def physics_metrics(env) -> dict:
     built = e.subgoals_built()
     transfers = list(getattr(e, "transfers", []))
     weld = getattr(e, "weld_log", {"steps": 0, "no_contact": 0, "palm_down": 0})
+    weld.setdefault("palm_down_unpinched", weld["palm_down"])  # a log without the key: no fingers around any
     return {
         "safety_events": len(e.safety_events),
         "safety_max_force_n": float(max((ev["force_n"] for ev in e.safety_events), default=0.0)),
@@ -104,7 +105,7 @@ def physics_metrics(env) -> dict:
         "transfers_with_gap": sum(1 for t in transfers if t["gap_m"] > 0.0),
         "max_transfer_gap_m": float(max((t["gap_m"] for t in transfers), default=0.0)),
         "weld_steps": int(weld["steps"]), "weld_steps_no_contact": int(weld["no_contact"]),
-        "weld_steps_palm_down": int(weld["palm_down"]),
+        "weld_steps_palm_down": int(weld["palm_down"]), "weld_steps_palm_down_unpinched": int(weld["palm_down_unpinched"]),
         "physical_failures": list(e.physical_failures),
         "subgoals_built": built, "subgoals_core": core, "built_agrees": built == core,
         "finished_parts": int(sum(g.done)), "parts_standing_after_1s": int(sum(stand_for(e))),
@@ -134,6 +135,7 @@ def summarize(rows) -> dict:
             "weld_steps": sum(r["metrics"]["weld_steps"] for r in rs),
             "weld_steps_no_contact": sum(r["metrics"]["weld_steps_no_contact"] for r in rs),
             "weld_steps_palm_down": sum(r["metrics"]["weld_steps_palm_down"] for r in rs),
+            "weld_steps_palm_down_unpinched": sum(r["metrics"]["weld_steps_palm_down_unpinched"] for r in rs),
             "built_agrees_episodes": sum(1 for r in rs if r["metrics"]["built_agrees"]),
             "finished_parts": sum(r["metrics"]["finished_parts"] for r in rs),
             "parts_standing_after_1s": sum(r["metrics"]["parts_standing_after_1s"] for r in rs),
@@ -173,6 +175,7 @@ def must_show(summary: dict) -> None:
         n = s["episodes"]
         print(f"[{pol}] {n} episodes: transfers with a gap {s['transfers_with_gap']} of {s['transfers']}; "
               f"welded steps without contact {s['weld_steps_no_contact']}, palm down {s['weld_steps_palm_down']} "
+              f"(without fingers around the block {s['weld_steps_palm_down_unpinched']}) "
               f"of {s['weld_steps']}; finished parts standing after 1 s {s['parts_standing_after_1s']}/{s['finished_parts']}; "
               f"deepest penetration {1000 * s['max_penetration_m']:.1f} mm; human-robot contacts {s['safety_events']}; "
               f"failure steps {100 * s['failure_steps_per_step']:.2f}%; returns within 5% {s['episodes_within_5pct']}/{n} "
@@ -215,7 +218,7 @@ def main(argv=None):
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
                          "metrics": m, "wall_s": wall, "cpu_s": cpu, "load_avg": [load0, os.getloadavg()[0]]})
             print(k, pol, p, s["return"], {key: m[key] for key in ("safety_events", "max_penetration_m",
-                  "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "built_agrees",
+                  "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "weld_steps_palm_down_unpinched", "built_agrees",
                   "finished_parts", "parts_standing_after_1s")}, f"{wall:.1f}s", flush=True)
             report({"command": " ".join(["bench_physics_real.py"] + (argv or [])), "machine": "2-core CPU box, no GPU",
                     "args": vars(args), "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes", "summary"))

@@ -41,6 +41,7 @@ from hhrc_suite.models.arenas import (
     H1_YAW, H2_REST_POS, ROBOT_BLOCK_AREA_CENTER, TABLE_FULL_SIZE, TABLE_TOP_Z, build_slot_positions, part_block_position,
 )
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
+from hhrc_suite.models.hand_fingers import log_hold_step
 from hhrc_suite.models.scene import FINE_FLIGHT, HHRCScene
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
@@ -162,7 +163,7 @@ class HHRCBuild(HHRCEnv):
         self.deepest_by_kind: dict = {}  # the episode's deepest penetration (m) per pair of kinds ("block|table")
         self.part_blocks: list[list[int]] = [[] for _ in self.task_spec.subgoals]  # blocks h2 set on each part
         self.transfers: list[dict] = []  # every change of holder, with the receiving hand's gap and force
-        self.weld_log = {"steps": 0, "no_contact": 0, "palm_down": 0}  # control steps a hand held a block
+        self.weld_log = {"steps": 0, "no_contact": 0, "palm_down": 0, "palm_down_unpinched": 0}  # (log_hold_step)
 
     # ---- tasks ----------------------------------------------------------------------------------
     colors_of = staticmethod(colors_of)
@@ -349,14 +350,10 @@ class HHRCBuild(HHRCEnv):
                                "gap_m": gap, "force_n": force, "palm_up": bool(drv.hand_xmat[2, 2] > 0)})
         drv.grasp(self.blocks[i].name, press=HOLD_PRESS)
 
-    def _log_welds(self) -> None:
+    def _log_welds(self) -> None:  # control steps a hand held a block: with no contact, palm down, palm down unpinched
         for name, drv in self.scene.drivers.items():
-            if drv.holding is None:
-                continue
-            i = [b.name for b in self.blocks].index(drv.holding)
-            self.weld_log["steps"] += 1
-            self.weld_log["no_contact"] += int(not self.hand_touches(name, i))
-            self.weld_log["palm_down"] += int(drv.hand_xmat[2, 2] < 0)
+            if drv.holding is not None:
+                log_hold_step(self.weld_log, drv, self.hand_touches(name, [b.name for b in self.blocks].index(drv.holding)))
 
     def start_return(self, i: int) -> None:
         """h1 holds a block it got without a handover being counted and puts it back (no game step)."""

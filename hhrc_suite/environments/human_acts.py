@@ -33,6 +33,7 @@ from robosuite.utils.transform_utils import convert_quat, quat2mat
 
 from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.grasp_room import face_axis
+from hhrc_suite.environments.hand_grip import grip_stages, insert_before, open_stages
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
@@ -169,6 +170,8 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
         Stage("return", {"h1": lambda: (home, q_up, 8), "h2": lambda: (rest2, q2_up, 8)},
               until=lambda: env.blocks_speed() < 0.02, max_wait=30, then=settled_check),
     ]
+    # with fingers that move (hand_grip): h1 closes them on the block before it turns over, opens them once it let go
+    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "rise", open_stages(env, "h1", i))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # from "up_own_side" on only h1 moves, over its own side (nothing lies there), back to its hand-over
@@ -243,6 +246,8 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         Stage("away", {"h2": lambda: (np.array([rest2[0], rest2[1], h2.target_pos[2]]), pose["q2_down"], 12)}),
         Stage("rest", {"h2": lambda: (rest2, q2_up, 14)}),  # (h1 is home since h2_lifts; in the tail it may step back)
     ]
+    # with fingers that move (hand_grip): h2 closes them on the block before it takes it, opens them once it set it down
+    stages = insert_before(insert_before(stages, "take", grip_stages(env, "h2", i)), "rise", open_stages(env, "h2", i))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # from "away" on only h2 moves, over its own side, high: the robot goes for the next block meanwhile

@@ -35,6 +35,7 @@ import os
 import numpy as np
 
 from hhrc_suite.environments.block_state import IN_H1, ROBOT_SIDE
+from hhrc_suite.environments.hand_grip import grip_stages
 from hhrc_suite.environments.human_acts import (
     FLIP_Z,
     LET_GO_WAIT,
@@ -226,6 +227,7 @@ def put_back_stages(env, i: int, info: dict) -> list[Stage]:
               Stage("pb_turn_over", {"h1": lambda: (high, q_down, 14)}),
               Stage("pb_over", {"h1": over_block(0.06, 14)}, until=env.arm_at_home, max_wait=LET_GO_WAIT),
               *touch_down_stages(env, "h1", i, over_block),
+              *grip_stages(env, "h1", i),  # fingers that move close on it before the weld switches on
               Stage("pb_takes", then=takes, min_wait=1),
               Stage("pb_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), info["q"], 6)})]
     back = put_down_script(env, i, env.free_spot(i), drop=False, name="fumble_put_back").stages

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from hhrc_suite.environments.block_state import IN_H1, IN_H2
+from hhrc_suite.environments.hand_grip import grip_stages, insert_before, open_stages
 from hhrc_suite.environments.human_acts import (
     CARRY_HEIGHT,
     FLIP_Z,
@@ -74,6 +75,7 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     def takes_from_table(hand):  # palm down over the block, onto it until it touches, and take it
         return [Stage(f"{hand}_over", {hand: over_block(hand, 0.06, 14)}),
                 *touch_down_stages(env, hand, i, lambda dz, steps: over_block(hand, dz, steps)),
+                *grip_stages(env, hand, i),
                 Stage(f"{hand}_takes", then=lambda: env.hand_takes(hand, i, "table"), min_wait=1)]
 
     up = np.array([0, 0, CARRY_HEIGHT])
@@ -101,6 +103,9 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
         *takes_from_table("h1"),
         Stage("h1_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), pose["q1"], 6)}),
     ]
+    # with fingers that move (hand_grip): h1 closes them before it turns over, h2 opens them once it let go
+    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "h2_rises", open_stages(env, "h2", i))
+    stages = insert_before(stages, "h1_rises", open_stages(env, "h1", i))
     # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up
     back = put_down_script(env, i, spot_xy, drop=False, name="mispass").stages
     stages += back[[st.name for st in back].index("carry"):]

@@ -18,6 +18,9 @@ import numpy as np
 from robosuite.models.objects import MujocoXMLObject
 from robosuite.utils.mjcf_utils import array_to_string, string_to_array
 
+from hhrc_suite.models import hand_fingers
+from hhrc_suite.models.hand_fingers import FingerGrip, add_finger_actuators
+
 ASSET_DIR = Path(__file__).resolve().parent / "assets"
 
 PALM_TOP_Z = 0.011  # m, palm surface above the hand frame's origin
@@ -32,17 +35,20 @@ class HumanHandObject(MujocoXMLObject):
     Args:
         name (str): unique name, e.g. ``"h1"``.
         side (str): ``"right"`` (thumb on -y) or ``"left"`` (mirror image).
+        fingers (bool or None): fingers and thumb on hinges (``hand_fingers``); None: ``HHRC_FINGERS``.
     """
 
     palm_top_z = PALM_TOP_Z
     palm_half_size = PALM_HALF_SIZE
 
-    def __init__(self, name: str, side: str = "right"):
+    def __init__(self, name: str, side: str = "right", fingers: bool | None = None):
         if side not in ("right", "left"):
             raise ValueError(f"hand side must be 'right' or 'left', got {side!r}")
         self.side = side
+        self.has_fingers = hand_fingers.FINGERS if fingers is None else bool(fingers)
+        xml = "human_hand_fingers.xml" if self.has_fingers else "human_hand.xml"
         super().__init__(
-            str(ASSET_DIR / "objects" / "human_hand.xml"),
+            str(ASSET_DIR / "objects" / xml),
             name=name,
             joints=[dict(type="free", damping="0.0")],
             obj_type="all",
@@ -51,8 +57,8 @@ class HumanHandObject(MujocoXMLObject):
         if side == "left":
             self._mirror_y()
 
-    def _mirror_y(self):
-        for el in list(self._obj.iter("geom")) + list(self._obj.iter("site")):
+    def _mirror_y(self):  # (the finger hinges' axes are along y: a mirror leaves them as they are)
+        for el in list(self._obj.iter("geom")) + list(self._obj.iter("site")) + list(self._obj.iter("body"))[1:]:
             if el.get("pos") is not None:
                 p = string_to_array(el.get("pos"))
                 p[1] = -p[1]
@@ -68,6 +74,11 @@ class HumanHandObject(MujocoXMLObject):
     @property
     def palm_site(self) -> str:
         return self.naming_prefix + "palm_site"
+
+    @property
+    def free_joint(self) -> str:
+        """The hand's free joint (the first joint robosuite lists is a finger's once the hand has them)."""
+        return self.naming_prefix + "joint0"
 
     @property
     def mocap_name(self) -> str:
@@ -122,6 +133,8 @@ def add_hand_to_world(model, hand: HumanHandObject, pos, quat=(1, 0, 0, 0), bloc
             "solref": "0.01 1",
         },
     )
+    if hand.has_fingers:
+        add_finger_actuators(model, hand)
     for block in blocks:
         ET.SubElement(
             model.equality,
@@ -230,7 +243,8 @@ class HandDriver:
         self.hand_body_id = m.body_name2id(hand.root_body)
         self.mocap_id = int(m._model.body_mocapid[m.body_name2id(hand.mocap_name)])
         self.palm_site_id = m.site_name2id(hand.palm_site)
-        self.hand_joint = hand.joints[0]
+        self.hand_joint = hand.free_joint
+        self.grip = FingerGrip(sim, hand) if hand.has_fingers else None
         self.hand_geoms = list(hand.contact_geoms)
         self.track_eq_id = self._eq_id(hand.track_weld_name)
         self.hold_eq = {b.name: self._eq_id(hand.hold_weld_name(b.name)) for b in blocks}
@@ -278,6 +292,8 @@ class HandDriver:
         self.sim.data.mocap_quat[self.mocap_id] = quat
         self.sim.data.set_joint_qpos(self.hand_joint, np.concatenate([pos, quat]))
         self.sim.data.set_joint_qvel(self.hand_joint, np.zeros(6))
+        if self.grip is not None:
+            self.grip.reset_open()
         self._plan = None
 
     # ---- scripted motion ------------------------------------------------------------------------
@@ -340,10 +356,11 @@ class HandDriver:
         self.holding = block_name
 
     def release(self, block_name: str | None = None) -> None:
-        """Release a block (default: the one held)."""
+        """Release a block (default: the one held); fingers that move open."""
         name = self.holding if block_name is None else block_name
         if name is None:
             return
+        self.open()
         self.sim.data._data.eq_active[self.hold_eq[name]] = 0
         if name == self.holding:
             self.holding = None
@@ -358,3 +375,39 @@ class HandDriver:
         if block_name is None:
             return self.holding is not None
         return bool(self.sim.data._data.eq_active[self.hold_eq[block_name]])
+
+    # ---- fingers (``hand_fingers``; a hand without them: no-ops, never touching) -----------------------
+    @property
+    def has_fingers(self) -> bool:
+        return self.grip is not None
+
+    def open(self) -> None:
+        """Open the fingers and thumb (their servos' target 0)."""
+        if self.grip is not None:
+            self.grip.set(False)
+
+    def close_on(self, block_name: str | None = None) -> None:
+        """Close the fingers and thumb (on the block under the palm: the contact stops them, the servos'
+        force limit is the squeeze)."""
+        if self.grip is not None:
+            self.grip.set(True)
+
+    pinch = close_on
+
+    def finger_forces(self, block_name: str) -> np.ndarray:
+        """(finger side, thumb side) normal contact forces (N) on the block now (zeros without fingers)."""
+        return np.zeros(2) if self.grip is None else self.grip.side_forces(self.block_body[block_name])
+
+    def fingers_touching(self, block_name: str, force: float | None = None) -> bool:
+        """Both the finger side and the thumb side press the block, each with at least ``force`` N
+        (default ``hand_fingers.PINCH_FORCE``)."""
+        f = hand_fingers.PINCH_FORCE if force is None else force
+        return self.grip is not None and bool(np.all(self.finger_forces(block_name) >= f))
+
+    def fingers_touch_any(self, block_name: str) -> bool:
+        """A finger or the thumb touches the block at all (what an opening hand waits to be clear of)."""
+        return self.grip is not None and bool(np.any(self.finger_forces(block_name) > 0.0))
+
+    def fingers_around(self) -> bool:
+        """The held block has the fingers and thumb pressing it from both sides (``weld_log``)."""
+        return self.holding is not None and self.fingers_touching(self.holding)

@@ -1,0 +1,110 @@
+"""Fingers that move (``HHRC_FINGERS=1``): the human hand's four fingers and opposing thumb on hinges, driven
+by MuJoCo position actuators, and the grip queries the hand acts use.
+
+The hand (``assets/objects/human_hand_fingers.xml``) has two child bodies with gravity compensation under its
+palm body: ``fingers`` (the four fingers on one hinge at the knuckles, x +0.044) and ``thumb`` (on a hinge at
+the heel of the palm, x -0.044, opposing them). Open (joint 0) the fingers lie as the rigid mitten's did and the
+thumb lies back inside the wrist; closed on a block lying on the palm (or hanging under a palm facing down) the
+fingers press its +x face and the thumb its -x face (hand frame), their tips ~8 mm short of its far face, so a
+block set down on a tower or the table never has a finger under it.
+
+Drive: one ``<position>`` actuator per hinge, appended to the built model's ``<actuator>`` after robosuite's (the
+robot's actuator indices, ``env.action_dim`` and robosuite's ctrl writes, which go by those indices, are
+unchanged). Its target is 0 (open) or the hinge's upper limit (closing): the contact stops the hinge and the
+actuator's ``forcerange`` caps the squeeze (``GRIP_TORQUE`` N m: ~6 N at the fingertips, about 11 times a block's
+weight in friction at mu 1 from two sides). A position servo rather than a motor: open is a pose, held against
+the fingers' own dynamics, and the gain is low enough (with the hinges' armature) to be stable at dt 4 ms.
+"""
+
+from __future__ import annotations
+
+import os
+import xml.etree.ElementTree as ET
+
+import mujoco
+import numpy as np
+
+# HHRC_FINGERS=1: the hands have fingers that move and grip (opt-in: the rigid mitten stays the default until
+# this measures as well on the physics benchmark; docs/physics.md, twelfth session)
+FINGERS = os.environ.get("HHRC_FINGERS", "0") == "1"
+FLEX_JOINTS = ("fingers_flex", "thumb_flex")  # the hinges (unprefixed names in the hand's XML)
+GRIP_BODIES = ("fingers", "thumb")  # the finger side and the thumb side of a grip
+CLOSED = 2.4  # rad: a closing hinge's target (its upper limit; a block stops it at ~1.7-2.0)
+GRIP_KP = 0.5  # N m / rad: the position actuators' gain
+GRIP_TORQUE = 0.25  # N m: their force limit (the squeeze)
+PINCH_FORCE = 0.2  # N: each side of a grip presses the block at least this hard for it to count as around it
+
+
+def add_finger_actuators(model, hand) -> None:
+    """Append ``hand``'s finger and thumb position actuators to a built task's ``<actuator>`` (after the
+    robot's) and a contact exclusion between its fingers and thumb bodies (siblings: never meant to touch)."""
+    for joint in FLEX_JOINTS:
+        ET.SubElement(model.actuator, "position", attrib={
+            "name": f"{hand.naming_prefix}{joint}_servo", "joint": f"{hand.naming_prefix}{joint}",
+            "kp": str(GRIP_KP), "ctrllimited": "true", "ctrlrange": f"0 {CLOSED}",
+            "forcelimited": "true", "forcerange": f"{-GRIP_TORQUE} {GRIP_TORQUE}",
+        })
+    ET.SubElement(model.contact, "exclude", attrib={
+        "name": f"{hand.naming_prefix}fingers_thumb", "body1": f"{hand.naming_prefix}fingers",
+        "body2": f"{hand.naming_prefix}thumb"})
+
+
+class FingerGrip:
+    """The run-time side of one hand's fingers: open / close them, and their contact forces on a block."""
+
+    def __init__(self, sim, hand):
+        m = sim.model._model
+        self.sim = sim
+        p = hand.naming_prefix
+        self.act = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{p}{j}_servo") for j in FLEX_JOINTS]
+        self.qadr = [int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}{j}")]) for j in FLEX_JOINTS]
+        self.dadr = [int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}{j}")]) for j in FLEX_JOINTS]
+        body = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{p}{b}") for b in GRIP_BODIES]
+        self.side_of_body = {int(b): k for k, b in enumerate(body)}  # body id -> 0 (fingers) / 1 (thumb)
+
+    def set(self, closed: bool) -> None:
+        for a in self.act:
+            self.sim.data._data.ctrl[a] = CLOSED if closed else 0.0
+
+    @property
+    def closing(self) -> bool:
+        return bool(self.sim.data._data.ctrl[self.act[0]] > 0.0)
+
+    def reset_open(self) -> None:
+        """The fingers open at once (reset time)."""
+        d = self.sim.data._data
+        for q, v in zip(self.qadr, self.dadr):
+            d.qpos[q] = 0.0
+            d.qvel[v] = 0.0
+        self.set(False)
+
+    def angles(self) -> np.ndarray:
+        return np.array([self.sim.data._data.qpos[q] for q in self.qadr])
+
+    def side_forces(self, block_body: int) -> np.ndarray:
+        """(fingers, thumb): the normal contact force (N) each side presses on body ``block_body`` with now."""
+        m, d = self.sim.model._model, self.sim.data._data
+        out, f6 = np.zeros(2), np.zeros(6)
+        for i in range(d.ncon):
+            b1, b2 = int(m.geom_bodyid[d.contact.geom1[i]]), int(m.geom_bodyid[d.contact.geom2[i]])
+            other = b2 if b1 == block_body else b1 if b2 == block_body else None
+            if other is None or other not in self.side_of_body:
+                continue
+            mujoco.mj_contactForce(m, d, i, f6)
+            out[self.side_of_body[other]] += abs(float(f6[0]))
+        return out
+
+    def around(self, block_body: int) -> bool:
+        """Both the finger side and the thumb side press the block (at least ``PINCH_FORCE`` each)."""
+        return bool(np.all(self.side_forces(block_body) >= PINCH_FORCE))
+
+
+def log_hold_step(weld_log: dict, driver, touching: bool) -> None:
+    """One control step of ``driver``'s hand holding a block by weld, into the env's ``weld_log``: with no
+    contact, palm down, and palm down without fingers around the block (``palm_down_unpinched``: every
+    palm-down step of a hand without fingers that move)."""
+    weld_log["steps"] += 1
+    weld_log["no_contact"] += int(not touching)
+    down = bool(driver.hand_xmat[2, 2] < 0)
+    weld_log["palm_down"] += int(down)
+    weld_log["palm_down_unpinched"] = weld_log.get("palm_down_unpinched", 0) + int(down and not driver.fingers_around())

@@ -11,6 +11,8 @@ are then exactly the rigid mitten's.
 
 from __future__ import annotations
 
+import numpy as np
+
 from hhrc_suite.environments.human_scripts import Stage
 
 GRIP_WAIT = 10  # control steps a closing hand waits at most for both sides to press the block (they take 2-4)
@@ -43,3 +45,29 @@ def insert_before(stages: list[Stage], name: str, extra: list[Stage]) -> list[St
         return stages
     k = [s.name for s in stages].index(name)
     return stages[:k] + list(extra) + stages[k:]
+
+
+FINGER_REACH = 0.09  # m: a palm-down hand's closing fingers sweep this far from the block's center on their side ...
+THUMB_REACH = 0.075  # ... its thumb this far on the other side ...
+SIDE_HALF = 0.055  # ... within this much across (the fingers' half width and a neighbour's half diagonal)
+
+
+def grip_yaw(env, i: int, yaws, near: float) -> float:
+    """Of the face-aligned ``yaws`` of a palm-down hand over block ``i`` on the table, the one whose finger and
+    thumb sides have the fewest neighbouring blocks in their sweep (``env.neighbours``), the nearest to ``near`` of
+    those. (A put-back pick with its fingers against a neighbour: they stopped at 0.17 rad, the thumb alone
+    pushed the block.) Without fingers that move: the nearest to ``near``."""
+    yaws = sorted(yaws, key=lambda y: abs((y - near + np.pi) % (2 * np.pi) - np.pi))
+    if not env.scene.drivers["h1"].has_fingers:
+        return yaws[0]
+    pos = env.blocks_pos()
+    rel = np.array([pos[j][:2] - pos[i][:2] for j in env.neighbours(i)]).reshape(-1, 2)
+
+    def blocked(yaw):
+        u = np.array([np.cos(yaw), np.sin(yaw)])
+        along, across = rel @ u, np.abs(rel @ np.array([-u[1], u[0]]))
+        near_side = across < SIDE_HALF
+        return int(np.any(near_side & (along > 0) & (along < FINGER_REACH))) + int(
+            np.any(near_side & (along < 0) & (along > -THUMB_REACH)))
+
+    return min(yaws, key=blocked)  # (min keeps the first, the nearest, among equals)

@@ -35,7 +35,7 @@ import os
 import numpy as np
 
 from hhrc_suite.environments.block_state import IN_H1, ROBOT_SIDE
-from hhrc_suite.environments.hand_grip import grip_stages
+from hhrc_suite.environments.hand_grip import grip_stages, grip_yaw
 from hhrc_suite.environments.human_acts import (
     FLIP_Z,
     LET_GO_WAIT,
@@ -214,7 +214,8 @@ def put_back_stages(env, i: int, info: dict) -> list[Stage]:
 
     def over_block(dz, steps):
         def move():
-            q = palm_down_quat(face_aligned_yaw(env.scene.block_xmat(i), H1_YAW))
+            yaw = face_aligned_yaw(env.scene.block_xmat(i), H1_YAW)  # fingers that move: the side clear of neighbours
+            q = palm_down_quat(grip_yaw(env, i, (yaw - np.pi / 2, yaw, yaw + np.pi / 2), H1_YAW))
             info["q"] = q
             return env.scene.block_pos(i) + np.array([0, 0, BLOCK_HALF_SIZE + PALM_TOP_Z - 0.003 + dz]), q, steps
         return move

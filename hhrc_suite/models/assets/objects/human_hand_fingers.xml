@@ -3,7 +3,9 @@
        fingers on one hinge at the knuckles and an opposing thumb on a hinge at the heel of the palm, each a
        child body with gravity compensation, driven by a position actuator (added by add_hand_to_world).
        Closed on a block lying on the palm they press its two opposite faces across the hand's x axis;
-       their tips stay ~8 mm short of the block's far face (palm down: of what it is set on).
+       their tips stay ~8 mm short of the block's far face (palm down: of what it is set on); the thumb, shorter,
+       presses its face higher, ~2 cm short of it (at the pass point h1's wrist rises 1.1-1.5 cm over its palm
+       under h2's thumb side: a thumb as long as the fingers stopped on it at 1 rad).
        Otherwise as human_hand.xml (the rigid mitten): a right hand, palm up, fingers along +x.
        Frame: origin at the palm center; the palm's top surface is at z = +0.011.
        Collision geoms (group 0): palm, fingers, thumb, wrist, forearm (light: the hand is carried by its weld).
@@ -34,8 +36,8 @@
         <!-- the thumb: a hinge at the heel of the palm (x -0.044); open it lies back inside the wrist, closing it rises to oppose the fingers -->
         <body name="thumb" pos="-0.044 0 0" gravcomp="1">
           <joint name="thumb_flex" type="hinge" axis="0 1 0" range="0 2.4" limited="true" damping="0.03" armature="0.0005"/>
-          <geom name="thumb0" type="capsule" fromto="0.0000 0.0000 0.0000 -0.0240 0.0000 0.0000" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
-          <geom name="thumb1" type="capsule" fromto="-0.0240 0.0000 0.0000 -0.0380 0.0000 0.0040" size="0.009" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+          <geom name="thumb0" type="capsule" fromto="0.0000 0.0000 0.0000 -0.0180 0.0000 0.0000" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
+          <geom name="thumb1" type="capsule" fromto="-0.0180 0.0000 0.0000 -0.0290 0.0000 0.0030" size="0.009" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
         </body>
         <site name="palm_site" pos="0 0 0.011" size="0.004" rgba="0 0 0 0"/>
       </body>

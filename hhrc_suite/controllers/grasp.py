@@ -279,6 +279,16 @@ def _grasp_yaw(env, h: ArmHandle, tgt: Target, run: Runner, target_pos, yaw, che
     return target_pos, yaw
 
 
+def _off_center(env, tgt: Target, pad, closing_dir) -> float:
+    """How far (m) along the closing axis the grasp point ``pad`` lies from a one-geom object's center (a cramped
+    cube's moved grasp, ``grasp_room.roomier_grasp``): the near open pad has that much less room beside it."""
+    ids = collision_geoms(env, tgt.geom_names)
+    if len(ids) != 1:
+        return 0.0
+    a = np.asarray(closing_dir, float)[:2]
+    return abs(float(np.dot(np.asarray(pad)[:2] - env.sim.data.geom_xpos[ids[0]][:2], a / max(np.linalg.norm(a), 1e-9))))
+
+
 def _follower(tgt: Target) -> Callable[[np.ndarray], np.ndarray]:
     """Shifts a target by the object's xy displacement since now (at most NUDGE_LIMIT)."""
     obj_start = tgt.pos if tgt.known else None
@@ -342,7 +352,7 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
     if shape.active:
         run.info["preshape_gap"] = round(shape.gap, 4)
     # over the object, line up as tightly as the room between the open fingers and the object needs
-    slack = 0.5 * (shape.gap - fit.width) if fit is not None else via_tol
+    slack = 0.5 * (shape.gap - fit.width) - _off_center(env, tgt, pad, h.closing_dir(mat)) if fit is not None else via_tol
     line_up = float(np.clip(0.5 * slack, pos_tol, via_tol))
     reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up, opened)
     if reason != OK:

@@ -45,7 +45,7 @@ import numpy as np
 from hhrc_suite.environments.arm_homing import HomingRamp
 from hhrc_suite.environments.base import check_robots
 from hhrc_suite.environments.block_state import ROBOT_SIDE
-from hhrc_suite.environments.grasp_room import block_square, finger_room, rect_corners
+from hhrc_suite.environments.grasp_room import block_square, rect_corners, roomier_grasp
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.environments.layout import h1_fingertip_distance
 from hhrc_suite.models.arenas import H1_YAW, HANDOVER_POS
@@ -215,19 +215,21 @@ class BuildEnv(BuildSymbolicEnv):
             if not e.in_reach(pos[i]):
                 continue
             upright = pos[i][2] < 0.8 + 0.03
-            cramped = self._grasp_yaw(int(i))[1] < CRAMPED
+            cramped = self._grasp_yaw(int(i), refine=False)[1] < CRAMPED  # the face grasps' room, as CRAMPED was measured
             key = (self._failed_tries(int(i), pos[i]), cramped, not upright, float(np.linalg.norm(pos[i][:2] - eef[:2])))
             if best_key is None or key < best_key:
                 best, best_key = int(i), key
         return best
 
-    def _grasp_yaw(self, i: int, other: bool = False) -> tuple[float, float]:
+    def _grasp_yaw(self, i: int, other: bool = False, refine: bool = True) -> tuple[float, float, np.ndarray]:
         """Grasp yaw for block ``i``: of the cube's two distinct face-aligned grasps, each taken with
         the smaller wrist turn from the gripper's yaw (the wrist starts from home every step), the
         one whose open fingers and hand keep the most room to the other blocks and to h1's fingers
         (the hand is long along its closing axis: sideways it would knock a neighbour or catch on
         h1's hand while lifting). ``other``: the other of the two (a retry after a failed pick: the
-        same grasp from the same spot failed the same way again and again)."""
+        same grasp from the same spot failed the same way again and again). Returns (yaw, finger room, grasp
+        point offset (3,) from the block's center): a cramped face grasp turned and moved by :func:`roomier_grasp`
+        (``refine``; else the face grasps only)."""
         from hhrc_suite.controllers import fold_yaw, object_yaw
 
         e, h = self.sim_env, self._arm
@@ -251,23 +253,26 @@ class BuildEnv(BuildSymbolicEnv):
         # sideways and the fingers knocked the block away before the descent)
         turn0 = base - h.yaw()
         alt = base + (np.pi / 2 if turn0 <= 0 else -np.pi / 2)
-        for yaw in (base, alt):
+        for face in (base, alt):
+            a = np.array([np.cos(face + off), np.sin(face + off)])
+            # the open fingers' footprints against the neighbours' (and h1's hand geoms'); a cramped face grasp
+            # turned off the faces and moved (grasp_room.roomier_grasp: an open finger came down on a neighbour)
+            turn, shift, clear = roomier_grasp(c, a, squares, h.spec.open_width, **({} if refine else {"want": -np.inf}))
+            yaw = face + turn
             a = np.array([np.cos(yaw + off), np.sin(yaw + off)])
-            # the open fingers' footprints against the neighbours' (and h1's hand geoms')
-            clear = finger_room(c, a, squares)
             # the hand and the last link over the block at h1's finger height: a rectangle off-center
             # to one side of the closing axis (h1's fingers next to it stop the approach: pick:timeout)
             b = np.array([-a[1], a[0]])
-            foot = c + HAND_ALONG[:, None, None] * a + HAND_ACROSS[None, :, None] * b
+            foot = c + shift + HAND_ALONG[:, None, None] * a + HAND_ACROSS[None, :, None] * b
             h1_clear = float(np.min(np.linalg.norm(foot.reshape(-1, 1, 2) - h1_geoms[None], axis=2))) if len(h1_geoms) else 1.0
             clear = min(clear, h1_clear - H1_GEOM_HALF)
-            key = min(clear, ROOMY) - 0.001 * (yaw != base)  # beyond ROOMY room is enough: prefer less wrist turn
-            options.append((key, float(yaw), float(clear)))
+            key = min(clear, ROOMY) - 0.001 * (face != base)  # beyond ROOMY room is enough: prefer less wrist turn
+            options.append((key, float(yaw), float(clear), (float(shift[0]), float(shift[1]), 0.0)))
         if self._near_pedestal(c) and options[0][2] >= -NEAR_PEDESTAL_ROOM:
             options[1] = (options[1][0] - 1.0,) + options[1][1:]
         options.sort(reverse=True)
-        _, yaw, clear = options[1 if other else 0]
-        return yaw, clear
+        _, yaw, clear, shift = options[1 if other else 0]
+        return yaw, clear, np.array(shift)
 
     def _near_pedestal(self, xy) -> bool:
         """Whether ``xy`` lies within NEAR_PEDESTAL of the axis of the robot's pedestal (its mount's geom)."""
@@ -385,13 +390,13 @@ class BuildEnv(BuildSymbolicEnv):
         prims["block"] = self._block_info(i)
         xy0 = e.scene.block_pos(i)[:2].copy()
         retry = self._failed_tries(i, xy0) % 2 == 1
-        yaw, clear = self._grasp_yaw(i, other=retry)
+        yaw, clear, shift = self._grasp_yaw(i, other=retry)
         prims["block"].update(clearance_m=clear, other_grasp=retry)
         high = h1_fingertip_distance(xy0) < NEAR_H1
         away = h1_fingertip_distance(xy0) < H1_STEPS_BACK
         if away:
             self._h1_steps_back(True)
-        r = pick(e, e.scene.block_pos(i), obj=block, yaw=yaw, max_steps=PICK_BUDGET, close_steps=CLOSE_STEPS,
+        r = pick(e, e.scene.block_pos(i) + shift, obj=block, yaw=yaw, max_steps=PICK_BUDGET, close_steps=CLOSE_STEPS,
                  keep_clear=e.h1.hand_geoms + e.h2.hand_geoms, **({"clear_height": HIGH_CLEAR} if high else {}))
         if away:  # the gripper (with the block) up out of the way of h1's fingers, then h1 comes back
             prims["clear_h1"] = self._lift_for_hand_over(grip=1.0 if r.success else -1.0)

@@ -103,3 +103,67 @@ def roomiest_yaw(center, neighbours, n: int = 9, start: float = 0.0, tol: float 
     rooms = finger_rooms(center, [axis(y + k * np.pi / 2) for y in yaws for k in (0, 1)], neighbours)
     best = rooms.reshape(n + 1, 2).max(axis=1)
     return float(start if best[0] >= best.max() - tol else yaws[int(np.argmax(best))])
+
+
+# A cramped face-aligned grasp (both open fingers' footprints within ROOM_WANTED of a neighbour) is refined: the
+# closing axis turned off the cube's faces by up to GRASP_TURNS and the grasp point moved along the closing axis
+# (at most the room the open pads leave beside the cube, less SHIFT_MARGIN) and across it (ACROSS_SHIFTS). Task
+# seed 5, random, task 17: block0 with block9 8 cm away along the closing axis (its corner toward the grasp) and
+# block19 5.6 cm away across it; both face grasps had -14.9 / -33.8 mm of finger room, the better one was taken
+# and the open finger2 came down 4.86 mm into block9's corner. Closing on a turned cube turns it onto the pads.
+ROOM_WANTED = 0.005  # m: finger room a face grasp needs to be taken as it is (layout.ROOM_NEEDED's figure)
+GRASP_TURNS = np.radians(np.arange(-25.0, 25.1, 5.0))  # closing axis off the cube's faces
+SHIFT_MARGIN = 0.005  # m: a moved grasp point keeps the near open pad this far from the cube's side
+SHIFT_STEP = 0.0025  # m: grasp points along the closing axis this far apart
+ACROSS_SHIFTS = (0.0, 0.004, -0.004)  # m: grasp points across the closing axis (pads stay on the cube's face)
+
+
+def _fingers_at(centers: np.ndarray, dirs: np.ndarray) -> np.ndarray:
+    """Both open fingers' footprints (2n, 4, 2) of grasps centered at ``centers`` (n, 2), closing axes ``dirs``."""
+    mid, half = 0.5 * (FINGER_ALONG[0] + FINGER_ALONG[1]), 0.5 * (FINGER_ALONG[1] - FINGER_ALONG[0])
+    return np.array([rect_corners(c + s * mid * a, a, half, FINGER_ACROSS) for c, a in zip(centers, dirs) for s in (-1.0, 1.0)])
+
+
+def grasp_candidates(center, closing_dir, open_gap: float, turns=GRASP_TURNS):
+    """(turns (n,), centers (n, 2), closing axes (n, 2)): the refined grasps of a cube at ``center`` whose face grasp
+    closes along ``closing_dir``, for fingers whose pads open ``open_gap`` apart; the face grasp first."""
+    c = np.asarray(center, float)[:2]
+    a0 = np.asarray(closing_dir, float)[:2] / max(float(np.linalg.norm(np.asarray(closing_dir, float)[:2])), 1e-12)
+    out_t, out_c, out_a = [0.0], [c], [a0]
+    for t in turns:
+        r = np.array([[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]])
+        a = r @ a0
+        b = np.array([-a[1], a[0]])
+        width = 2 * BLOCK_HALF_SIZE * (abs(np.cos(t)) + abs(np.sin(t)))  # the turned cube along the closing axis
+        reach = 0.5 * (open_gap - width) - SHIFT_MARGIN
+        k = int(np.floor(max(reach, 0.0) / SHIFT_STEP))
+        for s_along in SHIFT_STEP * np.arange(-k, k + 1):
+            for s_across in ACROSS_SHIFTS:
+                if t == 0.0 and s_along == 0.0 and s_across == 0.0:
+                    continue
+                out_t.append(float(t))
+                out_c.append(c + s_along * a + s_across * b)
+                out_a.append(a)
+    return np.array(out_t), np.array(out_c), np.array(out_a)
+
+
+def roomier_grasp(center, closing_dir, neighbours, open_gap: float, want: float = ROOM_WANTED):
+    """(turn rad, offset (2,) m, room m): the face grasp (0, 0, its room) if its open fingers keep ``want`` room to
+    the neighbours' footprints; else, of :func:`grasp_candidates`, the least turned and moved one that keeps
+    ``want``, or the roomiest if none does (kept only if roomier than the face grasp)."""
+    c = np.asarray(center, float)[:2]
+    face = finger_room(c, closing_dir, neighbours)
+    if face >= want:
+        return 0.0, np.zeros(2), face
+    turns, centers, dirs = grasp_candidates(c, closing_dir, open_gap)
+    moved = float(np.max(np.linalg.norm(centers - c, axis=1)))
+    near = [n for n in neighbours if np.linalg.norm(n.mean(axis=0) - c) < REACH + moved]
+    fingers = _fingers_at(centers, dirs)
+    f = np.repeat(fingers, len(near), axis=0)
+    nb = np.tile(np.array(near), (len(fingers), 1, 1))
+    rooms = rect_gaps(f, nb).reshape(len(centers), -1).min(axis=1)
+    rooms[0] = face
+    cost = np.abs(turns) / GRASP_TURNS.max() + np.linalg.norm(centers - c, axis=1) / 0.015
+    ok = np.flatnonzero(rooms >= want)
+    k = int(ok[np.argmin(cost[ok])]) if len(ok) else int(np.argmax(rooms))
+    return float(turns[k]), centers[k] - c, float(rooms[k])

@@ -11,6 +11,7 @@ are then exactly the rigid mitten's.
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from hhrc_suite.environments.human_scripts import Stage
@@ -71,3 +72,72 @@ def grip_yaw(env, i: int, yaws, near: float) -> float:
             np.any(near_side & (along < 0) & (along > -THUMB_REACH)))
 
     return min(yaws, key=blocked)  # (min keeps the first, the nearest, among equals)
+
+
+NEIGHBOUR_PRESS = 1.0  # N: a reaching hand with fingers that move stops once it presses another block this hard
+
+
+def presses_other(env, hand: str, i: int, force: float = NEIGHBOUR_PRESS) -> bool:
+    """``hand`` (any part of it) presses a block other than ``i`` with at least ``force`` N now."""
+    drv = env.scene.drivers[hand]
+    m, d = env.sim.model._model, env.sim.data._data
+    mine = set(drv.grip.side_of_body) | {drv.hand_body_id}
+    others = set(env.scene.block_body_ids) - {env.scene.block_body_ids[i]}
+    total, f6 = 0.0, np.zeros(6)
+    for k in range(d.ncon):
+        b1, b2 = int(m.geom_bodyid[d.contact.geom1[k]]), int(m.geom_bodyid[d.contact.geom2[k]])
+        if (b1 in mine and b2 in others) or (b2 in mine and b1 in others):
+            mujoco.mj_contactForce(m, d, k, f6)
+            total += abs(float(f6[0]))
+    return total >= force
+
+
+def reach_touched(env, hand: str, i: int) -> bool:
+    """A hand reaching down onto block ``i`` stops: its palm touches it or, with fingers that move, it presses a
+    neighbour (its wrist, on a neighbour beside a tumbled block, pressed it 4.1 mm into the table, task seed 4 random
+    task 18); its fingers then close on the block from there."""
+    return env.palm_touches(hand, i) or (env.scene.drivers[hand].has_fingers and presses_other(env, hand, i))
+
+
+# h1's fingers and thumb, palm down, closed on a block it holds and opening once it let go: points of their sweep
+# as (x, y, radius, depth below the palm's surface) in the palm-up hand frame (human_hand_fingers.xml: the finger
+# hinge at x 0.044 and the thumb's at -0.044, both 1.1 cm under the palm's surface; the fingers 4.1 cm long, the
+# thumb 2.9), at the closed angle and on the way open
+def _sweep_points() -> np.ndarray:
+    pts = []
+    for theta in (0.4, 0.8, 1.2, 1.6, 1.9):
+        for rho in (0.02, 0.041):
+            for y, r in ((-0.029, 0.0085), (-0.0095, 0.0088), (0.0095, 0.0085), (0.028, 0.0075)):
+                pts.append((0.044 + rho * np.cos(theta), y, r, rho * np.sin(theta) - 0.011 + r))
+        for rho in (0.015, 0.029):
+            pts.append((-0.044 - rho * np.cos(theta), 0.0, 0.0095, rho * np.sin(theta) - 0.011 + 0.0095))
+    pts = np.array(pts)
+    return pts[pts[:, 3] > 0.0]
+
+
+SWEEP_POINTS = _sweep_points()
+
+
+def fingers_let_go_height(env, spot_xy, i: int) -> float:
+    """Block bottom over the table (m) from which h1, palm down at its yaw over ``spot_xy``, lets block ``i`` go
+    with every point of its closed and opening fingers and thumb that is over a neighbour above that neighbour's
+    top (0 with none, or without fingers that move): as ``layout.let_go_height`` does for the rigid hand's parts.
+    (Set down beside a neighbour, the closed middle finger went 4.0 mm into it, task seed 4 random task 4.)"""
+    if not env.h1.has_fingers:
+        return 0.0
+    from hhrc_suite.environments.layout import HAND_ROOM, LET_GO_CLEAR
+    from hhrc_suite.models.arenas import H1_YAW, TABLE_TOP_Z
+    from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
+
+    pos = env.blocks_pos()
+    others = np.array([pos[j][:2] for j in env.neighbours(i) if pos[j][2] < TABLE_TOP_Z + 0.1]).reshape(-1, 2)
+    if not len(others):
+        return 0.0
+    c, s = np.cos(H1_YAW), np.sin(H1_YAW)
+    x, y = SWEEP_POINTS[:, 0], -SWEEP_POINTS[:, 1]  # palm down, the hand's y is mirrored
+    xy = np.asarray(spot_xy, float)[:2] + np.stack([c * x - s * y, s * x + c * y], axis=1)
+    d = np.linalg.norm(xy[:, None, :] - others[None], axis=2)
+    over = np.any(d - SWEEP_POINTS[:, 2:3] - 1.2 * BLOCK_HALF_SIZE < HAND_ROOM, axis=1)
+    if not np.any(over):
+        return 0.0
+    return float(np.max(SWEEP_POINTS[over, 3]) + LET_GO_CLEAR)

@@ -33,7 +33,7 @@ from robosuite.utils.transform_utils import convert_quat, quat2mat
 
 from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.grasp_room import face_axis
-from hhrc_suite.environments.hand_grip import grip_stages, insert_before, open_stages
+from hhrc_suite.environments.hand_grip import fingers_let_go_height, grip_stages, insert_before, open_stages, reach_touched
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
@@ -104,7 +104,7 @@ def touch_down_stages(env, hand: str, i: int, above) -> list[Stage]:
     """``hand`` fast to ``TOUCH_NEAR`` over block ``i``, then slowly onto it until its palm touches.
     ``above(dz, steps)`` is the hand's target ``dz`` over its grip height over the block."""
     return [Stage(f"{hand}_near", {hand: above(TOUCH_NEAR, 8)}),
-            Stage(f"{hand}_reaches", {hand: above(0.0, TOUCH_STEPS)}, until=lambda: env.palm_touches(hand, i),
+            Stage(f"{hand}_reaches", {hand: above(0.0, TOUCH_STEPS)}, until=lambda: reach_touched(env, hand, i),
                   max_wait=6, stop_early=TOUCH_PRESS)]
 
 
@@ -128,7 +128,7 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
     high = np.array([home[0], home[1], FLIP_Z])
     # where h1's fingers, thumb or forearm would reach a neighbour, it lets go over the neighbours' tops
     # (set down among them, they went 7-15 mm into them): a short drop
-    bottom = max(DROP_HEIGHT if drop else 0.003, env.let_go_height(spot_xy, i))
+    bottom = max(DROP_HEIGHT if drop else 0.003, env.let_go_height(spot_xy, i), fingers_let_go_height(env, spot_xy, i))
     over = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + max(CARRY_HEIGHT, bottom)])
     at = np.array([spot_xy[0], spot_xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + bottom])
 

@@ -107,7 +107,7 @@ def roomiest_yaw(center, neighbours, n: int = 9, start: float = 0.0, tol: float 
 
 # A cramped face-aligned grasp (both open fingers' footprints within ROOM_WANTED of a neighbour) is refined: the
 # closing axis turned off the cube's faces by up to GRASP_TURNS and the grasp point moved along the closing axis
-# (at most the room the open pads leave beside the cube, less SHIFT_MARGIN) and across it (ACROSS_SHIFTS). Task
+# (at most the room the open pads leave beside the cube, less SHIFT_MARGIN; ACROSS_SHIFTS across it). Task
 # seed 5, random, task 17: block0 with block9 8 cm away along the closing axis (its corner toward the grasp) and
 # block19 5.6 cm away across it; both face grasps had -14.9 / -33.8 mm of finger room, the better one was taken
 # and the open finger2 came down 4.86 mm into block9's corner. Closing on a turned cube turns it onto the pads.
@@ -115,7 +115,10 @@ ROOM_WANTED = 0.005  # m: finger room a face grasp needs to be taken as it is (l
 GRASP_TURNS = np.radians(np.arange(-25.0, 25.1, 5.0))  # closing axis off the cube's faces
 SHIFT_MARGIN = 0.005  # m: a moved grasp point keeps the near open pad this far from the cube's side
 SHIFT_STEP = 0.0025  # m: grasp points along the closing axis this far apart
-ACROSS_SHIFTS = (0.0, 0.004, -0.004)  # m: grasp points across the closing axis (pads stay on the cube's face)
+# m: grasp points across the closing axis. Only 0: closing centers the cube along the closing axis, not across it, and
+# a cube held 4 mm off across the pads went into h1's palm off its usual place; h2's push of a refusal then lost the
+# block's top (seed 6 task 17 and seed 0 task 0, random: 1 of 12 and 1 of 10 pushes not in contact; 0 with (0.0,))
+ACROSS_SHIFTS = (0.0,)
 
 
 def _fingers_at(centers: np.ndarray, dirs: np.ndarray) -> np.ndarray:

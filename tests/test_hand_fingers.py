@@ -136,3 +136,40 @@ def test_weld_log_counts_palm_down_holds_without_fingers(monkeypatch):
         h2.move_to(h2.target_pos, yaw_quat(H2_YAW), steps=4)
     finally:
         env.close()
+
+
+def test_open_fingers_stay_off_their_hinge_limits(fingers_env):
+    """Open (target 0), the finger and thumb hinges sit inside their range (its lower end -0.05 rad): no joint-limit
+    row comes and goes in the constraint arrays step to step. (With the range starting at 0, the limit rows toggled
+    with the hinges' 1e-4 rad jitter and shifted the contact rows: a contact force read in a script stage, after
+    ``mj_step1`` and before the solve, was another row's, e.g. 0.01 N for h2's palm pressing 8 N in a refusal's push.)"""
+    env = fingers_env
+    m, d = env.sim.model._model, env.sim.data._data
+    import mujoco
+
+    flex = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{h}_{j}") for h in ("h1", "h2") for j in hand_fingers.FLEX_JOINTS}
+    limits = []
+    for _ in range(10):
+        hold(env, 1)
+        limits.append(sum(1 for k in range(d.nefc) if d.efc_type[k] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT
+                          and int(d.efc_id[k]) in flex))
+    assert limits == [0] * 10, limits
+
+
+def test_a_grip_that_touches_then_holds_lightly(fingers_env):
+    """Once both sides touch the block (``HandDriver.hold_light``, the grip stages' end), the hinges' force limit drops
+    to ``HOLD_TORQUE``: the fingers and thumb stay on the block but press it only lightly (at the full squeeze the
+    shorter thumb pressed 14 N to the fingers' 8 and twisted a welded block 3-5 deg in the hand)."""
+    env, name = fingers_env, fingers_env.blocks[0].name
+    h2 = env.scene.drivers["h2"]
+    block_on_palm(env, "h2", 0)
+    h2.close_on(name)
+    hold(env, 8)
+    assert h2.fingers_touching(name)
+    h2.hold_light()
+    m = env.sim.model._model
+    assert np.allclose([m.actuator_forcerange[a] for a in h2.grip.act], [-hand_fingers.HOLD_TORQUE, hand_fingers.HOLD_TORQUE])
+    forces = hold(env, 10, each=lambda: h2.finger_forces(name))
+    assert all(np.all(f >= hand_fingers.PINCH_FORCE) and np.all(f < 3.0) for f in forces[3:]), forces
+    h2.close_on(name)  # a new grip squeezes at the full force limit again
+    assert np.allclose([m.actuator_forcerange[a] for a in h2.grip.act], [-hand_fingers.GRIP_TORQUE, hand_fingers.GRIP_TORQUE])

@@ -46,17 +46,29 @@ def test_block_colors_and_size():
         BlockObject("b1", color="magenta")
 
 
-def test_hand_has_palm_fingers_thumb_and_mirrors():
-    right = HumanHandObject("hr", side="right")
-    left = HumanHandObject("hl", side="left")
+@pytest.mark.parametrize("fingers", [False, True], ids=["mitten", "fingers"])
+def test_hand_has_palm_fingers_thumb_and_mirrors(fingers):
+    """The rigid mitten (``HHRC_FINGERS=0``) and the hand with fingers that move (the default): the parts, and the
+    left hand the right one's mirror image (the mitten's thumb on -y on the right; the moving hand's index finger
+    there, its thumb on the palm's center line, on a child body)."""
+    right = HumanHandObject("hr", side="right", fingers=fingers)
+    left = HumanHandObject("hl", side="left", fingers=fingers)
     names = set(right.contact_geoms)
-    for part in ["palm", "index0", "middle2", "ring1", "little2", "thumb2"]:
+    parts = ["palm", "index1", "middle1", "ring1", "little1", "thumb1", "forearm"] if fingers else [
+        "palm", "index0", "middle2", "ring1", "little2", "thumb2"]
+    for part in parts:
         assert f"hr_{part}" in names
-    thumb_r = [g for g in right.get_obj().iter("geom") if g.get("name") == "hr_thumb2"][0]
-    thumb_l = [g for g in left.get_obj().iter("geom") if g.get("name") == "hl_thumb2"][0]
-    yr = float(thumb_r.get("fromto").split()[1])
-    yl = float(thumb_l.get("fromto").split()[1])
+    side_part = "index1" if fingers else "thumb2"
+    geom_r = [g for g in right.get_obj().iter("geom") if g.get("name") == f"hr_{side_part}"][0]
+    geom_l = [g for g in left.get_obj().iter("geom") if g.get("name") == f"hl_{side_part}"][0]
+    yr = float(geom_r.get("fromto").split()[1])
+    yl = float(geom_l.get("fromto").split()[1])
     assert yr < 0 < yl and yr == pytest.approx(-yl)
+    if fingers:  # the thumb's body: mirrored too (on the center line), its hinge at the heel of the palm
+        body_r = [b for b in right.get_obj().iter("body") if b.get("name") == "hr_thumb"][0]
+        body_l = [b for b in left.get_obj().iter("body") if b.get("name") == "hl_thumb"][0]
+        pr, pl = (np.array(b.get("pos").split(), float) for b in (body_r, body_l))
+        assert pr[1] == pytest.approx(-pl[1]) and pr[0] == pytest.approx(pl[0]) and pr[0] < 0
     with pytest.raises(ValueError):
         HumanHandObject("bad", side="middle")
 

@@ -1,12 +1,13 @@
-"""The stages of a grip with fingers that move (``HHRC_FINGERS=1``, :mod:`hhrc_suite.models.hand_fingers`).
+"""The stages of a grip with fingers that move (:mod:`hhrc_suite.models.hand_fingers`; the default).
 
 Wherever a hand is to hold a block palm down (h2 taking it at the pass point and setting it on a tower, h1
 turning a block over to put it back, the hands of a mis-pass taking it from the table), its fingers and thumb
-first close on the block's opposite faces (:func:`grip_stages`: closing, then waiting until both sides press it),
-and only then does the hold weld switch on (``env.hand_takes``) or the hand turn over. A hand that lets a block
-go opens (``HandDriver.release``) and waits until no finger touches it (:func:`open_stages`) before it moves
-off: closed fingers would lift the block by friction. A hand without fingers that move gets no stages: the acts
-are then exactly the rigid mitten's.
+first close on the block's opposite faces (:func:`grip_stages`: closing, then waiting until both sides press it,
+then pressing only lightly, ``HandDriver.hold_light``), and only then does the hold weld switch on
+(``env.hand_takes``) or the hand turn over. A hand that lets a block go opens (``HandDriver.release``) and waits
+until no finger touches it (:func:`open_stages`) before it moves off: closed fingers would lift the block by
+friction. A hand without fingers that move (``HHRC_FINGERS=0``) gets no stages: the acts are then exactly the
+rigid mitten's.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ def grip_stages(env, hand: str, i: int) -> list[Stage]:
         return []
     name = env.blocks[i].name
     return [Stage(f"{hand}_closes", then=lambda: drv.close_on(name)),
-            Stage(f"{hand}_grips", until=lambda: drv.fingers_touching(name), min_wait=1, max_wait=GRIP_WAIT)]
+            Stage(f"{hand}_grips", until=lambda: drv.fingers_touching(name), then=drv.hold_light, min_wait=1,
+                  max_wait=GRIP_WAIT)]
 
 
 def open_stages(env, hand: str, i: int) -> list[Stage]:

@@ -1,4 +1,4 @@
-"""Fingers that move (``HHRC_FINGERS=1``): the human hand's four fingers and opposing thumb on hinges, driven
+"""Fingers that move (the default; ``HHRC_FINGERS=0``: the rigid mitten): the human hand's four fingers and opposing thumb on hinges, driven
 by MuJoCo position actuators, and the grip queries the hand acts use.
 
 The hand (``assets/objects/human_hand_fingers.xml``) has two child bodies with gravity compensation under its
@@ -12,7 +12,10 @@ Drive: one ``<position>`` actuator per hinge, appended to the built model's ``<a
 robot's actuator indices, ``env.action_dim`` and robosuite's ctrl writes, which go by those indices, are
 unchanged). Its target is 0 (open) or the hinge's upper limit (closing): the contact stops the hinge and the
 actuator's ``forcerange`` caps the squeeze (``GRIP_TORQUE`` N m: ~6 N at the fingertips, about 11 times a block's
-weight in friction at mu 1 from two sides). A position servo rather than a motor: open is a pose, held against
+weight in friction at mu 1 from two sides; once both sides touch the block, ``HOLD_TORQUE``, ~1 N: enough to stay
+on it, too little to twist it against the hold weld). The hinges' range starts at -0.05 rad, below the open pose:
+open, no joint-limit row comes and goes in the constraint arrays with their jitter (it shifted the contact rows a
+force read between ``mj_step1`` and the solve looks up). A position servo rather than a motor: open is a pose, held against
 the fingers' own dynamics, and the gain is low enough (with the hinges' armature) to be stable at dt 4 ms.
 """
 
@@ -24,14 +27,17 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 
-# HHRC_FINGERS=1: the hands have fingers that move and grip (opt-in: the rigid mitten stays the default until
-# this measures as well on the physics benchmark; docs/physics.md, twelfth session)
-FINGERS = os.environ.get("HHRC_FINGERS", "0") == "1"
+# the hands have fingers that move and grip (the default since 2026-12-24's twelfth session, docs/physics.md);
+# HHRC_FINGERS=0: the rigid mitten (no finger actuators, no grip stages in the acts)
+FINGERS = os.environ.get("HHRC_FINGERS", "1") != "0"
 FLEX_JOINTS = ("fingers_flex", "thumb_flex")  # the hinges (unprefixed names in the hand's XML)
 GRIP_BODIES = ("fingers", "thumb")  # the finger side and the thumb side of a grip
 CLOSED = 2.4  # rad: a closing hinge's target (its upper limit; a block stops it at ~1.7-2.0)
 GRIP_KP = 0.5  # N m / rad: the position actuators' gain
 GRIP_TORQUE = 0.25  # N m: their force limit (the squeeze)
+HOLD_TORQUE = 0.03  # N m: their force limit once both sides touch the block (the weld, or friction, then holds it:
+# at GRIP_TORQUE the thumb, shorter than the fingers, pressed 14 N against the fingers' 8 palm up and twisted the welded
+# block 3-5 deg in the hand; h2 set it down on a tower 3.3 deg tilted)
 PINCH_FORCE = 0.2  # N: each side of a grip presses the block at least this hard for it to count as around it
 
 
@@ -62,9 +68,12 @@ class FingerGrip:
         body = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{p}{b}") for b in GRIP_BODIES]
         self.side_of_body = {int(b): k for k, b in enumerate(body)}  # body id -> 0 (fingers) / 1 (thumb)
 
-    def set(self, closed: bool) -> None:
+    def set(self, closed: bool, torque: float = GRIP_TORQUE) -> None:
+        """Open, or close with at most ``torque`` N m at each hinge."""
+        m = self.sim.model._model
         for a in self.act:
             self.sim.data._data.ctrl[a] = CLOSED if closed else 0.0
+            m.actuator_forcerange[a] = (-torque, torque)
 
     @property
     def closing(self) -> bool:

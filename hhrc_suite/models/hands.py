@@ -394,6 +394,12 @@ class HandDriver:
 
     pinch = close_on
 
+    def hold_light(self) -> None:
+        """Closed fingers and thumb that touch the block press it only lightly from now on
+        (``hand_fingers.HOLD_TORQUE``): enough to stay around it, too little to twist it against the weld."""
+        if self.grip is not None and self.grip.closing:
+            self.grip.set(True, torque=hand_fingers.HOLD_TORQUE)
+
     def finger_forces(self, block_name: str) -> np.ndarray:
         """(finger side, thumb side) normal contact forces (N) on the block now (zeros without fingers)."""
         return np.zeros(2) if self.grip is None else self.grip.side_forces(self.block_body[block_name])

@@ -1,5 +1,5 @@
 <mujoco model="hhrc_human_hand">
-  <!-- HHRC_FINGERS=1: the human hand with fingers that move (hhrc_suite/models/hand_fingers.py): the four
+  <!-- the default human hand (HHRC_FINGERS=0: human_hand.xml), with fingers that move (models/hand_fingers.py): the four
        fingers on one hinge at the knuckles and an opposing thumb on a hinge at the heel of the palm, each a
        child body with gravity compensation, driven by a position actuator (added by add_hand_to_world).
        Closed on a block lying on the palm they press its two opposite faces across the hand's x axis;
@@ -23,7 +23,7 @@
         <geom name="sleeve" type="cylinder" fromto="-0.250 0 -0.044 -0.340 0 -0.062" size="0.042" group="1" contype="0" conaffinity="0" mass="1e-8" rgba="0.25 0.35 0.55 1"/>
         <!-- the four fingers: one hinge at the knuckles (x 0.044, the palm mid-plane); closing curls them toward the palm side (+z) -->
         <body name="fingers" pos="0.044 0 0" gravcomp="1">
-          <joint name="fingers_flex" type="hinge" axis="0 -1 0" range="0 2.4" limited="true" damping="0.03" armature="0.0005"/>
+          <joint name="fingers_flex" type="hinge" axis="0 -1 0" range="-0.05 2.4" limited="true" damping="0.03" armature="0.0005"/>
           <geom name="index0" type="capsule" fromto="0.0000 -0.0290 0.0000 0.0270 -0.0290 0.0040" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
           <geom name="index1" type="capsule" fromto="0.0270 -0.0290 0.0040 0.0400 -0.0290 0.0090" size="0.0085" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
           <geom name="middle0" type="capsule" fromto="0.0000 -0.0095 0.0000 0.0280 -0.0095 0.0040" size="0.0088" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
@@ -35,7 +35,7 @@
         </body>
         <!-- the thumb: a hinge at the heel of the palm (x -0.044); open it lies back inside the wrist, closing it rises to oppose the fingers -->
         <body name="thumb" pos="-0.044 0 0" gravcomp="1">
-          <joint name="thumb_flex" type="hinge" axis="0 1 0" range="0 2.4" limited="true" damping="0.03" armature="0.0005"/>
+          <joint name="thumb_flex" type="hinge" axis="0 1 0" range="-0.05 2.4" limited="true" damping="0.03" armature="0.0005"/>
           <geom name="thumb0" type="capsule" fromto="0.0000 0.0000 0.0000 -0.0180 0.0000 0.0000" size="0.0095" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
           <geom name="thumb1" type="capsule" fromto="-0.0180 0.0000 0.0000 -0.0290 0.0000 0.0030" size="0.009" group="0" friction="1.0 0.005 0.0001" condim="4" solref="0.008 1" solmix="1e6" rgba="0.93 0.75 0.62 1"/>
         </body>

@@ -468,8 +468,9 @@ class HHRCBuild(HHRCEnv):
         return events
 
     def step(self, action):
-        """robosuite's step; one that starts with a block in free flight at a finer timestep (``scene.fine_substeps``)."""
-        with self.scene.fine_substeps(self, FINE_FLIGHT and self.scene.blocks_in_flight() > 0):
+        """robosuite's step; one that starts with a block landing (in free flight, or falling onto blocks or the
+        table: ``scene.blocks_landing``) at a finer timestep (``scene.fine_substeps``)."""
+        with self.scene.fine_substeps(self, FINE_FLIGHT and self.scene.blocks_landing() > 0):
             return super().step(action)
 
     def _post_action(self, action):

@@ -32,6 +32,9 @@ from hhrc_suite.models.palette import PALETTE
 # HHRC_FINE_FLIGHT=0: every control step at the env's timestep, a block in free flight too (before 2026-12-24, eleventh)
 FINE_FLIGHT = os.environ.get("HHRC_FINE_FLIGHT", "1") == "1"
 FLIGHT_SPLIT = 2  # a control step that starts with a block in free flight runs at 1/FLIGHT_SPLIT of the timestep
+# a block touching only blocks or the table and falling faster than this is still landing (a fall that grazed a
+# neighbour on its way: seed 5 task 10 random, mitten, block2 off block12 onto block17 at 0.5 m/s; twelfth session)
+FALL_SPEED = 0.3  # m/s; h1's fumbles meet the table at 0.9-1.2 m/s
 
 
 class HHRCScene:
@@ -155,21 +158,41 @@ class HHRCScene:
         touching = set(self.sim.model._model.geom_bodyid[g[self._block_geom[g]]].tolist())
         return len(self.block_body_ids) - len(touching & set(self.block_body_ids))
 
+    def blocks_landing(self) -> int:
+        """How many blocks are in free flight (``blocks_in_flight``) or falling (downward faster than
+        ``FALL_SPEED``) touching nothing but blocks and the table: a fall that grazed a neighbour first is
+        still a landing (held blocks touch a hand or the gripper, so they never count here)."""
+        d, m = self.sim.data._data, self.sim.model._model
+        g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
+        touching = set(m.geom_bodyid[np.concatenate([g1[self._block_geom[g1]], g2[self._block_geom[g2]]])].tolist())
+        other = np.concatenate([g2[self._block_geom[g1] & ~self._landing_geom[g2]],
+                                g1[self._block_geom[g2] & ~self._landing_geom[g1]]])
+        held = set(m.geom_bodyid[other].tolist())  # bodies touching something else (a hand, the gripper): never falling
+        n = 0
+        for b, blk in zip(self.block_body_ids, self.blocks):
+            if b not in touching:
+                n += 1
+            elif b not in held and self.sim.data.get_body_xvelp(blk.root_body)[2] < -FALL_SPEED:
+                n += 1
+        return n
+
     @contextmanager
     def fine_substeps(self, env, on: bool = True):
         """Within it, ``env`` (a robosuite env) steps its physics at 1/``FLIGHT_SPLIT`` of its timestep (the same
         control step, ``FLIGHT_SPLIT`` times the substeps). Why: MuJoCo finds a contact only once two geoms
         overlap, so a block falling at v meets the table up to v * dt deep in its first substep whatever the
         contact's stiffness (at dt 4 ms, 1.0-1.2 m/s: 3.4-3.9 mm, h1's fumbles). The table's and the blocks'
-        contact time constants are halved with the timestep (the table 8 -> 4 ms, MuJoCo's refsafe floor 2 dt;
-        the blocks' MuJoCo default 20 -> 10 ms), so the table also stops the block within a substep."""
+        contact time constants are 2 substeps (MuJoCo's refsafe floor) within it: the table 8 -> 4 ms, the blocks'
+        MuJoCo default 20 -> 4 ms (twelfth session: at 10 ms a block falling 1.1 m/s onto a block sank 3.1 mm),
+        so the table or a neighbour stops the block within a few substeps. Outside it the blocks keep MuJoCo's
+        defaults (the arms' grasps rely on them)."""
         m = self.sim.model._model
         dt, loop_dt = float(m.opt.timestep), env.model_timestep
         solref = m.geom_solref[self._landing_geom, 0].copy()
         if on:  # robosuite loops int(control_timestep / model_timestep) times (12 at 4 ms): exactly FLIGHT_SPLIT x that
             n = int(env.control_timestep / loop_dt) * FLIGHT_SPLIT
             m.opt.timestep, env.model_timestep = dt / FLIGHT_SPLIT, env.control_timestep / (n + 0.5)
-            m.geom_solref[self._landing_geom, 0] = np.maximum(solref / FLIGHT_SPLIT, 2 * dt / FLIGHT_SPLIT)
+            m.geom_solref[self._landing_geom, 0] = 2 * dt / FLIGHT_SPLIT  # MuJoCo's refsafe floor, 2 substeps
         try:
             yield
         finally:

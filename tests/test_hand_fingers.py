@@ -157,8 +157,8 @@ def test_open_fingers_stay_off_their_hinge_limits(fingers_env):
 
 
 def test_a_grip_that_touches_then_holds_lightly(fingers_env):
-    """Once both sides touch the block (``HandDriver.hold_light``, the grip stages' end), the hinges' force limit drops
-    to ``HOLD_TORQUE``: the fingers and thumb stay on the block but press it only lightly (at the full squeeze the
+    """Once both sides touch the block (``HandDriver.hold_light``, h2's grip stages' end at the pass point), the hinges'
+    force limits drop to ``HOLD_TORQUE``: the fingers and thumb stay on the block but press it only lightly (at the full squeeze the
     shorter thumb pressed 14 N to the fingers' 8 and twisted a welded block 3-5 deg in the hand)."""
     env, name = fingers_env, fingers_env.blocks[0].name
     h2 = env.scene.drivers["h2"]
@@ -168,8 +168,8 @@ def test_a_grip_that_touches_then_holds_lightly(fingers_env):
     assert h2.fingers_touching(name)
     h2.hold_light()
     m = env.sim.model._model
-    assert np.allclose([m.actuator_forcerange[a] for a in h2.grip.act], [-hand_fingers.HOLD_TORQUE, hand_fingers.HOLD_TORQUE])
+    assert np.allclose([m.actuator_forcerange[a][1] for a in h2.grip.act], hand_fingers.HOLD_TORQUE)
     forces = hold(env, 10, each=lambda: h2.finger_forces(name))
-    assert all(np.all(f >= hand_fingers.PINCH_FORCE) and np.all(f < 3.0) for f in forces[3:]), forces
+    assert all(np.all(f >= hand_fingers.PINCH_FORCE) and np.all(f < 4.0) for f in forces[3:]), forces
     h2.close_on(name)  # a new grip squeezes at the full force limit again
-    assert np.allclose([m.actuator_forcerange[a] for a in h2.grip.act], [-hand_fingers.GRIP_TORQUE, hand_fingers.GRIP_TORQUE])
+    assert np.allclose([m.actuator_forcerange[a][1] for a in h2.grip.act], hand_fingers.GRIP_TORQUE)

@@ -2,8 +2,8 @@
 
 Wherever a hand is to hold a block palm down (h2 taking it at the pass point and setting it on a tower, h1
 turning a block over to put it back, the hands of a mis-pass taking it from the table), its fingers and thumb
-first close on the block's opposite faces (:func:`grip_stages`: closing, then waiting until both sides press it,
-then pressing only lightly, ``HandDriver.hold_light``), and only then does the hold weld switch on
+first close on the block's opposite faces (:func:`grip_stages`: closing, then waiting until both sides press it;
+h2 then presses it only lightly, ``HandDriver.hold_light``), and only then does the hold weld switch on
 (``env.hand_takes``) or the hand turn over. A hand that lets a block go opens (``HandDriver.release``) and waits
 until no finger touches it (:func:`open_stages`) before it moves off: closed fingers would lift the block by
 friction. A hand without fingers that move (``HHRC_FINGERS=0``) gets no stages: the acts are then exactly the
@@ -21,15 +21,16 @@ GRIP_WAIT = 10  # control steps a closing hand waits at most for both sides to p
 OPEN_WAIT = 8  # control steps an opening hand waits at most for its fingers to leave the block
 
 
-def grip_stages(env, hand: str, i: int) -> list[Stage]:
-    """``hand`` closes its fingers and thumb on block ``i`` and waits until both press it (none without fingers)."""
+def grip_stages(env, hand: str, i: int, light: bool = False) -> list[Stage]:
+    """``hand`` closes its fingers and thumb on block ``i`` and waits until both press it (none without fingers);
+    ``light``: then they press it only lightly (``HandDriver.hold_light``: h2, which sets it down on a tower flat)."""
     drv = env.scene.drivers[hand]
     if not drv.has_fingers:
         return []
     name = env.blocks[i].name
     return [Stage(f"{hand}_closes", then=lambda: drv.close_on(name)),
-            Stage(f"{hand}_grips", until=lambda: drv.fingers_touching(name), then=drv.hold_light, min_wait=1,
-                  max_wait=GRIP_WAIT)]
+            Stage(f"{hand}_grips", until=lambda: drv.fingers_touching(name), then=drv.hold_light if light else None,
+                  min_wait=1, max_wait=GRIP_WAIT)]
 
 
 def open_stages(env, hand: str, i: int) -> list[Stage]:

@@ -247,7 +247,7 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         Stage("rest", {"h2": lambda: (rest2, q2_up, 14)}),  # (h1 is home since h2_lifts; in the tail it may step back)
     ]
     # with fingers that move (hand_grip): h2 closes them on the block before it takes it, opens them once it set it down
-    stages = insert_before(insert_before(stages, "take", grip_stages(env, "h2", i)), "rise", open_stages(env, "h2", i))
+    stages = insert_before(insert_before(stages, "take", grip_stages(env, "h2", i, light=True)), "rise", open_stages(env, "h2", i))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # from "away" on only h2 moves, over its own side, high: the robot goes for the next block meanwhile

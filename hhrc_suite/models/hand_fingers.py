@@ -1,5 +1,5 @@
-"""Fingers that move (the default; ``HHRC_FINGERS=0``: the rigid mitten): the human hand's four fingers and opposing thumb on hinges, driven
-by MuJoCo position actuators, and the grip queries the hand acts use.
+"""Fingers that move (the default; ``HHRC_FINGERS=0``: the rigid mitten): the human hand's four fingers and
+opposing thumb on hinges, driven by MuJoCo position actuators, and the grip queries the hand acts use.
 
 The hand (``assets/objects/human_hand_fingers.xml``) has two child bodies with gravity compensation under its
 palm body: ``fingers`` (the four fingers on one hinge at the knuckles, x +0.044) and ``thumb`` (on a hinge at
@@ -12,11 +12,12 @@ Drive: one ``<position>`` actuator per hinge, appended to the built model's ``<a
 robot's actuator indices, ``env.action_dim`` and robosuite's ctrl writes, which go by those indices, are
 unchanged). Its target is 0 (open) or the hinge's upper limit (closing): the contact stops the hinge and the
 actuator's ``forcerange`` caps the squeeze (``GRIP_TORQUE`` N m: ~6 N at the fingertips, about 11 times a block's
-weight in friction at mu 1 from two sides; once both sides touch the block, ``HOLD_TORQUE``, ~1 N: enough to stay
-on it, too little to twist it against the hold weld). The hinges' range starts at -0.05 rad, below the open pose:
-open, no joint-limit row comes and goes in the constraint arrays with their jitter (it shifted the contact rows a
-force read between ``mj_step1`` and the solve looks up). A position servo rather than a motor: open is a pose, held against
-the fingers' own dynamics, and the gain is low enough (with the hinges' armature) to be stable at dt 4 ms.
+weight in friction at mu 1 from two sides; for h2's take at the pass point, once both sides touch the block,
+``HOLD_TORQUE``, ~2 N: enough to stay on it, too little to twist it against the hold weld). The hinges' range
+starts at -0.05 rad, below the open pose: open, no joint-limit row comes and goes in the constraint arrays with
+their jitter (it shifted the contact rows a force read between ``mj_step1`` and the solve looks up). A position
+servo rather than a motor: open is a pose, held against the fingers' own dynamics, and the gain is low enough
+(with the hinges' armature) to be stable at dt 4 ms.
 """
 
 from __future__ import annotations
@@ -35,9 +36,10 @@ GRIP_BODIES = ("fingers", "thumb")  # the finger side and the thumb side of a gr
 CLOSED = 2.4  # rad: a closing hinge's target (its upper limit; a block stops it at ~1.7-2.0)
 GRIP_KP = 0.5  # N m / rad: the position actuators' gain
 GRIP_TORQUE = 0.25  # N m: their force limit (the squeeze)
-HOLD_TORQUE = 0.03  # N m: their force limit once both sides touch the block (the weld, or friction, then holds it:
-# at GRIP_TORQUE the thumb, shorter than the fingers, pressed 14 N against the fingers' 8 palm up and twisted the welded
-# block 3-5 deg in the hand; h2 set it down on a tower 3.3 deg tilted)
+HOLD_TORQUE = (0.08, 0.03)  # N m: (fingers, thumb) force limits once both sides touch a block h2 will set on a tower
+# (HandDriver.hold_light; the weld holds it): at GRIP_TORQUE the thumb, shorter than the fingers, pressed 14 N against
+# their 8 palm up and twisted the welded block 3-5 deg in the hand (h2 set it down 3.3 deg tilted); at 0.03 / 0.03 the
+# fingers lagged off the block in h2's turns (palm down without fingers around); 0.08 / 0.03: ~2 / ~1.5 N, 0.14 deg
 PINCH_FORCE = 0.2  # N: each side of a grip presses the block at least this hard for it to count as around it
 
 
@@ -68,12 +70,12 @@ class FingerGrip:
         body = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{p}{b}") for b in GRIP_BODIES]
         self.side_of_body = {int(b): k for k, b in enumerate(body)}  # body id -> 0 (fingers) / 1 (thumb)
 
-    def set(self, closed: bool, torque: float = GRIP_TORQUE) -> None:
-        """Open, or close with at most ``torque`` N m at each hinge."""
+    def set(self, closed: bool, torque=GRIP_TORQUE) -> None:
+        """Open, or close with at most ``torque`` N m at each hinge (one value, or (fingers, thumb))."""
         m = self.sim.model._model
-        for a in self.act:
+        for a, t in zip(self.act, np.broadcast_to(torque, (2,))):
             self.sim.data._data.ctrl[a] = CLOSED if closed else 0.0
-            m.actuator_forcerange[a] = (-torque, torque)
+            m.actuator_forcerange[a] = (-t, t)
 
     @property
     def closing(self) -> bool:

@@ -396,7 +396,8 @@ class HandDriver:
 
     def hold_light(self) -> None:
         """Closed fingers and thumb that touch the block press it only lightly from now on
-        (``hand_fingers.HOLD_TORQUE``): enough to stay around it, too little to twist it against the weld."""
+        (``hand_fingers.HOLD_TORQUE``, fingers and thumb): enough to stay around it, too little to twist it against the
+        weld."""
         if self.grip is not None and self.grip.closing:
             self.grip.set(True, torque=hand_fingers.HOLD_TORQUE)
 

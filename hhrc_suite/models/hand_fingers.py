@@ -36,10 +36,11 @@ GRIP_BODIES = ("fingers", "thumb")  # the finger side and the thumb side of a gr
 CLOSED = 2.4  # rad: a closing hinge's target (its upper limit; a block stops it at ~1.7-2.0)
 GRIP_KP = 0.5  # N m / rad: the position actuators' gain
 GRIP_TORQUE = 0.25  # N m: their force limit (the squeeze)
-HOLD_TORQUE = (0.08, 0.03)  # N m: (fingers, thumb) force limits once both sides touch a block h2 will set on a tower
+HOLD_TORQUE = (0.08, 0.05)  # N m: (fingers, thumb) force limits once both sides touch a block h2 will set on a tower
 # (HandDriver.hold_light; the weld holds it): at GRIP_TORQUE the thumb, shorter than the fingers, pressed 14 N against
 # their 8 palm up and twisted the welded block 3-5 deg in the hand (h2 set it down 3.3 deg tilted); at 0.03 / 0.03 the
-# fingers lagged off the block in h2's turns (palm down without fingers around); 0.08 / 0.03: ~2 / ~1.5 N, 0.14 deg
+# fingers lagged off the block in h2's turns (palm down without fingers around); at 0.08 / 0.03 the thumb, for a
+# control step mid-turn (seed 4, 4 of 40 episodes); 0.08 / 0.05: ~2.6 / ~3.4 N, 0.16 deg at the set-down
 PINCH_FORCE = 0.2  # N: each side of a grip presses the block at least this hard for it to count as around it
 
 

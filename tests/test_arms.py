@@ -394,11 +394,16 @@ def test_joint_path_gap_sees_what_a_joint_space_move_sweeps_through():
         env.close()
 
 
-def _iiwa_pitched_hand_over(seed: int, layout: int):
+def _iiwa_pitched_hand_over(monkeypatch, seed: int, layout: int):
     """HHRCHandover with the IIWA, env ``seed``'s layout ``layout`` (0-based, as bench_arms counts them):
-    a pitched pick, then the hand-over, both asserted to succeed; returns the hand-over's result."""
+    a pitched pick, then the hand-over, both asserted to succeed; returns the hand-over's result.
+    The scenes were found with h1's rigid mitten (before 691bd64 made fingers that move the default); with the
+    fingered hand layout 184's pick is no longer pitched, so the scene these tests need does not arise: the
+    mitten is pinned here (``hand_fingers.FINGERS``), the arm's behaviour under test is the gripper's."""
     import hhrc_suite  # noqa: F401  (registers HHRCHandover)
+    from hhrc_suite.models import hand_fingers
 
+    monkeypatch.setattr(hand_fingers, "FINGERS", False)
     env = robosuite.make("HHRCHandover", robots="IIWA", seed=seed)
     try:
         apply_model_fixes(env)
@@ -413,22 +418,22 @@ def _iiwa_pitched_hand_over(seed: int, layout: int):
         env.close()
 
 
-def test_a_pitched_hand_over_releases_when_a_fingertip_stops_on_the_palm():
+def test_a_pitched_hand_over_releases_when_a_fingertip_stops_on_the_palm(monkeypatch):
     """HHRCHandover, IIWA, seed 6, layout 36: the grasp is pitched 10 deg, so the block is lowered onto
     h1's palm before the fingers open; the lower fingertip meets the palm with the block 6-7 mm above it
     (just outside ``pos_tol``). The arm stopped on that touch with the block over the palm: it releases
     (it pressed there until ``hand_over:timeout``, 50 lowering steps)."""
-    res = _iiwa_pitched_hand_over(seed=6, layout=36)
+    res = _iiwa_pitched_hand_over(monkeypatch, seed=6, layout=36)
     assert res.info["phase_steps"]["lower"] < 20, res.info
 
 
 @pytest.mark.slow
-def test_a_pitched_release_rises_off_a_fingertip_pressed_into_the_palm():
+def test_a_pitched_release_rises_off_a_fingertip_pressed_into_the_palm(monkeypatch):
     """HHRCHandover, IIWA, seed 6, layout 184: pitched 20 deg, the block lowered onto h1's palm with the
     lower fingertip 3.3 mm into the palm; opening with the tip pinned there, the Robotiq140's linkage
     pulled the gripper 6 cm down round the block and tipped it (hand_over:not_upright). The gripper first
     rises off the palm (``unpin``), then opens: the block stays upright on the palm."""
-    res = _iiwa_pitched_hand_over(seed=6, layout=184)
+    res = _iiwa_pitched_hand_over(monkeypatch, seed=6, layout=184)
     assert res.info["phase_steps"].get("unpin", 0) >= 1, res.info
 
 

@@ -107,9 +107,15 @@ def gap_and_force(sim, geoms_a, geoms_b, distmax: float = 0.1) -> tuple[float, f
     for a in geoms_a:
         for b in geoms_b:
             gap = min(gap, float(mujoco.mj_geomDistance(m, d, int(a), int(b), distmax, None)))
+    return gap, contact_force(sim, geoms_a, geoms_b)
+
+
+def contact_force(sim, geoms_a, geoms_b) -> float:
+    """Total normal contact force (N) between two geom sets now, from the sim's contact list."""
+    m, d = sim.model._model, sim.data._data
     n = d.ncon
     if n == 0:
-        return gap, 0.0
+        return 0.0
     sa, sb = set(int(g) for g in geoms_a), set(int(g) for g in geoms_b)
     g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
     force, f6 = 0.0, np.zeros(6)
@@ -118,4 +124,4 @@ def gap_and_force(sim, geoms_a, geoms_b, distmax: float = 0.1) -> tuple[float, f
         if (x in sa and y in sb) or (x in sb and y in sa):
             mujoco.mj_contactForce(m, d, i, f6)
             force += abs(float(f6[0]))
-    return gap, force
+    return force

@@ -12,9 +12,9 @@ rigid mitten's.
 
 from __future__ import annotations
 
-import mujoco
 import numpy as np
 
+from hhrc_suite.environments.contacts import contact_force, geom_ids
 from hhrc_suite.environments.human_scripts import Stage
 
 GRIP_WAIT = 10  # control steps a closing hand waits at most for both sides to press the block (they take 2-4)
@@ -82,17 +82,9 @@ NEIGHBOUR_PRESS = 1.0  # N: a reaching hand with fingers that move stops once it
 
 def presses_other(env, hand: str, i: int, force: float = NEIGHBOUR_PRESS) -> bool:
     """``hand`` (any part of it) presses a block other than ``i`` with at least ``force`` N now."""
-    drv = env.scene.drivers[hand]
-    m, d = env.sim.model._model, env.sim.data._data
-    mine = set(drv.grip.side_of_body) | {drv.hand_body_id}
-    others = set(env.scene.block_body_ids) - {env.scene.block_body_ids[i]}
-    total, f6 = 0.0, np.zeros(6)
-    for k in range(d.ncon):
-        b1, b2 = int(m.geom_bodyid[d.contact.geom1[k]]), int(m.geom_bodyid[d.contact.geom2[k]])
-        if (b1 in mine and b2 in others) or (b2 in mine and b1 in others):
-            mujoco.mj_contactForce(m, d, k, f6)
-            total += abs(float(f6[0]))
-    return total >= force
+    others = [g for j, b in enumerate(env.blocks) if j != i for g in b.contact_geoms]
+    hand_geoms = geom_ids(env.sim, env.scene.drivers[hand].hand_geoms)
+    return contact_force(env.sim, hand_geoms, geom_ids(env.sim, others)) >= force
 
 
 def reach_touched(env, hand: str, i: int) -> bool:

@@ -106,10 +106,6 @@ class FingerGrip:
             out[self.side_of_body[other]] += abs(float(f6[0]))
         return out
 
-    def around(self, block_body: int) -> bool:
-        """Both the finger side and the thumb side press the block (at least ``PINCH_FORCE`` each)."""
-        return bool(np.all(self.side_forces(block_body) >= PINCH_FORCE))
-
 
 def log_hold_step(weld_log: dict, driver, touching: bool) -> None:
     """One control step of ``driver``'s hand holding a block by weld, into the env's ``weld_log``: with no
@@ -119,4 +115,4 @@ def log_hold_step(weld_log: dict, driver, touching: bool) -> None:
     weld_log["no_contact"] += int(not touching)
     down = bool(driver.hand_xmat[2, 2] < 0)
     weld_log["palm_down"] += int(down)
-    weld_log["palm_down_unpinched"] = weld_log.get("palm_down_unpinched", 0) + int(down and not driver.fingers_around())
+    weld_log["palm_down_unpinched"] += int(down and not driver.fingers_around())

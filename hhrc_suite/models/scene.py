@@ -153,10 +153,13 @@ class HHRCScene:
     def blocks_in_flight(self) -> int:
         """How many blocks touch nothing now (free flight: a fumbled block falling, a block let go over a
         palm or a tower), by the sim's contact list."""
+        return len(set(self.block_body_ids) - self._blocks_touching())
+
+    def _blocks_touching(self) -> set:
+        """Body ids of the blocks in at least one contact now (the sim's contact list)."""
         d = self.sim.data._data
         g = np.concatenate([d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]])
-        touching = set(self.sim.model._model.geom_bodyid[g[self._block_geom[g]]].tolist())
-        return len(self.block_body_ids) - len(touching & set(self.block_body_ids))
+        return set(self.sim.model._model.geom_bodyid[g[self._block_geom[g]]].tolist())
 
     def blocks_landing(self) -> int:
         """How many blocks are in free flight (``blocks_in_flight``) or falling (downward faster than
@@ -164,7 +167,7 @@ class HHRCScene:
         still a landing (held blocks touch a hand or the gripper, so they never count here)."""
         d, m = self.sim.data._data, self.sim.model._model
         g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
-        touching = set(m.geom_bodyid[np.concatenate([g1[self._block_geom[g1]], g2[self._block_geom[g2]]])].tolist())
+        touching = self._blocks_touching()
         other = np.concatenate([g2[self._block_geom[g1] & ~self._landing_geom[g2]],
                                 g1[self._block_geom[g2] & ~self._landing_geom[g1]]])
         held = set(m.geom_bodyid[other].tolist())  # bodies touching something else (a hand, the gripper): never falling

@@ -1,5 +1,6 @@
 """Shared fixtures."""
 
+import numpy as np
 import pytest
 import torch
 
@@ -11,3 +12,30 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+def _deepest_substep_contact(env, steps: int) -> float:
+    """The deepest contact (m) of any MuJoCo substep while robosuite ``env`` holds its arm still (gripper open)
+    for ``steps`` control steps (a wrapper on the sim's ``step2``: robosuite's own loop runs the substeps)."""
+    sim, deepest, step2 = env.sim, [0.0], env.sim.step2
+
+    def watched():
+        step2()
+        d = sim.data._data
+        deepest[0] = max(deepest[0], -float(d.contact.dist[:d.ncon].min(initial=0.0)))
+
+    hold = np.zeros(env.action_dim)
+    hold[-1] = -1.0
+    sim.step2 = watched
+    try:
+        for _ in range(steps):
+            env.step(hold)
+    finally:
+        sim.step2 = step2
+    return deepest[0]
+
+
+@pytest.fixture
+def deepest_substep_contact():
+    """``(env, steps) -> m``: the deepest contact of any substep over ``steps`` held control steps (landing tests)."""
+    return _deepest_substep_contact

@@ -16,12 +16,10 @@ from hhrc_suite.models.arenas import TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 
 
-def _fall_onto(env, offset: float, height: float, vz: float = 0.0) -> float:
+def _fall_onto(env, deepest_substep_contact, offset: float, height: float, vz: float = 0.0) -> float:
     """Block 1 let fall from ``height`` (m, its bottom over block 0's top) onto block 0 at rest, ``offset`` (m)
     off block 0's centre along its x axis, starting at ``vz`` (m/s). The deepest contact (m) of any substep."""
     env.reset()
-    hold = np.zeros(env.action_dim)
-    hold[-1] = -1.0
     p0 = env.scene.block_pos(0)
     p0[2] = TABLE_TOP_Z + BLOCK_HALF_SIZE
     quat = [1, 0, 0, 0]
@@ -32,20 +30,7 @@ def _fall_onto(env, offset: float, height: float, vz: float = 0.0) -> float:
         env.sim.data.set_joint_qpos(env.scene.blocks[i].joints[0], [*pos, *quat])
         env.sim.data.set_joint_qvel(env.scene.blocks[i].joints[0], vel)
     env.sim.forward()
-    sim, deepest, step2 = env.sim, [0.0], env.sim.step2
-
-    def watched():
-        step2()
-        d = sim.data._data
-        deepest[0] = max(deepest[0], -float(d.contact.dist[:d.ncon].min(initial=0.0)))
-
-    sim.step2 = watched
-    try:
-        for _ in range(10):
-            env.step(hold)
-    finally:
-        sim.step2 = step2
-    return deepest[0]
+    return deepest_substep_contact(env, 10)
 
 
 @pytest.fixture(scope="module")
@@ -56,8 +41,8 @@ def env():
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.6 * BLOCK_HALF_SIZE])
-def test_a_block_falling_onto_a_block_lands_within_3_mm(env, offset):
+def test_a_block_falling_onto_a_block_lands_within_3_mm(env, offset, deepest_substep_contact):
     """6-6.4 cm onto its top (1.1 m/s) or over its edge: every substep within 3 mm (before: 10 ms block|block
     time constant in the fine step)."""
-    depths = [_fall_onto(env, offset, 0.060 + 0.002 * k) for k in range(3)]
+    depths = [_fall_onto(env, deepest_substep_contact, offset, 0.060 + 0.002 * k) for k in range(3)]
     assert max(depths) <= 0.003, np.round(np.array(depths) * 1000, 2)

@@ -415,7 +415,7 @@ def test_a_turn_raised_by_a_neighbour_under_the_thumb_side_comes_down_as_it_turn
 
 
 
-def _deepest_landing(env, height: float) -> float:
+def _deepest_landing(env, deepest_substep_contact, height: float) -> float:
     """Block 0 let fall flat from ``height`` (its bottom over the table, m) at rest where it lay, the arm held
     still: the deepest contact (m) of any substep (a wrapper on the sim's ``step2``) until it settles."""
     from hhrc_suite.models.arenas import TABLE_TOP_Z
@@ -426,26 +426,11 @@ def _deepest_landing(env, height: float) -> float:
     env.sim.data.set_joint_qpos(env.scene.blocks[0].joints[0], [p[0], p[1], TABLE_TOP_Z + BLOCK_HALF_SIZE + height, 1, 0, 0, 0])
     env.sim.data.set_joint_qvel(env.scene.blocks[0].joints[0], np.zeros(6))
     env.sim.forward()
-    sim, deepest, step2 = env.sim, [0.0], env.sim.step2
-
-    def watched():
-        step2()
-        d = sim.data._data
-        deepest[0] = max(deepest[0], -float(d.contact.dist[:d.ncon].min(initial=0.0)))
-
-    sim.step2 = watched
-    hold = np.zeros(env.action_dim)
-    hold[-1] = -1.0
-    try:
-        for _ in range(12):
-            env.step(hold)
-    finally:
-        sim.step2 = step2
-    return deepest[0]
+    return deepest_substep_contact(env, 12)
 
 
 @pytest.mark.slow
-def test_a_block_falling_onto_the_table_lands_within_3_mm(monkeypatch):
+def test_a_block_falling_onto_the_table_lands_within_3_mm(monkeypatch, deepest_substep_contact):
     """A block falling 6-6.5 cm (1.1 m/s, as h1's fumbled blocks) onto the table: MuJoCo finds the contact
     only once the block overlaps the table, up to v * dt deep in its first substep (at 4 ms, 4.4 mm) whatever
     the contact's stiffness. A control step that starts with a block in free flight runs at half the
@@ -459,9 +444,9 @@ def test_a_block_falling_onto_the_table_lands_within_3_mm(monkeypatch):
     env = robosuite.make("HHRCBuild", robots="Panda", task=as_spec("two-towers"), seed=0)
     try:
         heights = [0.060 + 0.001 * k for k in range(5)]
-        fine = [_deepest_landing(env, h) for h in heights]
+        fine = [_deepest_landing(env, deepest_substep_contact, h) for h in heights]
         monkeypatch.setattr(bp, "FINE_FLIGHT", False)
-        coarse = [_deepest_landing(env, h) for h in heights]
+        coarse = [_deepest_landing(env, deepest_substep_contact, h) for h in heights]
     finally:
         env.close()
     assert max(fine) <= 0.003, np.round(np.array(fine) * 1000, 2)

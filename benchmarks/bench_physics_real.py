@@ -27,6 +27,7 @@ import numpy as np
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 import hhrc_suite  # noqa: F401  (registers the environments)
+from hhrc_suite.environments.flags import physics_flags
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.policies import OraclePolicy, RandomPolicy
 
@@ -202,6 +203,7 @@ def main(argv=None):
     rng = np.random.default_rng(args.task_seed)
     tasks = [dist.sample(rng, args.split) for _ in range(args.tasks)]
     rows = []
+    flags = physics_flags()  # the act and body switches (HHRC_FINGERS, HHRC_FUMBLE, ...) this run played with
     for k, task in enumerate(tasks):
         for pol in args.policies.split(","):
             sym = gym.make("hhrc/BuildSymbolic-v0", task=task)
@@ -221,7 +223,7 @@ def main(argv=None):
                   "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "weld_steps_palm_down_unpinched", "built_agrees",
                   "finished_parts", "parts_standing_after_1s")}, f"{wall:.1f}s", flush=True)
             report({"command": " ".join(["bench_physics_real.py"] + (argv or [])), "machine": "2-core CPU box, no GPU",
-                    "args": vars(args), "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes", "summary"))
+                    "args": vars(args), "flags": flags, "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes", "summary"))
     must_show(summarize(rows))
 
 

@@ -60,13 +60,13 @@ FRAMES = {
                             ("let_go", "end", 0)]),
     "mispass": ("mispassed", [("h1_back", "end", 0), ("h2_lifts", "end", 0), ("h2_rises", "end", 0), ("h1_lifts", "end", 0)]),
 }
-# the drop as a fumble (the default; HHRC_FUMBLE=0, human_acts.FUMBLE off: the put-down's stages above)
+# the drop as a fumble (the default; human_acts.FUMBLE off, HHRC_FUMBLE=0: the put-down's stages above)
 FUMBLE_FRAMES = ("dropped", [("turn", "start", 0), ("slips", "start", 0), ("lands", "end", 0)])
-if os.environ.get("HHRC_FUMBLE", "1") != "0":
-    FRAMES["drop"] = FUMBLE_FRAMES
-# the refusal as a put-down without an offer (HHRC_HAND_BACK=0, human_acts.HAND_BACK off: before 2026-12-24's ninth session)
-if os.environ.get("HHRC_HAND_BACK", "1") == "0":
-    FRAMES["refusal"] = ("refused", [("turn_over", "mid", 0), ("carry", "mid", 0), ("let_go", "end", 0)])
+PUT_DOWN_FRAMES = FRAMES["drop"]
+FRAMES["drop"] = FUMBLE_FRAMES
+# the refusal as a put-down without an offer (human_acts.HAND_BACK off, HHRC_HAND_BACK=0: before 2026-12-24's ninth session)
+HAND_BACK_FRAMES = FRAMES["refusal"]
+REFUSAL_PUT_DOWN_FRAMES = ("refused", [("turn_over", "mid", 0), ("carry", "mid", 0), ("let_go", "end", 0)])
 # per kind: (camera, render size as multiples of the frame's width and height, center of the frame in that
 # render as fractions); the frame is cut out of the larger render: a zoom on part of an existing camera's view
 _BUILD_AREA = ("hhrc_handover", (3.375, 1.5), (0.73, 0.42))  # h2's towers, at the right of the pass-point view
@@ -74,11 +74,17 @@ _ROBOT_AREA = ("sideview", (1.5, 1.5), (0.5, 0.62))  # the robot's block area fr
 _PASS_POINT = ("hhrc_handover", (1.5, 1.5), (0.66, 0.36))  # where h2 takes the block from h1's palm
 DEFAULT_VIEW = ("hhrc_handover", (1.0, 1.0), (0.5, 0.5))  # the pass point and h1's side of the table
 _OVERVIEW = ("hhrc_overview", (2.2, 2.2), (0.47, 0.45))  # from above: the offer at the pass point, h2 pushing it back, the put-down
-VIEWS = {"pass": _PASS_POINT, "place": _BUILD_AREA, "stack": _BUILD_AREA, "drop": _ROBOT_AREA, "refusal": _OVERVIEW}
-if os.environ.get("HHRC_HAND_BACK", "1") == "0":
-    VIEWS["refusal"] = _ROBOT_AREA
-if os.environ.get("HHRC_FUMBLE", "1") != "0":  # the fumbled block lands beyond h1's hand, hidden from the side: from above
-    VIEWS["drop"] = ("hhrc_overview", (2.0, 2.0), (0.42, 0.5))
+_FUMBLE_VIEW = ("hhrc_overview", (2.0, 2.0), (0.42, 0.5))  # the fumbled block lands beyond h1's hand, hidden from the side
+# FRAMES and VIEWS as they are for the default acts (fumble, hand back); ``use_flags`` sets them for others
+VIEWS = {"pass": _PASS_POINT, "place": _BUILD_AREA, "stack": _BUILD_AREA, "drop": _FUMBLE_VIEW, "refusal": _OVERVIEW}
+
+
+def use_flags(flags: dict) -> None:
+    """Set the drop's and the refusal's frames and views (FRAMES, VIEWS) for the acts ``flags`` names
+    (``environments.flags.physics_flags()``: ``FUMBLE``, ``HAND_BACK``)."""
+    FRAMES["drop"], VIEWS["drop"] = (FUMBLE_FRAMES, _FUMBLE_VIEW) if flags["FUMBLE"] else (PUT_DOWN_FRAMES, _ROBOT_AREA)
+    FRAMES["refusal"], VIEWS["refusal"] = ((HAND_BACK_FRAMES, _OVERVIEW) if flags["HAND_BACK"]
+                                           else (REFUSAL_PUT_DOWN_FRAMES, _ROBOT_AREA))
 
 
 def view_frame(env, kind: str, width: int, height: int):
@@ -292,11 +298,15 @@ def main(argv=None) -> int:
     bad = [k for k in kinds if k not in KINDS]
     if bad:
         ap.error(f"--kinds: unknown {bad} (known: {', '.join(KINDS)})")
-    os.environ.setdefault("MUJOCO_GL", "egl")
+    os.environ.setdefault("MUJOCO_GL", "egl")  # (before the first import of mujoco)
+    from hhrc_suite.environments.flags import physics_flags
+
+    flags = physics_flags()
+    use_flags(flags)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     report = {"command": " ".join(["benchmarks/render_events.py", *(argv if argv is not None else sys.argv[1:])]),
-              "seed": args.seed, "kinds": {}, "scenarios": {}}
+              "seed": args.seed, "flags": flags, "kinds": {}, "scenarios": {}}
     t0, c0 = time.time(), time.process_time()
     for scenario, (_, _, shows) in SCENARIOS.items():
         wanted = [k for k in shows if k in kinds]

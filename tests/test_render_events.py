@@ -51,6 +51,20 @@ def test_finder_picks_the_stages_of_the_act_of_the_asked_kind(ev):
     assert ev.find_frames("place", rec) is None and ev.find_frames("stack", rec)["steps"] == [41, 59, 69]
 
 
+def test_use_flags_picks_the_drops_and_the_refusals_frames_and_views(ev):
+    default = {"FINGERS": True, "FUMBLE": True, "HAND_BACK": True, "FUMBLE_COME_DOWN": False}
+    assert ev.FRAMES["drop"] == ev.FUMBLE_FRAMES and ev.FRAMES["refusal"] == ev.HAND_BACK_FRAMES  # the defaults
+    views = dict(ev.VIEWS)
+    try:
+        ev.use_flags({**default, "FUMBLE": False, "HAND_BACK": False})
+        assert ev.FRAMES["drop"] == ev.PUT_DOWN_FRAMES and [s for s, _, _ in ev.FRAMES["drop"][1]] == ["lower", "let_go", "rise"]
+        assert ev.FRAMES["refusal"] == ev.REFUSAL_PUT_DOWN_FRAMES
+        assert ev.VIEWS["drop"][0] == ev.VIEWS["refusal"][0] == "sideview"
+    finally:
+        ev.use_flags(default)
+    assert ev.FRAMES["drop"] == ev.FUMBLE_FRAMES and ev.FRAMES["refusal"] == ev.HAND_BACK_FRAMES and ev.VIEWS == views
+
+
 def test_finder_falls_back_to_the_acts_span_when_a_stage_is_renamed(ev):
     rec = {"timeline": _timeline([(0, "drop", 2, [("fumble", 40, 59), ("pick_up", 60, 79)])]),
            "events": [_event(40, 2, "dropped")], "transfers": []}
@@ -63,8 +77,10 @@ def test_finder_on_a_short_physics_episode(ev):
     import gymnasium as gym
 
     import hhrc_suite  # noqa: F401
+    from hhrc_suite.environments.flags import physics_flags
     from hhrc_suite.tasks.spec import COLOR_INDEX, TaskSpec
 
+    ev.use_flags(physics_flags())  # as main() does: the frames of the acts this process plays
     env = gym.make("hhrc/Build-v0", task=TaskSpec.from_dict(ev.task_for("drop")))
     log = ev.EpisodeLog(keep_states=False)
     env.reset(seed=0)

@@ -1,0 +1,26 @@
+"""The act and body switches of the physics body, as they are in this process.
+
+Each is a module constant read from an environment variable at import (tests may set the constant itself);
+:func:`physics_flags` reads the constants when called, so a benchmark can record which acts and hands ran.
+"""
+
+from __future__ import annotations
+
+from hhrc_suite.environments import human_acts, human_fumble
+from hhrc_suite.models import hand_fingers
+
+
+def physics_flags() -> dict[str, bool]:
+    """``{"FINGERS", "FUMBLE", "HAND_BACK", "FUMBLE_COME_DOWN"}``, each the value its constant has now:
+
+    * ``FINGERS``: ``models.hand_fingers.FINGERS`` (``HHRC_FINGERS``, default on): hands with fingers that move,
+      else the rigid mitten;
+    * ``FUMBLE``: ``environments.human_acts.FUMBLE`` (``HHRC_FUMBLE``, default on): a drop is a fumble off h1's
+      turned palm, else a put-down;
+    * ``HAND_BACK``: ``environments.human_acts.HAND_BACK`` (``HHRC_HAND_BACK``, default on): h1 offers a refused
+      block back to h2, else puts it down;
+    * ``FUMBLE_COME_DOWN``: ``environments.human_fumble.FUMBLE_COME_DOWN`` (``HHRC_FUMBLE_COME_DOWN``, default
+      off): a fumble's turn raised for the palm-up pose comes down as it turns.
+    """
+    return {"FINGERS": bool(hand_fingers.FINGERS), "FUMBLE": bool(human_acts.FUMBLE),
+            "HAND_BACK": bool(human_acts.HAND_BACK), "FUMBLE_COME_DOWN": bool(human_fumble.FUMBLE_COME_DOWN)}

@@ -48,6 +48,23 @@ def test_pick_lift_cube(lift_env):
     assert up.success and env._check_grasp(gripper=env.robots[0].gripper, object_geoms=env.cube)
 
 
+def test_grasping_agrees_with_robosuites_check_grasp_every_step(lift_env):
+    """controllers.grasping (public, on sim contacts) is robosuite's ``_check_grasp`` for one gripper, step by step."""
+    from hhrc_suite.controllers import grasping
+
+    env = lift_env
+    env.reset()
+    grippers, seen = env.robots[0].gripper, []  # {arm: GripperModel}
+
+    def both(_obs):
+        for gripper in (grippers, grippers["right"]):
+            for geoms in (env.cube, env.cube.contact_geoms, env.cube.contact_geoms[0]):
+                seen.append((grasping(env.sim, gripper, geoms), env._check_grasp(gripper=gripper, object_geoms=geoms)))
+
+    assert pick(env, env.sim.data.body_xpos[env.cube_body_id], obj=env.cube, on_step=both).success
+    assert all(a == b for a, b in seen) and {a for a, _ in seen} == {True, False}
+
+
 def test_reach_and_budget(lift_env):
     env = lift_env
     env.reset()

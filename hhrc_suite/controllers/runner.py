@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Callable, Optional
 
 import numpy as np
+from robosuite.utils.sim_utils import check_contact
 
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import rot_error
@@ -26,6 +27,19 @@ SQUEEZE_MAX = 16  # on an object hold it only that hard: the Jaco's), or the gra
 FINGERS_STOPPED = 2e-3  # rad (or m): gripper joints moving less than this in a step have stopped
 SWING_MIN = 1e-3  # m a step: the grip site going away from the target faster than this, torques clipped, swings
 CREEP = 0.02  # rad (or m): fingers that closed on this much further while holding an object creep
+
+
+def grasping(sim, gripper, object_geoms) -> bool:
+    """Whether ``gripper`` (a robosuite ``GripperModel``; a robot's ``{arm: GripperModel}`` dict: any of them)
+    grasps an object: at least one geom of each of its finger-pad groups (``important_geoms["left_fingerpad"]``
+    and ``["right_fingerpad"]``) is in contact with one of ``object_geoms`` (a geom name, a list of them, or a
+    ``MujocoModel``: its ``contact_geoms``). The rule of robosuite's ``ManipulationEnv._check_grasp``, on
+    robosuite's public ``robosuite.utils.sim_utils.check_contact``: it needs only the env's ``sim``, no method
+    of an env the primitives do not own."""
+    if isinstance(gripper, dict):
+        return any(grasping(sim, g, object_geoms) for g in gripper.values())
+    pads = (gripper.important_geoms["left_fingerpad"], gripper.important_geoms["right_fingerpad"])
+    return all(check_contact(sim, pad, object_geoms) for pad in pads)
 
 
 class Target:
@@ -82,10 +96,10 @@ class Target:
         return False
 
     def grasped(self, arm: ArmHandle) -> Optional[bool]:
-        """robosuite's ``_check_grasp`` (both finger pads touch the object); None if unknown."""
-        if self.geoms is None or not hasattr(self.env, "_check_grasp"):
+        """Whether both of ``arm``'s finger pads touch the object (:func:`grasping`); None if its geoms are unknown."""
+        if self.geoms is None:
             return None
-        return bool(self.env._check_grasp(gripper=arm.gripper, object_geoms=self.geoms))
+        return grasping(self.env.sim, arm.gripper, self.geoms)
 
 
 class HoldWatch:

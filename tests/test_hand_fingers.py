@@ -79,7 +79,7 @@ def test_fingers_close_on_a_block_and_stay_in_contact(fingers_env):
     block_on_palm(env, "h2", 0)
     hold(env, 5)
     assert not h2.fingers_touch_any(name)  # open, the fingers and thumb are off the block
-    h2.close_on(name)
+    h2.close()  # (close_on(name) is this, for callers that name the block)
     touching = hold(env, 15, each=lambda: h2.fingers_touching(name))
     assert all(touching[6:]), touching  # both sides press it within a few steps, and go on pressing
     assert np.all(h2.finger_forces(name) > hand_fingers.PINCH_FORCE)

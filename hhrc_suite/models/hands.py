@@ -386,13 +386,16 @@ class HandDriver:
         if self.grip is not None:
             self.grip.set(False)
 
-    def close_on(self, block_name: str | None = None) -> None:
+    def close(self) -> None:
         """Close the fingers and thumb (on the block under the palm: the contact stops them, the servos'
         force limit is the squeeze)."""
         if self.grip is not None:
             self.grip.set(True)
 
-    pinch = close_on
+    def close_on(self, block_name: str | None = None) -> None:
+        """:meth:`close`, for a caller that names the block it closes on (``hand_grip.grip_stages``). The name is
+        not used: no finger aims at a block, whatever lies under the palm stops them."""
+        self.close()
 
     def hold_light(self) -> None:
         """Closed fingers and thumb that touch the block press it only lightly from now on

@@ -94,6 +94,14 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
         with override_simulation_timestep(self.simulation_timestep):
             return super().reset()
 
+    def _update_observables(self, force=False):
+        """robosuite's, but each observable's clock advances by the substep just run (the model's timestep), not by
+        ``model_timestep``: the two are equal but within ``scene.fine_substeps``, where ``model_timestep`` only sets
+        robosuite's substep count (``control_timestep / (n + 0.5)``, 2% more than the substeps' real timestep)."""
+        dt = float(self.sim.model.opt.timestep)
+        for observable in self._observables.values():
+            observable.update(timestep=dt, obs_cache=self._obs_cache, force=force)
+
     # ---- model ------------------------------------------------------------------------------------
     def _load_model(self):
         super()._load_model()

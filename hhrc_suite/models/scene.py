@@ -188,7 +188,9 @@ class HHRCScene:
         contact time constants are 2 substeps (MuJoCo's refsafe floor) within it: the table 8 -> 4 ms, the blocks'
         MuJoCo default 20 -> 4 ms (twelfth session: at 10 ms a block falling 1.1 m/s onto a block sank 3.1 mm),
         so the table or a neighbour stops the block within a few substeps. Outside it the blocks keep MuJoCo's
-        defaults (the arms' grasps rely on them)."""
+        defaults (the arms' grasps rely on them). ``env.model_timestep`` within it only sets robosuite's substep count;
+        an env whose observables advance by it rather than by the model's timestep (HHRCEnv's do) samples them
+        every 49 ms of sim time instead of 50 (``tests/test_observable_clock.py``)."""
         m = self.sim.model._model
         dt, loop_dt = float(m.opt.timestep), env.model_timestep
         solref = m.geom_solref[self._landing_geom, 0].copy()

@@ -331,24 +331,26 @@ class HHRCBuild(HHRCEnv):
         return gap_and_force(self.sim, geom_ids(self.sim, drv.hand_geoms), geom_ids(self.sim, self.blocks[i].contact_geoms))
 
     def hand_touches(self, hand: str, i: int) -> bool:
-        # strictly below 0: touching geoms interpenetrate (no contact margin), and mj_geomDistance
-        # gave exactly 0.0 for a palm 1.6 mm over a block (box-box), which stopped h2's reach there
+        # strictly below 0: touching geoms interpenetrate; mj_geomDistance gave 0.0 for a palm 1.6 mm over a block (box-box)
         return self.hand_touch(hand, i)[0] < 0.0
 
     def palm_touches(self, hand: str, i: int) -> bool:
         """``hand``'s palm (not a finger or the thumb brushing a side) touches block ``i`` now."""
-        drv = self.scene.drivers[hand]
-        palm = [g for g in drv.hand_geoms if g.endswith("_palm")]
+        palm = [g for g in self.scene.drivers[hand].hand_geoms if g.endswith("_palm")]
         return gap_and_force(self.sim, geom_ids(self.sim, palm), geom_ids(self.sim, self.blocks[i].contact_geoms))[0] < 0.0
 
-    def hand_takes(self, hand: str, i: int, source: str) -> None:
-        """A change of holder: block ``i`` to ``hand`` (from ``source``); the receiving hand's gap
-        and contact force at the switch are logged in ``transfers``."""
+    def hand_takes(self, hand: str, i: int, source: str) -> bool:
+        """A change of holder: block ``i`` to ``hand`` (from ``source``), its gap and contact force logged in ``transfers``;
+        refused (False) and reported without contact: no weld across a gap (``take_without_contact:<hand>:<block>``)."""
         drv = self.scene.drivers[hand]
         gap, force = self.hand_touch(hand, i)
+        if gap > 0.0 or (gap == 0.0 and force <= 0.0):  # (mj_geomDistance's 0.0 can be a gap: ``hand_touches``)
+            self.report_failure(f"take_without_contact:{hand}:{self.blocks[i].name}")
+            return False
         self.transfers.append({"step": int(self.timestep), "block": int(i), "from": source, "to": hand,
                                "gap_m": gap, "force_n": force, "palm_up": bool(drv.hand_xmat[2, 2] > 0)})
         drv.grasp(self.blocks[i].name, press=HOLD_PRESS)
+        return True
 
     def _log_welds(self) -> None:  # control steps a hand held a block: with no contact, palm down, palm down unpinched
         for name, drv in self.scene.drivers.items():
@@ -434,7 +436,8 @@ class HHRCBuild(HHRCEnv):
                 continue
             if self.robot_grasps(i) or not self.scene.block_resting_in_hand(self, i, "h1"):
                 continue
-            self.hand_takes("h1", i, "robot")
+            if not self.hand_takes("h1", i, "robot"):
+                return
             self.block_state[i] = IN_H1
             color = int(self.block_color_ids[i])
             if self.game.pool[color] <= 0:  # cannot happen while blocks are tracked; report, don't hide

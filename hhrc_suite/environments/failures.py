@@ -3,7 +3,9 @@
 Reasons (strings, newest last in ``env.physical_failures``): ``unstable`` (non-finite state or
 huge velocities), ``block_off_table:<block>`` (a block fell below the table top),
 ``human_timeout`` (a script ran past its budget), ``placed_off_slot:<block>`` (h2's block did
-not end up in its slot), ``untracked_block:<block>``.
+not end up in its slot), ``untracked_block:<block>``, ``take_without_contact:<hand>:<block>`` (a hold weld
+refused: the hand did not touch the block, ``HHRCBuild.hand_takes``), ``put_back_no_grip:<block>`` (h1 left a
+fumbled block it could not grip, tilted or out of the robot's reach, ``human_fumble.leave_stages``).
 """
 
 from __future__ import annotations

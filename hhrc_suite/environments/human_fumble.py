@@ -16,7 +16,9 @@ it from there (``ROBOT_SIDE``; a block lying on another face is seen by its most
 Once it is off, the hand draws away and up, waits for the blocks to be still, turns palm up and goes
 back the way it came. Where the block came to rest out of the robot's reach or not upright (leaning
 on a neighbour), h1 picks it up from the table (palm down, until its palm touches) and puts it back
-on a free spot, as after a refusal. Where no spot keeps h1's forearm clear of the towers, the drop is
+on a free spot, as after a refusal; it takes the block only touching it with fingers and thumb around it, else it
+reaches again at another yaw or leaves the block (``put_back_stages``: its reach had stopped on a neighbour over the
+block and the weld took it across an 8.9 mm gap, task seed 9 random task 1). Where no spot keeps h1's forearm clear of the towers, the drop is
 the low put-down drop of ``put_down_script`` (``drop=True``).
 
 Why not at the pass point, and why not over the fingertips: the pass point (x 0.17) is out of the
@@ -35,7 +37,7 @@ import os
 import numpy as np
 
 from hhrc_suite.environments.block_state import IN_H1, ROBOT_SIDE
-from hhrc_suite.environments.hand_grip import grip_stages, grip_yaw
+from hhrc_suite.environments.hand_grip import grip_stages, grip_yaw, open_stages
 from hhrc_suite.environments.human_acts import (
     FLIP_Z,
     LET_GO_WAIT,
@@ -205,34 +207,98 @@ def clear_of(grip_xy, p, r: float) -> np.ndarray:
     return p
 
 
-def put_back_stages(env, i: int, info: dict) -> list[Stage]:
+PUT_BACK_TRIES = 2  # h1 reaches down for a block to put back at most this often, each time at another grip yaw
+
+
+def put_back_gripped(env, i: int) -> bool:
+    """h1's hand touches block ``i`` (no gap) and, with fingers that move, its fingers and thumb both press it."""
+    drv = env.scene.drivers["h1"]
+    return env.hand_touches("h1", i) and (not drv.has_fingers or drv.fingers_touching(env.blocks[i].name))
+
+
+def put_back_yaw(env, i: int, info: dict) -> float:
+    """The palm-down yaw of h1's reach for block ``i``: of its face-aligned yaws not tried yet (``info["tried"]``),
+    the one with the fewest neighbours in its fingers' and thumb's sweep (``grip_yaw``)."""
+    yaw = face_aligned_yaw(env.scene.block_xmat(i), H1_YAW)
+    yaws = [y for y in (yaw - np.pi / 2, yaw, yaw + np.pi / 2)
+            if all(abs((y - t + np.pi) % (2 * np.pi) - np.pi) > np.pi / 4 for t in info.get("tried", ()))]
+    return grip_yaw(env, i, yaws or (yaw,), H1_YAW)
+
+
+def put_back_stages(env, i: int, info: dict, box: dict | None = None, attempt: int = 0) -> list[Stage]:
     """h1 picks block ``i`` up from the table (palm down, turned to its faces, until its palm touches it)
-    and puts it back on a free spot, as after a refusal (from the put-down's carry on)."""
+    and puts it back on a free spot, as after a refusal (from the put-down's carry on). It takes the block only
+    touching it with fingers and thumb around it (``put_back_gripped``); else it opens, rises and reaches again at
+    another face-aligned yaw (``PUT_BACK_TRIES`` in all), or leaves the block (``leave_stages``). ``box["script"]``:
+    the running script (its remaining stages are replaced then); ``attempt``: the reaches made before this one."""
     h1 = env.h1
     q_up, q_down = yaw_quat(H1_YAW), palm_down_quat(H1_YAW)
     high = np.array([HANDOVER_POS[0], HANDOVER_POS[1], FLIP_Z])
+    box = {} if box is None else box
 
     def over_block(dz, steps):
         def move():
-            yaw = face_aligned_yaw(env.scene.block_xmat(i), H1_YAW)  # fingers that move: the side clear of neighbours
-            q = palm_down_quat(grip_yaw(env, i, (yaw - np.pi / 2, yaw, yaw + np.pi / 2), H1_YAW))
-            info["q"] = q
-            return env.scene.block_pos(i) + np.array([0, 0, BLOCK_HALF_SIZE + PALM_TOP_Z - 0.003 + dz]), q, steps
+            yaw = put_back_yaw(env, i, info)  # fingers that move: the side clear of neighbours
+            info["q"], info["yaw"] = palm_down_quat(yaw), yaw
+            return env.scene.block_pos(i) + np.array([0, 0, BLOCK_HALF_SIZE + PALM_TOP_Z - 0.003 + dz]), info["q"], steps
         return move
 
     def takes():
-        env.hand_takes("h1", i, "table")
-        env.block_state[i] = IN_H1
+        info.setdefault("tried", []).append(info["yaw"])
+        if put_back_gripped(env, i) and env.hand_takes("h1", i, "table"):
+            env.block_state[i] = IN_H1
+            return
+        script = box["script"]
+        k = script.stage_index + 1
+        again = attempt + 1 < PUT_BACK_TRIES and not (in_reach(env.scene.block_pos(i))
+                                                      and block_is_upright(env.scene.block_xmat(i)))
+        rest = retry_stages(env, i, info, box, attempt + 1) if again else leave_stages(env, i, info)
+        script.stages[k:] = rest
+        names = [s.name for s in script.stages]
+        script.tail_from = names.index(PUT_DOWN_TAIL) if PUT_DOWN_TAIL in names else names.index("pb_leave_turn")
+        script.budget += sum(s.budget() for s in rest)
 
     stages = [Stage("pb_high", {"h1": lambda: (high, q_up, 10)}),
-              Stage("pb_turn_over", {"h1": lambda: (high, q_down, 14)}),
-              Stage("pb_over", {"h1": over_block(0.06, 14)}, until=env.arm_at_home, max_wait=LET_GO_WAIT),
-              *touch_down_stages(env, "h1", i, over_block),
-              *grip_stages(env, "h1", i),  # fingers that move close on it before the weld switches on
-              Stage("pb_takes", then=takes, min_wait=1),
-              Stage("pb_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), info["q"], 6)})]
+              Stage("pb_turn_over", {"h1": lambda: (high, q_down, 14)})] if attempt == 0 else []
+    stages += [Stage("pb_over", {"h1": over_block(0.06, 14)}, until=env.arm_at_home, max_wait=LET_GO_WAIT),
+               *touch_down_stages(env, "h1", i, over_block),
+               *grip_stages(env, "h1", i),  # fingers that move close on it before the weld switches on
+               Stage("pb_takes", then=takes, min_wait=1),
+               Stage("pb_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), info["q"], 6)})]
     back = put_down_script(env, i, env.free_spot(i), drop=False, name="fumble_put_back").stages
     return stages + back[[st.name for st in back].index("carry"):]
+
+
+def up_from_block_stages(env, i: int, info: dict) -> list[Stage]:
+    """h1, its grip on block ``i`` failed, opens its fingers and rises 6 cm off the block."""
+    return [*open_stages(env, "h1", i),
+            Stage("pb_up", {"h1": lambda: (env.h1.target_pos + np.array([0, 0, 0.06]), info["q"], 6)})]
+
+
+def retry_stages(env, i: int, info: dict, box: dict, attempt: int) -> list[Stage]:
+    """A grip on block ``i`` that failed: h1 opens, rises and reaches for it again (at a yaw not tried yet)."""
+    info["retries"] = info.get("retries", 0) + 1
+    return up_from_block_stages(env, i, info) + put_back_stages(env, i, info, box, attempt)
+
+
+def leave_stages(env, i: int, info: dict) -> list[Stage]:
+    """h1 leaves block ``i`` where it lies (its grips failed, or the block now stands upright in the robot's
+    reach): it opens, rises, goes back high over its own side the way it came, turns palm up and goes home. A block
+    left out of the robot's reach ends the episode by the game's rule for a block out of play (``BuildEnv._cut_short``:
+    truncated, charged ``tasks.truncation``); one left so, or tilted, is reported (``put_back_no_grip:<block>``)."""
+    name = env.blocks[i].name
+    if not (in_reach(env.scene.block_pos(i)) and block_is_upright(env.scene.block_xmat(i))):
+        env.report_failure(f"put_back_no_grip:{name}")
+    info["left"] = True
+    q_up, q_down = yaw_quat(H1_YAW), palm_down_quat(H1_YAW)
+    home = np.array(HANDOVER_POS, float)
+    high = np.array([home[0], home[1], FLIP_Z])
+    rest2, q2_up = np.array(H2_REST_POS, float), yaw_quat(H2_YAW)
+    return [*up_from_block_stages(env, i, info),
+            Stage("pb_leave_back", {"h1": lambda: (high, q_down, 14)}),  # the way it came (``pb_over``)
+            Stage("pb_leave_turn", {"h1": lambda: (high, q_up, 12)}),
+            Stage("pb_leave_home", {"h1": lambda: (home, q_up, 8), "h2": lambda: (rest2, q2_up, 8)},
+                  until=lambda: env.blocks_speed() < 0.02, max_wait=30)]
 
 
 def where_it_lies(env, i: int, box: dict, info: dict):
@@ -247,7 +313,7 @@ def where_it_lies(env, i: int, box: dict, info: dict):
             script = box["script"]
             info["put_back"] = True
             k = script.stage_index + 1
-            extra = [script.stages[k]] + put_back_stages(env, i, info)  # palm up, then the pick-up and the put-back
+            extra = [script.stages[k]] + put_back_stages(env, i, info, box)  # palm up, then the pick-up and the put-back
             script.stages[k:] = extra
             script.tail_from = [s.name for s in script.stages].index(PUT_DOWN_TAIL)
             script.budget += sum(s.budget() for s in extra)

@@ -204,6 +204,15 @@ class PearlTrainer:
 
         return privileged_z(tasks, self.cfg.latent_dim, self.cfg.slot_latent_dim, MAX_SUBGOALS).to(self.device)
 
+    def _privileged_z(self, train_ids=None, tasks: Sequence[Any] | None = None) -> torch.Tensor | None:
+        """The diagnostic privileged latent (``cfg.privileged_latent``): the true z of the training tasks with ids
+        ``train_ids`` (computed once) or of ``tasks`` (``true_z``, looked up on the instance:
+        ``benchmarks/privileged_probe.py`` replaces it). None for a trainer that infers z (or has none): the
+        caller then does."""
+        if not self.privileged:
+            return None
+        return self._train_z[torch.as_tensor(train_ids)] if tasks is None else self.true_z(tasks)
+
     def _tensor(self, x: np.ndarray, dtype=None) -> torch.Tensor:
         return torch.as_tensor(x, dtype=dtype, device=self.device)
 
@@ -296,12 +305,10 @@ class PearlTrainer:
         returns = []
         for kind, count in (("prior", n_prior), ("posterior", n_posterior), ("extra", n_extra_posterior)):
             for _ in range(count):
-                if self.privileged:
-                    z = self._train_z[torch.as_tensor(task_ids)]
-                elif kind == "prior" or self.encoder is None or (self.context.size[task_ids] == 0).any():
-                    z = self.sample_z(len(task_ids))
-                else:
-                    z = self.sample_z(len(task_ids), *self.context.all(task_ids))
+                z = self._privileged_z(task_ids)
+                if z is None:  # inferred: the prior, or the posterior of the task's context so far
+                    prior = kind == "prior" or self.encoder is None or (self.context.size[task_ids] == 0).any()
+                    z = self.sample_z(len(task_ids), *(() if prior else self.context.all(task_ids)))
                 tr, valid, ret = self.rollout(env, z)  # the policy as trained: it explores
                 self.env_steps += int(valid.sum())
                 if self._returns_to_go is not None:
@@ -320,8 +327,9 @@ class PearlTrainer:
         batch_np = self.replay.sample(tasks, cfg.batch_size, self.rng)
         batch = {k: self._tensor(v) for k, v in batch_np.items()}
 
-        if self.privileged:
-            return self.sac.update(batch, self._train_z[torch.as_tensor(tasks)])
+        known = self._privileged_z(tasks)
+        if known is not None:
+            return self.sac.update(batch, known)
         if self.encoder is None:
             return self.sac.update(batch)
         ctx, ctx_valid = self.context.sample_without_replacement(tasks, cfg.context_batch_size, self.rng)
@@ -410,12 +418,10 @@ class PearlTrainer:
         for k in range(n_context_episodes + 1):
             total = np.zeros(n)
             for r in range(n_eval_rollouts):
-                if self.privileged:
-                    z = self.true_z(tasks)
-                elif k == 0:
-                    z = self.sample_z(n, mean=self.cfg.eval_prior_mean)
-                else:
-                    z = self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean)
+                z = self._privileged_z(tasks=tasks)
+                if z is None:
+                    z = (self.sample_z(n, mean=self.cfg.eval_prior_mean) if k == 0
+                         else self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean))
                 tr, valid, ret = self.rollout(env, z, temperature=temp, seed=seed if first else None)
                 first = False
                 total += ret

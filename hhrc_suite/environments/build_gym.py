@@ -255,9 +255,9 @@ class BuildEnv(BuildSymbolicEnv):
         alt = base + (np.pi / 2 if turn0 <= 0 else -np.pi / 2)
         for face in (base, alt):
             a = np.array([np.cos(face + off), np.sin(face + off)])
-            # the open fingers' footprints against the neighbours' (and h1's hand geoms'); a cramped face grasp
-            # turned off the faces and moved (grasp_room.roomier_grasp: an open finger came down on a neighbour)
-            turn, shift, clear = roomier_grasp(c, a, squares, h.spec.open_width, **({} if refine else {"want": -np.inf}))
+            # open fingers' footprints against the neighbours' (and h1's hand geoms'); a cramped face grasp turned and moved
+            kw = {"wrist": face - h.yaw() if self._near_pedestal(c) else None} if refine else {"want": -np.inf}
+            turn, shift, clear = roomier_grasp(c, a, squares, h.spec.open_width, **kw)  # (grasp_room; bounded near the pedestal)
             yaw = face + turn
             a = np.array([np.cos(yaw + off), np.sin(yaw + off)])
             # the hand and the last link over the block at h1's finger height: a rectangle off-center

@@ -119,6 +119,13 @@ SHIFT_STEP = 0.0025  # m: grasp points along the closing axis this far apart
 # a cube held 4 mm off across the pads went into h1's palm off its usual place; h2's push of a refusal then lost the
 # block's top (seed 6 task 17 and seed 0 task 0, random: 1 of 12 and 1 of 10 pushes not in contact; 0 with (0.0,))
 ACROSS_SHIFTS = (0.0,)
+# Near the robot's pedestal BuildEnv._grasp_yaw takes the smaller wrist turn from the gripper's yaw (<= 45 deg,
+# build_gym.NEAR_PEDESTAL): a wrist turned farther there has the OSC swing the hand sideways as it lowers (joint 5 turns
+# instead of joint 7). A refined grasp there turns the wrist at most max(WRIST_BOUND, the face grasp's own turn). Task
+# seed 2, random, task 3 (block1 0.37 m from the pedestal's axis, between block9 and block7): the 25 deg refinement of
+# the 29 deg face grasp (the roomiest, 1.5 mm) turned the wrist 54 deg, the hand swung 13 mm off in the descent and the
+# open finger1 went 4.69 mm into block9 (the same block at wrist turns -75..+45 deg: xy error <= 2.7 mm; +50: 5.2; +54: 21)
+WRIST_BOUND = np.radians(45.0)
 
 
 def _fingers_at(centers: np.ndarray, dirs: np.ndarray) -> np.ndarray:
@@ -150,15 +157,23 @@ def grasp_candidates(center, closing_dir, open_gap: float, turns=GRASP_TURNS):
     return np.array(out_t), np.array(out_c), np.array(out_a)
 
 
-def roomier_grasp(center, closing_dir, neighbours, open_gap: float, want: float = ROOM_WANTED):
+def bounded_turns(wrist: float, turns=GRASP_TURNS, bound: float = WRIST_BOUND) -> np.ndarray:
+    """The refinement ``turns`` that keep the wrist within max(``bound``, |``wrist``|) of the gripper's yaw, for a face
+    grasp whose wrist turn is ``wrist`` (rad)."""
+    turns = np.asarray(turns, float)
+    return turns[np.abs(wrist + turns) <= max(bound, abs(wrist)) + 1e-9]
+
+
+def roomier_grasp(center, closing_dir, neighbours, open_gap: float, want: float = ROOM_WANTED, wrist=None):
     """(turn rad, offset (2,) m, room m): the face grasp (0, 0, its room) if its open fingers keep ``want`` room to
     the neighbours' footprints; else, of :func:`grasp_candidates`, the least turned and moved one that keeps
-    ``want``, or the roomiest if none does (kept only if roomier than the face grasp)."""
+    ``want``, or the roomiest if none does (kept only if roomier than the face grasp). ``wrist``: the face grasp's
+    wrist turn (rad) where the wrist is bounded (near the robot's pedestal): only :func:`bounded_turns`."""
     c = np.asarray(center, float)[:2]
     face = finger_room(c, closing_dir, neighbours)
     if face >= want:
         return 0.0, np.zeros(2), face
-    turns, centers, dirs = grasp_candidates(c, closing_dir, open_gap)
+    turns, centers, dirs = grasp_candidates(c, closing_dir, open_gap, GRASP_TURNS if wrist is None else bounded_turns(wrist))
     moved = float(np.max(np.linalg.norm(centers - c, axis=1)))
     near = [n for n in neighbours if np.linalg.norm(n.mean(axis=0) - c) < REACH + moved]
     fingers = _fingers_at(centers, dirs)

@@ -135,9 +135,9 @@ def test_a_refined_grasp_near_the_pedestal_keeps_the_wrist_turn_the_pedestal_rul
     assert prims["block"]["index"] == red
     assert prims["pick"]["reason"] == "ok", prims
     assert info["outcome"] != "none" and info["physical_failure"] is None
-    assert abs(wrist) <= grasp_room.WRIST_BOUND + 1e-6, np.degrees(wrist)
     assert swing <= inspect.signature(pick).parameters["pos_tol"].default, swing
     assert deepest <= 0.003, deepest
+    assert abs(wrist) <= np.radians(45.0) + 1e-6, np.degrees(wrist)  # grasp_room.WRIST_BOUND
 
 
 def test_bounded_turns_never_turn_the_wrist_beyond_the_bound_or_the_face_grasps_own_turn():

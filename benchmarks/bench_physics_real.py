@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 import gymnasium as gym
@@ -198,13 +199,20 @@ def main(argv=None):
     ap.add_argument("--split", default="train")
     ap.add_argument("--policies", default="oracle,random")
     ap.add_argument("--out", default="benchmarks/results/physics_real_v3.json")
+    ap.add_argument("--only", default="", help="comma-separated task indices to play (the same draws; default: all), "
+                    "e.g. to re-time one episode on two commits side by side")
     args = ap.parse_args(argv)
+    only = {int(k) for k in args.only.split(",") if k.strip()}
+    if any(k < 0 or k >= args.tasks for k in only):
+        ap.error(f"--only {args.only}: task indices must lie in 0..{args.tasks - 1} (--tasks {args.tasks})")
     dist = TaskDistribution.default()
     rng = np.random.default_rng(args.task_seed)
     tasks = [dist.sample(rng, args.split) for _ in range(args.tasks)]
     rows = []
     flags = physics_flags()  # the act and body switches (HHRC_FINGERS, HHRC_FUMBLE, ...) this run played with
     for k, task in enumerate(tasks):
+        if only and k not in only:
+            continue
         for pol in args.policies.split(","):
             sym = gym.make("hhrc/BuildSymbolic-v0", task=task)
             s = play(sym, POLICIES[pol](), seed=k)
@@ -222,7 +230,7 @@ def main(argv=None):
             print(k, pol, p, s["return"], {key: m[key] for key in ("safety_events", "max_penetration_m",
                   "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "weld_steps_palm_down_unpinched", "built_agrees",
                   "finished_parts", "parts_standing_after_1s")}, f"{wall:.1f}s", flush=True)
-            report({"command": " ".join(["bench_physics_real.py"] + (argv or [])), "machine": "2-core CPU box, no GPU",
+            report({"command": " ".join(["bench_physics_real.py"] + (sys.argv[1:] if argv is None else argv)), "machine": "2-core CPU box, no GPU",
                     "args": vars(args), "flags": flags, "summary": summarize(rows), "episodes": rows}, args.out, leave_out=("episodes", "summary"))
     must_show(summarize(rows))
 

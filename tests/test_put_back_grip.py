@@ -7,6 +7,7 @@ task 1 (block15 leaning 41 deg on an edge; h1's reach stopped on a neighbour 8.9
 the weld took it across the gap: 5 welded steps without contact) and task seed 4, random, task 18 (block7 tilted
 between neighbours; only the thumb touched it, the weld took it: 5 palm-down steps without fingers around)."""
 
+import mujoco
 import numpy as np
 import pytest
 import robosuite
@@ -16,7 +17,7 @@ from hhrc_suite.environments import human_fumble
 from hhrc_suite.environments.block_state import ROBOT_SIDE
 from hhrc_suite.environments.human_fumble import where_it_lies
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
-from hhrc_suite.models.arenas import H1_YAW, HANDOVER_POS
+from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS
 from hhrc_suite.models.hands import yaw_quat
 from hhrc_suite.tasks.spec import H1Profile, Need, Subgoal, TaskSpec
 
@@ -57,7 +58,11 @@ def run_put_back(env, i: int, max_steps: int = 700):
     Returns (the fumble's info, the stage names in order, per control step h1 held block ``i``: its hand's gap)."""
     info, box = {"put_back": False}, {}
     home = np.array(HANDOVER_POS, float)
-    stages = [Stage("lands", then=where_it_lies(env, i, box, info)),
+    # h2's waiting hand up, out of the way of h1's forearm, as the fumble's reach leaves it (``H2_MAKE_WAY``; at rest,
+    # h1's forearm turned to 227 deg met it and the simulation blew up)
+    up2 = np.array(H2_REST_POS, float) + human_fumble.H2_MAKE_WAY
+    stages = [Stage("makes_way", {"h2": lambda: (up2, yaw_quat(H2_YAW), 4)}),
+              Stage("lands", then=where_it_lies(env, i, box, info)),
               Stage("turn_back", {"h1": lambda: (home, yaw_quat(H1_YAW), 8)}),
               Stage("return", {"h1": lambda: (home, yaw_quat(H1_YAW), 4)})]
     script = box["script"] = HumanScript("drop", stages, block=i, tail_from="return")
@@ -129,5 +134,33 @@ def test_a_take_without_contact_is_refused_and_reported():
         assert env.hand_takes("h2", 0, "test") is False
         assert env.h2.holding is None and env.transfers == []
         assert env.physical_failures == [f"take_without_contact:h2:{env.blocks[0].name}"]
+    finally:
+        env.close()
+
+
+def test_a_put_back_reaching_again_keeps_h1s_forearm_clear_of_the_gripper(monkeypatch):
+    """Task seed 10, random, task 6: the fumbled block lay at (-0.218, -0.234) with faces at 61/151/241 deg; h1's
+    first reach (151 deg) failed, it reached again at 241 deg, 82 deg from its own yaw, its forearm 1 cm under the
+    gripper at home, and rising to leave it met finger1 (3 safety events, 0.82 N). Here that block on the seed-9
+    scene, no grip ever holds and the block counts as out of reach: the second yaw keeps the forearm ``GRIP_CLEAR``
+    from the gripper (before: 241 deg, the forearm 7.1 mm from it here), and no part of h1 touches the robot."""
+    monkeypatch.setattr(human_fumble, "put_back_gripped", lambda env, i: False)
+    monkeypatch.setattr(human_fumble, "in_reach", lambda p: False)
+    i, qpos = SCENES["seed9_random_task1"]
+    qpos = [list(q) for q in qpos]
+    half = np.deg2rad(61.0) / 2
+    qpos[i] = [-0.218, -0.234, 0.822483, np.cos(half), 0.0, 0.0, np.sin(half)]
+    env = scene_env(qpos)
+    m, d = env.sim.model._model, env.sim.data._data
+    fore = m.geom("h1_forearm").id
+    grip = [g for g in range(m.ngeom) if m.geom(g).name.startswith("gripper0_") and m.geom_contype[g]]
+    gaps = []
+    env.on_control_step = lambda e: gaps.append(min(mujoco.mj_geomDistance(m, d, fore, g, 0.2, None) for g in grip))
+    try:
+        info, names, _ = run_put_back(env, i)
+        assert names.count("pb_takes") == 2 and info.get("left")
+        assert min(gaps) > 0.03, min(gaps)  # (before, at 241 deg: 7.1 mm; now 160 mm)
+        assert env.safety_events == [], env.safety_events
+        assert env.physical_failures == [f"put_back_no_grip:{env.blocks[i].name}"]
     finally:
         env.close()

@@ -49,7 +49,7 @@ from hhrc_suite.environments.human_acts import (
     touch_down_stages,
 )
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
-from hhrc_suite.environments.layout import forearm_clearance, in_reach
+from hhrc_suite.environments.layout import FOREARM_LENGTH, forearm_clearance, in_reach
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
 from hhrc_suite.models.hands import PALM_HALF_SIZE, PALM_TOP_Z, palm_down_quat, quat_mul, slerp, yaw_quat
@@ -216,20 +216,38 @@ def put_back_gripped(env, i: int) -> bool:
     return env.hand_touches("h1", i) and (not drv.has_fingers or drv.fingers_touching(env.blocks[i].name))
 
 
-def put_back_yaw(env, i: int, info: dict) -> float:
-    """The palm-down yaw of h1's reach for block ``i``: of its face-aligned yaws not tried yet (``info["tried"]``),
-    the one with the fewest neighbours in its fingers' and thumb's sweep (``grip_yaw``)."""
+def forearm_clears_gripper(env, i: int, yaw: float) -> bool:
+    """h1's forearm, its palm down at ``yaw`` over block ``i``, keeps ``GRIP_CLEAR`` (xy) from the gripper at home
+    (the forearm runs ``FOREARM_LENGTH`` from the palm away from the fingers). Turned 82 deg from h1's own yaw to
+    reach again, its forearm ran 1 cm under the gripper at home and rose into its finger (0.82 N, task seed 10)."""
+    a = np.asarray(env.scene.block_pos(i), float)[:2]
+    b = a - FOREARM_LENGTH * np.array([np.cos(yaw), np.sin(yaw)])
+    g = np.asarray(env.home_eef_pos, float)[:2]
+    t = float(np.clip(np.dot(g - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
+    return float(np.linalg.norm(g - (a + t * (b - a)))) >= GRIP_CLEAR
+
+
+def put_back_yaws(env, i: int, info: dict) -> list[float]:
+    """Block ``i``'s face-aligned palm-down yaws not tried yet (``info["tried"]``) whose forearm clears the gripper."""
     yaw = face_aligned_yaw(env.scene.block_xmat(i), H1_YAW)
-    yaws = [y for y in (yaw - np.pi / 2, yaw, yaw + np.pi / 2)
-            if all(abs((y - t + np.pi) % (2 * np.pi) - np.pi) > np.pi / 4 for t in info.get("tried", ()))]
-    return grip_yaw(env, i, yaws or (yaw,), H1_YAW)
+    return [y for y in (yaw - np.pi / 2, yaw, yaw + np.pi / 2)
+            if all(abs((y - t + np.pi) % (2 * np.pi) - np.pi) > np.pi / 4 for t in info.get("tried", ()))
+            and forearm_clears_gripper(env, i, y)]
+
+
+def put_back_yaw(env, i: int, info: dict) -> float:
+    """The palm-down yaw of h1's reach for block ``i``: of ``put_back_yaws``, the one with the fewest neighbours in
+    its fingers' and thumb's sweep (``grip_yaw``); none left: the face-aligned yaw nearest h1's own."""
+    yaw = face_aligned_yaw(env.scene.block_xmat(i), H1_YAW)
+    return grip_yaw(env, i, put_back_yaws(env, i, info) or (yaw,), H1_YAW)
 
 
 def put_back_stages(env, i: int, info: dict, box: dict | None = None, attempt: int = 0) -> list[Stage]:
     """h1 picks block ``i`` up from the table (palm down, turned to its faces, until its palm touches it)
     and puts it back on a free spot, as after a refusal (from the put-down's carry on). It takes the block only
     touching it with fingers and thumb around it (``put_back_gripped``); else it opens, rises and reaches again at
-    another face-aligned yaw (``PUT_BACK_TRIES`` in all), or leaves the block (``leave_stages``). ``box["script"]``:
+    another face-aligned yaw (``PUT_BACK_TRIES`` in all; only yaws whose forearm clears the gripper at home,
+    ``put_back_yaws``), or leaves the block (``leave_stages``). ``box["script"]``:
     the running script (its remaining stages are replaced then); ``attempt``: the reaches made before this one."""
     h1 = env.h1
     q_up, q_down = yaw_quat(H1_YAW), palm_down_quat(H1_YAW)
@@ -250,8 +268,8 @@ def put_back_stages(env, i: int, info: dict, box: dict | None = None, attempt: i
             return
         script = box["script"]
         k = script.stage_index + 1
-        again = attempt + 1 < PUT_BACK_TRIES and not (in_reach(env.scene.block_pos(i))
-                                                      and block_is_upright(env.scene.block_xmat(i)))
+        again = attempt + 1 < PUT_BACK_TRIES and put_back_yaws(env, i, info) and not (
+            in_reach(env.scene.block_pos(i)) and block_is_upright(env.scene.block_xmat(i)))
         rest = retry_stages(env, i, info, box, attempt + 1) if again else leave_stages(env, i, info)
         script.stages[k:] = rest
         names = [s.name for s in script.stages]

@@ -220,11 +220,7 @@ def forearm_clears_gripper(env, i: int, yaw: float) -> bool:
     """h1's forearm, its palm down at ``yaw`` over block ``i``, keeps ``GRIP_CLEAR`` (xy) from the gripper at home
     (the forearm runs ``FOREARM_LENGTH`` from the palm away from the fingers). Turned 82 deg from h1's own yaw to
     reach again, its forearm ran 1 cm under the gripper at home and rose into its finger (0.82 N, task seed 10)."""
-    a = np.asarray(env.scene.block_pos(i), float)[:2]
-    b = a - FOREARM_LENGTH * np.array([np.cos(yaw), np.sin(yaw)])
-    g = np.asarray(env.home_eef_pos, float)[:2]
-    t = float(np.clip(np.dot(g - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
-    return float(np.linalg.norm(g - (a + t * (b - a)))) >= GRIP_CLEAR
+    return forearm_clearance(env.scene.block_pos(i), env.home_eef_pos, yaw) >= GRIP_CLEAR
 
 
 def put_back_yaws(env, i: int, info: dict) -> list[float]:
@@ -266,15 +262,12 @@ def put_back_stages(env, i: int, info: dict, box: dict | None = None, attempt: i
         if put_back_gripped(env, i) and env.hand_takes("h1", i, "table"):
             env.block_state[i] = IN_H1
             return
-        script = box["script"]
-        k = script.stage_index + 1
         again = attempt + 1 < PUT_BACK_TRIES and put_back_yaws(env, i, info) and not (
             in_reach(env.scene.block_pos(i)) and block_is_upright(env.scene.block_xmat(i)))
-        rest = retry_stages(env, i, info, box, attempt + 1) if again else leave_stages(env, i, info)
-        script.stages[k:] = rest
-        names = [s.name for s in script.stages]
-        script.tail_from = names.index(PUT_DOWN_TAIL) if PUT_DOWN_TAIL in names else names.index("pb_leave_turn")
-        script.budget += sum(s.budget() for s in rest)
+        if again:
+            continue_with(box["script"], retry_stages(env, i, info, box, attempt + 1), PUT_DOWN_TAIL)
+        else:
+            continue_with(box["script"], leave_stages(env, i, info), "pb_leave_turn")
 
     stages = [Stage("pb_high", {"h1": lambda: (high, q_up, 10)}),
               Stage("pb_turn_over", {"h1": lambda: (high, q_down, 14)})] if attempt == 0 else []
@@ -285,6 +278,14 @@ def put_back_stages(env, i: int, info: dict, box: dict | None = None, attempt: i
                Stage("pb_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), info["q"], 6)})]
     back = put_down_script(env, i, env.free_spot(i), drop=False, name="fumble_put_back").stages
     return stages + back[[st.name for st in back].index("carry"):]
+
+
+def continue_with(script: HumanScript, rest: list[Stage], tail: str) -> None:
+    """The running ``script``'s stages after the current one become ``rest``; its tail starts at the stage named
+    ``tail`` and its budget grows by theirs."""
+    script.stages[script.stage_index + 1:] = rest
+    script.tail_from = [s.name for s in script.stages].index(tail)
+    script.budget += sum(s.budget() for s in rest)
 
 
 def up_from_block_stages(env, i: int, info: dict) -> list[Stage]:
@@ -330,11 +331,8 @@ def where_it_lies(env, i: int, box: dict, info: dict):
         elif not in_reach(p) or not block_is_upright(env.scene.block_xmat(i)):
             script = box["script"]
             info["put_back"] = True
-            k = script.stage_index + 1
-            extra = [script.stages[k]] + put_back_stages(env, i, info, box)  # palm up, then the pick-up and the put-back
-            script.stages[k:] = extra
-            script.tail_from = [s.name for s in script.stages].index(PUT_DOWN_TAIL)
-            script.budget += sum(s.budget() for s in extra)
+            palm_up = script.stages[script.stage_index + 1]
+            continue_with(script, [palm_up] + put_back_stages(env, i, info, box), PUT_DOWN_TAIL)  # then pick-up, put-back
     return check
 
 

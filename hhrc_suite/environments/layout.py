@@ -169,11 +169,11 @@ def layout_half_extent(n_blocks: int, spacing: float) -> np.ndarray:
     return np.array(ROBOT_BLOCK_AREA_HALF) * np.array([min(scale, 1.4), min(scale, 1.6)]) - BLOCK_HALF_SIZE
 
 
-def forearm_clearance(spot_xy, point_xy) -> float:
-    """Distance (m, xy) from ``point_xy`` to h1's hand and forearm while its hand is over ``spot_xy``
-    (h1's yaw is fixed: the forearm runs from the hand away from the fingers, ``FOREARM_LENGTH`` long)."""
+def forearm_clearance(spot_xy, point_xy, yaw: float | None = None) -> float:
+    """Distance (m, xy) from ``point_xy`` to h1's hand and forearm while its hand is over ``spot_xy`` at ``yaw``
+    (default h1's own yaw; the forearm runs from the hand away from the fingers, ``FOREARM_LENGTH`` long)."""
     a = np.asarray(spot_xy, float)[:2]
-    b = a - FOREARM_LENGTH * H1_FORWARD
+    b = a - FOREARM_LENGTH * (H1_FORWARD if yaw is None else np.array([np.cos(yaw), np.sin(yaw)]))
     p = np.asarray(point_xy, float)[:2]
     t = float(np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
     return float(np.linalg.norm(p - (a + t * (b - a))))

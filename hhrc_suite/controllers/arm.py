@@ -74,15 +74,29 @@ class ArmHandle:
         """World direction of the closing axis for grip frame ``mat`` (None: the current one)."""
         return (self.eef_mat if mat is None else np.asarray(mat)) @ self.spec.closing_axis
 
+    def gripper_qpos_indexes(self) -> list:
+        """The qpos addresses of the gripper's joints, from robosuite's public names (its gripper model's
+        ``joints``): what robosuite keeps as ``robot._ref_gripper_joint_pos_indexes[arm]``."""
+        return [self.sim.model.get_joint_qpos_addr(j) for j in self.gripper.joints]
+
+    def gripper_actuator_ids(self) -> list:
+        """The ids of the gripper's actuators, from its gripper model's ``actuators``: robosuite's
+        ``robot._ref_joint_gripper_actuator_indexes[arm]``."""
+        return [self.sim.model.actuator_name2id(a) for a in self.gripper.actuators]
+
+    def arm_qpos_indexes(self) -> list:
+        """The qpos addresses of the robot's arm joints (``robot.robot_joints``): robosuite's
+        ``robot._ref_joint_pos_indexes``."""
+        return [self.sim.model.get_joint_qpos_addr(j) for j in self.robot.robot_joints]
+
     def gripper_qpos(self) -> np.ndarray:
-        idx = self.robot._ref_gripper_joint_pos_indexes[self.arm]
-        return np.array(self.sim.data.qpos[idx])
+        return np.array(self.sim.data.qpos[self.gripper_qpos_indexes()])
 
     def grip_saturated(self, share: float) -> bool:
         """Whether a force-limited gripper actuator pushes with at least ``share`` of its force limit
         (True where none is force limited: there is no harder squeeze to wait for)."""
         m, d = self.sim.model._model, self.sim.data
-        act = list(self.robot._ref_joint_gripper_actuator_indexes[self.arm])
+        act = self.gripper_actuator_ids()
         limited = m.actuator_forcelimited[act].astype(bool)
         if not limited.any():
             return True
@@ -134,7 +148,7 @@ class ArmHandle:
     def at_joint_limit(self, margin: float = 1e-3) -> bool:
         """Whether an arm joint is at (within ``margin`` rad of) its range limit."""
         m = self.sim.model
-        q = self.sim.data.qpos[self.robot._ref_joint_pos_indexes]
+        q = self.sim.data.qpos[self.arm_qpos_indexes()]
         ids = [m.joint_name2id(j) for j in self.robot.robot_joints]
         lim = m.jnt_range[ids]
         limited = m.jnt_limited[ids].astype(bool)

@@ -136,7 +136,7 @@ class GripHold:
     def __init__(self, tgt: "Target", arm: ArmHandle):
         self.tgt, self.arm, self.q0 = tgt, arm, arm.gripper_qpos()
         m = arm.sim.model._model
-        act = list(arm.robot._ref_joint_gripper_actuator_indexes[arm.arm])
+        act = arm.gripper_actuator_ids()
         # format_action ramps (0 keeps the command) and the actuators are force limited
         self.can_hold = hasattr(arm.gripper, "current_action") and bool(np.all(m.actuator_forcelimited[act]))
 

@@ -359,9 +359,9 @@ class HHRCBuild(HHRCEnv):
 
     def start_return(self, i: int) -> None:
         """h1 holds a block it got without a handover being counted and puts it back (no game step)."""
-        self.hand_takes("h1", i, "table")
-        self.block_state[i] = IN_H1
-        self.script = return_script(self, i)
+        if self.hand_takes("h1", i, "table"):  # refused (no contact, reported): the block stays where it lies
+            self.block_state[i] = IN_H1
+            self.script = return_script(self, i)
 
     # ---- robosuite hooks ----------------------------------------------------------------------------
     def make_placement_initializer(self):

@@ -203,7 +203,10 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         return (c + np.array([0, 0, grip_gap + 0.06]), pose["q2_down"], 16)
 
     def take():  # h2 holds before h1 lets go: the block always has a holder touching it
-        env.hand_takes("h2", i, "h1")
+        if not env.hand_takes("h2", i, "h1"):  # refused (no contact): h2 reaches onto it again, or gives up
+            from hhrc_suite.environments.human_retake import pass_take_refused  # (it builds on this module)
+
+            return pass_take_refused(env, env.script, i, pose, above_block, take)
         h1.release(name)
         env.block_state[i] = IN_H2
 

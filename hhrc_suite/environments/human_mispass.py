@@ -7,7 +7,9 @@ it down in front of h1 (``BACK_SPOT``); h1, palm down, takes it from there the s
 back on the robot's side as after a refusal (the carry of
 :func:`~hhrc_suite.environments.human_acts.put_down_script`), as the core says (the block goes back
 to the robot's side; 2 steps). No block goes from palm to palm: lowered by one hand onto the other's
-palm, it was pressed 27-29 mm into it before the contact stopped the motion.
+palm, it was pressed 27-29 mm into it before the contact stopped the motion. A take refused for want of
+contact (``hand_takes``): the hand reaches onto the block again, or leaves it where it lies
+(:mod:`~hhrc_suite.environments.human_retake`).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from hhrc_suite.environments.human_acts import (
     robot_let_go,
     touch_down_stages,
 )
+from hhrc_suite.environments.human_retake import table_take_refused
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
@@ -52,6 +55,7 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     wrong = np.array([MISPASS_SPOT[0], MISPASS_SPOT[1], z_on_table])
     back_at = np.array([BACK_SPOT[0], BACK_SPOT[1], z_on_table])
     rest2 = np.array(H2_REST_POS, float)
+    box = {}  # the script, for a refused take to change its stages
 
     def over_block(hand, dz, steps):  # palm down over the block lying on the table, turned to its faces
         def move():
@@ -72,11 +76,17 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
             env.block_state[i] = state
         return act
 
+    def take_stage(hand):  # a refused take (no contact): the hand reaches onto the block again, or leaves it
+        def take():
+            if not env.hand_takes(hand, i, "table"):
+                table_take_refused(env, box["script"], hand, i, lambda: pose["q2" if hand == "h2" else "q1"],
+                                   lambda dz, steps: over_block(hand, dz, steps), take_stage(hand))
+        return Stage(f"{hand}_takes", then=take, min_wait=1)
+
     def takes_from_table(hand):  # palm down over the block, onto it until it touches, and take it
         return [Stage(f"{hand}_over", {hand: over_block(hand, 0.06, 14)}),
                 *touch_down_stages(env, hand, i, lambda dz, steps: over_block(hand, dz, steps)),
-                *grip_stages(env, hand, i),
-                Stage(f"{hand}_takes", then=lambda: env.hand_takes(hand, i, "table"), min_wait=1)]
+                *grip_stages(env, hand, i), take_stage(hand)]
 
     up = np.array([0, 0, CARRY_HEIGHT])
     let_go = robot_let_go(env, i)
@@ -109,4 +119,5 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up
     back = put_down_script(env, i, spot_xy, drop=False, name="mispass").stages
     stages += back[[st.name for st in back].index("carry"):]
-    return HumanScript("mispass", stages, block=i, tail_from=PUT_DOWN_TAIL)
+    box["script"] = script = HumanScript("mispass", stages, block=i, tail_from=PUT_DOWN_TAIL)
+    return script

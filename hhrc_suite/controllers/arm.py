@@ -6,6 +6,7 @@ from typing import Optional
 
 import numpy as np
 
+from hhrc_suite.controllers import robot_indexes
 from hhrc_suite.controllers.geometry import level, rot_z
 from hhrc_suite.controllers.gripper_model import GripperSpec, gripper_spec
 
@@ -75,19 +76,16 @@ class ArmHandle:
         return (self.eef_mat if mat is None else np.asarray(mat)) @ self.spec.closing_axis
 
     def gripper_qpos_indexes(self) -> list:
-        """The qpos addresses of the gripper's joints, from robosuite's public names (its gripper model's
-        ``joints``): what robosuite keeps as ``robot._ref_gripper_joint_pos_indexes[arm]``."""
-        return [self.sim.model.get_joint_qpos_addr(j) for j in self.gripper.joints]
+        """The qpos addresses of the gripper's joints (robosuite's ``robot._ref_gripper_joint_pos_indexes[arm]``)."""
+        return robot_indexes.gripper_qpos_indexes(self.sim, self.gripper)
 
     def gripper_actuator_ids(self) -> list:
-        """The ids of the gripper's actuators, from its gripper model's ``actuators``: robosuite's
-        ``robot._ref_joint_gripper_actuator_indexes[arm]``."""
-        return [self.sim.model.actuator_name2id(a) for a in self.gripper.actuators]
+        """The ids of the gripper's actuators (robosuite's ``robot._ref_joint_gripper_actuator_indexes[arm]``)."""
+        return robot_indexes.gripper_actuator_ids(self.sim, self.gripper)
 
     def arm_qpos_indexes(self) -> list:
-        """The qpos addresses of the robot's arm joints (``robot.robot_joints``): robosuite's
-        ``robot._ref_joint_pos_indexes``."""
-        return [self.sim.model.get_joint_qpos_addr(j) for j in self.robot.robot_joints]
+        """The qpos addresses of the robot's arm joints (robosuite's ``robot._ref_joint_pos_indexes``)."""
+        return robot_indexes.arm_qpos_indexes(self.sim, self.robot)
 
     def gripper_qpos(self) -> np.ndarray:
         return np.array(self.sim.data.qpos[self.gripper_qpos_indexes()])
@@ -95,7 +93,7 @@ class ArmHandle:
     def grip_saturated(self, share: float) -> bool:
         """Whether a force-limited gripper actuator pushes with at least ``share`` of its force limit
         (True where none is force limited: there is no harder squeeze to wait for)."""
-        m, d = self.sim.model._model, self.sim.data
+        m, d = self.sim.model, self.sim.data  # (robosuite's model wrapper reads the raw model's arrays)
         act = self.gripper_actuator_ids()
         limited = m.actuator_forcelimited[act].astype(bool)
         if not limited.any():

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from hhrc_suite.controllers.robot_indexes import arm_qpos_indexes, arm_qvel_indexes, gripper_actuator_ids
+
 OPEN_STEPS = 25  # control steps of "open" before measuring (every gripper here opens in fewer)
 MAX_CLOSE_STEPS = 150  # closing is measured for at most this long (the Jaco's force-limited fingers: ~60)
 SETTLED = 1e-3  # m: closing counts as done once the pad gap is this close to where it stops
@@ -83,7 +85,7 @@ def _scratch(env, robot) -> mujoco.MjData:
     m = env.sim.model._model
     d = mujoco.MjData(m)
     d.qpos[:] = env.sim.data.qpos
-    d.qpos[robot._ref_joint_pos_indexes] = robot.init_qpos
+    d.qpos[arm_qpos_indexes(env.sim, robot)] = robot.init_qpos
     d.ctrl[:] = env.sim.data.ctrl
     mujoco.mj_forward(m, d)
     return d
@@ -93,7 +95,7 @@ def _run_gripper(env, robot, g, act, d, command: float, steps: int, measure):
     """Step the scratch data with the gripper ramping toward ``command``; the arm is held still."""
     m = env.sim.model._model
     q0 = np.array(robot.init_qpos)
-    qi, vi = robot._ref_joint_pos_indexes, robot._ref_joint_vel_indexes
+    qi, vi = arm_qpos_indexes(env.sim, robot), arm_qvel_indexes(env.sim, robot)
     lo, hi = m.actuator_ctrlrange[act, 0], m.actuator_ctrlrange[act, 1]
     substeps = max(1, int(round(env.control_timestep / m.opt.timestep)))
     out = []
@@ -117,7 +119,7 @@ def measure_gripper(env, robot_index: int = 0, arm: str | None = None) -> Grippe
     left = _geom_ids(m, g.important_geoms["left_fingerpad"])
     right = _geom_ids(m, g.important_geoms["right_fingerpad"])
     site = robot.eef_site_id[arm]
-    act = list(robot._ref_joint_gripper_actuator_indexes[arm])
+    act = gripper_actuator_ids(env.sim, g)
     saved = np.array(getattr(g, "current_action", np.zeros(g.dof)), float).copy()
     d = _scratch(env, robot)
     try:
@@ -265,7 +267,7 @@ def held_gaps(env, robot_index: int = 0, arm: str | None = None) -> tuple[float,
     m = env.sim.model._model
     left = _geom_ids(m, g.important_geoms["left_fingerpad"])
     right = _geom_ids(m, g.important_geoms["right_fingerpad"])
-    site, act = robot.eef_site_id[arm], list(robot._ref_joint_gripper_actuator_indexes[arm])
+    site, act = robot.eef_site_id[arm], gripper_actuator_ids(env.sim, g)
     saved = np.array(g.current_action, float).copy()
     out = []
     try:

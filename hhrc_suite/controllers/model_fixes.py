@@ -25,6 +25,8 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 
+from hhrc_suite.controllers.robot_indexes import arm_qpos_indexes, gripper_qpos_indexes
+
 PENETRATION = 1e-4  # m: contacts closer than this at the initial pose are defects (margins are 0 here)
 
 # Four-bar linkages that the model leaves open (joint -> (driving joint, ratio)): robosuite's
@@ -58,10 +60,10 @@ def _initial_data(env) -> mujoco.MjData:
     d = mujoco.MjData(m)
     d.qpos[:] = env.sim.data.qpos
     for robot in env.robots:
-        d.qpos[robot._ref_joint_pos_indexes] = robot.init_qpos
-        grippers = robot.gripper if isinstance(robot.gripper, dict) else {"": robot.gripper}
+        d.qpos[arm_qpos_indexes(env.sim, robot)] = robot.init_qpos
+        grippers = robot.gripper if isinstance(robot.gripper, dict) else {}
         for arm, g in grippers.items():
-            idx = robot._ref_gripper_joint_pos_indexes.get(arm) if isinstance(robot._ref_gripper_joint_pos_indexes, dict) else None
+            idx = gripper_qpos_indexes(env.sim, g) if robot.has_gripper[arm] else None
             if idx is not None and len(idx) == len(g.init_qpos):
                 d.qpos[idx] = g.init_qpos
     mujoco.mj_forward(m, d)

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from hhrc_suite.controllers.geometry import rot_error
+from hhrc_suite.controllers.robot_indexes import arm_qpos_indexes, arm_qvel_indexes
 
 LIMIT_MARGIN = 0.05  # rad: a pose counts as reachable only this far inside every joint range
 IK_ITERS = 60  # damped least-squares iterations per pose (each a forward-kinematics pass)
@@ -38,8 +39,8 @@ class ReachCheck:
         self.m = arm.sim.model._model
         self.d = mujoco.MjData(self.m)
         robot = arm.robot
-        self.qi = np.asarray(robot._ref_joint_pos_indexes, int)
-        self.vi = np.asarray(robot._ref_joint_vel_indexes, int)
+        self.qi = np.asarray(arm_qpos_indexes(arm.sim, robot), int)
+        self.vi = np.asarray(arm_qvel_indexes(arm.sim, robot), int)
         ids = [arm.sim.model.joint_name2id(j) for j in robot.robot_joints]
         lim = np.array(self.m.jnt_range[ids], float)
         limited = self.m.jnt_limited[ids].astype(bool)
@@ -120,7 +121,7 @@ def joint_path_gap(arm, q_to, geoms, samples: int = 24, distmax: float = 0.05) -
     m = arm.sim.model._model
     d = mujoco.MjData(m)
     d.qpos[:] = arm.sim.data.qpos
-    qi = np.asarray(arm.robot._ref_joint_pos_indexes, int)
+    qi = np.asarray(arm_qpos_indexes(arm.sim, arm.robot), int)
     q0, q1 = np.array(d.qpos[qi]), np.asarray(q_to, float)
     robot = _robot_collision_geoms(arm, m)
     gap = float(distmax)

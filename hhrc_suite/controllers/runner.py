@@ -135,7 +135,7 @@ class GripHold:
 
     def __init__(self, tgt: "Target", arm: ArmHandle):
         self.tgt, self.arm, self.q0 = tgt, arm, arm.gripper_qpos()
-        m = arm.sim.model._model
+        m = arm.sim.model  # (robosuite's model wrapper reads the raw model's arrays)
         act = arm.gripper_actuator_ids()
         # format_action ramps (0 keeps the command) and the actuators are force limited
         self.can_hold = hasattr(arm.gripper, "current_action") and bool(np.all(m.actuator_forcelimited[act]))

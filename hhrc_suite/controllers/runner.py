@@ -4,8 +4,9 @@ from __future__ import annotations
 
 from typing import Callable, Optional
 
+import mujoco
 import numpy as np
-from robosuite.utils.sim_utils import check_contact
+from robosuite.models.base import MujocoModel
 
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import rot_error
@@ -29,13 +30,39 @@ SWING_MIN = 1e-3  # m a step: the grip site going away from the target faster th
 CREEP = 0.02  # rad (or m): fingers that closed on this much further while holding an object creep
 
 
+def _geom_names(geoms):
+    if isinstance(geoms, str):
+        return [geoms]
+    return geoms.contact_geoms if isinstance(geoms, MujocoModel) else geoms
+
+
+def check_contact(sim, geoms_1, geoms_2=None) -> bool:
+    """robosuite's ``sim_utils.check_contact`` (any contact between a geom of ``geoms_1`` and one of ``geoms_2``, or
+    any geom with ``geoms_2`` None; each a geom name, a list of them or a ``MujocoModel``: its ``contact_geoms``), over
+    the contact list's geom ids in NumPy rather than three name lookups per contact in a Python loop (same answer)."""
+    m, d = sim.model._model, sim.data._data
+    n = d.ncon
+    if n == 0:
+        return False
+    ids = [[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in _geom_names(gs)] if gs is not None else None
+           for gs in (geoms_1, geoms_2)]
+    in_1 = np.zeros(m.ngeom, bool)
+    in_1[[g for g in ids[0] if g >= 0]] = True
+    g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
+    if ids[1] is None:
+        return bool(np.any(in_1[g1] | in_1[g2]))
+    in_2 = np.zeros(m.ngeom, bool)
+    in_2[[g for g in ids[1] if g >= 0]] = True
+    return bool(np.any((in_1[g1] & in_2[g2]) | (in_2[g1] & in_1[g2])))
+
+
 def grasping(sim, gripper, object_geoms) -> bool:
     """Whether ``gripper`` (a robosuite ``GripperModel``; a robot's ``{arm: GripperModel}`` dict: any of them)
     grasps an object: at least one geom of each of its finger-pad groups (``important_geoms["left_fingerpad"]``
     and ``["right_fingerpad"]``) is in contact with one of ``object_geoms`` (a geom name, a list of them, or a
     ``MujocoModel``: its ``contact_geoms``). The rule of robosuite's ``ManipulationEnv._check_grasp``, on
-    robosuite's public ``robosuite.utils.sim_utils.check_contact``: it needs only the env's ``sim``, no method
-    of an env the primitives do not own."""
+    :func:`check_contact` (robosuite's ``sim_utils.check_contact``, vectorised): it needs only the env's ``sim``,
+    no method of an env the primitives do not own."""
     if isinstance(gripper, dict):
         return any(grasping(sim, g, object_geoms) for g in gripper.values())
     pads = (gripper.important_geoms["left_fingerpad"], gripper.important_geoms["right_fingerpad"])

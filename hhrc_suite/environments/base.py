@@ -25,8 +25,10 @@ from robosuite.environments.base import EnvMeta
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from hhrc_suite.controllers.model_fixes import apply_model_fixes
+from hhrc_suite.controllers.runner import check_contact
 from hhrc_suite.environments.arm_homing import joint_pd_torques
 from hhrc_suite.environments.contacts import ContactMonitor
+from hhrc_suite.environments.lean_control import update_observables
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.scene import HHRCScene
 
@@ -98,9 +100,7 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
         """robosuite's, but each observable's clock advances by the substep just run (the model's timestep), not by
         ``model_timestep``: the two are equal but within ``scene.fine_substeps``, where ``model_timestep`` only sets
         robosuite's substep count (``control_timestep / (n + 0.5)``, 2% more than the substeps' real timestep)."""
-        dt = float(self.sim.model.opt.timestep)
-        for observable in self._observables.values():
-            observable.update(timestep=dt, obs_cache=self._obs_cache, force=force)
+        update_observables(self._observables.values(), float(self.sim.model.opt.timestep), self._obs_cache, force)  # (lean_control)
 
     # ---- model ------------------------------------------------------------------------------------
     def _load_model(self):
@@ -173,6 +173,9 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
     def blocks_speed(self) -> float:
         v = [np.linalg.norm(self.sim.data.get_body_xvelp(b.root_body)) for b in self.blocks]
         return float(max(v, default=0.0))
+
+    def check_contact(self, geoms_1, geoms_2=None) -> bool:
+        return check_contact(self.sim, geoms_1, geoms_2)  # robosuite's, vectorised (controllers.runner)
 
     def robot_grasps(self, i: int) -> bool:
         """Both finger pads of the robot's gripper on block ``i``."""

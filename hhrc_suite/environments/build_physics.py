@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 from robosuite.utils.observables import Observable
 
-from hhrc_suite.environments.arm_homing import JointPD, joint_pd_torques, lean_substep_control
 from hhrc_suite.environments.base import HHRCEnv
 from hhrc_suite.environments.build_sensors import object_sensors
 from hhrc_suite.environments.block_state import IN_H1, LOST, PLACED_STATE, ROBOT_SIDE
@@ -34,6 +33,7 @@ from hhrc_suite.environments.failures import UNSTABLE, fallen_blocks, out_of_rea
 from hhrc_suite.environments.grasp_room import block_square
 from hhrc_suite.environments.human_acts import act_out, return_script
 from hhrc_suite.environments.human_scripts import HumanScript, ScriptRunner
+from hhrc_suite.environments.lean_control import JointPD, joint_pd_torques, lean_substep_control
 from hhrc_suite.environments.layout import (
     TIPS_CLEAR, WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach, layout_half_extent, let_go_height,
 )

@@ -116,12 +116,13 @@ def contact_force(sim, geoms_a, geoms_b) -> float:
     n = d.ncon
     if n == 0:
         return 0.0
-    sa, sb = set(int(g) for g in geoms_a), set(int(g) for g in geoms_b)
+    sa, sb = np.zeros(m.ngeom, bool), np.zeros(m.ngeom, bool)
+    sa[[int(g) for g in geoms_a]] = True
+    sb[[int(g) for g in geoms_b]] = True
     g1, g2 = d.contact.geom1[:n], d.contact.geom2[:n]
     force, f6 = 0.0, np.zeros(6)
-    for i in range(n):
-        x, y = int(g1[i]), int(g2[i])
-        if (x in sa and y in sb) or (x in sb and y in sa):
-            mujoco.mj_contactForce(m, d, i, f6)
-            force += abs(float(f6[0]))
+    pair = (sa[g1] & sb[g2]) | (sb[g1] & sa[g2])
+    for i in np.flatnonzero(pair):  # summed in contact order, as a loop over all contacts would
+        mujoco.mj_contactForce(m, d, int(i), f6)
+        force += abs(float(f6[0]))
     return force

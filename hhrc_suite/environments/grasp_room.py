@@ -9,6 +9,8 @@ grip-site frame with the gripper open (``FINGER_ALONG`` from the pad center alon
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
@@ -19,12 +21,30 @@ FINGER_ACROSS = 0.011  # m, half its width across that axis
 REACH = float(np.hypot(FINGER_ALONG[1], FINGER_ACROSS) + np.sqrt(2) * BLOCK_HALF_SIZE + 0.005)
 
 
+def norm(v) -> float:
+    """``np.linalg.norm`` of a 1-D float vector, the same value (the square root of ``v.dot(v)``, as NumPy computes
+    it) without its Python overhead (~3 us a call, called ~10^5 times an episode by the put-back spot search)."""
+    return math.sqrt(v.dot(v))
+
+
 def rect_corners(center, axis, half_along: float, half_across: float) -> np.ndarray:
     """The 4 corners (4, 2) of a rectangle centered at ``center``, its first axis along ``axis``."""
     a = np.asarray(axis, float) / max(float(np.linalg.norm(axis)), 1e-12)
     b = np.array([-a[1], a[0]])
     c = np.asarray(center, float)[:2]
-    return np.array([c + sa * half_along * a + sb * half_across * b for sa, sb in ((1, 1), (-1, 1), (-1, -1), (1, -1))])
+    return c + (_CORNER_SIGNS[:, :1] * half_along) * a + (_CORNER_SIGNS[:, 1:] * half_across) * b  # (row k: c + sa*h*a + sb*w*b)
+
+
+_CORNER_SIGNS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+
+
+def near_footprints(neighbours, c, reach: float) -> list:
+    """The footprints (corner arrays) whose centre (the corners' mean) lies within ``reach`` of ``c``: each mean
+    as ``n.mean(axis=0)`` gives it (the same sums of the same 4 corners), for all at once."""
+    if not len(neighbours):
+        return []
+    means = np.array(neighbours).mean(axis=1) - c
+    return [n for n, v in zip(neighbours, means) if norm(v) < reach]
 
 
 def face_axis(xmat) -> np.ndarray:
@@ -74,7 +94,7 @@ def finger_room(center, closing_dir, neighbours) -> float:
 def finger_rooms(center, closing_dirs, neighbours) -> np.ndarray:
     """:func:`finger_room` for several closing axes at once (an array, one room per axis)."""
     c = np.asarray(center, float)[:2]
-    near = [n for n in neighbours if np.linalg.norm(n.mean(axis=0) - c) < REACH]
+    near = near_footprints(neighbours, c, REACH)
     if not near:
         return np.ones(len(closing_dirs))
     mid, half = 0.5 * (FINGER_ALONG[0] + FINGER_ALONG[1]), 0.5 * (FINGER_ALONG[1] - FINGER_ALONG[0])
@@ -175,7 +195,7 @@ def roomier_grasp(center, closing_dir, neighbours, open_gap: float, want: float 
         return 0.0, np.zeros(2), face
     turns, centers, dirs = grasp_candidates(c, closing_dir, open_gap, GRASP_TURNS if wrist is None else bounded_turns(wrist))
     moved = float(np.max(np.linalg.norm(centers - c, axis=1)))
-    near = [n for n in neighbours if np.linalg.norm(n.mean(axis=0) - c) < REACH + moved]
+    near = near_footprints(neighbours, c, REACH + moved)
     fingers = _fingers_at(centers, dirs)
     f = np.repeat(fingers, len(near), axis=0)
     nb = np.tile(np.array(near), (len(fingers), 1, 1))

@@ -11,7 +11,7 @@ from collections import OrderedDict
 import numpy as np
 from robosuite.utils.placement_samplers import ObjectPositionSampler
 
-from hhrc_suite.environments.grasp_room import best_grasp_room, block_square_at, rect_gaps, roomiest_yaw
+from hhrc_suite.environments.grasp_room import best_grasp_room, block_square_at, norm, rect_gaps, roomiest_yaw
 from hhrc_suite.models.arenas import (
     H1_YAW,
     HANDOVER_POS,
@@ -54,8 +54,8 @@ def h1_fingertip_distance(xy) -> float:
     """Distance (m, in xy) from ``xy`` to h1's fingertips at the handover pose."""
     a, b = H1_FINGERTIPS
     p = np.asarray(xy, float)[:2]
-    t = float(np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * (b - a))))
+    t = min(max(0.0, float(np.dot(p - a, b - a) / np.dot(b - a, b - a))), 1.0)  # (np.clip's value, a float)
+    return norm(p - (a + t * (b - a)))
 
 
 def near_h1_hand(xy) -> bool:
@@ -107,7 +107,7 @@ class BlockLayoutSampler(ObjectPositionSampler):
                 xy = self.center + self.rng.uniform(-1.0, 1.0, 2) * self.half
                 if self.keep_out is not None and np.any(self.keep_out(xy) != xy):
                     continue
-                d = min((np.linalg.norm(xy - p) for p in points), default=np.inf)
+                d = min((norm(xy - p) for p in points), default=np.inf)
                 if d > best_d:
                     best, best_d = xy, d
                 if d >= self.spacing:
@@ -175,8 +175,8 @@ def forearm_clearance(spot_xy, point_xy, yaw: float | None = None) -> float:
     a = np.asarray(spot_xy, float)[:2]
     b = a - FOREARM_LENGTH * (H1_FORWARD if yaw is None else np.array([np.cos(yaw), np.sin(yaw)]))
     p = np.asarray(point_xy, float)[:2]
-    t = float(np.clip(np.dot(p - a, b - a) / np.dot(b - a, b - a), 0.0, 1.0))
-    return float(np.linalg.norm(p - (a + t * (b - a))))
+    t = min(max(0.0, float(np.dot(p - a, b - a) / np.dot(b - a, b - a))), 1.0)  # (np.clip's value, a float)
+    return norm(p - (a + t * (b - a)))
 
 
 # h1's hand palm down over a block it sets on the table: the parts that reach below the block's top
@@ -252,7 +252,7 @@ def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0, beat=None) ->
     a spot short of spacing (most of the cost of a draw in a full area) is then not computed."""
     if near_h1_hand(xy) or not in_reach([xy[0], xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE]):
         return None
-    d = min((np.linalg.norm(xy - p) for p in others), default=np.inf)
+    d = min((norm(xy - p) for p in others), default=np.inf)
     for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
         d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
     if d < MIN_SPACING and _cannot_beat(beat, d, room):

@@ -96,14 +96,14 @@ class FingerGrip:
     def side_forces(self, block_body: int) -> np.ndarray:
         """(fingers, thumb): the normal contact force (N) each side presses on body ``block_body`` with now."""
         m, d = self.sim.model._model, self.sim.data._data
-        out, f6 = np.zeros(2), np.zeros(6)
-        for i in range(d.ncon):
-            b1, b2 = int(m.geom_bodyid[d.contact.geom1[i]]), int(m.geom_bodyid[d.contact.geom2[i]])
-            other = b2 if b1 == block_body else b1 if b2 == block_body else None
-            if other is None or other not in self.side_of_body:
-                continue
-            mujoco.mj_contactForce(m, d, i, f6)
-            out[self.side_of_body[other]] += abs(float(f6[0]))
+        out, f6, n = np.zeros(2), np.zeros(6), d.ncon
+        b1, b2 = m.geom_bodyid[d.contact.geom1[:n]], m.geom_bodyid[d.contact.geom2[:n]]
+        other = np.where(b1 == block_body, b2, np.where(b2 == block_body, b1, -1))
+        side = np.zeros(m.nbody + 1, bool)  # (index -1: no other body)
+        side[list(self.side_of_body)] = True
+        for i in np.flatnonzero(side[other]):  # (in contact order: the same sums)
+            mujoco.mj_contactForce(m, d, int(i), f6)
+            out[self.side_of_body[int(other[i])]] += abs(float(f6[0]))
         return out
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 from contextlib import contextmanager
 
+import mujoco
 import numpy as np
 from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.placement_samplers import UniformRandomSampler
@@ -171,12 +172,14 @@ class HHRCScene:
         other = np.concatenate([g2[self._block_geom[g1] & ~self._landing_geom[g2]],
                                 g1[self._block_geom[g2] & ~self._landing_geom[g1]]])
         held = set(m.geom_bodyid[other].tolist())  # bodies touching something else (a hand, the gripper): never falling
-        n = 0
-        for b, blk in zip(self.block_body_ids, self.blocks):
+        n, jacp, qvel = 0, np.zeros((3, m.nv)), self.sim.data.qvel
+        for b in self.block_body_ids:
             if b not in touching:
                 n += 1
-            elif b not in held and self.sim.data.get_body_xvelp(blk.root_body)[2] < -FALL_SPEED:
-                n += 1
+            elif b not in held:  # robosuite's get_body_xvelp(name)[2], by body id (no name lookups)
+                jacp[:] = 0.0
+                mujoco.mj_jacBody(m, d, jacp, None, b)
+                n += int(np.dot(jacp, qvel)[2] < -FALL_SPEED)
         return n
 
     @contextmanager

@@ -64,6 +64,9 @@ FRAMES = {
 FUMBLE_FRAMES = ("dropped", [("turn", "start", 0), ("slips", "start", 0), ("lands", "end", 0)])
 PUT_DOWN_FRAMES = FRAMES["drop"]
 FRAMES["drop"] = FUMBLE_FRAMES
+# the fumble at the pass point (human_fumble.FUMBLE_AT "pass", HHRC_FUMBLE_AT=pass): at the pass point, falling,
+# lying where it fell, put back by h1 on the robot's side
+PASS_FUMBLE_FRAMES = ("dropped", [("to_pass", "end", 0), ("slips", "start", 0), ("lands", "end", 0), ("let_go", "end", 0)])
 # the refusal as a put-down without an offer (human_acts.HAND_BACK off, HHRC_HAND_BACK=0: before 2026-12-24's ninth session)
 HAND_BACK_FRAMES = FRAMES["refusal"]
 REFUSAL_PUT_DOWN_FRAMES = ("refused", [("turn_over", "mid", 0), ("carry", "mid", 0), ("let_go", "end", 0)])
@@ -75,14 +78,17 @@ _PASS_POINT = ("hhrc_handover", (1.5, 1.5), (0.66, 0.36))  # where h2 takes the 
 DEFAULT_VIEW = ("hhrc_handover", (1.0, 1.0), (0.5, 0.5))  # the pass point and h1's side of the table
 _OVERVIEW = ("hhrc_overview", (2.2, 2.2), (0.47, 0.45))  # from above: the offer at the pass point, h2 pushing it back, the put-down
 _FUMBLE_VIEW = ("hhrc_overview", (2.0, 2.0), (0.42, 0.5))  # the fumbled block lands beyond h1's hand, hidden from the side
-# FRAMES and VIEWS as they are for the default acts (fumble, hand back); ``use_flags`` sets them for others
+# FRAMES and VIEWS as they are for the fumble beside a spot and the hand back; ``use_flags`` sets them for the acts
+# physics_flags() names (main() calls it: the frames of the acts that play)
 VIEWS = {"pass": _PASS_POINT, "place": _BUILD_AREA, "stack": _BUILD_AREA, "drop": _FUMBLE_VIEW, "refusal": _OVERVIEW}
 
 
 def use_flags(flags: dict) -> None:
     """Set the drop's and the refusal's frames and views (FRAMES, VIEWS) for the acts ``flags`` names
-    (``environments.flags.physics_flags()``: ``FUMBLE``, ``HAND_BACK``)."""
+    (``environments.flags.physics_flags()``: ``FUMBLE``, ``FUMBLE_AT_PASS``, ``HAND_BACK``)."""
     FRAMES["drop"], VIEWS["drop"] = (FUMBLE_FRAMES, _FUMBLE_VIEW) if flags["FUMBLE"] else (PUT_DOWN_FRAMES, _ROBOT_AREA)
+    if flags["FUMBLE"] and flags.get("FUMBLE_AT_PASS", False):  # from above: the pass point and the robot's area
+        FRAMES["drop"], VIEWS["drop"] = PASS_FUMBLE_FRAMES, _OVERVIEW
     FRAMES["refusal"], VIEWS["refusal"] = ((HAND_BACK_FRAMES, _OVERVIEW) if flags["HAND_BACK"]
                                            else (REFUSAL_PUT_DOWN_FRAMES, _ROBOT_AREA))
 

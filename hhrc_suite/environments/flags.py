@@ -11,7 +11,7 @@ from hhrc_suite.models import hand_fingers
 
 
 def physics_flags() -> dict[str, bool]:
-    """``{"FINGERS", "FUMBLE", "HAND_BACK", "FUMBLE_COME_DOWN"}``, each the value its constant has now:
+    """``{"FINGERS", "FUMBLE", "HAND_BACK", "FUMBLE_COME_DOWN", "FUMBLE_AT_PASS"}``, each the value its constant has now:
 
     * ``FINGERS``: ``models.hand_fingers.FINGERS`` (``HHRC_FINGERS``, default on): hands with fingers that move,
       else the rigid mitten;
@@ -20,7 +20,11 @@ def physics_flags() -> dict[str, bool]:
     * ``HAND_BACK``: ``environments.human_acts.HAND_BACK`` (``HHRC_HAND_BACK``, default on): h1 offers a refused
       block back to h2, else puts it down;
     * ``FUMBLE_COME_DOWN``: ``environments.human_fumble.FUMBLE_COME_DOWN`` (``HHRC_FUMBLE_COME_DOWN``, default
-      off): a fumble's turn raised for the palm-up pose comes down as it turns.
+      off): a fumble's turn raised for the palm-up pose comes down as it turns;
+    * ``FUMBLE_AT_PASS``: ``environments.human_fumble.FUMBLE_AT == "pass"`` (``HHRC_FUMBLE_AT=pass|spot``, default
+      spot): a fumble happens at the pass point (human_pass_fumble.py: the block falls from there and h1 puts it
+      back), else beside a free spot of the robot's side.
     """
     return {"FINGERS": bool(hand_fingers.FINGERS), "FUMBLE": bool(human_acts.FUMBLE),
-            "HAND_BACK": bool(human_acts.HAND_BACK), "FUMBLE_COME_DOWN": bool(human_fumble.FUMBLE_COME_DOWN)}
+            "HAND_BACK": bool(human_acts.HAND_BACK), "FUMBLE_COME_DOWN": bool(human_fumble.FUMBLE_COME_DOWN),
+            "FUMBLE_AT_PASS": human_fumble.FUMBLE_AT == "pass"}

@@ -303,9 +303,13 @@ def act_out(env, i: int, event) -> HumanScript:
         return put_down_script(env, i, env.free_spot(i), drop=False, name="refuse", hesitate=event.hesitated)
     if event.outcome == DROPPED:
         if FUMBLE:
-            from hhrc_suite.environments.human_fumble import fumble_script  # (it builds on this module)
+            from hhrc_suite.environments import human_fumble  # (it builds on this module)
 
-            return fumble_script(env, i)
+            if human_fumble.FUMBLE_AT == "pass":  # HHRC_FUMBLE_AT=pass: at the pass point (human_pass_fumble.py)
+                from hhrc_suite.environments.human_pass_fumble import pass_fumble_script
+
+                return pass_fumble_script(env, i)
+            return human_fumble.fumble_script(env, i)
         return put_down_script(env, i, env.free_spot(i), drop=True, name="drop")
     if event.outcome == MISPASSED:  # to the wrong place, handed back by h2, then to the robot's side
         from hhrc_suite.environments.human_mispass import mispass_script  # (it builds on this module)

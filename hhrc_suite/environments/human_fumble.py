@@ -21,8 +21,14 @@ reaches again at another yaw or leaves the block (``put_back_stages``: its reach
 block and the weld took it across an 8.9 mm gap, task seed 9 random task 1). Where no spot keeps h1's forearm clear of the towers, the drop is
 the low put-down drop of ``put_down_script`` (``drop=True``).
 
-Why not at the pass point, and why not over the fingertips: the pass point (x 0.17) is out of the
-robot's reach (x <= 0.06), so a block fumbled there could not be picked again; tipped fingers down
+At the pass point (``FUMBLE_AT``, ``HHRC_FUMBLE_AT=pass``): the act of
+:mod:`~hhrc_suite.environments.human_pass_fumble`, where the block slips from h1's turning palm where h2 would
+take it and falls ~20 cm to the table. Until 2026-12-24's fourteenth session this docstring said a block
+fumbled there "could not be picked again" (the pass point, x 0.17, is out of the robot's reach, x <= 0.06);
+but the put-back below already picks a block up from wherever it lies, so there h1 always puts it back (the
+block back on the robot's side, as the game's drop has it), at the cost of the put-back's control steps.
+
+Why over the little finger's side, not over the fingertips: tipped fingers down
 (the 2026-12-24 prototype), the block caught on the curled fingertips (at 65 deg it stayed on them;
 at 85 deg it tumbled over them at ~1 m/s, grazing them 3.6 mm), and the forearm swung up into h2's
 hand. Turned over the little finger's side, the palm has no lip and the forearm stays low; turned at
@@ -73,6 +79,9 @@ FUMBLE_SETTLE = 40  # control steps h1 waits at most for the blocks to come to r
 # opt-in: on task seeds 2 and 3 it took 5 of 7 deep landings under 3 mm, on fresh seeds 4 and 5 it made two new
 # ones (3.6, 4.3 mm) where the default had none (docs/physics.md, tenth session, physics helper)
 FUMBLE_COME_DOWN = os.environ.get("HHRC_FUMBLE_COME_DOWN", "0") == "1"
+# HHRC_FUMBLE_AT=pass: the drop is a fumble at the pass point (human_pass_fumble.py: the block slips from h1's hand
+# where h2 would take it, falls to the table, and h1 puts it back on the robot's side); spot: beside a free spot
+FUMBLE_AT = os.environ.get("HHRC_FUMBLE_AT", "spot")
 
 
 def palm_edge_points(step: float = 0.012) -> np.ndarray:

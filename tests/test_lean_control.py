@@ -1,5 +1,6 @@
 """The lean per-substep control (environments/lean_control.py) and the vectorised contact check give robosuite's
-values bit for bit: the same state after every control step as robosuite's own path (``LEAN_SUBSTEPS = False``)."""
+values bit for bit: the same state after every control step as robosuite's own path (``LEAN_SUBSTEPS = False``, and
+robosuite's own observable loop), the same observations and observable clocks."""
 
 import numpy as np
 import pytest
@@ -23,6 +24,10 @@ def _state(env):
 
 def test_lean_substeps_same_state_bit_for_bit(monkeypatch):
     lean, plain = _make(True, monkeypatch), _make(False, monkeypatch)
+    # robosuite's own observable loop (HHRCEnv's clock: the model's timestep) on the plain env
+    plain._update_observables = lambda force=False: [
+        o.update(timestep=float(plain.sim.model.opt.timestep), obs_cache=plain._obs_cache, force=force)
+        for o in plain._observables.values()]
     c = lean.robots[0].part_controllers["right"]
     assert "run_controller" in c.__dict__ and "update" in c.__dict__  # the lean path is the one played
     assert "run_controller" not in plain.robots[0].part_controllers["right"].__dict__
@@ -36,6 +41,8 @@ def test_lean_substeps_same_state_bit_for_bit(monkeypatch):
         o2, _, _, _ = plain.step(a)
         assert _state(lean) == _state(plain), k
         assert o1.keys() == o2.keys() and all(np.array_equal(o1[n], o2[n]) for n in o1), k
+        clocks = [[(o._time_since_last_sample, o._sampled) for o in e._observables.values()] for e in (lean, plain)]
+        assert clocks[0] == clocks[1], k
     lean.close()
     plain.close()
 

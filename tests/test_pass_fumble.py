@@ -73,7 +73,11 @@ def test_a_drop_slips_at_the_pass_point_falls_freely_and_is_put_back_upright(at_
 
 
 def test_the_switch_is_recorded_by_physics_flags(monkeypatch):
+    import os
+
     from hhrc_suite.environments.flags import physics_flags
+
+    assert human_fumble.FUMBLE_AT == os.environ.get("HHRC_FUMBLE_AT", "pass")  # the default: at the pass point
 
     monkeypatch.setattr(human_fumble, "FUMBLE_AT", "pass")
     assert physics_flags()["FUMBLE_AT_PASS"] is True

@@ -1,5 +1,8 @@
 """The act of a drop: h1 fumbles the block, which slips off its palm and falls where physics takes it.
 
+By default (``FUMBLE_AT`` "pass") it does so at the pass point (:mod:`~hhrc_suite.environments.human_pass_fumble`,
+which reuses this module's turn and put-back); ``HHRC_FUMBLE_AT=spot`` gives the act described here, beside a spot.
+
 After the gripper has let go and gone home, h1, palm up with the block resting in its palm (its
 fingers ``FUMBLE_PITCH`` down, so its forearm is level), starts off from its hand-over pose over the
 robot's area (around the gripper at home: the block's top met its fingers) to beside a free spot
@@ -79,9 +82,10 @@ FUMBLE_SETTLE = 40  # control steps h1 waits at most for the blocks to come to r
 # opt-in: on task seeds 2 and 3 it took 5 of 7 deep landings under 3 mm, on fresh seeds 4 and 5 it made two new
 # ones (3.6, 4.3 mm) where the default had none (docs/physics.md, tenth session, physics helper)
 FUMBLE_COME_DOWN = os.environ.get("HHRC_FUMBLE_COME_DOWN", "0") == "1"
-# HHRC_FUMBLE_AT=pass: the drop is a fumble at the pass point (human_pass_fumble.py: the block slips from h1's hand
-# where h2 would take it, falls to the table, and h1 puts it back on the robot's side); spot: beside a free spot
-FUMBLE_AT = os.environ.get("HHRC_FUMBLE_AT", "spot")
+# HHRC_FUMBLE_AT=pass (the default since 2026-12-24's fourteenth session): the drop is a fumble at the pass point
+# (human_pass_fumble.py: the block slips from h1's hand where h2 would take it, falls to the table, and h1 puts it
+# back on the robot's side); spot: beside a free spot (this module's fumble_script, the default before)
+FUMBLE_AT = os.environ.get("HHRC_FUMBLE_AT", "pass")
 
 
 def palm_edge_points(step: float = 0.012) -> np.ndarray:

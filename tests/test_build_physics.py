@@ -432,6 +432,10 @@ def test_async_vector_env_two_processes():  # ~5 s
 # switch-drops-s0 753 -> 750, sampled-s2 1741 -> 1735; fumbled blocks lie up to 16 mm elsewhere). Re-recorded again when
 # the blocks' solref went back to MuJoCo's default (aa846dd; the fine flight substeps stay): same actions, outcomes,
 # rewards and failures as before both; last control steps 420, 983, 1304, 755, 1741 (before d03645a 420, 983, 1297, 753, 1741).
+# Re-recorded for issue 10 (fourteenth session, passdrop): a drop is a fumble at the pass point by default
+# (human_pass_fumble.py: the block falls from h1's hand at the pass point and h1 puts it back on the robot's side);
+# same actions, outcomes, rewards and failures; last control steps two-towers-s1 1382 -> 1481, switch-drops-s0
+# 763 -> 807, sampled-s2 1829 -> 1883 (the cases with drops), tiny-fast 417 and two-towers-s0 1038 bit for bit as before.
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

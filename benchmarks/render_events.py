@@ -66,7 +66,7 @@ PUT_DOWN_FRAMES = FRAMES["drop"]
 FRAMES["drop"] = FUMBLE_FRAMES
 # the fumble at the pass point (human_fumble.FUMBLE_AT "pass", HHRC_FUMBLE_AT=pass): at the pass point, falling,
 # lying where it fell, put back by h1 on the robot's side
-PASS_FUMBLE_FRAMES = ("dropped", [("to_pass", "end", 0), ("slips", "start", 0), ("lands", "end", 0), ("let_go", "end", 0)])
+PASS_FUMBLE_FRAMES = ("dropped", [("to_pass", "end", 0), ("slips", "start", 0), ("lands", "end", 0), ("rise", "end", 0)])
 # the refusal as a put-down without an offer (human_acts.HAND_BACK off, HHRC_HAND_BACK=0: before 2026-12-24's ninth session)
 HAND_BACK_FRAMES = FRAMES["refusal"]
 REFUSAL_PUT_DOWN_FRAMES = ("refused", [("turn_over", "mid", 0), ("carry", "mid", 0), ("let_go", "end", 0)])

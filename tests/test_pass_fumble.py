@@ -77,7 +77,7 @@ def test_the_switch_is_recorded_by_physics_flags(monkeypatch):
 
     from hhrc_suite.environments.flags import physics_flags
 
-    assert human_fumble.FUMBLE_AT == os.environ.get("HHRC_FUMBLE_AT", "spot")  # the default: beside a spot (opt-in: pass)
+    assert human_fumble.FUMBLE_AT == os.environ.get("HHRC_FUMBLE_AT", "pass")  # the default: at the pass point
 
     monkeypatch.setattr(human_fumble, "FUMBLE_AT", "pass")
     assert physics_flags()["FUMBLE_AT_PASS"] is True

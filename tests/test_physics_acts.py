@@ -252,7 +252,7 @@ def test_a_drop_is_a_fumble_the_block_slips_off_and_lies_where_it_lands(monkeypa
     from hhrc_suite.environments import human_acts, human_fumble
 
     monkeypatch.setattr(human_acts, "FUMBLE", True)  # the default (HHRC_FUMBLE=0 turns it off)
-    monkeypatch.setattr(human_fumble, "FUMBLE_AT", "spot")  # beside a spot (the default; at the pass point: test_pass_fumble.py)
+    monkeypatch.setattr(human_fumble, "FUMBLE_AT", "spot")  # beside a spot (the default is at the pass point: test_pass_fumble.py)
     env = gym.make("hhrc/Build-v0", task=mistake_task().with_h1(H1Profile(0.999, 0.999)))
     try:
         env.reset(seed=0)

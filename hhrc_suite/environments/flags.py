@@ -22,7 +22,7 @@ def physics_flags() -> dict[str, bool]:
     * ``FUMBLE_COME_DOWN``: ``environments.human_fumble.FUMBLE_COME_DOWN`` (``HHRC_FUMBLE_COME_DOWN``, default
       off): a fumble's turn raised for the palm-up pose comes down as it turns;
     * ``FUMBLE_AT_PASS``: ``environments.human_fumble.FUMBLE_AT == "pass"`` (``HHRC_FUMBLE_AT=pass|spot``, default
-      spot): a fumble happens at the pass point (human_pass_fumble.py: the
+      pass since 2026-12-24's fourteenth session): a fumble happens at the pass point (human_pass_fumble.py: the
       block falls from there and h1 puts it back), else beside a free spot of the robot's side.
     """
     return {"FINGERS": bool(hand_fingers.FINGERS), "FUMBLE": bool(human_acts.FUMBLE),

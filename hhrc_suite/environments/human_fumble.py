@@ -1,7 +1,7 @@
 """The act of a drop: h1 fumbles the block, which slips off its palm and falls where physics takes it.
 
-By default (``FUMBLE_AT`` "spot") it does so beside a spot, as described here; ``HHRC_FUMBLE_AT=pass`` does it at
-the pass point (:mod:`~hhrc_suite.environments.human_pass_fumble`, which reuses this module's turn and put-back).
+By default (``FUMBLE_AT`` "pass") it does so at the pass point (:mod:`~hhrc_suite.environments.human_pass_fumble`,
+which reuses this module's turn and put-back); ``HHRC_FUMBLE_AT=spot`` gives the act described here, beside a spot.
 
 After the gripper has let go and gone home, h1, palm up with the block resting in its palm (its
 fingers ``FUMBLE_PITCH`` down, so its forearm is level), starts off from its hand-over pose over the
@@ -82,12 +82,11 @@ FUMBLE_SETTLE = 40  # control steps h1 waits at most for the blocks to come to r
 # opt-in: on task seeds 2 and 3 it took 5 of 7 deep landings under 3 mm, on fresh seeds 4 and 5 it made two new
 # ones (3.6, 4.3 mm) where the default had none (docs/physics.md, tenth session, physics helper)
 FUMBLE_COME_DOWN = os.environ.get("HHRC_FUMBLE_COME_DOWN", "0") == "1"
-# HHRC_FUMBLE_AT=pass: the drop is a fumble at the pass point (human_pass_fumble.py: the block slips from h1's hand
-# where h2 would take it, falls to the table, and h1 puts it back on the robot's side); spot (the default): beside a
-# free spot, this module's fumble_script. Opt-in: it meets the penetration / contact / transfer / return bounds on
-# 30 drop episodes, but its put-back made task seed 8's task 16 take 24.0 s CPU against 16.2 s (docs/physics.md,
-# fourteenth session, passdrop): the 20 s must-show
-FUMBLE_AT = os.environ.get("HHRC_FUMBLE_AT", "spot")
+# HHRC_FUMBLE_AT=pass (the default): the drop is a fumble at the pass point (human_pass_fumble.py: the block slips
+# from h1's hand where h2 would take it, falls to the table, and h1 puts it back on the robot's side); spot: beside a
+# free spot, this module's fumble_script (the default before 2026-12-24's fourteenth session). It costs x1.06-1.21
+# control steps in drop episodes (docs/physics.md, fourteenth session, passdrop)
+FUMBLE_AT = os.environ.get("HHRC_FUMBLE_AT", "pass")
 
 
 def palm_edge_points(step: float = 0.012) -> np.ndarray:

@@ -436,7 +436,7 @@ def test_async_vector_env_two_processes():  # ~5 s
 # (human_pass_fumble.py: the block falls from h1's hand at the pass point and h1 puts it back on the robot's side);
 # same actions, outcomes, rewards and failures; last control steps two-towers-s1 1382 -> 1481, switch-drops-s0
 # 763 -> 807, sampled-s2 1829 -> 1883 (the cases with drops), tiny-fast 417 and two-towers-s0 1038 bit for bit as before.
-# Then put back as it was before that (29aba6b's trace) when the pass-point drop went back to opt-in (HHRC_FUMBLE_AT=pass).
+# (Put back to 29aba6b's trace in 185105c, when the pass-point drop went opt-in on a noisy timing; this trace again since.)
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

@@ -32,27 +32,6 @@ def joint_pd_torques(sim, robot, target) -> None:
     d.ctrl[act] = np.clip(torque, lo, hi)
 
 
-class JointPD:
-    """``joint_pd_torques`` for one robot of one sim with its indices, ranges and buffers kept (it runs
-    at every substep of a homing): the same operations, so the same torques bit for bit."""
-
-    def __init__(self, sim, robot):
-        self.m, self.d = sim.model._model, sim.data._data
-        self.qi = np.asarray(robot._ref_joint_pos_indexes)
-        self.vi = np.asarray(robot._ref_joint_vel_indexes)
-        self.act = np.asarray(robot._ref_arm_joint_actuator_indexes)
-        self.lo, self.hi = (r.copy() for r in sim.model.actuator_ctrlrange[self.act].T)
-        self.kp, self.kd = JOINT_KP, 2.0 * np.sqrt(JOINT_KP)
-        self.v, self.res = np.zeros(self.m.nv), np.zeros(self.m.nv)  # v stays zero off the arm
-
-    def __call__(self, target) -> None:
-        d, vi = self.d, self.vi
-        err = np.asarray(target, float) - d.qpos[self.qi]
-        self.v[vi] = self.kp * err - self.kd * d.qvel[vi]
-        mujoco.mj_mulM(self.m, d, self.res, self.v)
-        d.ctrl[self.act] = np.clip(self.res[vi] + d.qfrc_bias[vi], self.lo, self.hi)
-
-
 class HomingRamp:
     """Joint targets from ``q0`` to ``q_home``: a smoothstep in time whose peak-ish speed is
     ``speed`` rad a control step (the largest joint move sets the duration)."""

@@ -16,7 +16,7 @@ oracle episode of task seed 6, task 6, 2026-12-24: 51360 substeps, MuJoCo's step
 - :func:`lean_osc_run`: the OSC's ``run_controller`` with the base site's velocities from one ``mj_jacSite``.
 - :func:`lean_grip_run`: the simple gripper controller's ``run_controller`` and ``update``.
 - :func:`lean_update_state`: the composite controller's origins with the sites looked up once.
-- :class:`JointPD`: arm_homing's homing PD with the ``clip`` ufunc and slices for consecutive indices.
+- :class:`JointPD`: arm_homing's homing PD (``joint_pd_torques``) with its lookups kept, the ``clip`` ufunc and slices.
 - :func:`update_observables`: robosuite's ``Observable.update`` for each observable, called only at the substeps
   where it samples or its period ends; at the others only its clock advances (the one thing ``update`` does there).
 
@@ -226,7 +226,8 @@ def lean_substep_control(sim, robots):
 
 
 class JointPD:
-    """arm_homing's ``JointPD`` (the homing joint PD with gravity compensation) with the ``clip`` ufunc."""
+    """arm_homing's ``joint_pd_torques`` (the homing joint PD with gravity compensation) for one robot of one sim,
+    its indices (as slices where consecutive), ranges and buffers kept: the same operations, so the same torques."""
 
     def __init__(self, sim, robot):
         self.m, self.d = sim.model._model, sim.data._data

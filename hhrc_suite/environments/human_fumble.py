@@ -334,15 +334,22 @@ def leave_stages(env, i: int, info: dict) -> list[Stage]:
                   until=lambda: env.blocks_speed() < 0.02, max_wait=30)]
 
 
+def must_put_back(env, i: int) -> bool:
+    """Whether h1 must pick up the fumbled block ``i``, now still, and put it back: out of the robot's reach or not
+    upright (leaning on a neighbour). A block off the table is reported as a failure and is not put back."""
+    p = env.scene.block_pos(i)
+    if p[2] < TABLE_TOP_Z - 0.02:
+        env.report_failure(f"block_off_table:{env.blocks[i].name}")
+        return False
+    return not in_reach(p) or not block_is_upright(env.scene.block_xmat(i))
+
+
 def where_it_lies(env, i: int, box: dict, info: dict):
     """The check once the fumbled block ``i`` is still (``box["script"]``: the fumble's script): off the
     table, a failure; out of the robot's reach or not upright (leaning on a neighbour), h1 picks it up
     and puts it back before it goes home (the put-back's stages replace the rest of the script)."""
     def check():
-        p = env.scene.block_pos(i)
-        if p[2] < TABLE_TOP_Z - 0.02:
-            env.report_failure(f"block_off_table:{env.blocks[i].name}")
-        elif not in_reach(p) or not block_is_upright(env.scene.block_xmat(i)):
+        if must_put_back(env, i):
             script = box["script"]
             info["put_back"] = True
             palm_up = script.stages[script.stage_index + 1]

@@ -31,13 +31,13 @@ from hhrc_suite.environments.human_fumble import (
     FUMBLE_SLIP_WAIT,
     H2_MAKE_WAY,
     continue_with,
+    must_put_back,
     put_back_stages,
     rolled_quat,
 )
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
-from hhrc_suite.environments.layout import in_reach
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
-from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.hands import palm_down_quat, yaw_quat
 
 PASS_STEPS = 16  # control steps from the hand-over pose to the pass point (before HUMAN_PACE), as place_script's
@@ -49,11 +49,8 @@ def slipped_check(env, i: int, box: dict, info: dict):
     failure; out of the robot's reach or not upright, h1 turns on to palm down over the pass point, picks it up
     and puts it back (``put_back_stages`` from its reach on replace the rest of the script)."""
     def check():
-        p = env.scene.block_pos(i)
-        info["landed"] = p.copy()
-        if p[2] < TABLE_TOP_Z - 0.02:
-            env.report_failure(f"block_off_table:{env.blocks[i].name}")
-        elif not in_reach(p) or not block_is_upright(env.scene.block_xmat(i)):
+        info["landed"] = env.scene.block_pos(i).copy()
+        if must_put_back(env, i):
             info["put_back"] = True
 
             def turn_on():  # from its side-turned hand on to palm down, rising over the pass point

@@ -35,6 +35,7 @@ def test_public_indexes_equal_robosuites_private_ones(env_name, robot, kwargs):
         assert arm.gripper_actuator_ids() == grip_act
         assert arm.arm_qpos_indexes() == arm_q
         assert robot_indexes.arm_qvel_indexes(env.sim, arm.robot) == list(arm.robot._ref_joint_vel_indexes)
+        assert robot_indexes.arm_actuator_ids(env.sim, arm.robot) == list(arm.robot._ref_arm_joint_actuator_indexes)
         for a in arm.robot.arms:  # every arm's gripper, as model_fixes reads them
             assert robot_indexes.gripper_qpos_indexes(env.sim, arm.robot.gripper[a]) == list(
                 arm.robot._ref_gripper_joint_pos_indexes[a])

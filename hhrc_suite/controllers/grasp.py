@@ -16,6 +16,7 @@ from hhrc_suite.controllers.gripper_model import (
 from hhrc_suite.controllers.reachability import cartesian_path_gap, grasp_tilt, pitched
 from hhrc_suite.controllers.results import GRASP_FAILED, GRASP_SLIPPED, OK, UNSTABLE, OnStep, PrimitiveResult
 from hhrc_suite.controllers.runner import SETTLE_SPEED, HoldWatch, Runner, Target
+from hhrc_suite.robosuite_internals import mj_data, mj_model
 
 FIT_MARGIN = 0.004  # m: the object must be this much narrower than the open gap, wider than the closed one
 FLOOR_CLEARANCE = 0.006  # m: the fingertips stay this far above the object's bottom (the table)
@@ -100,7 +101,7 @@ def _off_neighbours(env, h: ArmHandle, tgt: Target, point, yaw: float, other: fl
     came down 16 mm deep on cube B 7.3 cm away (``blocked``); the quarter turn 23 mm, the half turns clear.
     Less deep, a finger brushes the neighbour's edge (seed 11, layout 27: 5.6 mm, a pick that succeeds; turned
     half a turn instead, the wrist's 3 rad turn and the close ran out of steps)."""
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])]
     z = _grasp_heights(env, h, tgt, float(point[2]), None, None)[0]
     pad = np.array([point[0], point[1], z])
@@ -161,7 +162,7 @@ def _spread_axis(h: ArmHandle, mat) -> np.ndarray:
 def _pads_on_part(env, h: ArmHandle, part, pad, mat) -> bool:
     """Whether, with the pad center at ``pad`` and grip frame ``mat``, a finger pad of each side lies over the
     grasped part (geom ids) along the horizontal axis across the closing axis, PAD_INSET inside its ends."""
-    m, d = env.sim.model._model, env.sim.data._data
+    m, d = mj_model(env.sim), mj_data(env.sim)
     g, s = h.gripper, h.spec
     spread = _spread_axis(h, mat)
     proj = np.concatenate([geom_points(m, d, i) for i in part]) @ spread
@@ -246,7 +247,7 @@ class Preshape:
 
 
 def _vertical_extent(env, names) -> tuple[float, float]:
-    m, d = env.sim.model._model, env.sim.data._data
+    m, d = mj_model(env.sim), mj_data(env.sim)
     ids = [env.sim.model.geom_name2id(n) for n in names]
     z = np.concatenate([geom_corners(m, d, i)[:, 2] for i in ids])
     return float(z.min()), float(z.max())

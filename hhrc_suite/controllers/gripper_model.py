@@ -16,6 +16,7 @@ import mujoco
 import numpy as np
 
 from hhrc_suite.controllers.robot_indexes import arm_qpos_indexes, arm_qvel_indexes, gripper_actuator_ids
+from hhrc_suite.robosuite_internals import mj_data, mj_model
 
 OPEN_STEPS = 25  # control steps of "open" before measuring (every gripper here opens in fewer)
 MAX_CLOSE_STEPS = 150  # closing is measured for at most this long (the Jaco's force-limited fingers: ~60)
@@ -82,7 +83,7 @@ def _pads(m, d, left, right, site) -> tuple[np.ndarray, np.ndarray, float]:
 
 
 def _scratch(env, robot) -> mujoco.MjData:
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     d = mujoco.MjData(m)
     d.qpos[:] = env.sim.data.qpos
     d.qpos[arm_qpos_indexes(env.sim, robot)] = robot.init_qpos
@@ -93,7 +94,7 @@ def _scratch(env, robot) -> mujoco.MjData:
 
 def _run_gripper(env, robot, g, act, d, command: float, steps: int, measure):
     """Step the scratch data with the gripper ramping toward ``command``; the arm is held still."""
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     q0 = np.array(robot.init_qpos)
     qi, vi = arm_qpos_indexes(env.sim, robot), arm_qvel_indexes(env.sim, robot)
     lo, hi = m.actuator_ctrlrange[act, 0], m.actuator_ctrlrange[act, 1]
@@ -115,7 +116,7 @@ def measure_gripper(env, robot_index: int = 0, arm: str | None = None) -> Grippe
     robot = env.robots[robot_index]
     arm = arm or robot.arms[0]
     g = robot.gripper[arm]
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     left = _geom_ids(m, g.important_geoms["left_fingerpad"])
     right = _geom_ids(m, g.important_geoms["right_fingerpad"])
     site = robot.eef_site_id[arm]
@@ -193,7 +194,7 @@ def open_gripper_gap(env, spec: GripperSpec, site_pos, site_mat, geoms, distmax:
     """Smallest distance (m, at most ``distmax``) between the gripper's collision geoms, fully open with
     the grip site at (``site_pos``, ``site_mat``), and ``geoms`` (ids) where they are now (a scratch
     ``MjData``: the live sim is untouched)."""
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     d = mujoco.MjData(m)
     d.qpos[:] = env.sim.data.qpos
     mujoco.mj_kinematics(m, d)
@@ -234,7 +235,7 @@ def gripper_spec(env, robot_index: int = 0, arm: str | None = None) -> GripperSp
     robot = env.robots[robot_index]
     arm = arm or robot.arms[0]
     cache = env.__dict__.setdefault("_hhrc_gripper_specs", {})
-    key = (robot_index, arm, env.sim.model.nbody, env.sim.model._model.neq, env.sim.model._model.nexclude)
+    key = (robot_index, arm, env.sim.model.nbody, mj_model(env.sim).neq, mj_model(env.sim).nexclude)
     if key not in cache:
         cache[key] = measure_gripper(env, robot_index, arm)
     return cache[key]
@@ -244,10 +245,10 @@ def pad_gap(env, robot_index: int = 0, arm: str | None = None) -> float:
     """The gap between the finger pads' surfaces now (m), in the live simulation."""
     robot = env.robots[robot_index]
     arm = arm or robot.arms[0]
-    g, m = robot.gripper[arm], env.sim.model._model
+    g, m = robot.gripper[arm], mj_model(env.sim)
     left = _geom_ids(m, g.important_geoms["left_fingerpad"])
     right = _geom_ids(m, g.important_geoms["right_fingerpad"])
-    return _pads(m, env.sim.data._data, left, right, robot.eef_site_id[arm])[2]
+    return _pads(m, mj_data(env.sim), left, right, robot.eef_site_id[arm])[2]
 
 
 def held_gaps(env, robot_index: int = 0, arm: str | None = None) -> tuple[float, ...]:
@@ -258,13 +259,13 @@ def held_gaps(env, robot_index: int = 0, arm: str | None = None) -> tuple[float,
     arm = arm or robot.arms[0]
     g = robot.gripper[arm]
     cache = env.__dict__.setdefault("_hhrc_held_gaps", {})
-    key = (robot_index, arm, env.sim.model.nbody, env.sim.model._model.neq, env.sim.model._model.nexclude)
+    key = (robot_index, arm, env.sim.model.nbody, mj_model(env.sim).neq, mj_model(env.sim).nexclude)
     if key in cache:
         return cache[key]
     if not hasattr(g, "current_action"):
         cache[key] = ()
         return ()
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     left = _geom_ids(m, g.important_geoms["left_fingerpad"])
     right = _geom_ids(m, g.important_geoms["right_fingerpad"])
     site, act = robot.eef_site_id[arm], gripper_actuator_ids(env.sim, g)
@@ -286,14 +287,14 @@ def held_gaps(env, robot_index: int = 0, arm: str | None = None) -> tuple[float,
 
 def collision_geoms(env, geoms) -> list[int]:
     """Ids of the named geoms that collide."""
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     return [i for i in _geom_ids(m, geoms) if i >= 0 and m.geom_contype[i] | m.geom_conaffinity[i]]
 
 
 def geoms_under(env, ids, point) -> list[int]:
     """The geoms (ids) whose box covers ``point`` in xy, seen from above (x, y of the box in the geom frame
     is only "from above" for an upright geom: good enough for a part lying on a table)."""
-    m, d = env.sim.model._model, env.sim.data._data
+    m, d = mj_model(env.sim), mj_data(env.sim)
     out = []
     for i in ids:
         local = d.geom_xmat[i].reshape(3, 3).T @ (np.asarray(point, float) - d.geom_xpos[i]) - m.geom_aabb[i, :3]
@@ -305,7 +306,7 @@ def geoms_under(env, ids, point) -> list[int]:
 def object_width(env, geoms, point, direction) -> float:
     """Extent (m) along ``direction`` (world) of the object geoms whose box covers ``point`` in xy
     (all of them if none does: a cube's one geom, a nut's handle)."""
-    m, d = env.sim.model._model, env.sim.data._data
+    m, d = mj_model(env.sim), mj_data(env.sim)
     ids = collision_geoms(env, geoms)
     direction = np.asarray(direction, float) / max(np.linalg.norm(direction), 1e-9)
     under = [geom_points(m, d, i) for i in geoms_under(env, ids, point)]
@@ -317,7 +318,7 @@ def object_width(env, geoms, point, direction) -> float:
 def object_extent(env, geoms, direction) -> float:
     """Extent (m) along ``direction`` (world) of all of an object's collision geoms (a nut's handle
     and its ring; for a one-geom object the same as :func:`object_width`)."""
-    m, d = env.sim.model._model, env.sim.data._data
+    m, d = mj_model(env.sim), mj_data(env.sim)
     ids = collision_geoms(env, geoms)
     if not ids:
         return 0.0

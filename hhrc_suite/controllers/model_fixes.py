@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from hhrc_suite.controllers.robot_indexes import arm_qpos_indexes, gripper_qpos_indexes
+from hhrc_suite.robosuite_internals import mj_model, wrap_load_model
 
 PENETRATION = 1e-4  # m: contacts closer than this at the initial pose are defects (margins are 0 here)
 
@@ -56,7 +57,7 @@ def _prefixes(robot) -> list[str]:
 
 def _initial_data(env) -> mujoco.MjData:
     """A scratch copy of the sim's state with every robot at its initial joint positions."""
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     d = mujoco.MjData(m)
     d.qpos[:] = env.sim.data.qpos
     for robot in env.robots:
@@ -81,7 +82,7 @@ def self_contacts(env, fixable_only: bool = True) -> list[tuple[str, str]]:
     """Body-name pairs of one robot (arm, mount, grippers) in contact at the robot's initial pose
     (``fixable_only``: without pairs inside a gripper whose linkage those contacts hold, see
     :func:`_loose_linkages`)."""
-    m = env.sim.model._model
+    m = mj_model(env.sim)
     d = _initial_data(env)
     groups = [(_prefixes(r), _loose_linkages(r) if fixable_only else []) for r in env.robots]
     pairs = set()
@@ -136,13 +137,7 @@ def apply_model_fixes(env) -> list[tuple[str, str]]:
     env._model_fix_pairs = pairs
     if not pairs and not links:
         return []
-    load_model = env._load_model
-
-    def _load_model_fixed():
-        load_model()
-        _add_fixes(env.model, pairs, links)
-
-    env._load_model = _load_model_fixed
+    wrap_load_model(env, lambda: _add_fixes(env.model, pairs, links))
     hard = env.hard_reset
     env.hard_reset = True
     try:

@@ -16,6 +16,7 @@ import numpy as np
 
 from hhrc_suite.controllers.geometry import rot_error
 from hhrc_suite.controllers.robot_indexes import arm_qpos_indexes, arm_qvel_indexes
+from hhrc_suite.robosuite_internals import mj_model
 
 LIMIT_MARGIN = 0.05  # rad: a pose counts as reachable only this far inside every joint range
 IK_ITERS = 60  # damped least-squares iterations per pose (each a forward-kinematics pass)
@@ -36,7 +37,7 @@ class ReachCheck:
 
     def __init__(self, arm):
         self.arm = arm
-        self.m = arm.sim.model._model
+        self.m = mj_model(arm.sim)
         self.d = mujoco.MjData(self.m)
         robot = arm.robot
         self.qi = np.asarray(arm_qpos_indexes(arm.sim, robot), int)
@@ -118,7 +119,7 @@ def joint_path_gap(arm, q_to, geoms, samples: int = 24, distmax: float = 0.05) -
     pose is higher than its home, and on the joint line between them its open Robotiq140 came down
     over the block in h1's palm and tipped it 45 deg. A negative gap (a penetration) is exact; for two
     boxes near each other MuJoCo's box-box routine gives 0.0 at any distance under ``distmax``."""
-    m = arm.sim.model._model
+    m = mj_model(arm.sim)
     d = mujoco.MjData(m)
     d.qpos[:] = arm.sim.data.qpos
     qi = np.asarray(arm_qpos_indexes(arm.sim, arm.robot), int)

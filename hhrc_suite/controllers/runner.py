@@ -11,6 +11,7 @@ from robosuite.models.base import MujocoModel
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import rot_error
 from hhrc_suite.controllers.results import BLOCKED, GRASP_FAILED, OK, TIMEOUT, UNSTABLE, OnStep, PrimitiveResult
+from hhrc_suite.robosuite_internals import mj_data, mj_model
 
 GRASP_STREAK = 2  # consecutive steps of both finger pads in contact that make a grasp
 SERVO_GAIN = 3.0  # delta = gain * error - damping * (last step's motion), then clipped; gain > 1
@@ -40,7 +41,7 @@ def check_contact(sim, geoms_1, geoms_2=None) -> bool:
     """robosuite's ``sim_utils.check_contact`` (any contact between a geom of ``geoms_1`` and one of ``geoms_2``, or
     any geom with ``geoms_2`` None; each a geom name, a list of them or a ``MujocoModel``: its ``contact_geoms``), over
     the contact list's geom ids in NumPy rather than three name lookups per contact in a Python loop (same answer)."""
-    m, d = sim.model._model, sim.data._data
+    m, d = mj_model(sim), mj_data(sim)
     n = d.ncon
     if n == 0:
         return False

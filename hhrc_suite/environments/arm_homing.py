@@ -10,14 +10,17 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from hhrc_suite.controllers import robot_indexes
+from hhrc_suite.robosuite_internals import actuator_indexes_by_part, enabled_parts, mj_data, mj_model
+
 JOINT_KP = 150.0  # 1/s^2: joint-space homing stiffness (critically damped)
 
 
 def joint_pd_torques(sim, robot, target) -> None:
     """Overwrite ``robot``'s arm torques with a joint PD toward ``target`` (mass-matrix scaled)
     plus gravity compensation; the gripper keeps its action."""
-    qi, vi = robot._ref_joint_pos_indexes, robot._ref_joint_vel_indexes
-    act = robot._ref_arm_joint_actuator_indexes
+    qi, vi = robot_indexes.arm_qpos_indexes(sim, robot), robot_indexes.arm_qvel_indexes(sim, robot)
+    act = robot_indexes.arm_actuator_ids(sim, robot)
     d = sim.data
     err = np.asarray(target, float) - d.qpos[qi]
     kp, kd = JOINT_KP, 2.0 * np.sqrt(JOINT_KP)
@@ -26,7 +29,7 @@ def joint_pd_torques(sim, robot, target) -> None:
     v = np.zeros(sim.model.nv)
     v[vi] = kp * err - kd * d.qvel[vi]
     res = np.zeros(sim.model.nv)
-    mujoco.mj_mulM(sim.model._model, d._data, res, v)
+    mujoco.mj_mulM(mj_model(sim), mj_data(sim), res, v)
     torque = res[vi] + d.qfrc_bias[vi]
     lo, hi = sim.model.actuator_ctrlrange[act].T
     d.ctrl[act] = np.clip(torque, lo, hi)
@@ -57,7 +60,7 @@ def lean_osc_update(controller, sim):
     if (getattr(controller, "num_ref_sites", None) != 1 or not getattr(controller, "lite_physics", False)
             or not isinstance(getattr(controller, "ref_name", None), str)):
         return None
-    m, d = sim.model._model, sim.data._data
+    m, d = mj_model(sim), mj_data(sim)
     sid = sim.model.site_name2id(controller.ref_name)
     nv = m.nv
     qvel_index, qpos_index = controller.qvel_index, controller.qpos_index
@@ -111,11 +114,11 @@ def lean_substep_control(sim, robots):
         if update is not None:
             c.update = update
     ranges = {p: (idx, sim.model.actuator_ctrlrange[idx, 0].copy(), sim.model.actuator_ctrlrange[idx, 1].copy())
-              for p, idx in robot._ref_actuators_indexes_dict.items()}
+              for p, idx in actuator_indexes_by_part(robot).items()}
     ctrl = sim.data.ctrl
 
     def control():
-        for part_name, applied in cc.run_controller(robot._enabled_parts).items():
+        for part_name, applied in cc.run_controller(enabled_parts(robot)).items():
             idx, lo, hi = ranges[part_name]
             ctrl[idx] = np.clip(applied, lo, hi)
 

@@ -25,6 +25,7 @@ from robosuite.environments.base import EnvMeta
 from robosuite.environments.manipulation.manipulation_env import ManipulationEnv
 
 from hhrc_suite.controllers.model_fixes import apply_model_fixes
+from hhrc_suite.controllers import robot_indexes
 from hhrc_suite.controllers.runner import check_contact
 from hhrc_suite.environments.arm_homing import joint_pd_torques
 from hhrc_suite.environments.contacts import ContactMonitor
@@ -143,7 +144,7 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
         self.scene.step_hands()
 
     def arm_qpos(self) -> np.ndarray:
-        return np.array(self.sim.data.qpos[self.robots[0]._ref_joint_pos_indexes])
+        return np.array(self.sim.data.qpos[robot_indexes.arm_qpos_indexes(self.sim, self.robots[0])])
 
     # ---- queries ------------------------------------------------------------------------------------
     @property

@@ -11,6 +11,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from hhrc_suite.robosuite_internals import mj_data, mj_model
+
 
 def subtree_geoms(model, root_body_id: int) -> np.ndarray:
     """Ids of every geom on a body whose tree root (child of the world) is ``root_body_id``'s root."""
@@ -28,7 +30,7 @@ class ContactMonitor:
     """
 
     def __init__(self, sim, robot_root_body: str, hand_bodies: dict):
-        m = sim.model._model
+        m = mj_model(sim)
         self.sim = sim
         self.robot_geom = np.zeros(m.ngeom, bool)
         self.robot_geom[subtree_geoms(m, m.body(robot_root_body).id)] = True
@@ -47,7 +49,7 @@ class ContactMonitor:
 
     def scan(self) -> tuple[list[dict], float]:
         """(safety events now, deepest penetration now in m, >= 0)."""
-        m, d = self.sim.model._model, self.sim.data._data
+        m, d = mj_model(self.sim), mj_data(self.sim)
         n = d.ncon
         if n == 0:
             return [], 0.0
@@ -72,7 +74,7 @@ class ContactMonitor:
     def depth_by_kind(self, at_least: float = 0.0) -> dict:
         """Deepest penetration now (m) per pair of geom kinds ("block|table", "h1|robot", ...), of the
         contacts deeper than ``at_least``."""
-        d = self.sim.data._data
+        d = mj_data(self.sim)
         n = d.ncon
         out: dict = {}
         if n == 0:
@@ -86,7 +88,7 @@ class ContactMonitor:
 
     def deepest_pair(self) -> tuple[float, str, str]:
         """The deepest contact now: (penetration m, geom name, geom name); (0, '', '') with none."""
-        m, d = self.sim.model._model, self.sim.data._data
+        m, d = mj_model(self.sim), mj_data(self.sim)
         n = d.ncon
         if n == 0:
             return 0.0, "", ""
@@ -102,7 +104,7 @@ def geom_ids(sim, names) -> list[int]:
 def gap_and_force(sim, geoms_a, geoms_b, distmax: float = 0.1) -> tuple[float, float]:
     """(smallest signed distance in m between two geom sets, capped at ``distmax``; total normal
     contact force in N between them now). A distance <= 0 means they touch."""
-    m, d = sim.model._model, sim.data._data
+    m, d = mj_model(sim), mj_data(sim)
     gap = distmax
     for a in geoms_a:
         for b in geoms_b:
@@ -112,7 +114,7 @@ def gap_and_force(sim, geoms_a, geoms_b, distmax: float = 0.1) -> tuple[float, f
 
 def contact_force(sim, geoms_a, geoms_b) -> float:
     """Total normal contact force (N) between two geom sets now, from the sim's contact list."""
-    m, d = sim.model._model, sim.data._data
+    m, d = mj_model(sim), mj_data(sim)
     n = d.ncon
     if n == 0:
         return 0.0

@@ -28,6 +28,8 @@ import xml.etree.ElementTree as ET
 import mujoco
 import numpy as np
 
+from hhrc_suite.robosuite_internals import mj_data, mj_model
+
 # the hands have fingers that move and grip (the default since 2026-12-24's twelfth session, docs/physics.md);
 # HHRC_FINGERS=0: the rigid mitten (no finger actuators, no grip stages in the acts)
 FINGERS = os.environ.get("HHRC_FINGERS", "1") != "0"
@@ -62,7 +64,7 @@ class FingerGrip:
     """The run-time side of one hand's fingers: open / close them, and their contact forces on a block."""
 
     def __init__(self, sim, hand):
-        m = sim.model._model
+        m = mj_model(sim)
         self.sim = sim
         p = hand.naming_prefix
         self.act = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{p}{j}_servo") for j in FLEX_JOINTS]
@@ -73,29 +75,30 @@ class FingerGrip:
 
     def set(self, closed: bool, torque=GRIP_TORQUE) -> None:
         """Open, or close with at most ``torque`` N m at each hinge (one value, or (fingers, thumb))."""
-        m = self.sim.model._model
+        m = mj_model(self.sim)
         for a, t in zip(self.act, np.broadcast_to(torque, (2,))):
-            self.sim.data._data.ctrl[a] = CLOSED if closed else 0.0
+            mj_data(self.sim).ctrl[a] = CLOSED if closed else 0.0
             m.actuator_forcerange[a] = (-t, t)
 
     @property
     def closing(self) -> bool:
-        return bool(self.sim.data._data.ctrl[self.act[0]] > 0.0)
+        return bool(mj_data(self.sim).ctrl[self.act[0]] > 0.0)
 
     def reset_open(self) -> None:
         """The fingers open at once (reset time)."""
-        d = self.sim.data._data
+        d = mj_data(self.sim)
         for q, v in zip(self.qadr, self.dadr):
             d.qpos[q] = 0.0
             d.qvel[v] = 0.0
         self.set(False)
 
     def angles(self) -> np.ndarray:
-        return np.array([self.sim.data._data.qpos[q] for q in self.qadr])
+        qpos = mj_data(self.sim).qpos
+        return np.array([qpos[q] for q in self.qadr])
 
     def side_forces(self, block_body: int) -> np.ndarray:
         """(fingers, thumb): the normal contact force (N) each side presses on body ``block_body`` with now."""
-        m, d = self.sim.model._model, self.sim.data._data
+        m, d = mj_model(self.sim), mj_data(self.sim)
         out, f6, n = np.zeros(2), np.zeros(6), d.ncon
         b1, b2 = m.geom_bodyid[d.contact.geom1[:n]], m.geom_bodyid[d.contact.geom2[:n]]
         other = np.where(b1 == block_body, b2, np.where(b2 == block_body, b1, -1))

@@ -20,6 +20,7 @@ from robosuite.utils.mjcf_utils import array_to_string, string_to_array
 
 from hhrc_suite.models import hand_fingers
 from hhrc_suite.models.hand_fingers import FingerGrip, add_finger_actuators
+from hhrc_suite.robosuite_internals import mj_data, mj_model
 
 ASSET_DIR = Path(__file__).resolve().parent / "assets"
 
@@ -241,7 +242,7 @@ class HandDriver:
         self.hand = hand
         m = sim.model
         self.hand_body_id = m.body_name2id(hand.root_body)
-        self.mocap_id = int(m._model.body_mocapid[m.body_name2id(hand.mocap_name)])
+        self.mocap_id = int(mj_model(sim).body_mocapid[m.body_name2id(hand.mocap_name)])
         self.palm_site_id = m.site_name2id(hand.palm_site)
         self.hand_joint = hand.free_joint
         self.grip = FingerGrip(sim, hand) if hand.has_fingers else None
@@ -249,7 +250,7 @@ class HandDriver:
         self.track_eq_id = self._eq_id(hand.track_weld_name)
         self.hold_eq = {b.name: self._eq_id(hand.hold_weld_name(b.name)) for b in blocks}
         self.block_body = {b.name: m.body_name2id(b.root_body) for b in blocks}
-        self.block_half_size = {name: box_half_size(sim.model._model, body) for name, body in self.block_body.items()}
+        self.block_half_size = {name: box_half_size(mj_model(sim), body) for name, body in self.block_body.items()}
         self.holding: str | None = None
         self._offsets: dict = {}  # block name -> its center in the hand frame when grasped
         self._plan = None  # (p0, q0, p1, q1, n_steps)
@@ -258,7 +259,7 @@ class HandDriver:
     def _eq_id(self, name: str) -> int:
         import mujoco
 
-        i = mujoco.mj_name2id(self.sim.model._model, mujoco.mjtObj.mjOBJ_EQUALITY, name)
+        i = mujoco.mj_name2id(mj_model(self.sim), mujoco.mjtObj.mjOBJ_EQUALITY, name)
         if i < 0:
             raise KeyError(f"no equality constraint named {name!r} in the model")
         return int(i)
@@ -349,10 +350,11 @@ class HandDriver:
         if FLUSH_HOLD:
             relpos, relquat = flush_on_palm(relpos, relquat, self.block_half_size[block_name])
         self._offsets[block_name] = relpos
-        self.sim.model._model.eq_data[eq, 0:3] = 0.0
-        self.sim.model._model.eq_data[eq, 3:6] = relpos - np.array([0.0, 0.0, press])  # palm normal: hand +z
-        self.sim.model._model.eq_data[eq, 6:10] = relquat / np.linalg.norm(relquat)
-        d._data.eq_active[eq] = 1
+        eq_data = mj_model(self.sim).eq_data
+        eq_data[eq, 0:3] = 0.0
+        eq_data[eq, 3:6] = relpos - np.array([0.0, 0.0, press])  # palm normal: hand +z
+        eq_data[eq, 6:10] = relquat / np.linalg.norm(relquat)
+        mj_data(self.sim).eq_active[eq] = 1
         self.holding = block_name
 
     def release(self, block_name: str | None = None) -> None:
@@ -361,7 +363,7 @@ class HandDriver:
         if name is None:
             return
         self.open()
-        self.sim.data._data.eq_active[self.hold_eq[name]] = 0
+        mj_data(self.sim).eq_active[self.hold_eq[name]] = 0
         if name == self.holding:
             self.holding = None
 
@@ -369,12 +371,12 @@ class HandDriver:
         """Where the held block's center sits in the hand's frame (set by :meth:`grasp`, without its press)."""
         if block_name in self._offsets:
             return np.array(self._offsets[block_name])
-        return np.array(self.sim.model._model.eq_data[self.hold_eq[block_name], 3:6])
+        return np.array(mj_model(self.sim).eq_data[self.hold_eq[block_name], 3:6])
 
     def is_holding(self, block_name: str | None = None) -> bool:
         if block_name is None:
             return self.holding is not None
-        return bool(self.sim.data._data.eq_active[self.hold_eq[block_name]])
+        return bool(mj_data(self.sim).eq_active[self.hold_eq[block_name]])
 
     # ---- fingers (``hand_fingers``; a hand without them: no-ops, never touching) -----------------------
     @property

@@ -29,6 +29,7 @@ from hhrc_suite.models.arenas import (
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, UPRIGHT_TOL, BlockObject, block_is_upright
 from hhrc_suite.models.hands import HandDriver, HumanHandObject, add_hand_to_world, yaw_quat
 from hhrc_suite.models.palette import PALETTE
+from hhrc_suite.robosuite_internals import mj_data, mj_model
 
 # HHRC_FINE_FLIGHT=0: every control step at the env's timestep, a block in free flight too (before 2026-12-24, eleventh)
 FINE_FLIGHT = os.environ.get("HHRC_FINE_FLIGHT", "1") == "1"
@@ -133,7 +134,7 @@ class HHRCScene:
         """Ids and hand drivers for a (re)built sim."""
         self.sim = sim
         self.block_body_ids = [sim.model.body_name2id(b.root_body) for b in self.blocks]
-        m = sim.model._model
+        m = mj_model(sim)
         self._block_geom = np.isin(m.geom_bodyid, self.block_body_ids)
         names = [m.geom(g).name for g in range(m.ngeom)]
         self._landing_geom = self._block_geom | np.array([n == "table_collision" for n in names])  # what a falling block meets
@@ -158,15 +159,15 @@ class HHRCScene:
 
     def _blocks_touching(self) -> set:
         """Body ids of the blocks in at least one contact now (the sim's contact list)."""
-        d = self.sim.data._data
+        d = mj_data(self.sim)
         g = np.concatenate([d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]])
-        return set(self.sim.model._model.geom_bodyid[g[self._block_geom[g]]].tolist())
+        return set(mj_model(self.sim).geom_bodyid[g[self._block_geom[g]]].tolist())
 
     def blocks_landing(self) -> int:
         """How many blocks are in free flight (``blocks_in_flight``) or falling (downward faster than
         ``FALL_SPEED``) touching nothing but blocks and the table: a fall that grazed a neighbour first is
         still a landing (held blocks touch a hand or the gripper, so they never count here)."""
-        d, m = self.sim.data._data, self.sim.model._model
+        d, m = mj_data(self.sim), mj_model(self.sim)
         g1, g2 = d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]
         touching = self._blocks_touching()
         other = np.concatenate([g2[self._block_geom[g1] & ~self._landing_geom[g2]],
@@ -194,7 +195,7 @@ class HHRCScene:
         defaults (the arms' grasps rely on them). ``env.model_timestep`` within it only sets robosuite's substep count;
         an env whose observables advance by it rather than by the model's timestep (HHRCEnv's do) samples them
         every 49 ms of sim time instead of 50 (``tests/test_observable_clock.py``)."""
-        m = self.sim.model._model
+        m = mj_model(self.sim)
         dt, loop_dt = float(m.opt.timestep), env.model_timestep
         solref = m.geom_solref[self._landing_geom, 0].copy()
         if on:  # robosuite loops int(control_timestep / model_timestep) times (12 at 4 ms): exactly FLIGHT_SPLIT x that

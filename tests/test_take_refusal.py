@@ -58,6 +58,29 @@ def play(env, color="red"):
     return out, seen, held
 
 
+def block_of(e, info) -> tuple[int, str]:
+    """The index and name of the block the step's primitive handed over."""
+    i = info["physics"]["primitives"]["block"]["index"]
+    return i, e.blocks[i].name
+
+
+def assert_gave_up(e, step, names, refused: int, hand: str, stage: str, spot) -> None:
+    """What every take refused ``TAKE_TRIES`` times ends in: ``hand`` ran its take ``stage`` twice, then gave up;
+    both refusals reported; no hand holds the block, which lies at ``spot`` on the robot's side out of its reach;
+    the episode truncated by the rule for a block out of play, and charged; no deep contact, no safety event."""
+    o, r, term, trunc, info = step
+    i, name = block_of(e, info)
+    assert refused == human_retake.TAKE_TRIES == 2
+    assert names.count(stage) == 2 and f"{hand}_gives_up" in names, names
+    assert e.physical_failures.count(f"take_without_contact:{hand}:{name}") == 2
+    assert e.h1.holding is None and e.h2.holding is None and e.block_state[i] == ROBOT_SIDE
+    p = e.scene.block_pos(i)
+    assert np.linalg.norm(p[:2] - np.array(spot)) < 0.03 and not e.in_reach(p)
+    assert trunc and not term and info["physical_failure"] == f"block_out_of_reach:{name}"
+    assert info["truncation_charge"] < 0
+    assert max(e.penetrations) <= 0.003 and not e.safety_events
+
+
 def test_h2_refused_twice_at_the_pass_gives_up_and_h1_puts_the_block_down_out_of_reach(monkeypatch):
     """h2's take at the pass point refused every time: h2 reaches onto the block again once, then gives up and goes
     back; h2 never holds the block and never sets it down (before: h1 let go, h2 went on to its tower with nothing,
@@ -68,23 +91,16 @@ def test_h2_refused_twice_at_the_pass_gives_up_and_h1_puts_the_block_down_out_of
     try:
         env.reset(seed=0)
         e = env.unwrapped.sim_env
-        (o, r, term, trunc, info), names, held = play(env)
-        i = info["physics"]["primitives"]["block"]["index"]
-        name = e.blocks[i].name
-        assert info["outcome"] == "placed" and seen_refused["refused"] == human_retake.TAKE_TRIES == 2
-        assert names.count("take") == 2 and "h2_gives_up" in names and "set_down" not in names, names
+        step, names, held = play(env)
+        assert_gave_up(e, step, names, seen_refused["refused"], hand="h2", stage="take", spot=BACK_SPOT)
+        info = step[4]
+        _, name = block_of(e, info)
+        assert info["outcome"] == "placed" and "set_down" not in names, names
         assert names.index("take") < names.index("h2_near", names.index("take")) < names.index("h2_gives_up")
         assert all(h2 is None for _, h2 in held)
         assert [(t["from"], t["to"]) for t in e.transfers] == [("robot", "h1")]
-        assert e.physical_failures.count(f"take_without_contact:h2:{name}") == 2
         assert f"placed_off_slot:{name}" in e.physical_failures
-        p = e.scene.block_pos(i)
-        assert e.block_state[i] == ROBOT_SIDE and e.h1.holding is None
-        assert np.linalg.norm(p[:2] - np.array(BACK_SPOT)) < 0.03 and not e.in_reach(p)
         assert e.subgoals_built() == [0]
-        assert trunc and not term and info["physical_failure"] == f"block_out_of_reach:{name}"
-        assert info["truncation_charge"] < 0
-        assert max(e.penetrations) <= 0.003 and not e.safety_events
     finally:
         env.close()
 
@@ -98,12 +114,12 @@ def test_h2_refused_once_at_the_pass_reaches_again_and_places_the_block(monkeypa
         env.reset(seed=0)
         e = env.unwrapped.sim_env
         (o, r, term, trunc, info), names, held = play(env)
-        i = info["physics"]["primitives"]["block"]["index"]
+        i, name = block_of(e, info)
         assert info["outcome"] == "placed" and seen_refused["refused"] == 1
         assert names.count("take") == 2 and "set_down" in names and "h2_gives_up" not in names, names
         assert [(t["from"], t["to"]) for t in e.transfers] == [("robot", "h1"), ("h1", "h2")]
         assert all(t["gap_m"] <= 0.0 for t in e.transfers)
-        assert e.physical_failures == [f"take_without_contact:h2:{e.blocks[i].name}"]
+        assert e.physical_failures == [f"take_without_contact:h2:{name}"]
         assert e.block_state[i] == PLACED_STATE and e.subgoals_built() == [1] and not trunc
     finally:
         env.close()
@@ -120,23 +136,15 @@ def test_a_mispass_take_refused_twice_leaves_the_block_where_it_lies(monkeypatch
     try:
         env.reset(seed=0)
         e = env.unwrapped.sim_env
-        (o, r, term, trunc, info), names, held = play(env)
-        i = info["physics"]["primitives"]["block"]["index"]
-        name = e.blocks[i].name
-        assert info["outcome"] == "mispassed" and seen_refused["refused"] == 2
-        assert names.count(f"{hand}_takes") == 2 and f"{hand}_gives_up" in names, names
+        step, names, held = play(env)
+        spot = MISPASS_SPOT if hand == "h2" else BACK_SPOT
+        assert_gave_up(e, step, names, seen_refused["refused"], hand=hand, stage=f"{hand}_takes", spot=spot)
+        assert step[4]["outcome"] == "mispassed"
         moves = [(t["from"], t["to"]) for t in e.transfers]
         assert moves == ([("robot", "h1")] if hand == "h2" else [("robot", "h1"), ("table", "h2")])
         grabs = [sum(1 for a, b in zip(held, held[1:]) if a[k] is None and b[k] is not None) for k in (0, 1)]
         assert grabs == ([1, 0] if hand == "h2" else [1, 1])  # (h1 from the robot; h2 from the table)
-        assert e.physical_failures.count(f"take_without_contact:{hand}:{name}") == 2
-        assert e.h1.holding is None and e.h2.holding is None and e.block_state[i] == ROBOT_SIDE
-        p = e.scene.block_pos(i)
-        assert np.linalg.norm(p[:2] - np.array(MISPASS_SPOT if hand == "h2" else BACK_SPOT)) < 0.03
-        assert not e.in_reach(p) and "let_go" not in names  # (the put-back's let-go: nothing is put back)
-        assert trunc and not term and info["physical_failure"] == f"block_out_of_reach:{name}"
-        assert info["truncation_charge"] < 0
-        assert max(e.penetrations) <= 0.003 and not e.safety_events
+        assert "let_go" not in names  # (the put-back's let-go: nothing is put back)
     finally:
         env.close()
 

@@ -22,7 +22,8 @@ def mj_data(sim):
 
 
 def actuator_indexes_by_part(robot) -> dict:
-    """robosuite's actuator ids of each of ``robot``'s parts ("right", "right_gripper", ...), as its ``control`` uses."""
+    """robosuite's actuator ids of each of ``robot``'s parts ("right", "right_gripper", ...), as its ``control``
+    uses them."""
     # built in robosuite's setup_references from the private arm split (_joint_split_idx); no public accessor
     return robot._ref_actuators_indexes_dict
 

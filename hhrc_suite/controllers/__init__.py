@@ -6,7 +6,9 @@
 ``grasping(sim, gripper, object_geoms)``: both finger pads touch the object (robosuite's grasp rule, on any env).
 """
 
-from hhrc_suite.controllers.gripper_model import GripperSpec, gripper_spec, held_gaps, measure_gripper, object_width, pad_gap
+from hhrc_suite.controllers.gripper_model import (
+    GripperSpec, gripper_spec, held_gaps, measure_gripper, object_width, pad_gap,
+)
 from hhrc_suite.controllers.model_fixes import apply_model_fixes, self_contacts
 from hhrc_suite.controllers.reachability import joint_path_gap
 from hhrc_suite.controllers.runner import grasping

@@ -31,13 +31,15 @@ class ArmHandle:
                 "load_composite_controller_config(robot=...) (the default for single arms)"
             )
         if self.controller.input_type != "delta":
-            raise TypeError(f"primitives send delta actions; the arm controller has input_type={self.controller.input_type!r}")
+            raise TypeError("primitives send delta actions; the arm controller has "
+                            f"input_type={self.controller.input_type!r}")
         c = self.controller
         self.scale = np.abs(np.asarray(c.output_max, float) - np.asarray(c.output_min, float)) / np.abs(
             np.asarray(c.input_max, float) - np.asarray(c.input_min, float)
         )
         self.gripper = self.robot.gripper[self.arm] if isinstance(self.robot.gripper, dict) else self.robot.gripper
-        self.eef_site_id = self.robot.eef_site_id[self.arm] if isinstance(self.robot.eef_site_id, dict) else self.robot.eef_site_id
+        site = self.robot.eef_site_id
+        self.eef_site_id = site[self.arm] if isinstance(site, dict) else site
         self.grip_dof = int(getattr(self.gripper, "dof", 1) or 0)
         # offset of this robot's actions in the env's action vector
         self.action_offset = sum(r.action_dim for r in env.robots[:robot_index])

@@ -9,7 +9,9 @@ import numpy as np
 from hhrc_suite.controllers.arm import ArmHandle
 from hhrc_suite.controllers.geometry import fold_yaw, rot_error
 from hhrc_suite.controllers.reachability import TILTS, ReachCheck, axis_angle_mat
-from hhrc_suite.controllers.results import BLOCK_DROPPED, BLOCKED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult
+from hhrc_suite.controllers.results import (
+    BLOCK_DROPPED, BLOCKED, GRASP_SLIPPED, NOT_UPRIGHT, OK, TIMEOUT, OnStep, PrimitiveResult,
+)
 from hhrc_suite.controllers.runner import GripHold, HoldWatch, Runner, Target
 
 FREE_RISE = 0.02  # m: the gripper rises this much after opening, off the released object
@@ -138,8 +140,8 @@ def _release_pose(run: Runner, h: ArmHandle, goal, pos_tol: float) -> np.ndarray
     with the fingers still closed on the object. The Jaco's cube, turned and pushed up in its weak grip,
     landed on h1's palm with the grip site 17 mm below its goal and 16 mm beside it: going there, the
     fingers dragged it 19 mm along the palm onto h1's wrist, where it lay 12 deg tilted (HHRCHandover
-    seed 12, layout 3, ``not_upright``). Turned 18 deg, a cube landed with the grip site 15 mm above its goal: the gripper
-    pressed down into it while opening and the thumb tipped it (layout 180)."""
+    seed 12, layout 3, ``not_upright``). Turned 18 deg, a cube landed with the grip site 15 mm above its
+    goal: the gripper pressed down into it while opening and the thumb tipped it (layout 180)."""
     goal, here = np.asarray(goal, float), h.eef_pos
     off = float(np.linalg.norm(here - goal))
     if off <= pos_tol:
@@ -255,8 +257,8 @@ def _on_target(h: ArmHandle, tgt: Target, target_pos, falling: bool = False) -> 
     """The object (out of the grip) rests on a surface at the target, or (``falling``) is over it and
     at most LANDED_HIGH above it: it comes down there (the Jaco's cube slipping out onto h1's palm)."""
     p = tgt.pos
-    return bool(p[2] <= target_pos[2] + LANDED_HIGH and np.linalg.norm(p[:2] - np.asarray(target_pos)[:2]) <= LANDED_NEAR
-                and (falling or tgt.rests_on_something(h)))
+    near = np.linalg.norm(p[:2] - np.asarray(target_pos)[:2]) <= LANDED_NEAR
+    return bool(p[2] <= target_pos[2] + LANDED_HIGH and near and (falling or tgt.rests_on_something(h)))
 
 
 def _lowered(h: ArmHandle, tgt: Target, target_pos, release_height: float, pos_tol: float,
@@ -352,7 +354,8 @@ def _tilt(tgt: Target) -> float:
     return float(np.arccos(min(1.0, float(np.max(np.abs(tgt.xmat[2, :]))))))
 
 
-def _outcome(run: Runner, h: ArmHandle, tgt: Target, target_pos, goal, upright_tol, drop_tol, settle) -> PrimitiveResult:
+def _outcome(run: Runner, h: ArmHandle, tgt: Target, target_pos, goal, upright_tol, drop_tol,
+             settle) -> PrimitiveResult:
     """After the release: the object on the target (not fallen off), upright, received (if asked)."""
     if tgt.known:
         p = tgt.pos

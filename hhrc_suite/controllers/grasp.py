@@ -63,9 +63,11 @@ def can_grasp(env, obj=None, geoms=None, target_pos=None, yaw: Optional[float] =
     s = h.spec
     wide = max(s.open_width, s.wide_width)  # with "open" kept on until the pads stop (the Jaco: 95 mm)
     if w >= wide - FIT_MARGIN:
-        return GraspCheck(False, w, wide, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper opens {wide * 1e3:.0f} mm")
+        return GraspCheck(False, w, wide, s.closed_width,
+                          f"object {w * 1e3:.0f} mm wide, gripper opens {wide * 1e3:.0f} mm")
     if w <= s.closed_width + FIT_MARGIN:
-        return GraspCheck(False, w, wide, s.closed_width, f"object {w * 1e3:.0f} mm wide, gripper closes to {s.closed_width * 1e3:.0f} mm")
+        return GraspCheck(False, w, wide, s.closed_width,
+                          f"object {w * 1e3:.0f} mm wide, gripper closes to {s.closed_width * 1e3:.0f} mm")
     return GraspCheck(True, w, wide, s.closed_width)
 
 
@@ -78,7 +80,8 @@ def _open_wide(run: Runner, h: ArmHandle, above, mat, width: float) -> str:
     gap = lambda: pad_gap(run.env, h.robot_index, h.arm)  # noqa: E731
     if gap() >= need:
         return OK
-    return OK if run.hold(above, mat, -1.0, h.spec.wide_steps + 10, "open", until=lambda: gap() >= need) == OK else GRASP_FAILED
+    opened = run.hold(above, mat, -1.0, h.spec.wide_steps + 10, "open", until=lambda: gap() >= need)
+    return OK if opened == OK else GRASP_FAILED
 
 
 def _free_bodies_near(env, tgt: Target, point, radius: float = 0.2) -> list[int]:
@@ -102,7 +105,8 @@ def _off_neighbours(env, h: ArmHandle, tgt: Target, point, yaw: float, other: fl
     Less deep, a finger brushes the neighbour's edge (seed 11, layout 27: 5.6 mm, a pick that succeeds; turned
     half a turn instead, the wrist's 3 rad turn and the close ran out of steps)."""
     m = mj_model(env.sim)
-    geoms = [g for g in range(m.ngeom) if int(m.geom_bodyid[g]) in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])]
+    geoms = [g for g in range(m.ngeom)
+             if int(m.geom_bodyid[g]) in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])]
     z = _grasp_heights(env, h, tgt, float(point[2]), None, None)[0]
     pad = np.array([point[0], point[1], z])
 
@@ -287,7 +291,8 @@ def _off_center(env, tgt: Target, pad, closing_dir) -> float:
     if len(ids) != 1:
         return 0.0
     a = np.asarray(closing_dir, float)[:2]
-    return abs(float(np.dot(np.asarray(pad)[:2] - env.sim.data.geom_xpos[ids[0]][:2], a / max(np.linalg.norm(a), 1e-9))))
+    off = np.asarray(pad)[:2] - env.sim.data.geom_xpos[ids[0]][:2]
+    return abs(float(np.dot(off, a / max(np.linalg.norm(a), 1e-9))))
 
 
 def _follower(tgt: Target) -> Callable[[np.ndarray], np.ndarray]:

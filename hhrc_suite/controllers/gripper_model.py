@@ -134,7 +134,8 @@ def measure_gripper(env, robot_index: int = 0, arm: str | None = None) -> Grippe
         down = _approach(d, site)[0]
         d = _scratch(env, robot)
         g.current_action = np.zeros(g.dof)
-        wide = np.asarray(_run_gripper(env, robot, g, act, d, -1.0, MAX_CLOSE_STEPS, lambda: _pads(m, d, left, right, site)[2]))
+        wide = np.asarray(_run_gripper(env, robot, g, act, d, -1.0, MAX_CLOSE_STEPS,
+                                       lambda: _pads(m, d, left, right, site)[2]))
     finally:
         g.current_action = saved
     gaps = np.asarray(gaps)

@@ -1,7 +1,8 @@
 """A robosuite robot's joint and actuator indices in the MuJoCo model, from robosuite 1.5.2's public names.
 
 robosuite keeps these as private attributes of the robot (``_ref_joint_pos_indexes``, ``_ref_joint_vel_indexes``,
-``_ref_gripper_joint_pos_indexes[arm]``, ``_ref_joint_gripper_actuator_indexes[arm]``, ``_ref_arm_joint_actuator_indexes``);
+``_ref_gripper_joint_pos_indexes[arm]``, ``_ref_joint_gripper_actuator_indexes[arm]``,
+``_ref_arm_joint_actuator_indexes``);
 here they are computed the way robosuite computes them, from the public ``robot.robot_joints``,
 ``robot.robot_model.arm_actuators`` and the gripper model's ``joints`` and ``actuators`` looked up in ``sim.model``
 (``tests/test_public_robot_indexes.py`` checks they equal robosuite's own).
@@ -34,5 +35,6 @@ def gripper_qpos_indexes(sim, gripper) -> list:
 
 
 def gripper_actuator_ids(sim, gripper) -> list:
-    """Actuator ids of ``gripper`` (``robot.gripper[arm]``: robosuite's ``robot._ref_joint_gripper_actuator_indexes[arm]``)."""
+    """Actuator ids of ``gripper`` (``robot.gripper[arm]``: robosuite's
+    ``robot._ref_joint_gripper_actuator_indexes[arm]``)."""
     return [sim.model.actuator_name2id(a) for a in gripper.actuators]

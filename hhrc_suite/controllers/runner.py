@@ -230,7 +230,8 @@ class Runner:
         """Whether the robot touches nothing but what it carries, and what it carries rests on nothing."""
         if self.held is not None and self.held.known and self.held.rests_on_something(self.arm):
             return False
-        return not self.arm.robot_contacts(tuple(ignore) + (tuple(self.held.geom_names) if self.held is not None else ()))
+        held = tuple(self.held.geom_names) if self.held is not None else ()
+        return not self.arm.robot_contacts(tuple(ignore) + held)
 
     @staticmethod
     def _going_away(ep: np.ndarray, prev_ep: Optional[np.ndarray], errors: list[float], per_axis: bool) -> bool:

@@ -101,7 +101,8 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
         """robosuite's, but each observable's clock advances by the substep just run (the model's timestep), not by
         ``model_timestep``: the two are equal but within ``scene.fine_substeps``, where ``model_timestep`` only sets
         robosuite's substep count (``control_timestep / (n + 0.5)``, 2% more than the substeps' real timestep)."""
-        update_observables(self._observables.values(), float(self.sim.model.opt.timestep), self._obs_cache, force)  # (lean_control)
+        dt = float(self.sim.model.opt.timestep)
+        update_observables(self._observables.values(), dt, self._obs_cache, force)  # (lean_control)
 
     # ---- model ------------------------------------------------------------------------------------
     def _load_model(self):

@@ -24,7 +24,9 @@ import numpy as np
 from hhrc_suite.tasks import humans
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.game import DROPPED, MISPASSED, N_ACTIONS, PLACED, REFUSED, WAIT, IllegalActionError, is_generous
-from hhrc_suite.tasks.observation import COUNT_SCALE, SLOT_FEATURES, ObsLayout, candidate_fit, color_summaries, need_color_matrix
+from hhrc_suite.tasks.observation import (
+    COUNT_SCALE, SLOT_FEATURES, ObsLayout, candidate_fit, color_summaries, need_color_matrix,
+)
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.tasks.spec import COLOR_INDEX, COLOR_NAMES, MAX_COLORS, MAX_NEEDS_PER_SUBGOAL, TaskSpec
 from hhrc_suite.tasks.truncation import truncation_charge
@@ -237,7 +239,8 @@ class BatchedBuildEnv:
         drop, mis, hes, dislike_u = self._h1_decisions(act, hand, col)
         steps = np.minimum(np.where(mis | hes, 2, 1), self.horizon - t0) * active
         # Eq. (1) summed over the handover's steps: -(n (t0 - k) + n (n + 1) / 2) / i
-        reward = np.where(active, -(steps * (t0 - self.k_start) + steps * (steps + 1) // 2) / (self.position + 1.0), 0.0)
+        reward = np.where(active, -(steps * (t0 - self.k_start) + steps * (steps + 1) // 2) / (self.position + 1.0),
+                          0.0)
         self.t = t0 + steps
         cur = pick(self.order, np.minimum(self.position, self.layout.MAX_SUBGOALS - 1))
         rem_cur = pick(self.remaining, cur)  # (n, K)
@@ -273,7 +276,8 @@ class BatchedBuildEnv:
         reward = reward + np.where(cut, truncation_charge(self.t, self.k_start, self.position, self.horizon), 0.0)
         self._update_observation(hand, act, outcome, rows[place], act[place], cur[place], completed[place], refuse,
                                  refuse_unseen | completed)
-        return self._obs.copy(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(), self.action_mask()
+        return (self._obs.copy(), reward.astype(np.float32), self.terminated.copy(), self.truncated.copy(),
+                self.action_mask())
 
     def _h1_decisions(self, act, hand, col):
         """h1's drop, mis-pass and hesitation tests (humans.py) and the dislike numbers, per slot."""

@@ -215,7 +215,7 @@ class BuildEnv(BuildSymbolicEnv):
             if not e.in_reach(pos[i]):
                 continue
             upright = pos[i][2] < 0.8 + 0.03
-            cramped = self._grasp_yaw(int(i), refine=False)[1] < CRAMPED  # the face grasps' room, as CRAMPED was measured
+            cramped = self._grasp_yaw(int(i), refine=False)[1] < CRAMPED  # face grasps' room, as CRAMPED was measured
             key = (self._failed_tries(int(i), pos[i]), cramped, not upright, float(np.linalg.norm(pos[i][:2] - eef[:2])))
             if best_key is None or key < best_key:
                 best, best_key = int(i), key
@@ -255,7 +255,7 @@ class BuildEnv(BuildSymbolicEnv):
         alt = base + (np.pi / 2 if turn0 <= 0 else -np.pi / 2)
         for face in (base, alt):
             a = np.array([np.cos(face + off), np.sin(face + off)])
-            # open fingers' footprints against the neighbours' (and h1's hand geoms'); a cramped face grasp turned and moved
+            # open fingers' footprints against neighbours' (and h1's hand geoms'); a cramped face grasp turned and moved
             kw = {"wrist": face - h.yaw() if self._near_pedestal(c) else None} if refine else {"want": -np.inf}
             turn, shift, clear = roomier_grasp(c, a, squares, h.spec.open_width, **kw)  # (grasp_room; bounded near the pedestal)
             yaw = face + turn
@@ -406,8 +406,8 @@ class BuildEnv(BuildSymbolicEnv):
         if r.success:  # straight up to the hand-over's safe height first, on the robot's side
             prims["lift"] = self._lift_for_hand_over()
             r = hand_over(
-                e, e.handover_target(), obj=block, yaw=e.handover_yaw(), release_height=RELEASE_HEIGHT, clearance=HANDOVER_CLEARANCE,
-                received=lambda: len(e.game_log) > n_log,
+                e, e.handover_target(), obj=block, yaw=e.handover_yaw(), release_height=RELEASE_HEIGHT,
+                clearance=HANDOVER_CLEARANCE, received=lambda: len(e.game_log) > n_log,
             )
             prims["hand_over"] = {"reason": r.reason, "steps": r.steps}
             # the block may arrive in h1 a few steps after the primitive ends

@@ -35,11 +35,11 @@ from hhrc_suite.environments.human_acts import act_out, return_script
 from hhrc_suite.environments.human_scripts import HumanScript, ScriptRunner
 from hhrc_suite.environments.lean_control import JointPD, joint_pd_torques, lean_substep_control
 from hhrc_suite.environments.layout import (
-    TIPS_CLEAR, WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach, layout_half_extent, let_go_height,
-)
+    TIPS_CLEAR, WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach,
+    layout_half_extent, let_go_height)
 from hhrc_suite.models.arenas import (
-    H1_YAW, H2_REST_POS, ROBOT_BLOCK_AREA_CENTER, TABLE_FULL_SIZE, TABLE_TOP_Z, build_slot_positions, part_block_position,
-)
+    H1_YAW, H2_REST_POS, ROBOT_BLOCK_AREA_CENTER, TABLE_FULL_SIZE, TABLE_TOP_Z,
+    build_slot_positions, part_block_position)
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
 from hhrc_suite.models.hand_fingers import log_hold_step
 from hhrc_suite.models.scene import FINE_FLIGHT, HHRCScene
@@ -310,8 +310,8 @@ class HHRCBuild(HHRCEnv):
         """Per sub-goal (spec order): blocks resting stacked where they belong, read from the physics."""
         out = []
         for s, blocks in enumerate(self.part_blocks):
-            out.append(sum(1 for k, i in enumerate(blocks)
-                           if self.block_state[i] == PLACED_STATE and self.block_rests_at(i, self.part_block_target(s, k))))
+            out.append(sum(1 for k, i in enumerate(blocks) if self.block_state[i] == PLACED_STATE
+                           and self.block_rests_at(i, self.part_block_target(s, k))))
         return out
 
     def parts_standing(self) -> list[bool]:
@@ -327,17 +327,17 @@ class HHRCBuild(HHRCEnv):
 
     def hand_touch(self, hand: str, i: int) -> tuple[float, float]:
         """(gap in m, normal contact force in N) between ``hand`` and block ``i`` now (gap <= 0: touching)."""
-        drv = self.scene.drivers[hand]
-        return gap_and_force(self.sim, geom_ids(self.sim, drv.hand_geoms), geom_ids(self.sim, self.blocks[i].contact_geoms))
+        hand_geoms = geom_ids(self.sim, self.scene.drivers[hand].hand_geoms)
+        return gap_and_force(self.sim, hand_geoms, geom_ids(self.sim, self.blocks[i].contact_geoms))
 
     def hand_touches(self, hand: str, i: int) -> bool:
-        # strictly below 0: touching geoms interpenetrate; mj_geomDistance gave 0.0 for a palm 1.6 mm over a block (box-box)
+        # strictly below 0: touching geoms interpenetrate (mj_geomDistance: 0.0 for a palm 1.6 mm over a block, box-box)
         return self.hand_touch(hand, i)[0] < 0.0
 
     def palm_touches(self, hand: str, i: int) -> bool:
         """``hand``'s palm (not a finger or the thumb brushing a side) touches block ``i`` now."""
-        palm = [g for g in self.scene.drivers[hand].hand_geoms if g.endswith("_palm")]
-        return gap_and_force(self.sim, geom_ids(self.sim, palm), geom_ids(self.sim, self.blocks[i].contact_geoms))[0] < 0.0
+        palm = geom_ids(self.sim, [g for g in self.scene.drivers[hand].hand_geoms if g.endswith("_palm")])
+        return gap_and_force(self.sim, palm, geom_ids(self.sim, self.blocks[i].contact_geoms))[0] < 0.0
 
     def hand_takes(self, hand: str, i: int, source: str) -> bool:
         """A change of holder: block ``i`` to ``hand`` (from ``source``), its gap and contact force logged in ``transfers``;

@@ -11,7 +11,8 @@ from hhrc_suite.models import hand_fingers
 
 
 def physics_flags() -> dict[str, bool]:
-    """``{"FINGERS", "FUMBLE", "HAND_BACK", "FUMBLE_COME_DOWN", "FUMBLE_AT_PASS"}``, each the value its constant has now:
+    """``{"FINGERS", "FUMBLE", "HAND_BACK", "FUMBLE_COME_DOWN", "FUMBLE_AT_PASS"}``, each the value its constant has
+    now:
 
     * ``FINGERS``: ``models.hand_fingers.FINGERS`` (``HHRC_FINGERS``, default on): hands with fingers that move,
       else the rigid mitten;

@@ -32,7 +32,8 @@ def rect_corners(center, axis, half_along: float, half_across: float) -> np.ndar
     a = np.asarray(axis, float) / max(float(np.linalg.norm(axis)), 1e-12)
     b = np.array([-a[1], a[0]])
     c = np.asarray(center, float)[:2]
-    return c + (_CORNER_SIGNS[:, :1] * half_along) * a + (_CORNER_SIGNS[:, 1:] * half_across) * b  # (row k: c + sa*h*a + sb*w*b)
+    # (row k: c + sa*h*a + sb*w*b)
+    return c + (_CORNER_SIGNS[:, :1] * half_along) * a + (_CORNER_SIGNS[:, 1:] * half_across) * b
 
 
 _CORNER_SIGNS = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
@@ -79,7 +80,8 @@ def rect_gaps(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
         q0, q1 = q, np.roll(q, -1, axis=1)
         ab = q1 - q0  # (n, 4, 2)
         ap = p_set[:, :, None, :] - q0[:, None, :, :]  # (n, 4 vertices, 4 edges, 2)
-        t = np.clip(np.einsum("nvek,nek->nve", ap, ab) / np.maximum(np.einsum("nek,nek->ne", ab, ab), 1e-18)[:, None], 0, 1)
+        t = np.clip(np.einsum("nvek,nek->nve", ap, ab) / np.maximum(np.einsum("nek,nek->ne", ab, ab), 1e-18)[:, None],
+                    0, 1)
         d = np.linalg.norm(ap - t[..., None] * ab[:, None], axis=-1)
         apart = np.minimum(apart, d.min(axis=(1, 2)))
     return np.where((overlap <= 0).any(axis=1), apart, -overlap.min(axis=1))
@@ -144,14 +146,16 @@ ACROSS_SHIFTS = (0.0,)
 # instead of joint 7). A refined grasp there turns the wrist at most max(WRIST_BOUND, the face grasp's own turn). Task
 # seed 2, random, task 3 (block1 0.37 m from the pedestal's axis, between block9 and block7): the 25 deg refinement of
 # the 29 deg face grasp (the roomiest, 1.5 mm) turned the wrist 54 deg, the hand swung 13 mm off in the descent and the
-# open finger1 went 4.69 mm into block9 (the same block at wrist turns -75..+45 deg: xy error <= 2.7 mm; +50: 5.2; +54: 21)
+# open finger1 went 4.69 mm into block9 (the same block at wrist turns -75..+45 deg: xy error <= 2.7 mm; +50: 5.2;
+# +54: 21)
 WRIST_BOUND = np.radians(45.0)
 
 
 def _fingers_at(centers: np.ndarray, dirs: np.ndarray) -> np.ndarray:
     """Both open fingers' footprints (2n, 4, 2) of grasps centered at ``centers`` (n, 2), closing axes ``dirs``."""
     mid, half = 0.5 * (FINGER_ALONG[0] + FINGER_ALONG[1]), 0.5 * (FINGER_ALONG[1] - FINGER_ALONG[0])
-    return np.array([rect_corners(c + s * mid * a, a, half, FINGER_ACROSS) for c, a in zip(centers, dirs) for s in (-1.0, 1.0)])
+    return np.array([rect_corners(c + s * mid * a, a, half, FINGER_ACROSS)
+                     for c, a in zip(centers, dirs) for s in (-1.0, 1.0)])
 
 
 def grasp_candidates(center, closing_dir, open_gap: float, turns=GRASP_TURNS):
@@ -193,7 +197,8 @@ def roomier_grasp(center, closing_dir, neighbours, open_gap: float, want: float 
     face = finger_room(c, closing_dir, neighbours)
     if face >= want:
         return 0.0, np.zeros(2), face
-    turns, centers, dirs = grasp_candidates(c, closing_dir, open_gap, GRASP_TURNS if wrist is None else bounded_turns(wrist))
+    turns, centers, dirs = grasp_candidates(c, closing_dir, open_gap,
+                                            GRASP_TURNS if wrist is None else bounded_turns(wrist))
     moved = float(np.max(np.linalg.norm(centers - c, axis=1)))
     near = near_footprints(neighbours, c, REACH + moved)
     fingers = _fingers_at(centers, dirs)

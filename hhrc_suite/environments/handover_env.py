@@ -85,7 +85,8 @@ class HHRCHandover(HHRCEnv):
         self.hold_on_release = hold_on_release
         self.reward_shaping = reward_shaping
         self.handover_pose = (np.array(HANDOVER_POS, float), yaw_quat(H1_YAW))
-        scene = HHRCScene([block_color], n_build_slots=0, table_full_size=table_full_size, table_friction=table_friction)
+        scene = HHRCScene([block_color], n_build_slots=0, table_full_size=table_full_size,
+                          table_friction=table_friction)
         super().__init__(
             robots, scene, simulation_timestep=simulation_timestep, table_full_size=table_full_size,
             table_friction=table_friction, use_object_obs=use_object_obs, reward_scale=reward_scale,

@@ -33,7 +33,9 @@ from robosuite.utils.transform_utils import convert_quat, quat2mat
 
 from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.grasp_room import face_axis
-from hhrc_suite.environments.hand_grip import fingers_let_go_height, grip_stages, insert_before, open_stages, reach_touched
+from hhrc_suite.environments.hand_grip import (
+    fingers_let_go_height, grip_stages, insert_before, open_stages, reach_touched,
+)
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
@@ -71,7 +73,8 @@ LET_GO_WAIT = 60  # control steps the humans wait at most for that (the arm goes
 H2_MAKE_WAY = np.array([0.0, 0.0, 0.10])  # m: h2's waiting hand this far up while h1 reaches over the robot's area
 H2_RISE = 0.12  # m, h2 rises this far off a tower before it turns palm up and goes to rest
 TOWER_CLEAR = 0.07  # m: h2's palm-down hand origin this far over the tallest tower (its fingertips reach ~4 cm below)
-H2_TURN_BIAS = np.deg2rad(-30.0)  # the block comes at 45 deg to h2's rest yaw: h2 turns to h1's yaw (the other way its fingers cut 15 mm into h1's thumb)
+# the block comes at 45 deg to h2's rest yaw: h2 turns to h1's yaw (the other way its fingers cut 15 mm into h1's thumb)
+H2_TURN_BIAS = np.deg2rad(-30.0)
 
 
 def face_aligned_yaw(block_xmat, near: float) -> float:
@@ -171,7 +174,8 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
               until=lambda: env.blocks_speed() < 0.02, max_wait=30, then=settled_check),
     ]
     # with fingers that move (hand_grip): h1 closes them on the block before it turns over, opens them once it let go
-    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "rise", open_stages(env, "h1", i))
+    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "rise",
+                           open_stages(env, "h1", i))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # from "up_own_side" on only h1 moves, over its own side (nothing lies there), back to its hand-over
@@ -250,7 +254,8 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         Stage("rest", {"h2": lambda: (rest2, q2_up, 14)}),  # (h1 is home since h2_lifts; in the tail it may step back)
     ]
     # with fingers that move (hand_grip): h2 closes them on the block before it takes it, opens them once it set it down
-    stages = insert_before(insert_before(stages, "take", grip_stages(env, "h2", i, light=True)), "rise", open_stages(env, "h2", i))
+    stages = insert_before(insert_before(stages, "take", grip_stages(env, "h2", i, light=True)), "rise",
+                           open_stages(env, "h2", i))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # from "away" on only h2 moves, over its own side, high: the robot goes for the next block meanwhile
@@ -270,8 +275,10 @@ def h2_carry_stages(env, i: int, pose: dict, over_high) -> list[Stage]:
 
     if not H2_PALM_UP:  # h1 goes home as h2 lifts the block off its palm
         return [Stage("h2_lifts", {"h2": lift, "h1": lambda: (home1, q1_up, 16)}, paced=False),
-                # at its full 16 steps: at HUMAN_PACE the block hung palm down lost touch with h2's palm (0.0 mm) on the way
-                Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]), pose["q2_down"], 16)},
+                # at its full 16 steps: at HUMAN_PACE the block hung palm down lost touch with h2's palm (0.0 mm)
+                # on the way
+                Stage("carry", {"h2": lambda: (hand_origin_for(env, "h2", i, over_high, pose["q2_down"]),
+                                               pose["q2_down"], 16)},
                       paced=False)]
 
     def q_up():  # palm up at the same yaw, fingers a little down (its forearm level): the block rests on its palm

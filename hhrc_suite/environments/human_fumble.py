@@ -21,8 +21,8 @@ back the way it came. Where the block came to rest out of the robot's reach or n
 on a neighbour), h1 picks it up from the table (palm down, until its palm touches) and puts it back
 on a free spot, as after a refusal; it takes the block only touching it with fingers and thumb around it, else it
 reaches again at another yaw or leaves the block (``put_back_stages``: its reach had stopped on a neighbour over the
-block and the weld took it across an 8.9 mm gap, task seed 9 random task 1). Where no spot keeps h1's forearm clear of the towers, the drop is
-the low put-down drop of ``put_down_script`` (``drop=True``).
+block and the weld took it across an 8.9 mm gap, task seed 9 random task 1). Where no spot keeps h1's forearm clear of
+the towers, the drop is the low put-down drop of ``put_down_script`` (``drop=True``).
 
 At the pass point (``FUMBLE_AT``, ``HHRC_FUMBLE_AT=pass``): the act of
 :mod:`~hhrc_suite.environments.human_pass_fumble`, where the block slips from h1's turning palm where h2 would
@@ -64,13 +64,16 @@ from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
 from hhrc_suite.models.hands import PALM_HALF_SIZE, PALM_TOP_Z, palm_down_quat, quat_mul, slerp, yaw_quat
 
 FUMBLE_ROLL = np.deg2rad(90.0)  # h1 turns its palm this far over toward its little finger (that side has no lip)
-FUMBLE_PITCH = np.deg2rad(12.0)  # palm up, h1's fingers this far down: its forearm level (palm up and level it sinks 6 cm to the elbow)
+# palm up, h1's fingers this far down: its forearm level (palm up and level it sinks 6 cm to the elbow)
+FUMBLE_PITCH = np.deg2rad(12.0)
 FUMBLE_ROLL_STEPS = 10  # control steps of the turn (before HUMAN_PACE; in 6 the block flew off: 6-8 mm into the table)
 FUMBLE_Z = 0.0  # m: h1's hand origin this high once turned; 0: as low as its lowest part allows (TABLE_CLEAR) ...
 TABLE_CLEAR = 0.005  # m: ... its lowest part (the palm's edge) this far over the table
 LEVEL_Z = 0.905  # m: ... and this high palm up (its forearm hangs 9.4 cm below the palm toward the elbow)
 HAND_CLEAR = 0.006  # m: a part of the hand over a neighbouring block stays this far over its top (and over its disc)
-FUMBLE_AIM = 0.10  # m: the spot this far beside the palm's center on its little finger's side (the block comes to rest 1.4 cm from it on average; at 5 cm it came to rest 5.3 cm beyond, against neighbours)
+# m: the spot this far beside the palm's center on its little finger's side (the block comes to rest 1.4 cm from it on
+# average; at 5 cm it came to rest 5.3 cm beyond, against neighbours)
+FUMBLE_AIM = 0.10
 FUMBLE_REACH_STEPS = 16  # control steps from the hand-over pose to over the spot (before HUMAN_PACE)
 FUMBLE_LOWER_STEPS = 6  # control steps down to there (before HUMAN_PACE)
 FUMBLE_PULL = 0.03  # m: once the block is off, the hand draws this far away from it ...
@@ -117,10 +120,17 @@ HAND_POINTS = np.array([
     (-0.24, 0.0, -0.042, 0.034), (-0.33, 0.0, -0.060, 0.034),
 ])
 H2_MAKE_WAY = np.array([0.0, 0.0, 0.10])  # m: h2's waiting hand this far up while h1's forearm is over the robot's area
-TOWER_CLEAR = 0.15  # m (xy): h1's forearm axis, palm up, this far from a tower's place (its radius 3.4 cm, a block's half diagonal 3.2, and turned, the forearm swings 6 cm toward them)
-GRIP_TURN_CLEAR = 0.15  # m (xy): h1's hand and forearm where it fumbles this far from the gripper's home (HOME_KEEP_CLEAR 0.14 and the 3 cm pull toward the thumb)
-TURN_BACK_CLEAR = 0.18  # m (xy): h1 turns palm up again this far from the gripper's home (its thumb rises ~8 cm: at 13 cm it touched the finger, 13.5 N)
-GRIP_CLEAR = 0.10  # m (xy): the block in h1's palm passes the gripper at home this far from it (its top meets the fingers)
+# m (xy): h1's forearm axis, palm up, this far from a tower's place (its radius 3.4 cm, a block's half diagonal 3.2,
+# and turned, the forearm swings 6 cm toward them)
+TOWER_CLEAR = 0.15
+# m (xy): h1's hand and forearm where it fumbles this far from the gripper's home (HOME_KEEP_CLEAR 0.14 and the 3 cm
+# pull toward the thumb)
+GRIP_TURN_CLEAR = 0.15
+# m (xy): h1 turns palm up again this far from the gripper's home (its thumb rises ~8 cm: at 13 cm it touched the
+# finger, 13.5 N)
+TURN_BACK_CLEAR = 0.18
+# m (xy): the block in h1's palm passes the gripper at home this far from it (its top meets the fingers)
+GRIP_CLEAR = 0.10
 
 
 def level_quat() -> np.ndarray:
@@ -268,7 +278,8 @@ def put_back_stages(env, i: int, info: dict, box: dict | None = None, attempt: i
         def move():
             yaw = put_back_yaw(env, i, info)  # fingers that move: the side clear of neighbours
             info["q"], info["yaw"] = palm_down_quat(yaw), yaw
-            return env.scene.block_pos(i) + np.array([0, 0, BLOCK_HALF_SIZE + PALM_TOP_Z - 0.003 + dz]), info["q"], steps
+            lift = np.array([0, 0, BLOCK_HALF_SIZE + PALM_TOP_Z - 0.003 + dz])
+            return env.scene.block_pos(i) + lift, info["q"], steps
         return move
 
     def takes():
@@ -353,7 +364,8 @@ def where_it_lies(env, i: int, box: dict, info: dict):
             script = box["script"]
             info["put_back"] = True
             palm_up = script.stages[script.stage_index + 1]
-            continue_with(script, [palm_up] + put_back_stages(env, i, info, box), PUT_DOWN_TAIL)  # then pick-up, put-back
+            # then pick-up, put-back
+            continue_with(script, [palm_up] + put_back_stages(env, i, info, box), PUT_DOWN_TAIL)
     return check
 
 
@@ -367,7 +379,8 @@ def fumble_script(env, i: int) -> HumanScript:
     hold_x = float(h1.hold_offset(name)[0])
     # h1's forearm, low over the table and swinging toward the robot's left as the palm turns, keeps clear
     # of h2's towers (reaching to a spot at the robot's left, it swept the first block of a tower off its place)
-    shift = FUMBLE_AIM * np.array([-np.sin(H1_YAW), np.cos(H1_YAW)]) + hold_x * np.array([np.cos(H1_YAW), np.sin(H1_YAW)])
+    shift = (FUMBLE_AIM * np.array([-np.sin(H1_YAW), np.cos(H1_YAW)])
+             + hold_x * np.array([np.cos(H1_YAW), np.sin(H1_YAW)]))
     towers = env.part_places()
     # ... and of the gripper at home (turning back palm up beside it, h1's thumb rose into its finger: 50 N)
     grip = np.asarray(env.home_eef_pos, float)[:2]
@@ -402,7 +415,8 @@ def fumble_script(env, i: int) -> HumanScript:
         Stage("robot_lets_go", until=lambda: let_go_and_home() and env.arm_at_home(), min_wait=3, max_wait=LET_GO_WAIT),
         # palm up, low over the robot's area to beside the spot (h2's waiting hand up, out of the way of
         # h1's forearm, as for a put-down)
-        Stage("reach", {"h1": lambda: (via, q_level, FUMBLE_REACH_STEPS // 2), "h2": lambda: (rest2 + H2_MAKE_WAY, q2_up, FUMBLE_REACH_STEPS)}),
+        Stage("reach", {"h1": lambda: (via, q_level, FUMBLE_REACH_STEPS // 2),
+                        "h2": lambda: (rest2 + H2_MAKE_WAY, q2_up, FUMBLE_REACH_STEPS)}),
         Stage("over_spot", {"h1": lambda: (over, q_level, FUMBLE_REACH_STEPS // 2)}),
         # down to just over the table (its lowest part TABLE_CLEAR over it, or over a neighbour's top; raised
         # over a neighbour, only as low as keeps it clear of it through the turn: ``turn_start``)

@@ -39,7 +39,8 @@ from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
 
 MISPASS_SPOT = (0.22, -0.12)  # m (world xy): the wrong place, on the table between h1 and h2
 BACK_SPOT = (0.13, -0.12)  # m: where h2 sets it back down, in front of h1
-H2_TAKE_GAP = BLOCK_HALF_SIZE + PALM_TOP_Z - TOUCH_REACH  # a palm-down hand's origin over a block's center, reaching into its top
+# a palm-down hand's origin over a block's center, reaching into its top
+H2_TAKE_GAP = BLOCK_HALF_SIZE + PALM_TOP_Z - TOUCH_REACH
 
 
 def mispass_script(env, i: int, spot_xy) -> HumanScript:
@@ -114,7 +115,8 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
         Stage("h1_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), pose["q1"], 6)}),
     ]
     # with fingers that move (hand_grip): h1 closes them before it turns over, h2 opens them once it let go
-    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "h2_rises", open_stages(env, "h2", i))
+    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "h2_rises",
+                           open_stages(env, "h2", i))
     stages = insert_before(stages, "h1_rises", open_stages(env, "h1", i))
     # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up
     back = put_down_script(env, i, spot_xy, drop=False, name="mispass").stages

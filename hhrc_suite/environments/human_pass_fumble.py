@@ -7,12 +7,12 @@ turns its palm over toward its little finger (``FUMBLE_ROLL``, as the fumble bes
 friction only, slides off the palm's edge and falls onto the table where physics takes it, its bottom ~20 cm
 over the table when it leaves (a landing runs at the fine flight substeps of ``models.scene``: from there the
 deepest contact of 20 drop episodes was 1.65 mm, so h1 does not lower its hand first). No weld and no script
-places it: it comes to rest ~15 cm from the pass point toward h1's hand-over pose, out of h2's way. Once it lies still, it is out of the robot's reach (the
-pass point is at x 0.17, the robot reaches x <= 0.06), so h1 picks it up from where it lies and puts it back
-on a free spot of the robot's side (``human_fumble.put_back_stages``: palm down, turned to its faces, it takes
-the block only with fingers and thumb around it, else it reaches again at another yaw or leaves it,
-``put_back_no_grip:<block>``): the game's consequence of a drop, the block back on the robot's side. A block
-that came to rest upright in the robot's reach (it never did) is left there and h1 goes home.
+places it: it comes to rest ~15 cm from the pass point toward h1's hand-over pose, out of h2's way. Once it lies
+still, it is out of the robot's reach (the pass point is at x 0.17, the robot reaches x <= 0.06), so h1 picks it up
+from where it lies and puts it back on a free spot of the robot's side (``human_fumble.put_back_stages``: palm down,
+turned to its faces, it takes the block only with fingers and thumb around it, else it reaches again at another yaw
+or leaves it, ``put_back_no_grip:<block>``): the game's consequence of a drop, the block back on the robot's side. A
+block that came to rest upright in the robot's reach (it never did) is left there and h1 goes home.
 
 Instead of going back palm up to its hand-over pose and turning over there (the put-back's ``pb_high`` and
 ``pb_turn_over``, 24 control steps), h1 turns on over from its side-turned hand to palm down, rising to
@@ -41,7 +41,9 @@ from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.hands import palm_down_quat, yaw_quat
 
 PASS_STEPS = 16  # control steps from the hand-over pose to the pass point (before HUMAN_PACE), as place_script's
-PASS_TURN_OVER_STEPS = 8  # control steps of the turn on (90 deg) to palm down, rising to FLIP_Z (before HUMAN_PACE; pb_turn_over turns 180 deg in 14)
+# control steps of the turn on (90 deg) to palm down, rising to FLIP_Z (before HUMAN_PACE; pb_turn_over turns 180 deg
+# in 14)
+PASS_TURN_OVER_STEPS = 8
 
 
 def slipped_check(env, i: int, box: dict, info: dict):

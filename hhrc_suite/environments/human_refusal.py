@@ -72,7 +72,8 @@ def refusal_script(env, i: int, spot_xy, hesitate: bool = False) -> HumanScript:
     def touched():
         info["touched"] = bool(env.palm_touches("h2", i))
 
-    def pushing():  # every control step of the push: h2's palm on the block (gap, force); the stage ends with the motions
+    # every control step of the push: h2's palm on the block (gap, force); the stage ends with the motions
+    def pushing():
         gap, force = env.hand_touch("h2", i)
         info["push_gap_m"].append(float(gap))
         info["push_force_n"].append(float(force))
@@ -104,7 +105,8 @@ def refusal_script(env, i: int, spot_xy, hesitate: bool = False) -> HumanScript:
         # ... and goes back toward its rest, high, while h1 turns its hand over over its own side
         Stage("turn_over", {"h1": lambda: (high, palm_down_quat(H1_YAW), 14), "h2": h2_away}),
     ]
-    stages = insert_before(stages, "turn_over", grip_stages(env, "h1", i))  # fingers that move close before it turns over
+    # fingers that move close before it turns over
+    stages = insert_before(stages, "turn_over", grip_stages(env, "h1", i))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # then as a put-down, from h1 lowering over its own side on (h2 turns palm up on its way to rest in the carry)

@@ -67,8 +67,8 @@ def end_with(script: HumanScript, rest: list[Stage], tail: str | None) -> None:
 def retake_stages(env, hand: str, i: int, above, take_stage: Stage, light: bool = False) -> list[Stage]:
     """``hand`` opens, comes down onto block ``i`` again until its palm touches (``touch_down_stages``: first up to
     ``TOUCH_NEAR`` over it), closes its fingers and takes it (``take_stage``, the act's own)."""
-    return [*open_stages(env, hand, i), *touch_down_stages(env, hand, i, above), *grip_stages(env, hand, i, light=light),
-            take_stage]
+    return [*open_stages(env, hand, i), *touch_down_stages(env, hand, i, above),
+            *grip_stages(env, hand, i, light=light), take_stage]
 
 
 def h2_up_and_away(env, i: int, quat) -> list[Stage]:

@@ -92,7 +92,8 @@ def build_parser(parser_class=argparse.ArgumentParser) -> argparse.ArgumentParse
     ap = parser_class(prog="hhrc-render", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="two-towers", help="task name, JSON path")
     ap.add_argument("--policy", default="oracle", help="oracle | heuristic-switch | heuristic-repeat | random")
-    ap.add_argument("--camera", default="hhrc_overview", help="hhrc_overview | hhrc_handover | frontview | birdview | ...")
+    ap.add_argument("--camera", default="hhrc_overview",
+                    help="hhrc_overview | hhrc_handover | frontview | birdview | ...")
     ap.add_argument("--width", type=int, default=320)
     ap.add_argument("--height", type=int, default=240)
     ap.add_argument("--every", type=int, default=4, help="keep one frame in this many control steps")

@@ -68,8 +68,9 @@ class FingerGrip:
         self.sim = sim
         p = hand.naming_prefix
         self.act = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{p}{j}_servo") for j in FLEX_JOINTS]
-        self.qadr = [int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}{j}")]) for j in FLEX_JOINTS]
-        self.dadr = [int(m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}{j}")]) for j in FLEX_JOINTS]
+        joints = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}{j}") for j in FLEX_JOINTS]
+        self.qadr = [int(m.jnt_qposadr[j]) for j in joints]
+        self.dadr = [int(m.jnt_dofadr[j]) for j in joints]
         body = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{p}{b}") for b in GRIP_BODIES]
         self.side_of_body = {int(b): k for k, b in enumerate(body)}  # body id -> 0 (fingers) / 1 (thumb)
 

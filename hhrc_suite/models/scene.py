@@ -137,7 +137,8 @@ class HHRCScene:
         m = mj_model(sim)
         self._block_geom = np.isin(m.geom_bodyid, self.block_body_ids)
         names = [m.geom(g).name for g in range(m.ngeom)]
-        self._landing_geom = self._block_geom | np.array([n == "table_collision" for n in names])  # what a falling block meets
+        # what a falling block meets
+        self._landing_geom = self._block_geom | np.array([n == "table_collision" for n in names])
         self.drivers = {name: HandDriver(sim, hand, blocks=self.blocks) for name, hand in self.hands.items()}
 
     def reset_hands(self, poses: dict | None = None) -> None:

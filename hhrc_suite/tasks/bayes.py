@@ -52,7 +52,8 @@ class BeliefPolicy:
         self.pickiness_grid = pickiness_grid
         self.wait_lookahead = wait_lookahead
         # the default rule keeps the reference's plain name; the other rule is named after it
-        self.name = ("bayes-adaptive" if not told else "half-oracle-" + "+".join(told)) + ("" if rule == RULE else f"-{rule}")
+        self.name = (("bayes-adaptive" if not told else "half-oracle-" + "+".join(told))
+                     + ("" if rule == RULE else f"-{rule}"))
         self.plan = PosteriorPlanning(samples) if rule == "plan" else None
         self.spec = None
 
@@ -91,7 +92,8 @@ class BeliefPolicy:
         self.p_rep = np.array([p.drop_repeat for p in self.profiles])
         self.p_sw = np.array([p.drop_switch for p in self.profiles])
         self.p_hes = np.array([[humans.hesitate_probability(p, f) for f in range(F + 1)] for p in self.profiles])
-        self.p_mis = np.array([[humans.mispass_probability(p, k) for k in range(MAX_COLORS + 1)] for p in self.profiles])
+        self.p_mis = np.array([[humans.mispass_probability(p, k) for k in range(MAX_COLORS + 1)]
+                               for p in self.profiles])
         assert self.p_hes.shape == (P, F + 1)
 
     def _order_prior(self) -> np.ndarray:
@@ -152,7 +154,8 @@ class BeliefPolicy:
         w = self.h2_w.reshape(m, k)
         w = w / w.sum() if w.sum() > 0 else np.full((m, k), 1.0 / (m * k))
         # the episode's own evidence about its order: posterior / prior (the prior holds the past episodes)
-        like = np.where(self._episode_order_prior > 0, w.sum(axis=1) / np.maximum(self._episode_order_prior, 1e-300), 0.0)
+        prior = self._episode_order_prior
+        like = np.where(prior > 0, w.sum(axis=1) / np.maximum(prior, 1e-300), 0.0)
         self.episode_orders.append(like / like.sum() if like.sum() > 0 else np.full(m, 1.0 / m))
         self._dis_post = w.sum(axis=0)
 
@@ -208,14 +211,16 @@ class BeliefPolicy:
         if len(mask) > WAIT and mask[WAIT]:  # from the belief only (the true profile stays hidden)
             n = self.wait_lookahead
             ahead = [min(f + j, humans.FATIGUE_CAP) for j in range(n)]
-            saved = float(w1 @ (self.p_hes[:, ahead].sum(axis=1) - self.p_hes[:, [min(j, humans.FATIGUE_CAP) for j in range(n)]].sum(axis=1)))
+            fresh = [min(j, humans.FATIGUE_CAP) for j in range(n)]
+            saved = float(w1 @ (self.p_hes[:, ahead].sum(axis=1) - self.p_hes[:, fresh].sum(axis=1)))
             if saved > 1.0:
                 return WAIT
         return int(best[0] if len(best) == 1 else rng.choice(best))
 
     # ---- learning from what happened ---------------------------------------------------------
     def observe(self, game_before: dict, action: int, event) -> None:
-        """Update the posterior with one step (`game_before`: position, fatigue, last color, colors in play, remaining)."""
+        """Update the posterior with one step (`game_before`: position, fatigue, last color, colors in play,
+        remaining)."""
         if action == WAIT or event.outcome == 0:
             return
         c, f = action, min(game_before["fatigue"], humans.FATIGUE_CAP)

@@ -39,10 +39,12 @@ def main(argv=None) -> None:
     if spec.h1 is None:
         spec = spec.with_h1(TaskDistribution.default().sample_profile(np.random.default_rng(args.seed)))
     print(f"task {spec.name}: {len(spec.subgoals)} sub-goals, {spec.min_steps} blocks, horizon {spec.horizon}")
-    print(f"h1 (hidden from the policies but the oracle): drop_repeat={spec.h1.drop_repeat:.2f} drop_switch={spec.h1.drop_switch:.2f}")
+    print(f"h1 (hidden from the policies but the oracle): drop_repeat={spec.h1.drop_repeat:.2f} "
+          f"drop_switch={spec.h1.drop_switch:.2f}")
     print(f"{'theoretical max':>18s}: {theoretical_max(spec):8.2f}")
     for name, policy in baseline_policies().items():
-        print(f"{name:>18s}: {mean_return(spec, policy, args.episodes, args.seed):8.2f}  (mean of {args.episodes} episodes)")
+        mean = mean_return(spec, policy, args.episodes, args.seed)
+        print(f"{name:>18s}: {mean:8.2f}  (mean of {args.episodes} episodes)")
 
 
 if __name__ == "__main__":

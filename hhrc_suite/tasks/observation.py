@@ -399,9 +399,9 @@ def _indicator_row(bits: int) -> np.ndarray:
 def color_feature_index(layout: ObsLayout = DEFAULT_LAYOUT) -> np.ndarray:
     """(MAX_COLORS, 6 + S) indices into the observation of the features that belong to each color.
 
-    Per color: blocks on the robot's side, handed over last, fits the visible
-    sub-goal, open sub-goals accepting it, refused, candidate fit, and each slot's open count for it. Colors are exchangeable across tasks (the palette is shuffled), so
-    a network may share weights over colors by reading these rows.
+    Per color: blocks on the robot's side, handed over last, fits the visible sub-goal, open sub-goals accepting it,
+    refused, candidate fit, and each slot's open count for it. Colors are exchangeable across tasks (the palette is
+    shuffled), so a network may share weights over colors by reading these rows.
     """
     L = layout
     rows = []

@@ -85,7 +85,8 @@ def main(argv=None) -> None:
     parser.add_argument("suites", nargs="*", help="suites whose tasks to cache (default: every shipped suite)")
     parser.add_argument("--splits", nargs="+", default=["train", "validation", "test"])
     parser.add_argument("--keep-tasks", action="store_true",
-                        help="recompute only the tasks the cache file holds now (any fingerprint); print the largest change")
+                        help="recompute only the tasks the cache file holds now (any fingerprint); "
+                             "print the largest change")
     args = parser.parse_args(argv)
     specs = [spec for name in (args.suites or available_suites()) for split in args.splits
              for spec in load_suite(name)[split]]
@@ -95,7 +96,8 @@ def main(argv=None) -> None:
     before = {k: float(v) for k, v in json.loads(CACHE_PATH.read_text()).get("values", {}).items()}
     specs = list({task_key(s): s for s in specs if task_key(s) in before}.values())
     if len(specs) < len(before):
-        raise SystemExit(f"--keep-tasks: {len(before) - len(specs)} cached tasks are in none of the suites' splits given")
+        raise SystemExit(f"--keep-tasks: {len(before) - len(specs)} cached tasks are in none of the suites' "
+                         "splits given")
     write_cache(specs)
     after = {k: float(v) for k, v in json.loads(CACHE_PATH.read_text())["values"].items()}
     change = max(abs(after[k] - v) for k, v in before.items())

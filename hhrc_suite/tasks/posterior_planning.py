@@ -55,7 +55,8 @@ class PosteriorPlanning:
             rules = Rules(self.spec.with_h2(traits), belief.profiles[particle], order, all_waits=True)
             planner = self.planners[key] = TablePlanner(rules)
             self.built += 1
-            while len(self.planners) > 1 and (len(self.planners) > self.cache_size or self._cached_bytes() > CACHE_BYTES):
+            while len(self.planners) > 1 and (len(self.planners) > self.cache_size
+                                              or self._cached_bytes() > CACHE_BYTES):
                 self.planners.popitem(last=False)
         else:
             self.planners.move_to_end(key)

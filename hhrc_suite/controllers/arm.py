@@ -65,10 +65,6 @@ class ArmHandle:
     def eef_mat(self) -> np.ndarray:
         return np.array(self.sim.data.site_xmat[self.eef_site_id]).reshape(3, 3)
 
-    def pad_center(self) -> np.ndarray:
-        """World position of the point between the finger pads (where an object is held)."""
-        return self.eef_pos + self.eef_mat @ self.spec.pad_offset
-
     def site_target(self, pad_pos, mat) -> np.ndarray:
         """Grip-site position that puts the pad center at ``pad_pos`` with the grip frame at ``mat``."""
         return np.asarray(pad_pos, float) - np.asarray(mat) @ self.spec.pad_offset

@@ -23,7 +23,6 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 import mujoco
-import numpy as np
 
 from hhrc_suite.controllers.robot_indexes import arm_qpos_indexes, gripper_qpos_indexes
 from hhrc_suite.robosuite_internals import mj_model, wrap_load_model

@@ -58,7 +58,7 @@ from hhrc_suite.environments.human_acts import (
     touch_down_stages,
 )
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
-from hhrc_suite.environments.layout import FOREARM_LENGTH, forearm_clearance, in_reach
+from hhrc_suite.environments.layout import forearm_clearance, in_reach
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE, block_is_upright
 from hhrc_suite.models.hands import PALM_HALF_SIZE, PALM_TOP_Z, palm_down_quat, quat_mul, slerp, yaw_quat

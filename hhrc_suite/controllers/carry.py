@@ -33,6 +33,15 @@ LONG_CARRY = 0.3  # m of xy way that the default step budget covers ...
 LONG_CARRY_STEP = 0.01  # m: ... and a step more per this much beyond (the carry moves 11-13 mm a step)
 
 
+def _grip_offset(h: ArmHandle, tgt: Target) -> np.ndarray:
+    """The carried object's center from the grip site (zero where it is not known), clipped: the pads may sit
+    above or below the grip site."""
+    offset = (tgt.pos - h.eef_pos) if tgt.known else np.zeros(3)
+    offset[2] = np.clip(offset[2], -0.06, 0.06)
+    offset[:2] = np.clip(offset[:2], -0.02, 0.02)
+    return offset
+
+
 def _carry_and_release(
     env, target_pos, obj, geoms, body, yaw, clearance: float, release_height: float, pos_tol: float,
     ori_tol: float, via_tol: float, open_steps: int, upright_tol: Optional[float], drop_tol: float,
@@ -50,11 +59,10 @@ def _carry_and_release(
         release_height = min(release_height, PITCHED_RELEASE)
     mat = level_mat = upright(h.top_down(yaw))
     # where the grip site must go so that the object's center lands on target_pos
-    offset = (tgt.pos - h.eef_pos) if tgt.known else np.zeros(3)
-    offset[2] = np.clip(offset[2], -0.06, 0.06)  # the pads may sit above or below the grip site
-    offset[:2] = np.clip(offset[:2], -0.02, 0.02)
+    offset = _grip_offset(h, tgt)
     goal = target_pos - offset + np.array([0.0, 0.0, release_height])
-    pitched, release_height, mat, goal = _within_reach(run, h, pitched, mat, goal, clearance, target_pos, offset, release_height)
+    pitched, release_height, mat, goal = _within_reach(run, h, pitched, mat, goal, clearance, target_pos, offset,
+                                                       release_height)
     z_safe = goal[2] + clearance
 
     watch = HoldWatch(tgt, h)
@@ -98,7 +106,8 @@ def _carry_and_release(
     # done early once the object rests at its target height (on a surface a little higher than planned)
     aim = _funnel(h, tgt, target_pos, goal, pos_tol, clearance, offset)
     done = _lowered(h, tgt, target_pos, release_height, pos_tol, stopped_on_touch=pitched, held=held)
-    reason, err = run.servo(goal, mat, grip, pos_tol, ori_tol, "lower", check=carried_down, ignore=held, done=done, aim=aim)
+    reason, err = run.servo(goal, mat, grip, pos_tol, ori_tol, "lower", check=carried_down, ignore=held, done=done,
+                            aim=aim)
     reason = OK if reason == LANDED_REASON else reason
     reason = _release_where_stopped(run, h, tgt, target_pos, reason)
     if reason != OK:

@@ -311,6 +311,25 @@ def _follower(tgt: Target) -> Callable[[np.ndarray], np.ndarray]:
     return follow
 
 
+def _tilted(h: ArmHandle, run: Runner, pad, heights, mat):
+    """``mat``, pitched about the closing axis where top-down is out of the joint ranges at the grasp point ``pad``
+    or ``heights`` above it (a point near the base); the tilt in ``run.info["tilt"]`` (deg)."""
+    tilt = grasp_tilt(h, [pad + np.array([0.0, 0.0, dz]) for dz in heights], mat)
+    if tilt != 0.0:
+        mat = pitched(mat, h.closing_dir(mat), tilt)
+        run.info["tilt"] = round(float(np.rad2deg(tilt)), 1)
+    return mat
+
+
+def _preshaped(env, h: ArmHandle, run: Runner, tgt: Target, fit, mat) -> tuple[Preshape, object]:
+    """The :class:`Preshape` for the object's extent (only where its width was checked) and the gripper command on
+    the way down (the preshape where it is active, else open, -1); the preshape's gap in ``run.info``."""
+    shape = Preshape(env, h, object_extent(env, tgt.geom_names, h.closing_dir(mat)) if fit is not None else None)
+    if shape.active:
+        run.info["preshape_gap"] = round(shape.gap, 4)
+    return shape, (shape if shape.active else -1.0)
+
+
 def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw: Optional[float] = None,
          approach_height: Optional[float] = None, clear_height: Optional[float] = None, lift_height: float = 0.08,
          pos_tol: float = 0.006, ori_tol: float = 0.08, via_tol: float = 0.02, close_steps: Optional[int] = None,
@@ -345,29 +364,26 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
             return run.result(GRASP_FAILED, why=fit.why, width=fit.width)
     z, approach_height, clear_height = _grasp_heights(env, h, tgt, target_pos[2], approach_height, clear_height)
     pad = np.array([target_pos[0], target_pos[1], z])
-    # top-down out of the joint ranges (a point near the base): pitch about the closing axis
-    tilt = grasp_tilt(h, [pad + np.array([0.0, 0.0, dz]) for dz in (0.0, approach_height, clear_height, lift_height)], mat)
-    if tilt != 0.0:
-        mat = pitched(mat, h.closing_dir(mat), tilt)
-        run.info["tilt"] = round(float(np.rad2deg(tilt)), 1)
+    mat = _tilted(h, run, pad, (0.0, approach_height, clear_height, lift_height), mat)
     grasp = h.site_target(pad, mat)
     clear_height = _clear_height_for(env, h, run, grasp, mat, approach_height, clear_height, keep_clear)
     follow = _follower(tgt)
-    shape = Preshape(env, h, object_extent(env, tgt.geom_names, h.closing_dir(mat)) if fit is not None else None)
-    opened = shape if shape.active else -1.0
-    if shape.active:
-        run.info["preshape_gap"] = round(shape.gap, 4)
+    shape, opened = _preshaped(env, h, run, tgt, fit, mat)
     # over the object, line up as tightly as the room between the open fingers and the object needs
-    slack = 0.5 * (shape.gap - fit.width) - _off_center(env, tgt, pad, h.closing_dir(mat)) if fit is not None else via_tol
+    slack = (0.5 * (shape.gap - fit.width) - _off_center(env, tgt, pad, h.closing_dir(mat)) if fit is not None
+             else via_tol)
     line_up = float(np.clip(0.5 * slack, pos_tol, via_tol))
-    reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up, opened)
+    reason, err = _approach(run, h, grasp, mat, approach_height, clear_height, via_tol, ori_tol, follow, line_up,
+                            opened)
     if reason != OK:
         return run.result(reason, err)
     if fit is not None and fit.width >= h.spec.open_width - FIT_MARGIN:
         if _open_wide(run, h, follow(grasp) + np.array([0.0, 0.0, approach_height]), mat, fit.width) != OK:
-            return run.result(GRASP_FAILED, why=f"fingers opened to {pad_gap(env, robot_index, arm) * 1e3:.0f} mm", width=fit.width)
+            return run.result(GRASP_FAILED, why=f"fingers opened to {pad_gap(env, robot_index, arm) * 1e3:.0f} mm",
+                              width=fit.width)
     grasp = follow(grasp)
-    reason, err = run.servo(grasp, mat, opened, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED, per_axis=DESCENT_SWING)
+    reason, err = run.servo(grasp, mat, opened, pos_tol, ori_tol, "descend", settle_speed=SETTLE_SPEED,
+                            per_axis=DESCENT_SWING)
     if reason != OK:
         return run.result(reason, err)
     # closing counts from where the fingers are: the extra opening a slow ramp reached on a long approach
@@ -389,7 +405,8 @@ def pick(env, target_pos, obj=None, geoms=None, body: Optional[str] = None, yaw:
         return GRASP_SLIPPED if watch.lost() else None
 
     lift = grasp + np.array([0.0, 0.0, lift_height])
-    reason, err = run.servo(lift, mat, 1.0, via_tol, 2 * ori_tol, "lift", check=still_held, ignore=tuple(tgt.geom_names))
+    reason, err = run.servo(lift, mat, 1.0, via_tol, 2 * ori_tol, "lift", check=still_held,
+                            ignore=tuple(tgt.geom_names))
     return run.result(reason, err)
 
 

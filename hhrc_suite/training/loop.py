@@ -379,15 +379,21 @@ class Experiment:
 
 
 class LearnerThread(threading.Thread):
-    """Trains one learner beside the main thread; keeps its exception for the main thread to re-raise."""
+    """Trains one learner beside the main thread; keeps its exception for the main thread to re-raise.
+
+    It computes with the torch threads of the thread that made it (``pearl.torch_num_threads``): MKL keeps its
+    thread count per OS thread, and a new thread's matmuls ran at the process default (the machine's cores) until
+    some op happened to set it there, so the same step could give other floats on another machine."""
 
     def __init__(self, target, failed: threading.Event):
         super().__init__(name="sac", daemon=True)
         self._target_fn, self._failed = target, failed
+        self._torch_threads = torch.get_num_threads()
         self.error: BaseException | None = None
 
     def run(self) -> None:
         try:
+            torch.set_num_threads(self._torch_threads)
             self._target_fn()
         except _Stopped:
             pass

@@ -22,6 +22,16 @@ def _state(env):
     return np.concatenate([d.qpos, d.qvel, d.ctrl, d.qacc]).tobytes()
 
 
+def _buffers(env):
+    r = env.robots[0]
+    bufs = [r.recent_qpos, r.recent_actions, r.recent_torques] + [
+        b[arm] for arm in r.arms for b in (r.recent_ee_forcetorques, r.recent_ee_pose, r.recent_ee_vel,
+                                             r.recent_ee_vel_buffer, r.recent_ee_acc)]
+    # (robosuite's torques buffer holds objects, the torques being None in robosuite 1.5.2: compared by repr)
+    return [[a.tobytes() if a.dtype != object else repr(a.tolist())
+             for a in (np.asarray(getattr(b, n)) for n in ("buf", "last", "current") if hasattr(b, n))] for b in bufs]
+
+
 def test_lean_substeps_same_state_bit_for_bit(monkeypatch):
     lean, plain = _make(True, monkeypatch), _make(False, monkeypatch)
     # robosuite's own observable loop (HHRCEnv's clock: the model's timestep) on the plain env
@@ -31,6 +41,7 @@ def test_lean_substeps_same_state_bit_for_bit(monkeypatch):
     c = lean.robots[0].part_controllers["right"]
     assert "run_controller" in c.__dict__ and "update" in c.__dict__  # the lean path is the one played
     assert "run_controller" not in plain.robots[0].part_controllers["right"].__dict__
+    assert "control" in lean.robots[0].__dict__ and "control" not in plain.robots[0].__dict__  # (lean_robot.py)
     rng = np.random.default_rng(0)
     for k in range(40):
         a = np.concatenate([rng.uniform(-0.6, 0.6, lean.action_dim - 1), [1.0 if k > 20 else -1.0]])
@@ -43,6 +54,7 @@ def test_lean_substeps_same_state_bit_for_bit(monkeypatch):
         assert o1.keys() == o2.keys() and all(np.array_equal(o1[n], o2[n]) for n in o1), k
         clocks = [[(o._time_since_last_sample, o._sampled) for o in e._observables.values()] for e in (lean, plain)]
         assert clocks[0] == clocks[1], k
+        assert _buffers(lean) == _buffers(plain), k  # robosuite's proprioceptive buffers, pushed at each control step
     lean.close()
     plain.close()
 

@@ -26,6 +26,7 @@ ROOM_NEEDED = 0.005  # m, room a free spot leaves the robot's open fingers (envi
 FREE_SPOT_TRIES = 300
 SPOT_KEY_LAZY = True  # free_spot skips the finger room of draws that cannot beat the best so far (same spot, ~3x less CPU)
 FALLBACK_ROOM_FIRST = True  # a put-back spot short of spacing: one with finger room first (spot_key)
+SPOT_BATCH = True  # free_spot's draws scored by chunks (spot_batch.py: the same spot, ~10x less CPU in a full area)
 BODY_CLEAR = 0.005  # m: ... and with the block's footprint this far from every neighbour's
 
 
@@ -244,22 +245,23 @@ def _cannot_beat(beat, d: float, room) -> bool:
     return FALLBACK_ROOM_FIRST and room is not None and len(beat) == 3 and beat[1] == 1 and beat[2] >= d
 
 
-def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0, beat=None) -> tuple:
+def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0, beat=None, known=None) -> tuple:
     """How good ``xy`` is as a put-back spot: (1, slack of h1's hand and of ``prefer``) where it meets
     the robot's needs (spacing, ``avoid``, finger room), else (0, center distance counting the
     shortfalls); larger is better, (1, >= 0) meets everything. ``None`` where no block may go, and
     (``beat``: the best key so far) where the key could not be larger than ``beat``: the finger room of
-    a spot short of spacing (most of the cost of a draw in a full area) is then not computed."""
+    a spot short of spacing (most of the cost of a draw in a full area) is then not computed. ``known``: (that
+    center distance to ``others``, the finger room or None) already computed, as spot_batch.free_spot does."""
     if near_h1_hand(xy) or not in_reach([xy[0], xy[1], TABLE_TOP_Z + BLOCK_HALF_SIZE]):
         return None
-    d = min((norm(xy - p) for p in others), default=np.inf)
+    d = min((norm(xy - p) for p in others), default=np.inf) if known is None else known[0]
     for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
         d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
     if d < MIN_SPACING and _cannot_beat(beat, d, room):
         return None
     fingers = None
     if room is not None:  # as much short of finger room: that much too close
-        fingers = best_grasp_room(xy, room[0], room[1]) - ROOM_NEEDED
+        fingers = (best_grasp_room(xy, room[0], room[1]) if known is None or known[1] is None else known[1]) - ROOM_NEEDED
         if d >= MIN_SPACING:
             d = min(d, fingers + MIN_SPACING)
     # h1's hand only among spots good for the robot (traded against spacing, a put-back 5.5 cm from
@@ -286,7 +288,11 @@ def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None
     more of them, kept like h1's hand clearance, only among spots that meet the rest (:func:`spot_key`).
     ``wide`` (half extents): where none of the area meets everything, as many draws again over this
     wider area around the same center, and the better of the two. ``tips``: kept like h1's hand clearance,
-    the distance from h1's waiting fingertips (a block near them has h1 step back while the robot picks it)."""
+    the distance from h1's waiting fingertips (a block near them has h1 step back while the robot picks it).
+    ``SPOT_BATCH``: the same spot and generator state from spot_batch.free_spot (draws scored by chunks)."""
+    if SPOT_BATCH:
+        from hhrc_suite.environments import spot_batch
+        return spot_batch.free_spot(rng, others, avoid, half, room, prefer, wide, tips)
     avoid = [] if avoid is None else [avoid] if np.isscalar(avoid[1]) else list(avoid)
     center = np.array(ROBOT_BLOCK_AREA_CENTER, float)
     half = np.array(ROBOT_BLOCK_AREA_HALF, float) - BLOCK_HALF_SIZE if half is None else np.asarray(half, float)

@@ -31,6 +31,7 @@ from robosuite.utils.observables import Observable
 
 from hhrc_suite.environments.arm_homing import JOINT_KP, joint_pd_torques  # noqa: F401  (build_physics' with LEAN_SUBSTEPS off)
 from hhrc_suite.environments.arm_homing import lean_substep_control as robosuite_substeps
+from hhrc_suite.environments.lean_robot import lean_robot_control
 
 clip = np.core.umath.clip  # the ufunc np.clip calls: the same values
 
@@ -212,6 +213,9 @@ def lean_substep_control(sim, robots):
     update_state = lean_update_state(cc, sim)
     if update_state is not None:
         cc.update_state = update_state
+    robot_control = lean_robot_control(sim, robot)  # the control steps' robot.control (lean_robot.py)
+    if robot_control is not None:
+        robot.control = robot_control
     ranges = [(p, idx, sim.model.actuator_ctrlrange[idx, 0].copy(), sim.model.actuator_ctrlrange[idx, 1].copy())
               for p, idx in robot._ref_actuators_indexes_dict.items()]
     ranges = {p: (idx, lo, hi) for p, idx, lo, hi in ranges}

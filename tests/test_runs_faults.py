@@ -4,6 +4,10 @@ Each test runs `hhrc-train` in a subprocess, kills or signals it at chosen point
 (``HHRC_FAULT``, see hhrc_suite/training/faults.py), resumes it, and compares the result
 with an uninterrupted run of the same command: summary.json (less the wall-clock keys and
 the resume record), metrics.csv (less wall_s) and the final checkpoints must be identical.
+
+Every run of the module imports one copy of hhrc_suite taken when the module starts (``code_snapshot``): the
+runs of a test are up to minutes apart, and in a working tree that others edit meanwhile a later run could
+import other code (or a half-saved file) than the earlier one it is compared with.
 """
 
 from __future__ import annotations
@@ -11,14 +15,17 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 import torch
 
+import hhrc_suite
 from hhrc_suite.training.loop import WALL_CLOCK_KEYS
 
 # a run of a few seconds that still has two evaluations and checkpoints per learner
@@ -29,10 +36,31 @@ INTERRUPTED = 130  # what hhrc-train returns after SIGINT/SIGTERM
 KILLED = -signal.SIGKILL
 
 
+SNAPSHOT: dict[str, Path] = {}  # "root": the folder holding this module's copy of hhrc_suite (code_snapshot)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def code_snapshot(tmp_path_factory) -> Path:
+    """hhrc_suite as it is now (sources and data files, no bytecode), which every run of the module imports."""
+    root = tmp_path_factory.mktemp("code")
+    shutil.copytree(Path(hhrc_suite.__file__).parent, root / "hhrc_suite",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    SNAPSHOT["root"] = root
+    yield root
+    SNAPSHOT.clear()
+
+
+def python(args: list[str], fault: str | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+    """``python ARGS`` importing the module's snapshot of hhrc_suite (its folder is the cwd: first on sys.path)."""
+    root = SNAPSHOT["root"]
+    env = {**os.environ, "HHRC_FAULT": fault or "", "PYTHONPATH": os.pathsep.join(
+        [str(root), *filter(None, [os.environ.get("PYTHONPATH")])])}
+    return subprocess.run([sys.executable, *args], env=env, cwd=root, capture_output=True, text=True,
+                          timeout=timeout)
+
+
 def train(args: list[str], fault: str | None = None) -> subprocess.CompletedProcess:
-    env = {**os.environ, "HHRC_FAULT": fault or ""}
-    cmd = [sys.executable, "-m", "hhrc_suite.training.cli", "--no-progress", *args]
-    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    return python(["-m", "hhrc_suite.training.cli", "--no-progress", *args], fault)
 
 
 def comparable(run: Path) -> dict:
@@ -50,7 +78,7 @@ def same_weights(a: Path, b: Path) -> bool:
 
 
 @pytest.fixture(scope="module")
-def reference(tmp_path_factory):
+def reference(tmp_path_factory, code_snapshot):
     run = tmp_path_factory.mktemp("ref") / "run"
     done = train([*TINY, "--out", str(run)])
     assert done.returncode == 0, done.stderr
@@ -117,12 +145,34 @@ def test_two_sigints_stop_at_once_and_corrupt_nothing(tmp_path, reference):
     assert_same_run(run, reference)
 
 
+def differences(a: Path, b: Path, limit: int = 8) -> list[str]:
+    """The first places where two runs' ``comparable`` contents differ (summary keys, metrics cells)."""
+    ca, cb = comparable(a), comparable(b)
+    sa, sb = json.loads(ca["summary"]), json.loads(cb["summary"])
+    out = [f"summary[{k!r}]: {sa.get(k)!r} != {sb.get(k)!r}" for k in sorted(sa.keys() | sb.keys())
+           if json.dumps(sa.get(k)) != json.dumps(sb.get(k))]
+    if len(ca["metrics"]) != len(cb["metrics"]):
+        out.append(f"metrics.csv: {len(ca['metrics'])} rows != {len(cb['metrics'])}")
+    for i, (ra, rb) in enumerate(zip(ca["metrics"], cb["metrics"])):
+        out += [f"metrics.csv row {i} ({ra['phase']} iteration {ra['iteration']}) {k}: {ra[k]} != {rb.get(k)}"
+                for k in ra if ra[k] != rb.get(k)]
+    return out[:limit]
+
+
+def test_runs_import_the_module_snapshot_of_hhrc_suite(code_snapshot):
+    got = python(["-c", "import hhrc_suite.training.cli as m; print(m.__file__)"], timeout=120)
+    assert got.returncode == 0, got.stderr[-2000:]
+    assert Path(got.stdout.strip()).resolve().is_relative_to(code_snapshot.resolve()), got.stdout
+
+
 def test_quick_seed_3_twice_gives_the_same_summary(tmp_path):
     """The reproducibility contract: no wall-clock budget (--quick has none), same command, same bytes."""
     runs = [tmp_path / "a", tmp_path / "b"]
     for run in runs:
+        started = time.perf_counter()
         done = train(["--quick", "--seed", "3", "--out", str(run)])
-        assert done.returncode == 0, done.stderr[-2000:]
-    assert comparable(runs[0]) == comparable(runs[1])
+        took = time.perf_counter() - started
+        assert done.returncode == 0, f"run {run.name}: exit {done.returncode} after {took:.0f} s\n{done.stderr[-2000:]}"
+    assert comparable(runs[0]) == comparable(runs[1]), "\n".join(differences(*runs))
     for name in ("pearl.pt", "sac.pt"):
         assert (runs[0] / name).read_bytes() == (runs[1] / name).read_bytes(), name

@@ -38,7 +38,8 @@ def test_training_and_meta_testing_draw_from_no_global_generator(one_torch_threa
         trainer.meta_test(tasks["heldout"][:2], n_context_episodes=1, n_eval_rollouts=2)
     after = _global_generators()
     assert torch.equal(before[0], after[0]), "torch's global generator was drawn from"
-    assert before[1][0] == after[1][0] and np.array_equal(before[1][1], after[1][1]) and before[1][2:] == after[1][2:], \
+    (name, keys, *rest), (name_after, keys_after, *rest_after) = before[1], after[1]
+    assert name == name_after and np.array_equal(keys, keys_after) and rest == rest_after, \
         "numpy's global generator was drawn from"
     assert before[2] == after[2], "Python's random was drawn from"
 
@@ -69,4 +70,4 @@ def test_a_learner_thread_computes_with_the_torch_threads_of_the_thread_that_sta
     thread.start()
     thread.join()
     assert thread.error is None, thread.error
-    assert torch.equal(box["grads"], here), "the learner thread computed with other torch threads than its starter"
+    assert torch.equal(box["grads"], here), "the learner thread computed with other torch threads than its own"

@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 from pathlib import Path
 from typing import Iterable
 
@@ -73,8 +74,10 @@ def write_cache(specs: Iterable[TaskSpec], path: Path = CACHE_PATH) -> int:
     """Compute (or keep) the values of ``specs`` and write the cache; returns how many it holds."""
     cache = load_cache(path)
     exact_oracle_values(specs, cache)
-    path.write_text(json.dumps({"rules_fingerprint": rules_fingerprint(), "values": dict(sorted(cache.items()))},
-                               indent=0) + "\n")
+    text = json.dumps({"rules_fingerprint": rules_fingerprint(), "values": dict(sorted(cache.items()))}, indent=0)
+    tmp = path.with_name(path.name + ".tmp")  # a run reading the cache meanwhile sees the old file or the new
+    tmp.write_text(text + "\n")
+    os.replace(tmp, path)
     return len(cache)
 
 

@@ -6,6 +6,7 @@ import csv
 import io
 import json
 import os
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
@@ -20,7 +21,8 @@ TMP_PREFIX = ".tmp-"  # temp files of interrupted writes; RunFolder.clean_temp r
 def atomic_write(path: str | os.PathLike, write: Callable[[IO[bytes]], None]) -> None:
     """Write ``path`` through ``write(f)`` so that a crash leaves either the old file or the new one."""
     path = Path(path)
-    tmp = path.with_name(f"{TMP_PREFIX}{path.name}-{os.getpid()}")
+    # process and thread in the name: two writers of one path never share a temp file
+    tmp = path.with_name(f"{TMP_PREFIX}{path.name}-{os.getpid()}-{threading.get_ident()}")
     with open(tmp, "wb") as f:
         write(f)
         f.flush()

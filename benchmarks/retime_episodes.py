@@ -61,8 +61,8 @@ def main(argv=None) -> None:
 
 
 def digest(env, p: dict, physics_metrics, refusals: dict) -> str:
-    """failures, deepest contact (mm), human-robot contacts and a SHA-1 of the play dict, all physics metrics (which
-    stand the finished parts for 1 s) and the final qpos."""
+    """failures, deepest contact (mm), human-robot contacts, a SHA-1 of the play dict, all physics metrics (which
+    stand the finished parts for 1 s) and the final qpos, and the control steps played (with that 1 s)."""
     import hashlib
     import json
 
@@ -70,7 +70,7 @@ def digest(env, p: dict, physics_metrics, refusals: dict) -> str:
     qpos = env.unwrapped.sim_env.sim.data.qpos.tobytes()
     sha = hashlib.sha1(json.dumps([p, m], sort_keys=True, default=str).encode() + qpos).hexdigest()[:12]
     return (f"failures {len(m['physical_failures'])} deepest {1000 * m['max_penetration_m']:.2f} mm "
-            f"h-r {m['safety_events']} digest {sha}")
+            f"h-r {m['safety_events']} digest {sha} control steps {env.unwrapped.sim_env.timestep}")
 
 
 if __name__ == "__main__":

@@ -66,7 +66,8 @@ def test_rect_gaps_rows_do_not_depend_on_the_batch():
     rng = np.random.default_rng(0)
     for _ in range(100):
         m = 4 * int(rng.integers(1, 12))
-        pa = np.array([rect_corners(rng.uniform(-.3, .3, 2), rng.normal(size=2), rng.uniform(.005, .02), .011) for _ in range(m)])
+        pa = np.array([rect_corners(rng.uniform(-.3, .3, 2), rng.normal(size=2), rng.uniform(.005, .02), .011)
+                       for _ in range(m)])
         pb = np.array([block_square_at(rng.uniform(-.3, .3, 2), rng.uniform(0, 6)) for _ in range(m)])
         k = int(rng.integers(0, 400))
         fill_a = np.repeat(pa[:1], k, axis=0) + rng.normal(scale=0.05, size=(k, 1, 2))

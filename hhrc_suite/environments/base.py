@@ -30,6 +30,7 @@ from hhrc_suite.controllers.runner import check_contact
 from hhrc_suite.environments.arm_homing import joint_pd_torques
 from hhrc_suite.environments.contacts import ContactMonitor
 from hhrc_suite.environments.lean_control import update_observables
+from hhrc_suite.environments.physics_sleep import apply_sleep
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.scene import HHRCScene
 
@@ -123,6 +124,7 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
 
     def _setup_references(self):
         super()._setup_references()
+        apply_sleep(self.sim)  # HHRC_SLEEP (off by default): MuJoCo's sleeping islands (environments/physics_sleep.py)
         self.scene.setup_references(self.sim)
         hands = {name: d.hand_body_id for name, d in self.scene.drivers.items()}
         self.contact_monitor = ContactMonitor(self.sim, self.robots[0].robot_model.root_body, hands)

@@ -6,13 +6,13 @@ Each is a module constant read from an environment variable at import (tests may
 
 from __future__ import annotations
 
-from hhrc_suite.environments import human_acts, human_fumble
+from hhrc_suite.environments import human_acts, human_fumble, physics_sleep
 from hhrc_suite.models import hand_fingers
 
 
 def physics_flags() -> dict[str, bool]:
-    """``{"FINGERS", "FUMBLE", "HAND_BACK", "FUMBLE_COME_DOWN", "FUMBLE_AT_PASS"}``, each the value its constant has
-    now:
+    """``{"FINGERS", "FUMBLE", "HAND_BACK", "FUMBLE_COME_DOWN", "FUMBLE_AT_PASS", "SLEEP"}``, each the value its
+    constant has now:
 
     * ``FINGERS``: ``models.hand_fingers.FINGERS`` (``HHRC_FINGERS``, default on): hands with fingers that move,
       else the rigid mitten;
@@ -24,8 +24,11 @@ def physics_flags() -> dict[str, bool]:
       off): a fumble's turn raised for the palm-up pose comes down as it turns;
     * ``FUMBLE_AT_PASS``: ``environments.human_fumble.FUMBLE_AT == "pass"`` (``HHRC_FUMBLE_AT=pass|spot``, default
       pass since 2026-12-24's fourteenth session): a fumble happens at the pass point (human_pass_fumble.py: the
-      block falls from there and h1 puts it back), else beside a free spot of the robot's side.
+      block falls from there and h1 puts it back), else beside a free spot of the robot's side;
+    * ``SLEEP``: ``environments.physics_sleep.SLEEP`` (``HHRC_SLEEP=1``, default off): MuJoCo's sleeping islands
+      (resting blocks leave collision and the solver until touched; not bit for bit with the default).
     """
     return {"FINGERS": bool(hand_fingers.FINGERS), "FUMBLE": bool(human_acts.FUMBLE),
             "HAND_BACK": bool(human_acts.HAND_BACK), "FUMBLE_COME_DOWN": bool(human_fumble.FUMBLE_COME_DOWN),
-            "FUMBLE_AT_PASS": human_fumble.FUMBLE_AT == "pass"}
+            "FUMBLE_AT_PASS": human_fumble.FUMBLE_AT == "pass",
+            "SLEEP": bool(physics_sleep.SLEEP)}

@@ -24,7 +24,8 @@ from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 MIN_SPACING = 0.085  # m, center distance a free spot keeps from every other block
 ROOM_NEEDED = 0.005  # m, room a free spot leaves the robot's open fingers (environments/grasp_room.py)
 FREE_SPOT_TRIES = 300
-SPOT_KEY_LAZY = True  # free_spot skips the finger room of draws that cannot beat the best so far (same spot, ~3x less CPU)
+# free_spot skips the finger room of draws that cannot beat the best so far (same spot, ~3x less CPU)
+SPOT_KEY_LAZY = True
 FALLBACK_ROOM_FIRST = True  # a put-back spot short of spacing: one with finger room first (spot_key)
 SPOT_BATCH = True  # free_spot's draws scored by chunks (spot_batch.py: the same spot, ~10x less CPU in a full area)
 BODY_CLEAR = 0.005  # m: ... and with the block's footprint this far from every neighbour's
@@ -261,7 +262,8 @@ def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0, beat=None, kn
         return None
     fingers = None
     if room is not None:  # as much short of finger room: that much too close
-        fingers = (best_grasp_room(xy, room[0], room[1]) if known is None or known[1] is None else known[1]) - ROOM_NEEDED
+        room_m = best_grasp_room(xy, room[0], room[1]) if known is None or known[1] is None else known[1]
+        fingers = room_m - ROOM_NEEDED
         if d >= MIN_SPACING:
             d = min(d, fingers + MIN_SPACING)
     # h1's hand only among spots good for the robot (traded against spacing, a put-back 5.5 cm from

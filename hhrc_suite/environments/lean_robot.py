@@ -70,7 +70,8 @@ def lean_robot_control(sim, robot):
             robot.recent_ee_vel_buffer[arm].push(np.concatenate((c.ref_pos_vel, c.ref_ori_vel)))
             diffs = np.vstack([robot.recent_ee_acc[arm].current,
                                robot.control_freq * np.diff(robot.recent_ee_vel_buffer[arm].buf, axis=0)])
-            robot.recent_ee_acc[arm].push(np.array([np.convolve(col, box, mode="valid")[0] for col in diffs.transpose()]))
+            acc = np.array([np.convolve(col, box, mode="valid")[0] for col in diffs.transpose()])
+            robot.recent_ee_acc[arm].push(acc)
 
     control.lean_robot = True  # (a reset installs it again, for the robot's new controllers and sim)
     return control

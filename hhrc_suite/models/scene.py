@@ -159,10 +159,14 @@ class HHRCScene:
         return len(set(self.block_body_ids) - self._blocks_touching())
 
     def _blocks_touching(self) -> set:
-        """Body ids of the blocks in at least one contact now (the sim's contact list)."""
+        """Body ids of the blocks in at least one contact now (the sim's contact list), and those asleep (HHRC_SLEEP:
+        resting, their contacts left out of the list)."""
+        from hhrc_suite.environments.physics_sleep import asleep_bodies
+
         d = mj_data(self.sim)
         g = np.concatenate([d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]])
-        return set(mj_model(self.sim).geom_bodyid[g[self._block_geom[g]]].tolist())
+        touching = set(mj_model(self.sim).geom_bodyid[g[self._block_geom[g]]].tolist())
+        return touching | asleep_bodies(self.sim, self.block_body_ids)
 
     def blocks_landing(self) -> int:
         """How many blocks are in free flight (``blocks_in_flight``) or falling (downward faster than

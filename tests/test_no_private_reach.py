@@ -19,8 +19,6 @@ ADAPTERS = {"robosuite_internals.py"}
 PENDING = Counter({
     ("environments/lean_control.py", "sim.model._model"): 3,
     ("environments/lean_control.py", "sim.data._data"): 6,
-    ("environments/lean_control.py", "robot._ref_actuators_indexes_dict"): 1,
-    ("environments/lean_control.py", "robot._enabled_parts"): 1,
     ("environments/lean_control.py", "robot._ref_joint_pos_indexes"): 1,
     ("environments/lean_control.py", "robot._ref_joint_vel_indexes"): 1,
     ("environments/lean_control.py", "robot._ref_arm_joint_actuator_indexes"): 1,

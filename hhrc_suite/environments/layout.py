@@ -235,7 +235,7 @@ WIDE_HALF = (0.10, 0.27)
 TIPS_CLEAR = 0.13
 
 
-def _cannot_beat(beat, d: float, room) -> bool:
+def cannot_beat(beat, d: float, room) -> bool:
     """Whether a spot short of spacing (center distance ``d`` counting shortfalls) has a key no larger
     than ``beat`` whatever its finger room: a spot meeting the spacing is already found, or a roomy one
     short of spacing at least as far (its key (0, 1, >= d) >= any (0, roomy, d))."""
@@ -258,7 +258,7 @@ def spot_key(xy, others, avoid=(), room=None, prefer=(), tips=0.0, beat=None, kn
     d = min((norm(xy - p) for p in others), default=np.inf) if known is None else known[0]
     for point, radius in avoid:  # as far inside the disc counts as that much too close to a block
         d = min(d, forearm_clearance(xy, point) - radius + MIN_SPACING)
-    if d < MIN_SPACING and _cannot_beat(beat, d, room):
+    if d < MIN_SPACING and cannot_beat(beat, d, room):
         return None
     fingers = None
     if room is not None:  # as much short of finger room: that much too close

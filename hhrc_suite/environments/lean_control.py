@@ -31,7 +31,8 @@ from robosuite.utils.observables import Observable
 
 from hhrc_suite.environments.arm_homing import JOINT_KP, joint_pd_torques  # noqa: F401  (build_physics' with LEAN_SUBSTEPS off)
 from hhrc_suite.environments.arm_homing import lean_substep_control as robosuite_substeps
-from hhrc_suite.environments.lean_robot import lean_robot_control
+from hhrc_suite.environments.lean_robot import actuator_ranges, lean_robot_control
+from hhrc_suite.robosuite_internals import enabled_parts
 
 clip = np.core.umath.clip  # the ufunc np.clip calls: the same values
 
@@ -216,10 +217,7 @@ def lean_substep_control(sim, robots):
     robot_control = lean_robot_control(sim, robot)  # the control steps' robot.control (lean_robot.py)
     if robot_control is not None:
         robot.control = robot_control
-    ranges = [(p, idx, sim.model.actuator_ctrlrange[idx, 0].copy(), sim.model.actuator_ctrlrange[idx, 1].copy())
-              for p, idx in robot._ref_actuators_indexes_dict.items()]
-    ranges = {p: (idx, lo, hi) for p, idx, lo, hi in ranges}
-    ctrl, enabled = sim.data.ctrl, robot._enabled_parts
+    ranges, ctrl, enabled = actuator_ranges(sim, robot), sim.data.ctrl, enabled_parts(robot)
 
     def control():
         for part_name, applied in cc.run_controller(enabled).items():

@@ -28,6 +28,13 @@ def sensor_slice(sim, name: str) -> slice:
     return slice(int(start), int(start + sim.model.sensor_dim[sid]))
 
 
+def actuator_ranges(sim, robot) -> dict:
+    """Per part of ``robot``: (its actuator indexes, their lower and upper ctrl limits), as robosuite's ``control``
+    clips each part's torques (the substeps' control in lean_control and the control steps' here)."""
+    return {p: (idx, sim.model.actuator_ctrlrange[idx, 0].copy(), sim.model.actuator_ctrlrange[idx, 1].copy())
+            for p, idx in actuator_indexes_by_part(robot).items()}
+
+
 def lean_robot_control(sim, robot):
     """``robot.control`` (robosuite 1.5.2's ``FixedBaseRobot.control``) with its lookups done once; None where
     ``robot`` is of another class or its ``control`` is already replaced."""
@@ -38,8 +45,7 @@ def lean_robot_control(sim, robot):
     if type(robot) is not FixedBaseRobot or installed is not None and not getattr(installed, "lean_robot", False):
         return None
     cc, dim, ctrl, qpos = robot.composite_controller, robot.action_dim, sim.data.ctrl, sim.data.qpos
-    ranges = {p: (idx, sim.model.actuator_ctrlrange[idx, 0].copy(), sim.model.actuator_ctrlrange[idx, 1].copy())
-              for p, idx in actuator_indexes_by_part(robot).items()}
+    ranges = actuator_ranges(sim, robot)
     enabled, qpos_index, data = enabled_parts(robot), arm_qpos_indexes(sim, robot), sim.data
     sensors = {arm: (sensor_slice(sim, robot.gripper[arm].important_sensors["force_ee"]),
                      sensor_slice(sim, robot.gripper[arm].important_sensors["torque_ee"])) for arm in robot.arms}

@@ -117,15 +117,6 @@ def free_spot(rng: np.random.Generator, others, avoid=None, half=None, room=None
     return best
 
 
-def may_beat(beat, d: float) -> bool:
-    """Whether a draw whose distance to the other blocks is ``d`` (short of spacing; the avoid discs only lower it)
-    may still beat ``beat``, by ``layout.spot_key``'s rule for skipping its finger room. Only a guess at which rooms
-    to batch: where it says no and spot_key needs the room after all, spot_key computes it itself."""
-    if beat is None or beat[0] != 1 and not (layout.FALLBACK_ROOM_FIRST and len(beat) == 3 and beat[1] == 1):
-        return True
-    return beat[0] != 1 and beat[2] < d
-
-
 def _chunk_values(xys: np.ndarray, pts: np.ndarray, room, best_key):
     """Per draw: its distance to the nearest of ``pts`` (inf with none) and (``room`` given) its finger room, or None
     for the draws whose room ``spot_key`` cannot need after ``best_key`` (it then computes it itself if it does)."""
@@ -138,7 +129,9 @@ def _chunk_values(xys: np.ndarray, pts: np.ndarray, room, best_key):
     if room is None:
         return dists, None
     beat = best_key if layout.SPOT_KEY_LAZY else None  # (the best only grows: those it rules out stay ruled out)
-    need = [k for k, d in enumerate(dists) if d >= layout.MIN_SPACING or may_beat(beat, d)]
+    # spot_key's own skip rule, on the distance before the avoid discs lower it: only a guess at which rooms to
+    # batch (where it says skip and spot_key needs the room after all, spot_key computes it itself)
+    need = [k for k, d in enumerate(dists) if d >= layout.MIN_SPACING or not layout.cannot_beat(beat, d, room)]
     rooms = [None] * len(xys)
     for k, r in zip(need, grasp_rooms(xys[need], room[0], room[1])):
         rooms[k] = r

@@ -10,7 +10,7 @@ block-table pairs, and at four sampled control steps a substep cost 48-209 us wi
 
 What it changes: a resting block is frozen where it came to rest instead of creeping by solver residuals; a sleeping
 block has no contacts in the contact list, so :func:`asleep_bodies` lets the scene count it as resting
-(``HHRCScene._blocks_touching``), and the contact monitor sees its resting penetration only while it was awake.
+(``models.scene.HHRCScene``), and the contact monitor sees its resting penetration only while it was awake.
 Measured against the default in docs/physics.md (fifteenth session, speed2). Read at import; tests may set
 ``SLEEP`` itself; ``environments.flags.physics_flags()["SLEEP"]`` records it.
 """
@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import os
 
-import numpy as np
-
-from hhrc_suite.robosuite_internals import mj_data, mj_model
+# asleep_bodies: a query of the model layer (the scene counts asleep blocks as resting); re-exported here
+from hhrc_suite.models.scene import asleep_bodies  # noqa: F401
+from hhrc_suite.robosuite_internals import mj_model
 
 SLEEP = os.environ.get("HHRC_SLEEP", "0") == "1"
 
@@ -33,13 +33,3 @@ def apply_sleep(sim) -> None:
     m, bit = mj_model(sim), int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     m.opt.enableflags = (m.opt.enableflags | bit) if SLEEP else (m.opt.enableflags & ~bit)
 
-
-def asleep_bodies(sim, body_ids) -> set:
-    """Those of ``body_ids`` asleep now (none where sleeping is off in ``sim``'s model)."""
-    import mujoco
-
-    m = mj_model(sim)
-    if not m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
-        return set()
-    ids = np.asarray(body_ids, dtype=int)
-    return set(ids[mj_data(sim).body_awake[ids] == int(mujoco.mjtSleepState.mjS_ASLEEP)].tolist())

@@ -39,6 +39,16 @@ FLIGHT_SPLIT = 2  # a control step that starts with a block in free flight runs 
 FALL_SPEED = 0.3  # m/s; h1's fumbles meet the table at 0.9-1.2 m/s
 
 
+def asleep_bodies(sim, body_ids) -> set:
+    """Those of ``body_ids`` asleep now (none where MuJoCo's sleeping is off in ``sim``'s model: HHRC_SLEEP,
+    environments/physics_sleep.py)."""
+    m = mj_model(sim)
+    if not m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
+        return set()
+    ids = np.asarray(body_ids, dtype=int)
+    return set(ids[mj_data(sim).body_awake[ids] == int(mujoco.mjtSleepState.mjS_ASLEEP)].tolist())
+
+
 class HHRCScene:
     """Builds and queries the HHRC scene: arena + hands h1, h2 + one block per listed color.
 
@@ -161,8 +171,6 @@ class HHRCScene:
     def _blocks_touching(self) -> set:
         """Body ids of the blocks in at least one contact now (the sim's contact list), and those asleep (HHRC_SLEEP:
         resting, their contacts left out of the list)."""
-        from hhrc_suite.environments.physics_sleep import asleep_bodies
-
         d = mj_data(self.sim)
         g = np.concatenate([d.contact.geom1[:d.ncon], d.contact.geom2[:d.ncon]])
         touching = set(mj_model(self.sim).geom_bodyid[g[self._block_geom[g]]].tolist())

@@ -34,7 +34,7 @@ from robosuite.utils.transform_utils import convert_quat, quat2mat
 from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.grasp_room import face_axis
 from hhrc_suite.environments.hand_grip import (
-    fingers_let_go_height, grip_stages, insert_before, open_stages, reach_touched,
+    GRIP_AGAIN, fingers_let_go_height, grip_held, grip_stages, insert_before, open_stages, reach_touched,
 )
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
@@ -173,8 +173,9 @@ def put_down_script(env, i: int, spot_xy, drop: bool, name: str, hesitate: bool 
         Stage("return", {"h1": lambda: (home, q_up, 8), "h2": lambda: (rest2, q2_up, 8)},
               until=lambda: env.blocks_speed() < 0.02, max_wait=30, then=settled_check),
     ]
-    # with fingers that move (hand_grip): h1 closes them on the block before it turns over, opens them once it let go
-    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "rise",
+    # with fingers that move (hand_grip): h1 closes them on the block before it turns over (timed out: it opens and
+    # closes again, ``GRIP_AGAIN``), opens them once it let go
+    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i, again=GRIP_AGAIN)), "rise",
                            open_stages(env, "h1", i))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
@@ -207,7 +208,8 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         return (c + np.array([0, 0, grip_gap + 0.06]), pose["q2_down"], 16)
 
     def take():  # h2 holds before h1 lets go: the block always has a holder touching it
-        if not env.hand_takes("h2", i, "h1"):  # refused (no contact): h2 reaches onto it again, or gives up
+        # refused (no contact), or its grip timed out (no take then): h2 reaches onto it again, or gives up
+        if not (grip_held(env, "h2") and env.hand_takes("h2", i, "h1")):
             from hhrc_suite.environments.human_retake import pass_take_refused  # (it builds on this module)
 
             return pass_take_refused(env, env.script, i, pose, above_block, take)

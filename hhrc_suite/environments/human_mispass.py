@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from hhrc_suite.environments.block_state import IN_H1, IN_H2
-from hhrc_suite.environments.hand_grip import grip_stages, insert_before, open_stages
+from hhrc_suite.environments.hand_grip import GRIP_AGAIN, grip_held, grip_stages, grip_yaw, insert_before, open_stages
 from hhrc_suite.environments.human_acts import (
     CARRY_HEIGHT,
     FLIP_Z,
@@ -31,8 +31,10 @@ from hhrc_suite.environments.human_acts import (
     robot_let_go,
     touch_down_stages,
 )
+from hhrc_suite.environments.human_fumble import put_back_yaws
 from hhrc_suite.environments.human_retake import table_take_refused
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
+from hhrc_suite.environments.layout import forearm_clearance
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.models.hands import PALM_TOP_Z, palm_down_quat, yaw_quat
@@ -41,6 +43,7 @@ MISPASS_SPOT = (0.22, -0.12)  # m (world xy): the wrong place, on the table betw
 BACK_SPOT = (0.13, -0.12)  # m: where h2 sets it back down, in front of h1
 # a palm-down hand's origin over a block's center, reaching into its top
 H2_TAKE_GAP = BLOCK_HALF_SIZE + PALM_TOP_Z - TOUCH_REACH
+HANDS_CLEAR = 0.10  # m (xy): a hand reaching for a block on the table keeps its forearm this far from the other's palm
 
 
 def mispass_script(env, i: int, spot_xy) -> HumanScript:
@@ -58,12 +61,11 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     rest2 = np.array(H2_REST_POS, float)
     box = {}  # the script, for a refused take to change its stages
 
+    reach = {"h1": {"tried": []}, "h2": {"tried": []}}  # per hand: its reach's yaw and the yaws tried (reach_yaw)
+
     def over_block(hand, dz, steps):  # palm down over the block lying on the table, turned to its faces
         def move():
-            # h2 turns toward h1's yaw, as at the pass (turned up to 45 deg toward +y, its forearm swept
-            # a block off its own tower)
-            yaw = H2_YAW + H2_TURN_BIAS if hand == "h2" else H1_YAW
-            pose["q2" if hand == "h2" else "q1"] = q = palm_down_quat(face_aligned_yaw(env.scene.block_xmat(i), yaw))
+            pose["q2" if hand == "h2" else "q1"] = q = palm_down_quat(reach_yaw(env, hand, i, reach[hand]))
             return env.scene.block_pos(i) + np.array([0, 0, H2_TAKE_GAP + dz]), q, steps
         return move
 
@@ -77,9 +79,10 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
             env.block_state[i] = state
         return act
 
-    def take_stage(hand):  # a refused take (no contact): the hand reaches onto the block again, or leaves it
-        def take():
-            if not env.hand_takes(hand, i, "table"):
+    def take_stage(hand):  # a refused take (no contact, or its grip timed out: no take then): the hand reaches onto
+        def take():  # the block again, at a yaw not tried yet where there is one, or leaves it
+            reach[hand]["tried"].append(reach[hand].pop("yaw"))  # (the next reach chooses again)
+            if not (grip_held(env, hand) and env.hand_takes(hand, i, "table")):
                 table_take_refused(env, box["script"], hand, i, lambda: pose["q2" if hand == "h2" else "q1"],
                                    lambda dz, steps: over_block(hand, dz, steps), take_stage(hand))
         return Stage(f"{hand}_takes", then=take, min_wait=1)
@@ -115,7 +118,7 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
         Stage("h1_lifts", {"h1": lambda: (h1.target_pos + np.array([0, 0, 0.05]), pose["q1"], 6)}),
     ]
     # with fingers that move (hand_grip): h1 closes them before it turns over, h2 opens them once it let go
-    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i)), "h2_rises",
+    stages = insert_before(insert_before(stages, "turn_over", grip_stages(env, "h1", i, again=GRIP_AGAIN)), "h2_rises",
                            open_stages(env, "h2", i))
     stages = insert_before(stages, "h1_rises", open_stages(env, "h1", i))
     # then as a put-back, from its carry on: palm down over the spot, set down, back, palm up
@@ -123,3 +126,32 @@ def mispass_script(env, i: int, spot_xy) -> HumanScript:
     stages += back[[st.name for st in back].index("carry"):]
     box["script"] = script = HumanScript("mispass", stages, block=i, tail_from=PUT_DOWN_TAIL)
     return script
+
+
+def reach_yaw(env, hand: str, i: int, reach: dict) -> float:
+    """The yaw of ``hand``'s reach for block ``i`` now: ``reach["yaw"]``, chosen once a reach (``mispass_yaw``, at its
+    first motion; a take pops it into ``reach["tried"]``), so its hand does not turn on the way down."""
+    if "yaw" not in reach:
+        reach["yaw"] = mispass_yaw(env, hand, i, reach)
+    return reach["yaw"]
+
+
+def mispass_yaw(env, hand: str, i: int, reach: dict) -> float:
+    """The palm-down yaw of ``hand``'s reach for block ``i`` lying on the table in a mis-pass: of its face-aligned
+    yaws not tried yet (``reach["tried"]``) whose forearm keeps ``HANDS_CLEAR`` from the other hand's palm, the one
+    whose fingers' and thumb's sweep has the fewest neighbours (``grip_yaw``), the nearest to the hand's own yaw of
+    those. h1: of those whose forearm clears the gripper at home too (``human_fumble.put_back_yaws``, as its
+    put-back); h2: about its turned yaw (``H2_YAW + H2_TURN_BIAS``: turned up to 45 deg toward +y, its forearm swept
+    a block off its own tower). (At h1's own yaw alone, its open fingers came down on the neighbour: stopped 2.5-3.5
+    mm over the block, the thumb alone touched it, task seed 8, episode 12; turned 90 deg toward h2 to reach again,
+    h1's forearm went 3.3 mm into h2's.)"""
+    near = H1_YAW if hand == "h1" else H2_YAW + H2_TURN_BIAS
+    yaw = face_aligned_yaw(env.scene.block_xmat(i), near)
+    if hand == "h1":
+        yaws = put_back_yaws(env, i, reach)
+    else:
+        yaws = [y for y in (yaw - np.pi / 2, yaw, yaw + np.pi / 2)
+                if all(abs((y - t + np.pi) % (2 * np.pi) - np.pi) > np.pi / 4 for t in reach["tried"])]
+    other = env.scene.drivers["h2" if hand == "h1" else "h1"].palm_pos
+    yaws = [y for y in yaws if forearm_clearance(env.scene.block_pos(i), other, y) >= HANDS_CLEAR]
+    return grip_yaw(env, i, yaws or (yaw,), near)

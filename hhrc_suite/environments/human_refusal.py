@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hhrc_suite.environments.hand_grip import grip_stages, insert_before
+from hhrc_suite.environments.hand_grip import GRIP_AGAIN, grip_stages, insert_before
 from hhrc_suite.environments.human_acts import (
     FLIP_Z,
     H2_RISE,
@@ -106,7 +106,7 @@ def refusal_script(env, i: int, spot_xy, hesitate: bool = False) -> HumanScript:
         Stage("turn_over", {"h1": lambda: (high, palm_down_quat(H1_YAW), 14), "h2": h2_away}),
     ]
     # fingers that move close before it turns over
-    stages = insert_before(stages, "turn_over", grip_stages(env, "h1", i))
+    stages = insert_before(stages, "turn_over", grip_stages(env, "h1", i, again=GRIP_AGAIN))
     if hesitate:
         stages[1:1] = hesitation_stages(env)
     # then as a put-down, from h1 lowering over its own side on (h2 turns palm up on its way to rest in the carry)

@@ -1,5 +1,7 @@
 """What a hand does when its take is refused: ``HHRCBuild.hand_takes`` switches no weld on without measured contact
-and reports ``take_without_contact:<hand>:<block>``; the act then does not go on as if the hand held the block.
+and reports ``take_without_contact:<hand>:<block>``; the act then does not go on as if the hand held the block. A take
+whose grip timed out (``hand_grip.grip_held``: the fingers and thumb not both pressing) is refused the same way, without
+a weld (nor a report).
 
 The hand opens its fingers, rises off the block and comes down onto it again until its palm touches, closes and
 takes it once more (``TAKE_TRIES`` takes in all): the act then goes on where it was. Refused again, it gives up, and
@@ -37,6 +39,7 @@ from hhrc_suite.models.hands import palm_down_quat, yaw_quat
 
 TAKE_TRIES = 2  # a hand takes a block at most this often (a refused take: it reaches onto it again once)
 GIVE_UP_RISE = 0.08  # m: a hand that gives up rises this far off the block before it goes back
+RETAKE_RISE = 0.06  # m: a hand that reaches for a block on the table again rises this far off it first
 
 
 def refused_takes(script: HumanScript, hand: str) -> int:
@@ -64,10 +67,16 @@ def end_with(script: HumanScript, rest: list[Stage], tail: str | None) -> None:
     script.budget += sum(s.budget() for s in rest)
 
 
-def retake_stages(env, hand: str, i: int, above, take_stage: Stage, light: bool = False) -> list[Stage]:
+def retake_stages(env, hand: str, i: int, above, take_stage: Stage, light: bool = False, rise=None) -> list[Stage]:
     """``hand`` opens, comes down onto block ``i`` again until its palm touches (``touch_down_stages``: first up to
-    ``TOUCH_NEAR`` over it), closes its fingers and takes it (``take_stage``, the act's own)."""
-    return [*open_stages(env, hand, i), *touch_down_stages(env, hand, i, above),
+    ``TOUCH_NEAR`` over it), closes its fingers and takes it (``take_stage``, the act's own). ``rise``: its palm-down
+    quat now; it first rises ``RETAKE_RISE`` at it and comes over the block from there (``above(RETAKE_RISE, 14)``: the
+    reach may turn to another yaw, as the put-back's does, ``human_fumble.retry_stages``)."""
+    drv, up = env.scene.drivers[hand], []
+    if rise is not None:
+        up = [Stage(f"{hand}_up", {hand: lambda: (drv.target_pos + np.array([0, 0, RETAKE_RISE]), rise(), 6)}),
+              Stage(f"{hand}_over_again", {hand: above(RETAKE_RISE, 14)})]
+    return [*open_stages(env, hand, i), *up, *touch_down_stages(env, hand, i, above),
             *grip_stages(env, hand, i, light=light), take_stage]
 
 
@@ -103,10 +112,11 @@ def pass_take_refused(env, script: HumanScript, i: int, pose: dict, above, take)
 
 
 def table_take_refused(env, script: HumanScript, hand: str, i: int, quat, above, take_stage: Stage) -> None:
-    """A take of block ``i`` from the table by ``hand`` (palm down at ``quat()``) was refused: it reaches onto the block
-    again and takes it, or (refused ``TAKE_TRIES`` times) leaves it there, on the robot's side, and goes back."""
+    """A take of block ``i`` from the table by ``hand`` (palm down at ``quat()``) was refused (or its grip timed out):
+    it rises, reaches onto the block again (``above`` may turn it to another yaw) and takes it, or (refused
+    ``TAKE_TRIES`` times) leaves it there, on the robot's side, and goes back."""
     if refused_takes(script, hand) < TAKE_TRIES:
-        insert_next(script, retake_stages(env, hand, i, above, take_stage))
+        insert_next(script, retake_stages(env, hand, i, above, take_stage, rise=quat))
         return
     env.block_state[i] = ROBOT_SIDE
     h1 = env.h1

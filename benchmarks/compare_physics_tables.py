@@ -1,0 +1,80 @@
+"""Compare two tables of ``bench_physics_real.py`` results episode by episode, and count walls over a bound.
+
+    python compare_physics_tables.py results/physics_real_v30_sleep_seed{}.json \
+        results/physics_real_v29_sleep_seed{}.json --seeds 0-11
+
+``{}`` in each pattern is the task seed. Every episode (policy, task) of NEW is matched with OLD's; the script
+prints how many have the same physics, symbolic and metrics entries exactly, each one that differs (with the
+metric keys that do), the episodes over ``--wall-bound`` seconds of wall time, and the CPU-time ratio NEW/OLD
+(the box's speed drifts, so walls of two tables run at different times compare only roughly; CPU on a quiet box
+is the better ratio).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+from pathlib import Path
+
+
+def seed_range(text: str) -> list[int]:
+    """``"0-11"`` or ``"3,8"`` -> the list of seeds."""
+    seeds = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        seeds += list(range(int(lo), int(hi or lo) + 1))
+    return seeds
+
+
+def load_episodes(pattern: str, seed: int) -> dict:
+    path = Path(pattern.format(seed))
+    if not path.exists():
+        raise SystemExit(f"no result file {path} (pattern {pattern!r}, seed {seed})")
+    return {(e["policy"], e["task"]): e for e in json.loads(path.read_text())["episodes"]}
+
+
+def compare(new_pattern: str, old_pattern: str, seeds: list[int], wall_bound: float) -> dict:
+    same, differ, over, cpu_ratio, walls = 0, [], [], [], []
+    for s in seeds:
+        new, old = load_episodes(new_pattern, s), load_episodes(old_pattern, s)
+        missing = sorted(set(old) - set(new))
+        if missing:
+            raise SystemExit(f"seed {s}: episodes {missing[:5]} of OLD are missing from NEW")
+        for key, e in sorted(new.items()):
+            o = old[key]
+            if (e["physics"], e["metrics"], e["symbolic"]) == (o["physics"], o["metrics"], o["symbolic"]):
+                same += 1
+            else:
+                keys = [k for k in e["metrics"] if e["metrics"][k] != o["metrics"].get(k)]
+                differ.append((s, *key, keys, e["physics"]["return"] != o["physics"]["return"]))
+            walls.append(e["wall_s"])
+            if e["wall_s"] > wall_bound:
+                over.append((round(e["wall_s"], 1), s, *key))
+            cpu_ratio.append(e["cpu_s"] / o["cpu_s"])
+    return {"episodes": same + len(differ), "same": same, "differ": differ, "over": sorted(over, reverse=True),
+            "max_wall_s": max(walls), "median_wall_s": statistics.median(walls),
+            "median_cpu_ratio": statistics.median(cpu_ratio)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("new", help="result file pattern, {} for the task seed")
+    ap.add_argument("old", help="the table to compare with, same form")
+    ap.add_argument("--seeds", default="0-11")
+    ap.add_argument("--wall-bound", type=float, default=20.0, help="seconds (issue 10's bound)")
+    a = ap.parse_args()
+    r = compare(a.new, a.old, seed_range(a.seeds), a.wall_bound)
+    returns = sum(d[4] for d in r["differ"])
+    print(f"{r['episodes']} episodes: {r['same']} the same in every entry, {len(r['differ'])} differ "
+          f"({returns} in their physics return)")
+    for s, policy, task, keys, ret in r["differ"]:
+        print(f"  {s}:{policy}:{task} metrics {keys}{' and its return' if ret else ''}")
+    print(f"wall: {len(r['over'])} of {r['episodes']} over {a.wall_bound:g} s; max {r['max_wall_s']:.1f} s, "
+          f"median {r['median_wall_s']:.1f} s; CPU new/old median {r['median_cpu_ratio']:.2f}")
+    for w in r["over"][:20]:
+        print("  ", w)
+
+
+if __name__ == "__main__":
+    main()

@@ -437,9 +437,6 @@ def test_async_vector_env_two_processes():  # ~5 s
 # same actions, outcomes, rewards and failures; last control steps two-towers-s1 1382 -> 1481, switch-drops-s0
 # 763 -> 807, sampled-s2 1829 -> 1883 (the cases with drops), tiny-fast 417 and two-towers-s0 1038 bit for bit as before.
 # (Put back to 29aba6b's trace in 185105c, when the pass-point drop went opt-in on a noisy timing; this trace again since.)
-# Re-recorded for issue 10 (sixteenth session): MuJoCo's sleeping islands on by default (HHRC_SLEEP, physics_sleep.py);
-# same actions, outcomes, rewards and failures; last control steps as before except sampled-s2 1883 -> 1882; resting
-# blocks up to 1.2 mm elsewhere (tiny-fast bit for bit).
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 

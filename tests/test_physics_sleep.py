@@ -1,4 +1,4 @@
-"""HHRC_SLEEP (environments/physics_sleep.py, on by default): resting blocks fall asleep and drop out of the contact
+"""HHRC_SLEEP (environments/physics_sleep.py, off by default): resting blocks fall asleep and drop out of the contact
 list, the scene still counts them as resting (not in flight, not landing), and with the flag off nothing sleeps."""
 
 import numpy as np
@@ -38,7 +38,7 @@ def test_resting_blocks_sleep_and_count_as_resting(monkeypatch):
     env.close()
 
 
-def test_flag_off_nothing_sleeps(monkeypatch):
+def test_off_by_default_nothing_sleeps(monkeypatch):
     env = _settled(monkeypatch, False, steps=15)
     import mujoco
 
@@ -50,15 +50,3 @@ def test_flag_off_nothing_sleeps(monkeypatch):
 
 if __name__ == "__main__":
     pytest.main([__file__, "-q"])
-
-
-def test_on_by_default_and_hhrc_sleep_0_turns_it_off():
-    import os
-    import subprocess
-    import sys
-
-    code = "from hhrc_suite.environments.flags import physics_flags; print(physics_flags()['SLEEP'])"
-    env = {k: v for k, v in os.environ.items() if k != "HHRC_SLEEP"}
-    got = [subprocess.run([sys.executable, "-c", code], env={**env, **extra}, capture_output=True, text=True,
-                          check=True).stdout.strip() for extra in ({}, {"HHRC_SLEEP": "0"})]
-    assert got == ["True", "False"]

@@ -124,7 +124,7 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
 
     def _setup_references(self):
         super()._setup_references()
-        apply_sleep(self.sim)  # HHRC_SLEEP (on by default, 0: off): sleeping islands (environments/physics_sleep.py)
+        apply_sleep(self.sim)  # HHRC_SLEEP (off by default): MuJoCo's sleeping islands (environments/physics_sleep.py)
         self.scene.setup_references(self.sim)
         hands = {name: d.hand_body_id for name, d in self.scene.drivers.items()}
         self.contact_monitor = ContactMonitor(self.sim, self.robots[0].robot_model.root_body, hands)

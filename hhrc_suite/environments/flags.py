@@ -25,9 +25,8 @@ def physics_flags() -> dict[str, bool]:
     * ``FUMBLE_AT_PASS``: ``environments.human_fumble.FUMBLE_AT == "pass"`` (``HHRC_FUMBLE_AT=pass|spot``, default
       pass since 2026-12-24's fourteenth session): a fumble happens at the pass point (human_pass_fumble.py: the
       block falls from there and h1 puts it back), else beside a free spot of the robot's side;
-    * ``SLEEP``: ``environments.physics_sleep.SLEEP`` (``HHRC_SLEEP=0|1``, default on since 2026-12-25's sixteenth
-      session): MuJoCo's sleeping islands (resting blocks leave collision and the solver until touched; not bit for
-      bit with ``HHRC_SLEEP=0``).
+    * ``SLEEP``: ``environments.physics_sleep.SLEEP`` (``HHRC_SLEEP=1``, default off): MuJoCo's sleeping islands
+      (resting blocks leave collision and the solver until touched; not bit for bit with the default).
     """
     return {"FINGERS": bool(hand_fingers.FINGERS), "FUMBLE": bool(human_acts.FUMBLE),
             "HAND_BACK": bool(human_acts.HAND_BACK), "FUMBLE_COME_DOWN": bool(human_fumble.FUMBLE_COME_DOWN),

@@ -1,5 +1,4 @@
-"""MuJoCo's sleeping islands in the physics body: on by default since 2026-12-25's sixteenth session (the final
-table with it in docs/physics.md); ``HHRC_SLEEP=0`` gives the physics before it. Not bit for bit with that.
+"""``HHRC_SLEEP=1`` (off by default): MuJoCo's sleeping islands in the physics body. Not bit for bit.
 
 MuJoCo 3.9 can put a kinematic tree to sleep once it has moved less than ``opt.sleep_tolerance`` for ``mjMINAWAKE``
 (10) steps: a sleeping tree is left out of collision, the constraint solver and integration until an awake body
@@ -12,8 +11,8 @@ block-table pairs, and at four sampled control steps a substep cost 48-209 us wi
 What it changes: a resting block is frozen where it came to rest instead of creeping by solver residuals; a sleeping
 block has no contacts in the contact list, so :func:`asleep_bodies` lets the scene count it as resting
 (``models.scene.HHRCScene``), and the contact monitor sees its resting penetration only while it was awake.
-Measured against ``HHRC_SLEEP=0`` in docs/physics.md (fifteenth session, speed2; the whole table, sixteenth).
-Read at import; tests may set ``SLEEP`` itself; ``environments.flags.physics_flags()["SLEEP"]`` records it.
+Measured against the default in docs/physics.md (fifteenth session, speed2). Read at import; tests may set
+``SLEEP`` itself; ``environments.flags.physics_flags()["SLEEP"]`` records it.
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ import os
 from hhrc_suite.models.scene import asleep_bodies  # noqa: F401
 from hhrc_suite.robosuite_internals import mj_model
 
-SLEEP = os.environ.get("HHRC_SLEEP", "1") == "1"
+SLEEP = os.environ.get("HHRC_SLEEP", "0") == "1"
 
 
 def apply_sleep(sim) -> None:

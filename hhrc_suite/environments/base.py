@@ -124,8 +124,9 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
 
     def _setup_references(self):
         super()._setup_references()
-        apply_sleep(self.sim)  # HHRC_SLEEP (off by default): MuJoCo's sleeping islands (environments/physics_sleep.py)
         self.scene.setup_references(self.sim)
+        # HHRC_SLEEP (off by default): MuJoCo's sleeping islands, for the blocks only (environments/physics_sleep.py)
+        apply_sleep(self.sim, self.scene.block_body_ids)
         hands = {name: d.hand_body_id for name, d in self.scene.drivers.items()}
         self.contact_monitor = ContactMonitor(self.sim, self.robots[0].robot_model.root_body, hands)
 

@@ -18,6 +18,9 @@ Measured against the default in docs/physics.md (fifteenth session, speed2). Rea
 from __future__ import annotations
 
 import os
+import warnings
+
+import numpy as np
 
 # asleep_bodies: a query of the model layer (the scene counts asleep blocks as resting); re-exported here
 from hhrc_suite.models.scene import asleep_bodies  # noqa: F401
@@ -26,10 +29,34 @@ from hhrc_suite.robosuite_internals import mj_model
 SLEEP = os.environ.get("HHRC_SLEEP", "0") == "1"
 
 
-def apply_sleep(sim) -> None:
-    """Sleeping on in ``sim``'s model where ``SLEEP`` is set, off where not (called at every model build)."""
+def sleep_refusal(sim) -> str | None:
+    """Why MuJoCo 3.9 cannot sleep in ``sim``'s model, or None: a tendon equality constraint (robosuite's Robotiq
+    and Jaco grippers couple their fingers by one) stops every step with "mj_wakeEquality: tendon equality does not
+    yet support sleeping"."""
+    import mujoco
+
+    m = mj_model(sim)
+    if np.any(m.eq_type == int(mujoco.mjtEq.mjEQ_TENDON)):
+        return "the model has a tendon equality constraint (MuJoCo 3.9 cannot sleep with one)"
+    return None
+
+
+def apply_sleep(sim, sleeper_bodies=()) -> None:
+    """Sleeping on in ``sim``'s model where ``SLEEP`` is set, off where not (called at every model build). Only the
+    trees of ``sleeper_bodies`` (the blocks) may sleep: every other tree is marked never to (a mocap-driven mitten
+    hand without finger actuators fell asleep and MuJoCo stopped with "found sleeping tree in island"). A model
+    MuJoCo cannot sleep in (``sleep_refusal``) keeps it off, with a warning that names why."""
     import mujoco
 
     m, bit = mj_model(sim), int(mujoco.mjtEnableBit.mjENBL_SLEEP)
-    m.opt.enableflags = (m.opt.enableflags | bit) if SLEEP else (m.opt.enableflags & ~bit)
+    why = sleep_refusal(sim) if SLEEP else None
+    if why:
+        warnings.warn(f"HHRC_SLEEP=1 ignored for this model: {why}", RuntimeWarning, stacklevel=2)
+    on = SLEEP and why is None
+    m.opt.enableflags = (m.opt.enableflags | bit) if on else (m.opt.enableflags & ~bit)
+    if on:
+        trees = {int(m.body_treeid[b]) for b in sleeper_bodies}
+        for t in range(m.ntree):
+            if t not in trees:
+                m.tree_sleep_policy[t] = int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
 

@@ -34,6 +34,19 @@ def enabled_parts(robot) -> dict:
     return robot._enabled_parts
 
 
+def advance_observable_clock(o, dt: float) -> bool:
+    """Where robosuite 1.5.2's ``Observable.update(timestep=dt)`` would only add ``dt`` to ``o``'s clock (enabled, not
+    sampling, its period not ended), do that and return False; True where ``update`` must run; False if disabled."""
+    # update() is the only public route to the clock, its flag, period and delay (is_enabled(): one more call a substep)
+    if not o._enabled:
+        return False
+    t = o._time_since_last_sample + dt
+    if (not o._sampled and o._sampling_timestep - o._current_delay >= t) or t >= o._sampling_timestep:
+        return True
+    o._time_since_last_sample = t
+    return False
+
+
 def wrap_load_model(env, after) -> None:
     """Make ``env``'s model build (robosuite's ``_load_model``, run at every hard reset) call ``after()`` when done."""
     # _load_model is robosuite's hook for subclasses; an env we did not define can only be wrapped on the instance

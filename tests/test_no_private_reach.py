@@ -15,17 +15,8 @@ from pathlib import Path
 PACKAGE = Path(__file__).resolve().parents[1] / "hhrc_suite"
 ADAPTERS = {"robosuite_internals.py"}
 
-# (module, reach) -> count, left where they are: lean_control.py (physics speed) and training/ (torch internals)
+# (module, reach) -> count, left where they are: training/ (torch internals)
 PENDING = Counter({
-    ("environments/lean_control.py", "sim.model._model"): 3,
-    ("environments/lean_control.py", "sim.data._data"): 6,
-    ("environments/lean_control.py", "robot._ref_joint_pos_indexes"): 1,
-    ("environments/lean_control.py", "robot._ref_joint_vel_indexes"): 1,
-    ("environments/lean_control.py", "robot._ref_arm_joint_actuator_indexes"): 1,
-    ("environments/lean_control.py", "o._enabled"): 1,
-    ("environments/lean_control.py", "o._sampled"): 1,
-    ("environments/lean_control.py", "o._sampling_timestep"): 2,
-    ("environments/lean_control.py", "o._current_delay"): 1,
     ("training/color_kernels.py", "torch._C._len_torch_dispatch_stack"): 1,
     ("training/color_kernels.py", "torch._C._len_torch_function_stack"): 1,
     ("training/color_kernels.py", "torch._C"): 2,

@@ -18,7 +18,8 @@ oracle episode of task seed 6, task 6, 2026-12-24: 51360 substeps, MuJoCo's step
 - :func:`lean_update_state`: the composite controller's origins with the sites looked up once.
 - :class:`JointPD`: arm_homing's homing PD (``joint_pd_torques``) with its lookups kept, the ``clip`` ufunc and slices.
 - :func:`update_observables`: robosuite's ``Observable.update`` for each observable, called only at the substeps
-  where it samples or its period ends; at the others only its clock advances (the one thing ``update`` does there).
+  where it samples or its period ends; at the others only its clock advances (the one thing ``update`` does there;
+  :func:`hhrc_suite.robosuite_internals.advance_observable_clock`, robosuite's private fields being read only there).
 
 ``tests/test_lean_control.py`` holds the state after every control step to robosuite's own path bit for bit.
 """
@@ -29,10 +30,11 @@ import mujoco
 import numpy as np
 from robosuite.utils.observables import Observable
 
+from hhrc_suite.controllers.robot_indexes import arm_actuator_ids, arm_qpos_indexes, arm_qvel_indexes
 from hhrc_suite.environments.arm_homing import JOINT_KP, joint_pd_torques  # noqa: F401  (build_physics' with LEAN_SUBSTEPS off)
 from hhrc_suite.environments.arm_homing import lean_substep_control as robosuite_substeps
 from hhrc_suite.environments.lean_robot import actuator_ranges, lean_robot_control
-from hhrc_suite.robosuite_internals import enabled_parts
+from hhrc_suite.robosuite_internals import advance_observable_clock, enabled_parts, mj_data, mj_model
 
 clip = np.core.umath.clip  # the ufunc np.clip calls: the same values
 
@@ -57,7 +59,7 @@ def lean_osc_update(controller, sim):
     if (getattr(controller, "num_ref_sites", None) != 1 or not getattr(controller, "lite_physics", False)
             or not isinstance(getattr(controller, "ref_name", None), str)):
         return None
-    m, d = sim.model._model, sim.data._data
+    m, d = mj_model(sim), mj_data(sim)
     c = controller
     qvel_index, qpos_index = np.asarray(c.qvel_index), np.asarray(c.qpos_index)
     m_index = mass_matrix_index(m, qvel_index)
@@ -103,7 +105,7 @@ def lean_osc_run(controller, sim):
     if (type(c) is not osc.OperationalSpaceController or "run_controller" in c.__dict__ or c.interpolator_pos is not None
             or c.interpolator_ori is not None or c.input_ref_frame not in ("base", "world")):
         return None
-    m, d = sim.model._model, sim.data._data
+    m, d = mj_model(sim), mj_data(sim)
     base_sid = sim.model.site_name2id(f"{c.naming_prefix}{c.part_name}_center")
     nv, qvel, bias, qvel_index, in_base = m.nv, d.qvel, d.qfrc_bias, c.qvel_index, c.input_ref_frame == "base"
 
@@ -145,7 +147,8 @@ def lean_grip_run(controller, sim):
     if (type(c) is not SimpleGripController or "run_controller" in c.__dict__ or "update" in c.__dict__
             or c.interpolator is not None):
         return None
-    qpos, qvel = sim.data._data.qpos, sim.data._data.qvel
+    d = mj_data(sim)
+    qpos, qvel = d.qpos, d.qvel
     scaling = {}
 
     def run_controller():
@@ -175,7 +178,7 @@ def lean_update_state(cc, sim):
     with the sites' ids looked up once; None where ``cc`` overrides it."""
     if "update_state" in cc.__dict__ or type(cc).update_state is not _composite_update_state():
         return None
-    d = sim.data._data
+    d = mj_data(sim)
     sites = [(cc.part_controllers[arm], sim.model.site_name2id(
         f"{cc.part_controllers[arm].naming_prefix}{cc.part_controllers[arm].part_name}_center")) for arm in cc.arms]
 
@@ -232,10 +235,10 @@ class JointPD:
     its indices (as slices where consecutive), ranges and buffers kept: the same operations, so the same torques."""
 
     def __init__(self, sim, robot):
-        self.m, self.d = sim.model._model, sim.data._data
-        self.qi = np.asarray(robot._ref_joint_pos_indexes)
-        self.vi = np.asarray(robot._ref_joint_vel_indexes)
-        self.act = np.asarray(robot._ref_arm_joint_actuator_indexes)
+        self.m, self.d = mj_model(sim), mj_data(sim)
+        self.qi = np.asarray(arm_qpos_indexes(sim, robot))
+        self.vi = np.asarray(arm_qvel_indexes(sim, robot))
+        self.act = np.asarray(arm_actuator_ids(sim, robot))
         self.lo, self.hi = (r.copy() for r in sim.model.actuator_ctrlrange[self.act].T)
         self.kp, self.kd = JOINT_KP, 2.0 * np.sqrt(JOINT_KP)
         self.v, self.res = np.zeros(self.m.nv), np.zeros(self.m.nv)  # v stays zero off the arm
@@ -266,10 +269,5 @@ def update_observables(observables, dt: float, obs_cache: dict, force: bool = Fa
         if force or o.__class__ is not Observable or "update" in o.__dict__:
             o.update(timestep=dt, obs_cache=obs_cache, force=force)
             continue
-        if not o._enabled:
-            continue
-        t = o._time_since_last_sample + dt
-        if (not o._sampled and o._sampling_timestep - o._current_delay >= t) or t >= o._sampling_timestep:
+        if advance_observable_clock(o, dt):  # (robosuite_internals: the clock alone has no public route)
             o.update(timestep=dt, obs_cache=obs_cache, force=False)
-        else:
-            o._time_since_last_sample = t

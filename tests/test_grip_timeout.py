@@ -1,5 +1,6 @@
 """A grip that ends on its ``GRIP_WAIT`` timeout without both sides pressing the block (``hand_grip.grip_held``) takes
-nothing: the take after it is refused as one without contact is (``human_retake``: the hand opens, reaches again and
+nothing from the table (the mis-pass's takes; h2's pass take still welds on contact, see its test): the take after it
+is refused as one without contact is (``human_retake``: the hand opens, reaches again and
 takes it, or leaves it), and h1 about to turn over holding a block opens and closes again first (``GRIP_AGAIN``).
 Before: the take welded on the thumb's touch alone and h1 held the block palm down without fingers around it (task
 seed 8, episode 12: 5 such steps). The timeout is forced: ``HandDriver.fingers_touching`` of the gripping hand says
@@ -73,14 +74,16 @@ def test_a_mispass_take_from_the_table_after_a_timed_out_grip_welds_nothing_and_
         env.close()
 
 
-def test_a_pass_take_after_a_timed_out_grip_welds_nothing_and_h2_reaches_again(monkeypatch):
-    """h2's grip on the block in h1's palm at the pass times out: no ``h1 -> h2`` weld then; h2 opens, comes down
-    onto it again, grips and takes it, and the place goes on (the block on its tower)."""
+def test_a_pass_take_after_a_timed_out_grip_still_takes_on_contact(monkeypatch):
+    """h2's pass take is the one take that still welds after a timed-out grip (on measured contact, as before
+    4fb8137): refusing it there made the IIWA's h2 set block4 2 cm off its slot
+    (test_arms.py::test_build_iiwa_goes_over_home_when_the_joint_way_home_sweeps_the_handed_block). One take, and
+    the place goes on (the block on its tower)."""
     env, e, (o, r, term, trunc, info), names, seen = play(monkeypatch, "h2", None)
     try:
         i = info["physics"]["primitives"]["block"]["index"]
         assert info["outcome"] == "placed" and seen["forced"] > 0
-        assert names.count("take") == 2 and "set_down" in names and "h2_gives_up" not in names, names
+        assert names.count("take") == 1 and "set_down" in names and "h2_gives_up" not in names, names
         assert [(t["from"], t["to"]) for t in e.transfers] == [("robot", "h1"), ("h1", "h2")]
         assert e.block_state[i] == PLACED_STATE and e.subgoals_built() == [1] and not trunc
     finally:

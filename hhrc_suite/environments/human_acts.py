@@ -34,7 +34,7 @@ from robosuite.utils.transform_utils import convert_quat, quat2mat
 from hhrc_suite.environments.block_state import IN_H2, PLACED_STATE, ROBOT_SIDE
 from hhrc_suite.environments.grasp_room import face_axis
 from hhrc_suite.environments.hand_grip import (
-    GRIP_AGAIN, fingers_let_go_height, grip_held, grip_stages, insert_before, open_stages, reach_touched,
+    GRIP_AGAIN, fingers_let_go_height, grip_stages, insert_before, open_stages, reach_touched,
 )
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.models.arenas import H1_YAW, H2_REST_POS, H2_YAW, HANDOVER_POS, TABLE_TOP_Z
@@ -208,8 +208,9 @@ def place_script(env, i: int, target, hesitate: bool = False) -> HumanScript:
         return (c + np.array([0, 0, grip_gap + 0.06]), pose["q2_down"], 16)
 
     def take():  # h2 holds before h1 lets go: the block always has a holder touching it
-        # refused (no contact), or its grip timed out (no take then): h2 reaches onto it again, or gives up
-        if not (grip_held(env, "h2") and env.hand_takes("h2", i, "h1")):
+        # refused (no contact): h2 reaches onto it again, or gives up. A timed-out grip still takes here, on measured
+        # contact: refusing it made the IIWA's h2 set block4 2 cm off its slot (tests/test_arms.py, seed 4)
+        if not env.hand_takes("h2", i, "h1"):
             from hhrc_suite.environments.human_retake import pass_take_refused  # (it builds on this module)
 
             return pass_take_refused(env, env.script, i, pose, above_block, take)

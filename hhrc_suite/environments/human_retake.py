@@ -1,7 +1,7 @@
 """What a hand does when its take is refused: ``HHRCBuild.hand_takes`` switches no weld on without measured contact
 and reports ``take_without_contact:<hand>:<block>``; the act then does not go on as if the hand held the block. A take
-whose grip timed out (``hand_grip.grip_held``: the fingers and thumb not both pressing) is refused the same way, without
-a weld (nor a report).
+from the table whose grip timed out (``hand_grip.grip_held``: the fingers and thumb not both pressing; the mis-pass's
+takes) is refused the same way, without a weld (nor a report); h2's pass take still welds on contact then.
 
 The hand opens its fingers, rises off the block and comes down onto it again until its palm touches, closes and
 takes it once more (``TAKE_TRIES`` takes in all): the act then goes on where it was. Refused again, it gives up, and

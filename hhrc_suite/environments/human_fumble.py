@@ -247,12 +247,17 @@ def forearm_clears_gripper(env, i: int, yaw: float) -> bool:
     return forearm_clearance(env.scene.block_pos(i), env.home_eef_pos, yaw) >= GRIP_CLEAR
 
 
+def untried_face_yaws(env, i: int, near: float, tried) -> list[float]:
+    """Block ``i``'s palm-down yaws aligned to its faces about ``near`` (the aligned one and a quarter turn either
+    side), less those within 45 deg of one in ``tried``."""
+    yaw = face_aligned_yaw(env.scene.block_xmat(i), near)
+    return [y for y in (yaw - np.pi / 2, yaw, yaw + np.pi / 2)
+            if all(abs((y - t + np.pi) % (2 * np.pi) - np.pi) > np.pi / 4 for t in tried)]
+
+
 def put_back_yaws(env, i: int, info: dict) -> list[float]:
     """Block ``i``'s face-aligned palm-down yaws not tried yet (``info["tried"]``) whose forearm clears the gripper."""
-    yaw = face_aligned_yaw(env.scene.block_xmat(i), H1_YAW)
-    return [y for y in (yaw - np.pi / 2, yaw, yaw + np.pi / 2)
-            if all(abs((y - t + np.pi) % (2 * np.pi) - np.pi) > np.pi / 4 for t in info.get("tried", ()))
-            and forearm_clears_gripper(env, i, y)]
+    return [y for y in untried_face_yaws(env, i, H1_YAW, info.get("tried", ())) if forearm_clears_gripper(env, i, y)]
 
 
 def put_back_yaw(env, i: int, info: dict) -> float:

@@ -31,7 +31,7 @@ from hhrc_suite.environments.human_acts import (
     robot_let_go,
     touch_down_stages,
 )
-from hhrc_suite.environments.human_fumble import put_back_yaws
+from hhrc_suite.environments.human_fumble import put_back_yaws, untried_face_yaws
 from hhrc_suite.environments.human_retake import table_take_refused
 from hhrc_suite.environments.human_scripts import HumanScript, Stage
 from hhrc_suite.environments.layout import forearm_clearance
@@ -147,11 +147,7 @@ def mispass_yaw(env, hand: str, i: int, reach: dict) -> float:
     h1's forearm went 3.3 mm into h2's.)"""
     near = H1_YAW if hand == "h1" else H2_YAW + H2_TURN_BIAS
     yaw = face_aligned_yaw(env.scene.block_xmat(i), near)
-    if hand == "h1":
-        yaws = put_back_yaws(env, i, reach)
-    else:
-        yaws = [y for y in (yaw - np.pi / 2, yaw, yaw + np.pi / 2)
-                if all(abs((y - t + np.pi) % (2 * np.pi) - np.pi) > np.pi / 4 for t in reach["tried"])]
+    yaws = put_back_yaws(env, i, reach) if hand == "h1" else untried_face_yaws(env, i, near, reach["tried"])
     other = env.scene.drivers["h2" if hand == "h1" else "h1"].palm_pos
     yaws = [y for y in yaws if forearm_clearance(env.scene.block_pos(i), other, y) >= HANDS_CLEAR]
     return grip_yaw(env, i, yaws or (yaw,), near)

@@ -21,6 +21,7 @@ import numpy as np
 import robosuite
 
 import hhrc_suite  # noqa: F401  (registers the environments)
+from hhrc_suite.environments.contacts import hold_still
 from hhrc_suite.environments.flags import physics_flags
 from hhrc_suite.environments.symbolic import as_spec
 from hhrc_suite.models.arenas import TABLE_TOP_Z
@@ -41,10 +42,9 @@ def probe(hold_until: int, report_mm: float, control_steps: int = 10) -> float:
         sim.data.set_joint_qvel(joint, np.zeros(6))
     sim.forward()
     bodies = env.scene.block_body_ids[:2]
-    step2, substep, deepest = sim.step2, [0], [0.0]
+    substep, deepest = [0], [0.0]
 
     def watched():
-        step2()
         substep[0] += 1
         if substep[0] <= hold_until:  # block 0 held where it was put (what a sleeping block does)
             sim.data.set_joint_qpos(joints[0], [*p0, 1, 0, 0, 0])
@@ -59,14 +59,9 @@ def probe(hold_until: int, report_mm: float, control_steps: int = 10) -> float:
                 print(f"substep {substep[0]}: {names[0]}|{names[1]} {-1000 * c.dist:.2f} mm deep at "
                       f"{np.round(c.pos, 4).tolist()}; faces {1000 * gap:.2f} mm apart; blocks 0, 1 awake {awake}")
 
-    hold = np.zeros(env.action_dim)
-    hold[-1] = -1.0
-    sim.step2 = watched
     try:
-        for _ in range(control_steps):
-            env.step(hold)
+        hold_still(env, control_steps, watched)
     finally:
-        sim.step2 = step2
         env.close()
     return deepest[0]
 

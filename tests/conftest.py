@@ -16,22 +16,16 @@ def one_torch_thread():
 
 def _deepest_substep_contact(env, steps: int) -> float:
     """The deepest contact (m) of any MuJoCo substep while robosuite ``env`` holds its arm still (gripper open)
-    for ``steps`` control steps (a wrapper on the sim's ``step2``: robosuite's own loop runs the substeps)."""
-    sim, deepest, step2 = env.sim, [0.0], env.sim.step2
+    for ``steps`` control steps (``contacts.hold_still``)."""
+    from hhrc_suite.environments.contacts import hold_still
+    from hhrc_suite.robosuite_internals import mj_data
 
-    def watched():
-        step2()
-        d = sim.data._data
+    d, deepest = mj_data(env.sim), [0.0]
+
+    def note():
         deepest[0] = max(deepest[0], -float(d.contact.dist[:d.ncon].min(initial=0.0)))
 
-    hold = np.zeros(env.action_dim)
-    hold[-1] = -1.0
-    sim.step2 = watched
-    try:
-        for _ in range(steps):
-            env.step(hold)
-    finally:
-        sim.step2 = step2
+    hold_still(env, steps, note)
     return deepest[0]
 
 

@@ -14,6 +14,26 @@ import numpy as np
 from hhrc_suite.robosuite_internals import mj_data, mj_model
 
 
+def hold_still(env, steps: int, after_substep) -> None:
+    """robosuite ``env`` holds its arm still (zero action, gripper open) for ``steps`` control steps and calls
+    ``after_substep()`` after every MuJoCo substep (a wrapper on the sim's ``step2``: robosuite's own loop runs the
+    substeps), for probes of what a contact does between control steps."""
+    sim, step2 = env.sim, env.sim.step2
+
+    def watched():
+        step2()
+        after_substep()
+
+    hold = np.zeros(env.action_dim)
+    hold[-1] = -1.0
+    sim.step2 = watched
+    try:
+        for _ in range(steps):
+            env.step(hold)
+    finally:
+        sim.step2 = step2
+
+
 def subtree_geoms(model, root_body_id: int) -> np.ndarray:
     """Ids of every geom on a body whose tree root (child of the world) is ``root_body_id``'s root."""
     root = model.body_rootid[root_body_id]

@@ -70,6 +70,9 @@ def test_a_mispass_take_from_the_table_after_a_timed_out_grip_welds_nothing_and_
         assert "h1_grips" in names[first:second] and "let_go" in names[second:]
         assert not any(f.startswith("take_without_contact") for f in e.physical_failures)
         assert e.h1.holding is None and e.h2.holding is None and not trunc
+        assert e.h1.grip_held and "grips_held" not in vars(e)  # the last grip held: the driver's, not the env's
+        env.reset(seed=1)
+        assert not e.scene.drivers["h1"].grip_held and not e.scene.drivers["h2"].grip_held  # reset with the hands
     finally:
         env.close()
 

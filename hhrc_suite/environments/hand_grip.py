@@ -25,24 +25,24 @@ GRIP_AGAIN = 2  # a hand about to turn over holding a block, its grip timed out,
 def grip_stages(env, hand: str, i: int, light: bool = False, again: int = 0) -> list[Stage]:
     """``hand`` closes its fingers and thumb on block ``i`` and waits until both press it (none without fingers);
     ``light``: then they press it only lightly (``HandDriver.hold_light``: h2, which sets it down on a tower flat).
-    How the grip ended (both sides pressing, or the ``GRIP_WAIT`` timeout) is what :func:`grip_held` says.
+    How the grip ended (both sides pressing, or the ``GRIP_WAIT`` timeout) is what :func:`grip_held` says (the
+    driver's ``HandDriver.grip_held``, which these stages set).
     ``again``: a grip that timed out opens and closes again (at most ``again`` times; h1 before it turns over
     holding the block: turned over unpinched, its weld held the block palm down without fingers around it)."""
     drv = env.scene.drivers[hand]
     if not drv.has_fingers:
         return []
     name = env.blocks[i].name
-    held = env.__dict__.setdefault("grips_held", {})  # hand -> its last grip ended with both sides pressing
 
     def close():
-        held[hand] = False
+        drv.grip_held = False
         drv.close_on(name)
 
     def gripped():  # timed out, ``again``: it opens and closes again (into the running script, after this stage)
-        held[hand] = drv.fingers_touching(name)
+        drv.grip_held = drv.fingers_touching(name)
         if light:
             drv.hold_light()
-        if again > 0 and not held[hand]:
+        if again > 0 and not drv.grip_held:
             from hhrc_suite.environments.human_retake import insert_next  # (it builds on this module)
 
             insert_next(env.script, open_stages(env, hand, i) + grip_stages(env, hand, i, light, again - 1))
@@ -56,7 +56,8 @@ def grip_held(env, hand: str) -> bool:
     """``hand``'s last grip (:func:`grip_stages`) ended with its fingers and thumb both pressing the block (not on the
     ``GRIP_WAIT`` timeout); True without fingers that move. A take after a timed-out grip is refused as one
     without contact is (``human_retake``): it welded on the thumb's touch alone, palm down (task seed 8, episode 12)."""
-    return not env.scene.drivers[hand].has_fingers or bool(env.__dict__.get("grips_held", {}).get(hand, False))
+    drv = env.scene.drivers[hand]
+    return not drv.has_fingers or drv.grip_held
 
 
 def open_stages(env, hand: str, i: int) -> list[Stage]:

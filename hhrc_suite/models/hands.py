@@ -252,6 +252,9 @@ class HandDriver:
         self.block_body = {b.name: m.body_name2id(b.root_body) for b in blocks}
         self.block_half_size = {name: box_half_size(mj_model(sim), body) for name, body in self.block_body.items()}
         self.holding: str | None = None
+        # the last grip (``hand_grip.grip_stages``) ended with the fingers and thumb both pressing the block, not on
+        # its timeout: set by those stages, read by ``hand_grip.grip_held``; False again at reset (:meth:`teleport`)
+        self.grip_held = False
         self._offsets: dict = {}  # block name -> its center in the hand frame when grasped
         self._plan = None  # (p0, q0, p1, q1, n_steps)
         self._k = 0
@@ -295,6 +298,7 @@ class HandDriver:
         self.sim.data.set_joint_qvel(self.hand_joint, np.zeros(6))
         if self.grip is not None:
             self.grip.reset_open()
+        self.grip_held = False
         self._plan = None
 
     # ---- scripted motion ------------------------------------------------------------------------

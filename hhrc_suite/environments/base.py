@@ -139,13 +139,18 @@ class HHRCEnv(ManipulationEnv, metaclass=HHRCEnvMeta):
     def _pre_action(self, action, policy_step=False):
         super()._pre_action(action, policy_step)
         if self.arm_joint_target is not None:
-            joint_pd_torques(self.sim, self.robots[0], self.arm_joint_target)
+            self.drive_arm_joints(self.arm_joint_target)
         if policy_step:
             self.step_humans()
 
     def step_humans(self) -> None:
         """Once per control step, before the physics substeps: advance the hands' motions."""
         self.scene.step_hands()
+
+    def drive_arm_joints(self, target) -> None:
+        """Overwrite the arm's torques with the homing joint PD toward ``target`` (arm_homing's ``joint_pd_torques``;
+        HHRCBuild uses lean_control's ``JointPD``, the same torques with its lookups kept)."""
+        joint_pd_torques(self.sim, self.robots[0], target)
 
     def arm_qpos(self) -> np.ndarray:
         return np.array(self.sim.data.qpos[robot_indexes.arm_qpos_indexes(self.sim, self.robots[0])])

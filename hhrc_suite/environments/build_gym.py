@@ -12,11 +12,9 @@ hand over from where it still lies comes last, so a policy that asks for the sam
 another block of it when there is one), hands it to h1 with the OSC primitives (grasp yaw chosen
 so that the open fingers and the hand keep clear of neighbouring blocks and of h1's hand; near h1's
 fingers the gripper comes from above them), moves the arm back to its home joint configuration
-in joint space while the humans act out what the core decided
+in joint space (why: arm_homing.py) while the humans act out what the core decided
 (``HHRCBuild`` calls ``game.step`` when the block physically arrives in h1's palm), and returns
-when the humans are done. Returning home in joint space matters: the hand-over pose is at the edge
-of the Panda's reach (elbow straight), and a pose servo back home could leave the arm in a flipped,
-stretched configuration from which every later pick timed out.
+when the humans are done.
 
 ``WAIT`` (the action after the colors) moves nothing: the core's wait step, no physics.
 
@@ -151,11 +149,13 @@ class BuildEnv(BuildSymbolicEnv):
             has_offscreen_renderer=offscreen,
             use_camera_obs=False,
             render_camera=self.camera,
-            # the game's observation comes from the core; robosuite's object sensors (game encoding,
-            # block states) recomputed every control step cost ~5% of an episode for nothing
+            # the game's observation comes from the core, the arm's state from the sim's data: robosuite's object
+            # sensors (~5% of an episode) and robot sensors (4%, py-spy 2026-12-25) sampled every control step for nothing
             **({"use_object_obs": False} | self.robosuite_kwargs),
         )
         self.sim_env.on_control_step = self._control_step_hook
+        for name in self.sim_env.observation_names:
+            self.sim_env.modify_observable(name, "enabled", False)
 
     def _control_step_hook(self, sim_env):
         if self.on_control_step is not None:

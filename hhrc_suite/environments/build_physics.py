@@ -33,7 +33,7 @@ from hhrc_suite.environments.failures import UNSTABLE, fallen_blocks, out_of_rea
 from hhrc_suite.environments.grasp_room import block_square
 from hhrc_suite.environments.human_acts import act_out, return_script
 from hhrc_suite.environments.human_scripts import HumanScript, ScriptRunner
-from hhrc_suite.environments.lean_control import JointPD, joint_pd_torques, lean_substep_control
+from hhrc_suite.environments.lean_control import JointPD, lean_substep_control
 from hhrc_suite.environments.layout import (
     TIPS_CLEAR, WIDE_HALF, BlockLayoutSampler, away_from_h1_hand, free_spot, in_reach,
     layout_half_extent, let_go_height)
@@ -378,8 +378,8 @@ class HHRCBuild(HHRCEnv):
         self.arm_joint_target = None
         self._homing_skips_osc = self._grip_ctrl_constant()
         self._substep_ctrl = lean_substep_control(self.sim, self.robots) if LEAN_SUBSTEPS else None
-        self._joint_pd = JointPD(self.sim, self.robots[0]) if LEAN_SUBSTEPS else (
-            lambda target: joint_pd_torques(self.sim, self.robots[0], target))
+        if LEAN_SUBSTEPS:  # HHRCEnv's drive_arm_joints with its lookups kept (by name each call: 3% of an episode)
+            self.drive_arm_joints = JointPD(self.sim, self.robots[0])
         self._clear_episode()
         self.game = self._external_game if self._external_game is not None else self._new_game()
         if not self.deterministic_reset:
@@ -403,12 +403,12 @@ class HHRCBuild(HHRCEnv):
         # gripper's ctrl stays what its controller set at the control step, so robosuite's OSC (2/3 of a
         # substep's cost in a profile) would compute arm torques that are overwritten at once
         if not policy_step and self.arm_joint_target is not None and self._homing_skips_osc:
-            self._joint_pd(self.arm_joint_target)
+            self.drive_arm_joints(self.arm_joint_target)
             return
         if not policy_step and self._substep_ctrl is not None:
             self._substep_ctrl()
             if self.arm_joint_target is not None:
-                self._joint_pd(self.arm_joint_target)
+                self.drive_arm_joints(self.arm_joint_target)
             return
         super()._pre_action(action, policy_step)
 

@@ -31,7 +31,7 @@ import numpy as np
 from robosuite.utils.observables import Observable
 
 from hhrc_suite.controllers.robot_indexes import arm_actuator_ids, arm_qpos_indexes, arm_qvel_indexes
-from hhrc_suite.environments.arm_homing import JOINT_KP, joint_pd_torques  # noqa: F401  (build_physics' with LEAN_SUBSTEPS off)
+from hhrc_suite.environments.arm_homing import JOINT_KP
 from hhrc_suite.environments.arm_homing import lean_substep_control as robosuite_substeps
 from hhrc_suite.environments.lean_robot import actuator_ranges, lean_robot_control
 from hhrc_suite.robosuite_internals import advance_observable_clock, enabled_parts, mj_data, mj_model

@@ -9,8 +9,10 @@ contact penetration over all control steps, the sub-goal state read from the phy
 core's, finished parts still standing after 1 s of sim time (arm held still), every change of holder (robot -> h1, h1 -> h2) with
 the receiving hand's distance to the block and its contact force at the switch, control steps a
 block spent welded to a hand without touching it, and under a palm facing down, the deepest
-penetration per pair of body kinds (block|table, block|h1, h1|robot, ...), wall and CPU time and the
-machine's load average (wall time means little on a loaded box; CPU time less so). The policies: the exact oracle
+penetration per pair of body kinds (block|table, block|h1, h1|robot, ...), wall and CPU time, the
+machine's load average (wall time means little on a loaded box; CPU time less so) and, measured just before each
+episode, the CPU time a step of robosuite's own Lift takes (``reference_step_s``, common.speed_reference: the box's
+speed then, so that tables run on different days compare as ratios). The policies: the exact oracle
 and a random policy (uniform over the action mask, seeded by the episode's seed), on the same tasks.
 Results are rewritten after every episode (a cut-short run keeps what it measured); the must-show
 figures per policy are printed at the end.
@@ -25,7 +27,7 @@ import time
 
 import gymnasium as gym
 import numpy as np
-from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
+from common import report, speed_reference  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
 
 import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.environments.flags import physics_flags
@@ -145,6 +147,9 @@ def summarize(rows) -> dict:
             # CPU seconds of the process: less dependent on the other jobs of a shared box than wall time
             "max_cpu_s": max(r.get("cpu_s", 0.0) for r in rs), "mean_cpu_s": float(np.mean([r.get("cpu_s", 0.0) for r in rs])),
             "load_avg_range": [min(r["load_avg"][0] for r in rs), max(r["load_avg"][1] for r in rs)],
+            # CPU per step of robosuite's Lift before each episode (common.speed_reference): the box's speed then
+            "reference_step_s_range": [min(r.get("reference_step_s", 0.0) for r in rs),
+                                       max(r.get("reference_step_s", 0.0) for r in rs)],
             "deepest_by_kind_m": deepest_by_kind(rs),
             "refusals_handed_back": sum(r["metrics"].get("refusals_handed_back", 0) for r in rs),
             "refusals_pushed_in_contact": sum(r["metrics"].get("refusals_pushed_in_contact", 0) for r in rs),
@@ -217,6 +222,7 @@ def main(argv=None):
             sym = gym.make("hhrc/BuildSymbolic-v0", task=task)
             s = play(sym, POLICIES[pol](), seed=k)
             sym.close()
+            reference = speed_reference()  # (not timed) the box's speed now: CPU s a step of robosuite's Lift
             phys = gym.make("hhrc/Build-v0", task=task)
             load0 = os.getloadavg()[0]
             t0, c0 = time.perf_counter(), time.process_time()
@@ -226,7 +232,8 @@ def main(argv=None):
             m = {**physics_metrics(phys), **refusal_metrics(refusals)}
             phys.close()
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
-                         "metrics": m, "wall_s": wall, "cpu_s": cpu, "load_avg": [load0, os.getloadavg()[0]]})
+                         "metrics": m, "wall_s": wall, "cpu_s": cpu, "reference_step_s": reference,
+                         "load_avg": [load0, os.getloadavg()[0]]})
             print(k, pol, p, s["return"], {key: m[key] for key in ("safety_events", "max_penetration_m",
                   "transfers_with_gap", "weld_steps_no_contact", "weld_steps_palm_down", "weld_steps_palm_down_unpinched", "built_agrees",
                   "finished_parts", "parts_standing_after_1s")}, f"{wall:.1f}s", flush=True)

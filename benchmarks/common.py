@@ -24,3 +24,24 @@ def step_cost(env, n_steps: int) -> float:
     for _ in range(n_steps):
         env.step(a)
     return (time.perf_counter() - t) / n_steps
+
+
+_REFERENCE_ENV = []
+
+
+def speed_reference(n_steps: int = 100) -> float:
+    """Seconds of CPU per control step of robosuite's own Lift (Panda, OSC, zero action) on this process: a fixed
+    workload of the same kinds (MuJoCo substeps, robosuite's Python) measured beside a timed run, so that two
+    tables run on days when the box ran at different speeds compare as ratios (the env is built once per process)."""
+    if not _REFERENCE_ENV:
+        import robosuite
+
+        _REFERENCE_ENV.append(robosuite.make("Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=False,
+                                             use_camera_obs=False, ignore_done=True))
+    env = _REFERENCE_ENV[0]
+    env.reset()
+    a = np.zeros(env.action_dim)
+    c = time.process_time()
+    for _ in range(n_steps):
+        env.step(a)
+    return (time.process_time() - c) / n_steps

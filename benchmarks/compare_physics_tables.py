@@ -7,7 +7,8 @@
 prints how many have the same physics, symbolic and metrics entries exactly, each one that differs (with the
 metric keys that do), the episodes over ``--wall-bound`` seconds of wall time, and the CPU-time ratio NEW/OLD
 (the box's speed drifts, so walls of two tables run at different times compare only roughly; CPU on a quiet box
-is the better ratio).
+is the better ratio), and, where both tables recorded it, the ratio of the box's speed reference (CPU per step of
+robosuite's Lift before each episode).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ def load_episodes(pattern: str, seed: int) -> dict:
 
 
 def compare(new_pattern: str, old_pattern: str, seeds: list[int], wall_bound: float) -> dict:
-    same, differ, over, cpu_ratio, walls = 0, [], [], [], []
+    same, differ, over, cpu_ratio, walls, over_cpu, ref_ratio = 0, [], [], [], [], 0, []
     for s in seeds:
         new, old = load_episodes(new_pattern, s), load_episodes(old_pattern, s)
         missing = sorted(set(old) - set(new))
@@ -51,10 +52,14 @@ def compare(new_pattern: str, old_pattern: str, seeds: list[int], wall_bound: fl
             walls.append(e["wall_s"])
             if e["wall_s"] > wall_bound:
                 over.append((round(e["wall_s"], 1), s, *key))
+            over_cpu += e["cpu_s"] > wall_bound
             cpu_ratio.append(e["cpu_s"] / o["cpu_s"])
+            if e.get("reference_step_s") and o.get("reference_step_s"):  # (tables from 2026-12-25 on record it)
+                ref_ratio.append(e["reference_step_s"] / o["reference_step_s"])
     return {"episodes": same + len(differ), "same": same, "differ": differ, "over": sorted(over, reverse=True),
-            "max_wall_s": max(walls), "median_wall_s": statistics.median(walls),
-            "median_cpu_ratio": statistics.median(cpu_ratio)}
+            "over_cpu": over_cpu, "max_wall_s": max(walls), "median_wall_s": statistics.median(walls),
+            "median_cpu_ratio": statistics.median(cpu_ratio),
+            "median_reference_ratio": statistics.median(ref_ratio) if ref_ratio else None}
 
 
 def main() -> None:
@@ -71,7 +76,9 @@ def main() -> None:
     for s, policy, task, keys, ret in r["differ"]:
         print(f"  {s}:{policy}:{task} metrics {keys}{' and its return' if ret else ''}")
     print(f"wall: {len(r['over'])} of {r['episodes']} over {a.wall_bound:g} s; max {r['max_wall_s']:.1f} s, "
-          f"median {r['median_wall_s']:.1f} s; CPU new/old median {r['median_cpu_ratio']:.2f}")
+          f"median {r['median_wall_s']:.1f} s; {r['over_cpu']} over it in CPU time; CPU new/old median "
+          f"{r['median_cpu_ratio']:.2f}" + (f"; the box's speed reference new/old median {r['median_reference_ratio']:.2f}"
+                                            if r["median_reference_ratio"] else ""))
     for w in r["over"][:20]:
         print("  ", w)
 

@@ -17,6 +17,7 @@ JOBS = [
     ["bench_symbolic.py", "--out", str(RESULTS / "symbolic.json")],
     ["hidden_part_matters.py", "--out", str(RESULTS / "hidden_part.json")],
     ["bench_build.py"],
+    ["bench_build_step_parts.py", "--out", str(RESULTS / "build_step_parts.json")],
 ]
 
 if __name__ == "__main__":

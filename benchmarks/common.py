@@ -16,14 +16,14 @@ def report(result: dict, out=None, leave_out: tuple[str, ...] = ()) -> None:
         Path(out).write_text(json.dumps(result, indent=1, default=float) + "\n")
 
 
-def step_cost(env, n_steps: int) -> float:
-    """Mean seconds per env.step with zero actions (after a reset)."""
+def step_cost(env, n_steps: int, clock=time.perf_counter) -> float:
+    """Mean seconds per env.step with zero actions (after a reset), by ``clock`` (wall time by default)."""
     env.reset()
     a = np.zeros(env.action_dim)
-    t = time.perf_counter()
+    t = clock()
     for _ in range(n_steps):
         env.step(a)
-    return (time.perf_counter() - t) / n_steps
+    return (clock() - t) / n_steps
 
 
 _REFERENCE_ENV = []
@@ -38,10 +38,4 @@ def speed_reference(n_steps: int = 100) -> float:
 
         _REFERENCE_ENV.append(robosuite.make("Lift", robots="Panda", has_renderer=False, has_offscreen_renderer=False,
                                              use_camera_obs=False, ignore_done=True))
-    env = _REFERENCE_ENV[0]
-    env.reset()
-    a = np.zeros(env.action_dim)
-    c = time.process_time()
-    for _ in range(n_steps):
-        env.step(a)
-    return (time.process_time() - c) / n_steps
+    return step_cost(_REFERENCE_ENV[0], n_steps, clock=time.process_time)

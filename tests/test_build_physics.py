@@ -276,14 +276,14 @@ def test_failed_block_is_not_picked_again_while_another_of_its_color_lies_ready(
         u = env.unwrapped
         reds = np.flatnonzero(u.sim_env.block_color_ids == RED)
         assert len(reds) == 2
-        first = u._choose_block(RED)
+        first = u.block_choice.choose(RED)
         real_pick = controllers.pick
         monkeypatch.setattr(controllers, "pick", lambda *a, **k: PrimitiveResult(False, 1, "grasp_failed"))
         o, r, term, trunc, info = env.step(RED)
         assert info["physical_failure"] == "pick:grasp_failed" and info["outcome"] == "none"
         assert info["physics"]["primitives"]["block"]["index"] == first
         monkeypatch.setattr(controllers, "pick", real_pick)
-        other = u._choose_block(RED)
+        other = u.block_choice.choose(RED)
         assert other != first and other in reds
         # forgotten once the block moved (e.g. h1 put another block down and pushed it)
         e = u.sim_env
@@ -291,7 +291,7 @@ def test_failed_block_is_not_picked_again_while_another_of_its_color_lies_ready(
         qpos[0] += 0.03
         e.sim.data.set_joint_qpos(e.blocks[first].joints[0], qpos)
         e.sim.forward()
-        assert u._failed_tries(first, e.blocks_pos()[first]) == 0
+        assert u.block_choice.failed_tries(first, e.blocks_pos()[first]) == 0
     finally:
         env.close()
 

@@ -141,8 +141,8 @@ SHIFT_STEP = 0.0025  # m: grasp points along the closing axis this far apart
 # a cube held 4 mm off across the pads went into h1's palm off its usual place; h2's push of a refusal then lost the
 # block's top (seed 6 task 17 and seed 0 task 0, random: 1 of 12 and 1 of 10 pushes not in contact; 0 with (0.0,))
 ACROSS_SHIFTS = (0.0,)
-# Near the robot's pedestal BuildEnv._grasp_yaw takes the smaller wrist turn from the gripper's yaw (<= 45 deg,
-# build_gym.NEAR_PEDESTAL): a wrist turned farther there has the OSC swing the hand sideways as it lowers (joint 5 turns
+# Near the robot's pedestal BlockChooser.grasp_yaw takes the smaller wrist turn from the gripper's yaw (<= 45 deg,
+# block_choice.NEAR_PEDESTAL): a wrist turned farther there has the OSC swing the hand sideways as it lowers (joint 5 turns
 # instead of joint 7). A refined grasp there turns the wrist at most max(WRIST_BOUND, the face grasp's own turn). Task
 # seed 2, random, task 3 (block1 0.37 m from the pedestal's axis, between block9 and block7): the 25 deg refinement of
 # the 29 deg face grasp (the roomiest, 1.5 mm) turned the wrist 54 deg, the hand swung 13 mm off in the descent and the

@@ -37,7 +37,8 @@ class BlockChooser:
     def __init__(self, env, arm):
         self.env, self.arm = env, arm
         self.failed_picks: dict[int, tuple[int, np.ndarray]] = {}
-        self._pedestal_gid = None  # (model, geom id of the pedestal's collision geom), found once per model
+        m = env.sim.model  # (one chooser per episode: a hard reset's new model comes with a new chooser)
+        self._pedestal_gid = next((g for g in range(m.ngeom) if (m.geom_id2name(g) or "").endswith("pedestal_col")), -1)
 
     def record_failure(self, i: int, xy) -> None:
         """Block ``i``'s pick from ``xy`` failed once more (a try counts again from 0 once the block moved)."""
@@ -124,14 +125,9 @@ class BlockChooser:
 
     def near_pedestal(self, xy) -> bool:
         """Whether ``xy`` lies within NEAR_PEDESTAL of the axis of the robot's pedestal (its mount's geom)."""
-        m = self.env.sim.model
-        cached = self._pedestal_gid
-        if cached is None or cached[0] is not m:  # the model is rebuilt on a hard reset
-            names = [m.geom_id2name(g) or "" for g in range(m.ngeom)]
-            cached = self._pedestal_gid = (m, next((g for g, n in enumerate(names) if n.endswith("pedestal_col")), -1))
-        if cached[1] < 0:
+        if self._pedestal_gid < 0:
             return False
-        axis = self.env.sim.data.geom_xpos[cached[1]][:2]
+        axis = self.env.sim.data.geom_xpos[self._pedestal_gid][:2]
         return float(np.linalg.norm(np.asarray(xy)[:2] - axis)) < NEAR_PEDESTAL
 
     def block_info(self, i: int) -> dict:

@@ -1,7 +1,7 @@
 """What two parts of a ``hhrc/Build-v0`` control step cost, measured side by side in one process (ratios hold on a
 box whose speed drifts by a quarter from one minute to the next, as this 2-core one does).
 
-    python benchmarks/bench_build_step_parts.py [--blocks 20] [--block 20] [--out results/build_step_parts.json]
+    python benchmarks/bench_build_step_parts.py [--blocks 10] [--block 100] [--out results/build_step_parts.json]
 
 1. The homing joint PD at a control step: arm_homing's ``joint_pd_torques`` (the arm's indices looked up by name each
    call) against lean_control's ``JointPD`` (HHRCBuild's ``drive_arm_joints`` since 2026-12-25), same torques.
@@ -29,11 +29,14 @@ from hhrc_suite.environments.arm_homing import joint_pd_torques
 from hhrc_suite.environments.lean_control import JointPD
 
 
-def alternate(a, b, blocks: int, block: int) -> tuple[float, float]:
-    """Median CPU seconds per call of ``a()`` and of ``b()``, run in alternating blocks of ``block`` calls."""
+def alternate(a, b, blocks: int, block: int, before=(None, None)) -> tuple[float, float]:
+    """Median CPU seconds per call of ``a()`` and of ``b()``, run in alternating blocks of ``block`` calls; ``before``:
+    what to call (untimed) ahead of each block of ``a`` and of ``b``."""
     ta, tb = [], []
     for _ in range(blocks):
-        for f, out in ((a, ta), (b, tb)):
+        for f, out, setup in ((a, ta, before[0]), (b, tb, before[1])):
+            if setup is not None:
+                setup()
             c = time.process_time()
             for _ in range(block):
                 f()
@@ -43,8 +46,8 @@ def alternate(a, b, blocks: int, block: int) -> tuple[float, float]:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--blocks", type=int, default=20, help="alternating blocks per pair")
-    ap.add_argument("--block", type=int, default=20, help="calls per block")
+    ap.add_argument("--blocks", type=int, default=10, help="alternating blocks per pair")
+    ap.add_argument("--block", type=int, default=100, help="calls per block (the first steps after a toggle cost more)")
     ap.add_argument("--out", default="")
     args = ap.parse_args(argv)
     if args.blocks < 1 or args.block < 1:
@@ -65,16 +68,11 @@ def main(argv=None) -> None:
         for n in names:
             env.modify_observable(n, "enabled", on)
 
-    def step_with():
-        observables(True)
+    def step():
         env.step(hold)
 
-    def step_without():
-        observables(False)
-        env.step(hold)
-
-    # (the toggle itself costs both sides the same; it is in both medians)
-    with_obs, without_obs = alternate(step_with, step_without, args.blocks, args.block)
+    with_obs, without_obs = alternate(step, step, args.blocks, args.block,
+                                      before=(lambda: observables(True), lambda: observables(False)))
     result = {
         "command": " ".join(["bench_build_step_parts.py"] + (sys.argv[1:] if argv is None else argv)),
         "machine": "2-core CPU box, no GPU",

@@ -1,9 +1,10 @@
 """The deep block|block contact that MuJoCo's sleeping islands produce in a two-block stack (docs/physics.md,
 sixteenth session).
 
-    HHRC_SLEEP=1 python sleep_contact_probe.py      # a contact 42.89 mm deep at substep 79 (MuJoCo 3.9.0)
-    python sleep_contact_probe.py                   # sleep off: none deeper than 0.1 mm
-    python sleep_contact_probe.py --hold-until 54   # sleep off, block 0 held at its pose through substep 54
+    HHRC_BOXBOX_GUARD=0 HHRC_SLEEP=1 python sleep_contact_probe.py  # 42.89 mm deep at substep 79 (MuJoCo 3.9.0)
+    python sleep_contact_probe.py                   # the default (sleep on, guarded): 0.38 mm, 4 contacts dropped
+    HHRC_SLEEP=0 python sleep_contact_probe.py      # sleep off: 0.38 mm, none dropped
+    HHRC_SLEEP=0 HHRC_BOXBOX_GUARD=0 python sleep_contact_probe.py --hold-until 54  # block 0 held through substep 54
 
 As in ``tests/test_block_landing.py``'s first case: after a reset of ``HHRCBuild`` (Panda, two-towers, seed 0)
 block 0 is put on the table and block 1 6 cm above it, faces aligned, and the arm holds still for 10 control
@@ -24,6 +25,7 @@ import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.environments.contacts import hold_still
 from hhrc_suite.environments.flags import physics_flags
 from hhrc_suite.environments.symbolic import as_spec
+from hhrc_suite.models import box_collision
 from hhrc_suite.models.arenas import TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 from hhrc_suite.robosuite_internals import mj_data, mj_model
@@ -72,7 +74,10 @@ def main() -> None:
     ap.add_argument("--report-mm", type=float, default=3.0)
     a = ap.parse_args()
     deepest = probe(a.hold_until, a.report_mm)
-    print(f"physics flags {physics_flags()}; mujoco {mujoco.__version__}; deepest contact {1000 * deepest:.2f} mm")
+    dropped, deepest_dropped = box_collision.dropped_contacts()
+    print(f"physics flags {physics_flags()}; mujoco {mujoco.__version__}; deepest contact {1000 * deepest:.2f} mm; "
+          f"box-box guard {box_collision.status()}, {dropped} contacts dropped "
+          f"(deepest {1000 * deepest_dropped:.2f} mm)")
 
 
 if __name__ == "__main__":

@@ -437,6 +437,8 @@ def test_async_vector_env_two_processes():  # ~5 s
 # same actions, outcomes, rewards and failures; last control steps two-towers-s1 1382 -> 1481, switch-drops-s0
 # 763 -> 807, sampled-s2 1829 -> 1883 (the cases with drops), tiny-fast 417 and two-towers-s0 1038 bit for bit as before.
 # (Put back to 29aba6b's trace in 185105c, when the pass-point drop went opt-in on a noisy timing; this trace again since.)
+# Re-recorded for issue 10 (eighteenth session): MuJoCo's sleeping islands on by default, with the box-box guard
+# (models/box_collision.py, environments/physics_sleep.py); see docs/log.md for what changed.
 GOLDEN = Path(__file__).resolve().parent / "data" / "physics_golden.json"
 
 
@@ -513,6 +515,10 @@ GOLDEN_POS_TOL_M = 2e-4
 
 
 def _check_golden(name):
+    from hhrc_suite.models import box_collision
+
+    if not box_collision.install():  # the trace is the default physics': sleeping on, guarded (physics_sleep.py)
+        pytest.skip(f"the box-box guard is not installed ({box_collision.status()}): sleeping stays off")
     want = json.loads(GOLDEN.read_text())[name]
     task = TaskSpec.from_dict(want["task"])
     got = play_golden(task, want["seed"], actions=[s["action"] for s in want["steps"]])

@@ -1,4 +1,4 @@
-"""HHRC_SLEEP (environments/physics_sleep.py, off by default): resting blocks fall asleep and drop out of the contact
+"""MuJoCo's sleeping islands (environments/physics_sleep.py, on by default with the box-box guard): resting blocks fall asleep and drop out of the contact
 list, the scene still counts them as resting (not in flight, not landing), and with the flag off nothing sleeps."""
 
 import numpy as np
@@ -38,7 +38,7 @@ def test_resting_blocks_sleep_and_count_as_resting(monkeypatch):
     env.close()
 
 
-def test_off_by_default_nothing_sleeps(monkeypatch):
+def test_with_sleeping_off_nothing_sleeps(monkeypatch):
     env = _settled(monkeypatch, False, steps=15)
     import mujoco
 

@@ -40,10 +40,10 @@ FALL_SPEED = 0.3  # m/s; h1's fumbles meet the table at 0.9-1.2 m/s
 
 
 def asleep_bodies(sim, body_ids) -> set:
-    """Those of ``body_ids`` asleep now (none where MuJoCo's sleeping is off in ``sim``'s model: HHRC_SLEEP,
+    """Those of ``body_ids`` asleep now (none where MuJoCo's sleeping is off in ``sim``'s model:
     environments/physics_sleep.py)."""
-    m = mj_model(sim)
-    if not m.opt.enableflags & int(mujoco.mjtEnableBit.mjENBL_SLEEP):
+    m, bit = mj_model(sim), getattr(mujoco.mjtEnableBit, "mjENBL_SLEEP", None)  # MuJoCo < 3.9: no sleeping
+    if bit is None or not m.opt.enableflags & int(bit):
         return set()
     ids = np.asarray(body_ids, dtype=int)
     return set(ids[mj_data(sim).body_awake[ids] == int(mujoco.mjtSleepState.mjS_ASLEEP)].tolist())

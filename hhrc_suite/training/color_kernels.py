@@ -15,15 +15,14 @@ from +0 and add the colors in order. `tests/test_networks.py` checks the equalit
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import platform
 import subprocess
-import tempfile
 import warnings
 from pathlib import Path
 
 import torch
+
+from hhrc_suite.native_build import compile_shared_library
 
 SOURCE = r"""
 #include <math.h>
@@ -261,33 +260,10 @@ _lib: ctypes.CDLL | None = None
 _tried = False
 
 
-def _cpu_flags() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("flags"):
-                return line
-    except OSError:
-        pass
-    return platform.processor()
-
-
 def compile_library(source: str, stem: str) -> ctypes.CDLL:
     """``source`` built with the system's C compiler and FLAGS (cached, keyed on the source, the compiler and the
     CPU flags) and loaded; raises OSError / subprocess.SubprocessError where it cannot be built."""
-    cc = os.environ.get("CC", "cc")
-    version = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30, check=True).stdout
-    key = hashlib.sha256("\0".join([source, *FLAGS, version, platform.machine(), _cpu_flags()]).encode()).hexdigest()
-    cache = Path(os.environ.get("HHRC_KERNEL_CACHE", Path.home() / ".cache" / "hhrc_suite" / "kernels"))
-    lib_path = cache / f"{stem}_{key[:16]}.so"
-    if not lib_path.exists():
-        cache.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=cache) as tmp:  # built aside, then renamed: concurrent runs are safe
-            src, out = Path(tmp) / "k.c", Path(tmp) / "k.so"
-            src.write_text(source)
-            subprocess.run([cc, *FLAGS, str(src), "-o", str(out), "-lm"], capture_output=True, text=True,
-                           timeout=120, check=True)
-            os.replace(out, lib_path)
-    return ctypes.CDLL(str(lib_path))
+    return compile_shared_library(source, stem, FLAGS)
 
 
 def _build() -> ctypes.CDLL:

@@ -1,0 +1,97 @@
+"""models.box_collision: the guard around MuJoCo's box-box collider drops the phantom contact (mujoco#3476) of a
+block landing on a sleeping block, and changes nothing where there is no phantom."""
+
+import os
+import shutil
+
+import numpy as np
+import pytest
+import robosuite
+
+import hhrc_suite  # noqa: F401  (registers the environments)
+from hhrc_suite.environments import physics_sleep
+from hhrc_suite.environments.flags import physics_flags
+from hhrc_suite.environments.symbolic import as_spec
+from hhrc_suite.models import box_collision
+from hhrc_suite.models.arenas import TABLE_TOP_Z
+from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
+
+pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None, reason="no C compiler")
+
+
+def _stack_and_hold(sleep: bool, monkeypatch, deepest_substep_contact, offset: float = 0.0):
+    """Block 1 let fall from 6 cm onto block 0 resting on the table (``offset`` off its centre); the deepest
+    contact (m) over 10 held control steps and the blocks' final poses."""
+    monkeypatch.setattr(physics_sleep, "SLEEP", sleep)
+    env = robosuite.make("HHRCBuild", robots="Panda", task=as_spec("two-towers"), seed=0)
+    try:
+        env.reset()
+        p0 = env.scene.block_pos(0)
+        p0[2] = TABLE_TOP_Z + BLOCK_HALF_SIZE
+        start = p0 + np.array([offset, 0.0, 2 * BLOCK_HALF_SIZE + 0.06])
+        for i, pos in enumerate((p0, start)):
+            env.sim.data.set_joint_qpos(env.scene.blocks[i].joints[0], [*pos, 1, 0, 0, 0])
+            env.sim.data.set_joint_qvel(env.scene.blocks[i].joints[0], np.zeros(6))
+        env.sim.forward()
+        deepest = deepest_substep_contact(env, 10)
+        return deepest, env.blocks_pos().copy()
+    finally:
+        env.close()
+
+
+@pytest.fixture
+def guard_off(monkeypatch):
+    """MuJoCo's own box-box collider for the test, the guard back after it."""
+    monkeypatch.setattr(box_collision, "ENABLED", False)
+    box_collision.uninstall()
+    yield
+    monkeypatch.undo()
+    box_collision.uninstall()
+    assert box_collision.install()
+
+
+def test_the_guard_is_installed_by_default_and_recorded():
+    flags = physics_flags()
+    assert box_collision.installed() and box_collision.status() == "installed"
+    assert flags["BOXBOX_GUARD"] is True and flags["SLEEP"] is (physics_sleep.SLEEP is not False)
+
+
+def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkeypatch, deepest_substep_contact):
+    box_collision.install()
+    before = box_collision.dropped_contacts()[0]
+    deepest, _ = _stack_and_hold(True, monkeypatch, deepest_substep_contact)
+    dropped, deepest_dropped = box_collision.dropped_contacts()
+    assert deepest <= 0.003, deepest
+    assert dropped > before and deepest_dropped > 0.02  # the phantom was there, about a block deep
+
+
+def test_without_the_guard_the_phantom_is_there(monkeypatch, deepest_substep_contact, guard_off):
+    """The same stack with MuJoCo's own collider: the contact the guard drops (so the test above can fail)."""
+    assert not box_collision.installed() and physics_flags()["BOXBOX_GUARD"] is False
+    deepest, _ = _stack_and_hold(True, monkeypatch, deepest_substep_contact)
+    assert deepest > 0.02, deepest
+
+
+def test_with_sleeping_off_the_guard_changes_nothing(monkeypatch, deepest_substep_contact):
+    """No phantom with sleeping off: the same poses bit for bit with the guard as with MuJoCo's own collider."""
+    box_collision.install()
+    before = box_collision.dropped_contacts()[0]
+    guarded = _stack_and_hold(False, monkeypatch, deepest_substep_contact, offset=0.6 * BLOCK_HALF_SIZE)
+    assert box_collision.dropped_contacts()[0] == before
+    monkeypatch.setattr(box_collision, "ENABLED", False)
+    box_collision.uninstall()
+    try:
+        plain = _stack_and_hold(False, monkeypatch, deepest_substep_contact, offset=0.6 * BLOCK_HALF_SIZE)
+    finally:
+        monkeypatch.setattr(box_collision, "ENABLED", True)
+        box_collision.uninstall()
+        box_collision.install()
+    assert guarded[0] == plain[0] and np.array_equal(guarded[1], plain[1])
+
+
+def test_default_sleep_follows_the_guard(monkeypatch, guard_off):
+    """HHRC_SLEEP unset: sleeping only where the guard is installed; HHRC_SLEEP=1 sleeps without it too."""
+    monkeypatch.setattr(physics_sleep, "SLEEP", None)
+    assert physics_sleep.sleep_on() is False
+    monkeypatch.setattr(physics_sleep, "SLEEP", True)
+    assert physics_sleep.sleep_on() is True

@@ -31,6 +31,7 @@ from common import report, speed_reference  # noqa: E402  (benchmarks/ is on sys
 
 import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.environments.flags import physics_flags
+from hhrc_suite.models import box_collision
 from hhrc_suite.tasks.distribution import TaskDistribution
 from hhrc_suite.tasks.policies import OraclePolicy, RandomPolicy
 
@@ -141,6 +142,7 @@ def summarize(rows) -> dict:
             "weld_steps_palm_down": sum(r["metrics"]["weld_steps_palm_down"] for r in rs),
             "weld_steps_palm_down_unpinched": sum(r["metrics"]["weld_steps_palm_down_unpinched"] for r in rs),
             "built_agrees_episodes": sum(1 for r in rs if r["metrics"]["built_agrees"]),
+            "boxbox_contacts_dropped": sum(r["metrics"].get("boxbox_contacts_dropped", 0) for r in rs),
             "finished_parts": sum(r["metrics"]["finished_parts"] for r in rs),
             "parts_standing_after_1s": sum(r["metrics"]["parts_standing_after_1s"] for r in rs),
             "max_wall_s": max(r["wall_s"] for r in rs), "mean_wall_s": float(np.mean([r["wall_s"] for r in rs])),
@@ -187,7 +189,7 @@ def must_show(summary: dict) -> None:
               f"deepest penetration {1000 * s['max_penetration_m']:.1f} mm; human-robot contacts {s['safety_events']}; "
               f"failure steps {100 * s['failure_steps_per_step']:.2f}%; returns within 5% {s['episodes_within_5pct']}/{n} "
               f"(mean {s['mean_return_physics']:.2f} vs symbolic {s['mean_return_symbolic']:.2f}); truncated above "
-              f"symbolic {s['truncated_above_symbolic']}; wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
+              f"symbolic {s['truncated_above_symbolic']}; box-box contacts dropped {s['boxbox_contacts_dropped']}; wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
               f"(CPU {s['mean_cpu_s']:.1f} s mean, {s['max_cpu_s']:.1f} s max) "
               f"at load {s['load_avg_range'][0]:.1f}-{s['load_avg_range'][1]:.1f}", flush=True)
         f = s["push_force_n"]
@@ -227,9 +229,12 @@ def main(argv=None):
             load0 = os.getloadavg()[0]
             t0, c0 = time.perf_counter(), time.process_time()
             refusals = watch_refusals(phys)
+            box_collision.reset_counts()
             p = play(phys, POLICIES[pol](), seed=k)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            m = {**physics_metrics(phys), **refusal_metrics(refusals)}
+            dropped, deepest_dropped = box_collision.dropped_contacts()  # MuJoCo's phantom box-box contacts
+            m = {**physics_metrics(phys), **refusal_metrics(refusals), "boxbox_contacts_dropped": dropped,
+                 "boxbox_deepest_dropped_m": deepest_dropped}
             phys.close()
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
                          "metrics": m, "wall_s": wall, "cpu_s": cpu, "reference_step_s": reference,

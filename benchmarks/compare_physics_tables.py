@@ -35,7 +35,19 @@ def load_episodes(pattern: str, seed: int) -> dict:
     return {(e["policy"], e["task"]): e for e in json.loads(path.read_text())["episodes"]}
 
 
-def compare(new_pattern: str, old_pattern: str, seeds: list[int], wall_bound: float) -> dict:
+def _equal(a, b, atol: float) -> bool:
+    """Entries equal, floats (also inside lists and dicts) within ``atol``."""
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= atol
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(_equal(x, y, atol) for x, y in zip(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_equal(a[k], b[k], atol) for k in a)
+    return a == b
+
+
+def compare(new_pattern: str, old_pattern: str, seeds: list[int], wall_bound: float, atol: float = 0.0) -> dict:
+    """Metric keys only one table has (added to the bench later) are left out of the comparison."""
     same, differ, over, cpu_ratio, walls, over_cpu, ref_ratio = 0, [], [], [], [], 0, []
     for s in seeds:
         new, old = load_episodes(new_pattern, s), load_episodes(old_pattern, s)
@@ -44,10 +56,12 @@ def compare(new_pattern: str, old_pattern: str, seeds: list[int], wall_bound: fl
             raise SystemExit(f"seed {s}: episodes {missing[:5]} of OLD are missing from NEW")
         for key, e in sorted(new.items()):
             o = old[key]
-            if (e["physics"], e["metrics"], e["symbolic"]) == (o["physics"], o["metrics"], o["symbolic"]):
+            keys = [k for k in e["metrics"].keys() & o["metrics"].keys()
+                    if not _equal(e["metrics"][k], o["metrics"][k], atol)]
+            if not keys and _equal(e["physics"], o["physics"], atol) and _equal(e["symbolic"], o["symbolic"], atol):
                 same += 1
             else:
-                keys = [k for k in e["metrics"] if e["metrics"][k] != o["metrics"].get(k)]
+                keys = sorted(keys)
                 differ.append((s, *key, keys, e["physics"]["return"] != o["physics"]["return"]))
             walls.append(e["wall_s"])
             if e["wall_s"] > wall_bound:
@@ -68,10 +82,12 @@ def main() -> None:
     ap.add_argument("old", help="the table to compare with, same form")
     ap.add_argument("--seeds", default="0-11")
     ap.add_argument("--wall-bound", type=float, default=20.0, help="seconds (issue 10's bound)")
+    ap.add_argument("--atol", type=float, default=0.0, help="floats within this count as the same (default: exact)")
     a = ap.parse_args()
-    r = compare(a.new, a.old, seed_range(a.seeds), a.wall_bound)
+    r = compare(a.new, a.old, seed_range(a.seeds), a.wall_bound, a.atol)
     returns = sum(d[4] for d in r["differ"])
-    print(f"{r['episodes']} episodes: {r['same']} the same in every entry, {len(r['differ'])} differ "
+    within = f" (floats within {a.atol:g})" if a.atol else ""
+    print(f"{r['episodes']} episodes: {r['same']} the same in every entry{within}, {len(r['differ'])} differ "
           f"({returns} in their physics return)")
     for s, policy, task, keys, ret in r["differ"]:
         print(f"  {s}:{policy}:{task} metrics {keys}{' and its return' if ret else ''}")

@@ -58,11 +58,12 @@ def test_the_guard_is_installed_by_default_and_recorded():
 
 def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkeypatch, deepest_substep_contact):
     box_collision.install()
-    before = box_collision.dropped_contacts()[0]
+    box_collision.reset_counts()
     deepest, _ = _stack_and_hold(True, monkeypatch, deepest_substep_contact)
     dropped, deepest_dropped = box_collision.dropped_contacts()
     assert deepest <= 0.003, deepest
-    assert dropped > before and deepest_dropped > 0.02  # the phantom was there, about a block deep
+    assert dropped > 0 and deepest_dropped > 0.02  # the phantom was there, about a block deep
+    assert box_collision.deepest_dropped_pair() == "block0_box|block1_box"
 
 
 def test_without_the_guard_the_phantom_is_there(monkeypatch, deepest_substep_contact, guard_off):

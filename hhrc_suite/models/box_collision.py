@@ -24,16 +24,25 @@ from pathlib import Path
 
 SOURCE = r"""
 #include <math.h>
+#include <stdio.h>
 #include <mujoco/mujoco.h>
 
 static mjfCollision box_box = 0;   /* the collider the guard wraps (the table's entry when installed) */
 static long long dropped = 0;      /* statistics of this process: contacts dropped, the deepest of them */
 static double deepest_dropped = 0;
+static char deepest_pair[256] = "";  /* "geom1|geom2" of the deepest dropped contact (names, else ids) */
 
 void guard_wrap(mjfCollision f) { box_box = f; }
 long long guard_dropped(void) { return dropped; }
 double guard_deepest_dropped(void) { return deepest_dropped; }
-void guard_reset_counts(void) { dropped = 0; deepest_dropped = 0; }
+const char* guard_deepest_pair(void) { return deepest_pair; }
+void guard_reset_counts(void) { dropped = 0; deepest_dropped = 0; deepest_pair[0] = 0; }
+
+static const char* geom_name(const mjModel* m, int g, char* buf) {
+  if (m->name_geomadr[g] >= 0 && m->names[m->name_geomadr[g]]) return m->names + m->name_geomadr[g];
+  snprintf(buf, 16, "geom %d", g);
+  return buf;
+}
 
 /* max over the points of box g of p . n (geom_xmat is row major: column k is the box's axis k) */
 static double support(const mjModel* m, const mjData* d, int g, const double n[3]) {
@@ -55,7 +64,11 @@ int guard_box_box(const mjModel* m, mjData* d, mjPreContact* con, int g1, int g2
     double depth = -con[i].dist;
     if (depth > overlap + 1e-4) {
       dropped++;
-      if (depth > deepest_dropped) deepest_dropped = depth;
+      if (depth > deepest_dropped) {
+        char b1[16], b2[16];
+        deepest_dropped = depth;
+        snprintf(deepest_pair, sizeof deepest_pair, "%s|%s", geom_name(m, g1, b1), geom_name(m, g2, b2));
+      }
       continue;
     }
     if (kept != i) con[kept] = con[i];
@@ -92,6 +105,7 @@ def _build() -> ctypes.CDLL:
     guard.guard_wrap.restype = guard.guard_reset_counts.restype = None
     guard.guard_dropped.restype = ctypes.c_longlong
     guard.guard_deepest_dropped.restype = ctypes.c_double
+    guard.guard_deepest_pair.restype = ctypes.c_char_p
     return guard
 
 
@@ -148,6 +162,11 @@ def dropped_contacts() -> tuple[int, float]:
     if _guard is None:
         return 0, 0.0
     return int(_guard.guard_dropped()), float(_guard.guard_deepest_dropped())
+
+
+def deepest_dropped_pair() -> str:
+    """``"geom1|geom2"`` (names where the model has them) of the deepest contact dropped, or ``""``."""
+    return _guard.guard_deepest_pair().decode() if _guard is not None else ""
 
 
 def reset_counts() -> None:

@@ -143,6 +143,7 @@ def summarize(rows) -> dict:
             "weld_steps_palm_down_unpinched": sum(r["metrics"]["weld_steps_palm_down_unpinched"] for r in rs),
             "built_agrees_episodes": sum(1 for r in rs if r["metrics"]["built_agrees"]),
             "boxbox_contacts_dropped": sum(r["metrics"].get("boxbox_contacts_dropped", 0) for r in rs),
+            "boxbox_penetrating_dropped": sum(r["metrics"].get("boxbox_penetrating_dropped", 0) for r in rs),
             "finished_parts": sum(r["metrics"]["finished_parts"] for r in rs),
             "parts_standing_after_1s": sum(r["metrics"]["parts_standing_after_1s"] for r in rs),
             "max_wall_s": max(r["wall_s"] for r in rs), "mean_wall_s": float(np.mean([r["wall_s"] for r in rs])),
@@ -189,7 +190,7 @@ def must_show(summary: dict) -> None:
               f"deepest penetration {1000 * s['max_penetration_m']:.1f} mm; human-robot contacts {s['safety_events']}; "
               f"failure steps {100 * s['failure_steps_per_step']:.2f}%; returns within 5% {s['episodes_within_5pct']}/{n} "
               f"(mean {s['mean_return_physics']:.2f} vs symbolic {s['mean_return_symbolic']:.2f}); truncated above "
-              f"symbolic {s['truncated_above_symbolic']}; box-box contacts dropped {s['boxbox_contacts_dropped']}; wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
+              f"symbolic {s['truncated_above_symbolic']}; box-box contacts dropped {s['boxbox_contacts_dropped']} ({s['boxbox_penetrating_dropped']} penetrating); wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
               f"(CPU {s['mean_cpu_s']:.1f} s mean, {s['max_cpu_s']:.1f} s max) "
               f"at load {s['load_avg_range'][0]:.1f}-{s['load_avg_range'][1]:.1f}", flush=True)
         f = s["push_force_n"]
@@ -232,9 +233,9 @@ def main(argv=None):
             box_collision.reset_counts()
             p = play(phys, POLICIES[pol](), seed=k)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-            dropped, deepest_dropped = box_collision.dropped_contacts()  # MuJoCo's phantom box-box contacts
+            dropped, penetrating, deepest_dropped = box_collision.dropped_contacts()  # impossible box-box contacts
             m = {**physics_metrics(phys), **refusal_metrics(refusals), "boxbox_contacts_dropped": dropped,
-                 "boxbox_deepest_dropped_m": deepest_dropped}
+                 "boxbox_penetrating_dropped": penetrating, "boxbox_deepest_dropped_m": deepest_dropped}
             phys.close()
             rows.append({"task": k, "name": task.name, "policy": pol, "physics": p, "symbolic": s,
                          "metrics": m, "wall_s": wall, "cpu_s": cpu, "reference_step_s": reference,

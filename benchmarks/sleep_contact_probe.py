@@ -74,7 +74,7 @@ def main() -> None:
     ap.add_argument("--report-mm", type=float, default=3.0)
     a = ap.parse_args()
     deepest = probe(a.hold_until, a.report_mm)
-    dropped, deepest_dropped = box_collision.dropped_contacts()
+    dropped, _, deepest_dropped = box_collision.dropped_contacts()
     print(f"physics flags {physics_flags()}; mujoco {mujoco.__version__}; deepest contact {1000 * deepest:.2f} mm; "
           f"box-box guard {box_collision.status()}, {dropped} contacts dropped "
           f"(deepest {1000 * deepest_dropped:.2f} mm)")

@@ -60,9 +60,9 @@ def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkey
     box_collision.install()
     box_collision.reset_counts()
     deepest, _ = _stack_and_hold(True, monkeypatch, deepest_substep_contact)
-    dropped, deepest_dropped = box_collision.dropped_contacts()
+    dropped, penetrating, deepest_dropped = box_collision.dropped_contacts()
     assert deepest <= 0.003, deepest
-    assert dropped > 0 and deepest_dropped > 0.02  # the phantom was there, about a block deep
+    assert dropped >= penetrating > 0 and deepest_dropped > 0.02  # the phantom was there, about a block deep
     assert box_collision.deepest_dropped_pair() == "block0_box|block1_box"
 
 
@@ -76,9 +76,9 @@ def test_without_the_guard_the_phantom_is_there(monkeypatch, deepest_substep_con
 def test_with_sleeping_off_the_guard_changes_nothing(monkeypatch, deepest_substep_contact):
     """No phantom with sleeping off: the same poses bit for bit with the guard as with MuJoCo's own collider."""
     box_collision.install()
-    before = box_collision.dropped_contacts()[0]
+    box_collision.reset_counts()
     guarded = _stack_and_hold(False, monkeypatch, deepest_substep_contact, offset=0.6 * BLOCK_HALF_SIZE)
-    assert box_collision.dropped_contacts()[0] == before
+    assert box_collision.dropped_contacts() == (0, 0, 0.0)
     monkeypatch.setattr(box_collision, "ENABLED", False)
     box_collision.uninstall()
     try:

@@ -4,7 +4,8 @@ For two boxes resting face to face, MuJoCo 3.9's ``mjc_BoxBox`` can return a con
 (docs/physics.md, sixteenth session: 42.89 mm between two stacked blocks, ``benchmarks/sleep_contact_probe.py``);
 the solver then pushes the upper block off. No point of two boxes can be deeper along a contact's normal than
 the overlap of the boxes' projections on that normal, so the guard drops exactly the contacts deeper than that
-overlap (plus 0.1 mm) and passes every other contact unchanged: a pair that never meets the phantom collides
+overlap (plus 0.1 mm; within-margin contacts closer than the boxes' separation along the normal are dropped
+by the same rule, being no more possible) and passes every other contact unchanged: a pair that never meets the phantom collides
 bit for bit as without the guard. With the guard, MuJoCo's sleeping islands are safe for the blocks and the
 physics body turns them on by default (``environments.physics_sleep``).
 
@@ -28,15 +29,17 @@ SOURCE = r"""
 #include <mujoco/mujoco.h>
 
 static mjfCollision box_box = 0;   /* the collider the guard wraps (the table's entry when installed) */
-static long long dropped = 0;      /* statistics of this process: contacts dropped, the deepest of them */
+static long long dropped = 0;      /* statistics of this process: contacts dropped, those of them that */
+static long long dropped_deep = 0; /* penetrate (dist < 0: the phantom), and the deepest of them */
 static double deepest_dropped = 0;
 static char deepest_pair[256] = "";  /* "geom1|geom2" of the deepest dropped contact (names, else ids) */
 
 void guard_wrap(mjfCollision f) { box_box = f; }
 long long guard_dropped(void) { return dropped; }
+long long guard_dropped_penetrating(void) { return dropped_deep; }
 double guard_deepest_dropped(void) { return deepest_dropped; }
 const char* guard_deepest_pair(void) { return deepest_pair; }
-void guard_reset_counts(void) { dropped = 0; deepest_dropped = 0; deepest_pair[0] = 0; }
+void guard_reset_counts(void) { dropped = dropped_deep = 0; deepest_dropped = 0; deepest_pair[0] = 0; }
 
 static const char* geom_name(const mjModel* m, int g, char* buf) {
   if (m->name_geomadr[g] >= 0 && m->names[m->name_geomadr[g]]) return m->names + m->name_geomadr[g];
@@ -64,6 +67,7 @@ int guard_box_box(const mjModel* m, mjData* d, mjPreContact* con, int g1, int g2
     double depth = -con[i].dist;
     if (depth > overlap + 1e-4) {
       dropped++;
+      if (depth > 0) dropped_deep++;
       if (depth > deepest_dropped) {
         char b1[16], b2[16];
         deepest_dropped = depth;
@@ -103,7 +107,7 @@ def _build() -> ctypes.CDLL:
     guard = compile_shared_library(SOURCE, "box_box_guard", ["-O2", "-shared", "-fPIC", f"-I{include}"])
     guard.guard_wrap.argtypes = [ctypes.c_void_p]
     guard.guard_wrap.restype = guard.guard_reset_counts.restype = None
-    guard.guard_dropped.restype = ctypes.c_longlong
+    guard.guard_dropped.restype = guard.guard_dropped_penetrating.restype = ctypes.c_longlong
     guard.guard_deepest_dropped.restype = ctypes.c_double
     guard.guard_deepest_pair.restype = ctypes.c_char_p
     return guard
@@ -157,11 +161,13 @@ def status() -> str:
     return _why_not if _tried else "not tried"
 
 
-def dropped_contacts() -> tuple[int, float]:
-    """Contacts the guard dropped in this process since it was built or last reset, and the deepest (m)."""
+def dropped_contacts() -> tuple[int, int, float]:
+    """Since the guard was built or its counts last reset, in this process: the contacts it dropped, those of them
+    that penetrate (the phantom; the others are within-margin contacts closer than the boxes' separation along the
+    normal, which no pair of boxes can have either), and the deepest (m, 0 where none penetrates)."""
     if _guard is None:
-        return 0, 0.0
-    return int(_guard.guard_dropped()), float(_guard.guard_deepest_dropped())
+        return 0, 0, 0.0
+    return int(_guard.guard_dropped()), int(_guard.guard_dropped_penetrating()), float(_guard.guard_deepest_dropped())
 
 
 def deepest_dropped_pair() -> str:

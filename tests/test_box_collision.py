@@ -3,6 +3,8 @@ block landing on a sleeping block, and changes nothing where there is no phantom
 
 import os
 import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -16,7 +18,7 @@ from hhrc_suite.models import box_collision
 from hhrc_suite.models.arenas import TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 
-pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None, reason="no C compiler")
+needs_cc = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None, reason="no C compiler")
 
 
 def _stack_and_hold(sleep: bool, monkeypatch, deepest_substep_contact, offset: float = 0.0):
@@ -50,12 +52,14 @@ def guard_off(monkeypatch):
     assert box_collision.install()
 
 
+@needs_cc
 def test_the_guard_is_installed_by_default_and_recorded():
     flags = physics_flags()
     assert box_collision.installed() and box_collision.status() == "installed"
     assert flags["BOXBOX_GUARD"] is True and flags["SLEEP"] is (physics_sleep.SLEEP is not False)
 
 
+@needs_cc
 def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkeypatch, deepest_substep_contact):
     box_collision.install()
     box_collision.reset_counts()
@@ -66,6 +70,7 @@ def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkey
     assert box_collision.deepest_dropped_pair() == "block0_box|block1_box"
 
 
+@needs_cc
 def test_without_the_guard_the_phantom_is_there(monkeypatch, deepest_substep_contact, guard_off):
     """The same stack with MuJoCo's own collider: the contact the guard drops (so the test above can fail)."""
     assert not box_collision.installed() and physics_flags()["BOXBOX_GUARD"] is False
@@ -73,6 +78,7 @@ def test_without_the_guard_the_phantom_is_there(monkeypatch, deepest_substep_con
     assert deepest > 0.02, deepest
 
 
+@needs_cc
 def test_with_sleeping_off_the_guard_changes_nothing(monkeypatch, deepest_substep_contact):
     """No phantom with sleeping off: the same poses bit for bit with the guard as with MuJoCo's own collider."""
     box_collision.install()
@@ -90,9 +96,34 @@ def test_with_sleeping_off_the_guard_changes_nothing(monkeypatch, deepest_subste
     assert guarded[0] == plain[0] and np.array_equal(guarded[1], plain[1])
 
 
+@needs_cc
 def test_default_sleep_follows_the_guard(monkeypatch, guard_off):
     """HHRC_SLEEP unset: sleeping only where the guard is installed; HHRC_SLEEP=1 sleeps without it too."""
     monkeypatch.setattr(physics_sleep, "SLEEP", None)
     assert physics_sleep.sleep_on() is False
     monkeypatch.setattr(physics_sleep, "SLEEP", True)
     assert physics_sleep.sleep_on() is True
+
+
+NO_COMPILER = """
+import warnings, robosuite, hhrc_suite
+from hhrc_suite.environments.flags import physics_flags
+from hhrc_suite.models import box_collision
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    env = robosuite.make("HHRCBuild", robots="Panda", task="two-towers", seed=0)
+    env.reset()
+flags = physics_flags()
+print(flags["SLEEP"], flags["BOXBOX_GUARD"], box_collision.status().startswith("not built"),
+      any("sleeping islands stay off" in str(w.message) for w in caught))
+"""
+
+
+def test_without_a_compiler_sleep_stays_off_with_a_warning(tmp_path):
+    """No compiler (CC names none, an empty kernel cache): no guard, no sleep, the env runs, a warning says why."""
+    env = {**os.environ, "CC": str(tmp_path / "no-such-cc"), "HHRC_KERNEL_CACHE": str(tmp_path / "cache")}
+    env.pop("HHRC_SLEEP", None)
+    env.pop("HHRC_BOXBOX_GUARD", None)
+    out = subprocess.run([sys.executable, "-c", NO_COMPILER], capture_output=True, text=True, timeout=300, env=env)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.strip().splitlines()[-1].split() == ["False", "False", "True", "True"], out.stdout

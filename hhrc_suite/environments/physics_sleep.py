@@ -27,8 +27,8 @@ import warnings
 
 import numpy as np
 
-# asleep_bodies: a query of the model layer (the scene counts asleep blocks as resting); re-exported here
 from hhrc_suite.models import box_collision
+# asleep_bodies: a query of the model layer (the scene counts asleep blocks as resting); re-exported here
 from hhrc_suite.models.scene import asleep_bodies  # noqa: F401
 from hhrc_suite.robosuite_internals import mj_model
 
@@ -74,8 +74,8 @@ def apply_sleep(sim, sleeper_bodies=()) -> None:
 
     on = sleep_on()
     if SLEEP is None and not on and box_collision.status() != "HHRC_BOXBOX_GUARD=0":
-        _warn_once(f"MuJoCo's sleeping islands stay off (the physics of HHRC_SLEEP=0, slower): the box-box guard is "
-                   f"not installed ({box_collision.status()})")
+        _warn_once(f"MuJoCo's sleeping islands stay off (the physics of HHRC_SLEEP=0 HHRC_BOXBOX_GUARD=0, slower): the "
+                   f"box-box guard is not installed ({box_collision.status()})")
     if SLEEP and not box_collision.installed():
         _warn_once(f"HHRC_SLEEP=1 without the box-box guard ({box_collision.status()}): a block landing on a "
                    "sleeping one can meet MuJoCo's phantom contact (mujoco#3476)")

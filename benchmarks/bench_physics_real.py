@@ -190,7 +190,9 @@ def must_show(summary: dict) -> None:
               f"deepest penetration {1000 * s['max_penetration_m']:.1f} mm; human-robot contacts {s['safety_events']}; "
               f"failure steps {100 * s['failure_steps_per_step']:.2f}%; returns within 5% {s['episodes_within_5pct']}/{n} "
               f"(mean {s['mean_return_physics']:.2f} vs symbolic {s['mean_return_symbolic']:.2f}); truncated above "
-              f"symbolic {s['truncated_above_symbolic']}; box-box contacts dropped {s['boxbox_contacts_dropped']} ({s['boxbox_penetrating_dropped']} penetrating); wall {s['mean_wall_s']:.1f} s mean, {s['max_wall_s']:.1f} s max "
+              f"symbolic {s['truncated_above_symbolic']}; box-box contacts dropped {s['boxbox_contacts_dropped']} "
+              f"({s['boxbox_penetrating_dropped']} penetrating); wall {s['mean_wall_s']:.1f} s mean, "
+              f"{s['max_wall_s']:.1f} s max "
               f"(CPU {s['mean_cpu_s']:.1f} s mean, {s['max_cpu_s']:.1f} s max) "
               f"at load {s['load_avg_range'][0]:.1f}-{s['load_avg_range'][1]:.1f}", flush=True)
         f = s["push_force_n"]
@@ -227,10 +229,10 @@ def main(argv=None):
             sym.close()
             reference = speed_reference()  # (not timed) the box's speed now: CPU s a step of robosuite's Lift
             phys = gym.make("hhrc/Build-v0", task=task)
+            box_collision.reset_counts()  # (untimed) the guard's counts are per episode
             load0 = os.getloadavg()[0]
             t0, c0 = time.perf_counter(), time.process_time()
             refusals = watch_refusals(phys)
-            box_collision.reset_counts()
             p = play(phys, POLICIES[pol](), seed=k)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
             dropped, penetrating, deepest_dropped = box_collision.dropped_contacts()  # impossible box-box contacts

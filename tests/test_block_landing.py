@@ -12,25 +12,7 @@ import robosuite
 
 import hhrc_suite  # noqa: F401  (registers the environments)
 from hhrc_suite.environments.symbolic import as_spec
-from hhrc_suite.models.arenas import TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
-
-
-def _fall_onto(env, deepest_substep_contact, offset: float, height: float, vz: float = 0.0) -> float:
-    """Block 1 let fall from ``height`` (m, its bottom over block 0's top) onto block 0 at rest, ``offset`` (m)
-    off block 0's centre along its x axis, starting at ``vz`` (m/s). The deepest contact (m) of any substep."""
-    env.reset()
-    p0 = env.scene.block_pos(0)
-    p0[2] = TABLE_TOP_Z + BLOCK_HALF_SIZE
-    quat = [1, 0, 0, 0]
-    h = BLOCK_HALF_SIZE
-    start = p0 + np.array([offset, 0.0, 2 * h + height])
-    moves = {0: (p0, np.zeros(6)), 1: (start, np.array([0, 0, vz, 0, 0, 0]))}
-    for i, (pos, vel) in moves.items():
-        env.sim.data.set_joint_qpos(env.scene.blocks[i].joints[0], [*pos, *quat])
-        env.sim.data.set_joint_qvel(env.scene.blocks[i].joints[0], vel)
-    env.sim.forward()
-    return deepest_substep_contact(env, 10)
 
 
 @pytest.fixture(scope="module")
@@ -41,8 +23,8 @@ def env():
 
 
 @pytest.mark.parametrize("offset", [0.0, 0.6 * BLOCK_HALF_SIZE])
-def test_a_block_falling_onto_a_block_lands_within_3_mm(env, offset, deepest_substep_contact):
+def test_a_block_falling_onto_a_block_lands_within_3_mm(env, offset, block_falls_onto_block):
     """6-6.4 cm onto its top (1.1 m/s) or over its edge: every substep within 3 mm (before: 10 ms block|block
     time constant in the fine step)."""
-    depths = [_fall_onto(env, deepest_substep_contact, offset, 0.060 + 0.002 * k) for k in range(3)]
+    depths = [block_falls_onto_block(env, offset, 0.060 + 0.002 * k) for k in range(3)]
     assert max(depths) <= 0.003, np.round(np.array(depths) * 1000, 2)

@@ -1,6 +1,7 @@
 """models.box_collision: the guard around MuJoCo's box-box collider drops the phantom contact (mujoco#3476) of a
 block landing on a sleeping block, and changes nothing where there is no phantom."""
 
+import contextlib
 import os
 import shutil
 import subprocess
@@ -15,41 +16,41 @@ from hhrc_suite.environments import physics_sleep
 from hhrc_suite.environments.flags import physics_flags
 from hhrc_suite.environments.symbolic import as_spec
 from hhrc_suite.models import box_collision
-from hhrc_suite.models.arenas import TABLE_TOP_Z
 from hhrc_suite.models.blocks import BLOCK_HALF_SIZE
 
 needs_cc = pytest.mark.skipif(shutil.which(os.environ.get("CC", "cc")) is None, reason="no C compiler")
 
 
-def _stack_and_hold(sleep: bool, monkeypatch, deepest_substep_contact, offset: float = 0.0):
-    """Block 1 let fall from 6 cm onto block 0 resting on the table (``offset`` off its centre); the deepest
-    contact (m) over 10 held control steps and the blocks' final poses."""
+def _stack_and_hold(sleep: bool, monkeypatch, block_falls_onto_block, offset: float = 0.0):
+    """Block 1 let fall from 6 cm onto block 0 resting on the table (``offset`` off its centre), sleeping as
+    ``sleep`` says; the deepest contact (m) over 10 held control steps and the blocks' final poses."""
     monkeypatch.setattr(physics_sleep, "SLEEP", sleep)
     env = robosuite.make("HHRCBuild", robots="Panda", task=as_spec("two-towers"), seed=0)
     try:
-        env.reset()
-        p0 = env.scene.block_pos(0)
-        p0[2] = TABLE_TOP_Z + BLOCK_HALF_SIZE
-        start = p0 + np.array([offset, 0.0, 2 * BLOCK_HALF_SIZE + 0.06])
-        for i, pos in enumerate((p0, start)):
-            env.sim.data.set_joint_qpos(env.scene.blocks[i].joints[0], [*pos, 1, 0, 0, 0])
-            env.sim.data.set_joint_qvel(env.scene.blocks[i].joints[0], np.zeros(6))
-        env.sim.forward()
-        deepest = deepest_substep_contact(env, 10)
+        deepest = block_falls_onto_block(env, offset, 0.06)
         return deepest, env.blocks_pos().copy()
     finally:
         env.close()
 
 
+@contextlib.contextmanager
+def mujoco_box_box(monkeypatch):
+    """MuJoCo's own box-box collider inside, the guard back after."""
+    monkeypatch.setattr(box_collision, "ENABLED", False)
+    box_collision.uninstall()
+    try:
+        yield
+    finally:
+        monkeypatch.setattr(box_collision, "ENABLED", True)
+        box_collision.uninstall()
+        assert box_collision.install()
+
+
 @pytest.fixture
 def guard_off(monkeypatch):
     """MuJoCo's own box-box collider for the test, the guard back after it."""
-    monkeypatch.setattr(box_collision, "ENABLED", False)
-    box_collision.uninstall()
-    yield
-    monkeypatch.undo()
-    box_collision.uninstall()
-    assert box_collision.install()
+    with mujoco_box_box(monkeypatch):
+        yield
 
 
 @needs_cc
@@ -60,10 +61,10 @@ def test_the_guard_is_installed_by_default_and_recorded():
 
 
 @needs_cc
-def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkeypatch, deepest_substep_contact):
+def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkeypatch, block_falls_onto_block):
     box_collision.install()
     box_collision.reset_counts()
-    deepest, _ = _stack_and_hold(True, monkeypatch, deepest_substep_contact)
+    deepest, _ = _stack_and_hold(True, monkeypatch, block_falls_onto_block)
     dropped, penetrating, deepest_dropped = box_collision.dropped_contacts()
     assert deepest <= 0.003, deepest
     assert dropped >= penetrating > 0 and deepest_dropped > 0.02  # the phantom was there, about a block deep
@@ -71,28 +72,22 @@ def test_the_guard_drops_the_phantom_of_a_block_landing_on_a_sleeping_one(monkey
 
 
 @needs_cc
-def test_without_the_guard_the_phantom_is_there(monkeypatch, deepest_substep_contact, guard_off):
+def test_without_the_guard_the_phantom_is_there(monkeypatch, block_falls_onto_block, guard_off):
     """The same stack with MuJoCo's own collider: the contact the guard drops (so the test above can fail)."""
     assert not box_collision.installed() and physics_flags()["BOXBOX_GUARD"] is False
-    deepest, _ = _stack_and_hold(True, monkeypatch, deepest_substep_contact)
+    deepest, _ = _stack_and_hold(True, monkeypatch, block_falls_onto_block)
     assert deepest > 0.02, deepest
 
 
 @needs_cc
-def test_with_sleeping_off_the_guard_changes_nothing(monkeypatch, deepest_substep_contact):
+def test_with_sleeping_off_the_guard_changes_nothing(monkeypatch, block_falls_onto_block):
     """No phantom with sleeping off: the same poses bit for bit with the guard as with MuJoCo's own collider."""
     box_collision.install()
     box_collision.reset_counts()
-    guarded = _stack_and_hold(False, monkeypatch, deepest_substep_contact, offset=0.6 * BLOCK_HALF_SIZE)
+    guarded = _stack_and_hold(False, monkeypatch, block_falls_onto_block, offset=0.6 * BLOCK_HALF_SIZE)
     assert box_collision.dropped_contacts() == (0, 0, 0.0)
-    monkeypatch.setattr(box_collision, "ENABLED", False)
-    box_collision.uninstall()
-    try:
-        plain = _stack_and_hold(False, monkeypatch, deepest_substep_contact, offset=0.6 * BLOCK_HALF_SIZE)
-    finally:
-        monkeypatch.setattr(box_collision, "ENABLED", True)
-        box_collision.uninstall()
-        box_collision.install()
+    with mujoco_box_box(monkeypatch):
+        plain = _stack_and_hold(False, monkeypatch, block_falls_onto_block, offset=0.6 * BLOCK_HALF_SIZE)
     assert guarded[0] == plain[0] and np.array_equal(guarded[1], plain[1])
 
 

@@ -14,7 +14,11 @@ for every seed; `--meta-test-file` names another file of that shape in each run 
   cumulative = the sum of the four meta-test episodes (after 0, 1, 2, 3 context episodes).
 - ``gap_closed_final`` / ``gap_closed_cumulative`` (the headline): per task, the share of the gap from
   the best context-free policy to the Bayes-adaptive reference closed (its cumulative return is the
-  sum of its own four episodes). ``*_of_means``: the same share of the mean returns over all runs and tasks.
+  sum of its own four episodes). Tasks whose reference is not above the floor are left out of it (since
+  2026-12-25; ``gap_closed_cumulative_signed``: the old definition, which kept them and credited a learner
+  below both with more than the gap there). ``*_of_score_means``: the share of the gap that the mean
+  random-to-oracle score closes, every task counted (`aggregate.gap_closed_of_means`, bootstrap over
+  tasks); ``*_of_means``: the same share of the mean returns over all runs and tasks.
 - ``return_curve``: mean return after 0..3 context episodes, and after 3 minus after 1
   (``return_3_minus_1_paired``: the per seed and task difference aggregated, mean with its 95% interval).
 It also writes docs/fig3_headline.png (returns against environment steps, mean and 95% band over
@@ -31,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-from hhrc_suite.training.aggregate import aggregate, gap_closed
+from hhrc_suite.training.aggregate import aggregate, gap_closed, gap_closed_of_means
 from hhrc_suite.tasks.scoring import normalized_scores
 
 SPLITS = {"test": "heldout", "validation": "validation"}  # references' name -> meta_test.json's name
@@ -64,6 +68,11 @@ def scores(R: np.ndarray, ref: dict) -> dict:
         "score_cumulative": aggregate(normalized_scores(cum, 4 * rand, 4 * orc)),
         "gap_closed_final": aggregate(gap_closed(R[:, :, -1], cf, bayes[:, -1])),
         "gap_closed_cumulative": aggregate(gap_closed(cum, 4 * cf, bayes_cum)),
+        "gap_closed_cumulative_signed": aggregate(gap_closed(cum, 4 * cf, bayes_cum, signed=True)),
+        "gap_closed_final_of_score_means": gap_closed_of_means(*(normalized_scores(x, rand, orc) for x in
+                                                               (R[:, :, -1], cf, bayes[:, -1]))),
+        "gap_closed_cumulative_of_score_means": gap_closed_of_means(*(normalized_scores(x, 4 * rand, 4 * orc) for x in
+                                                                    (cum, 4 * cf, bayes_cum))),
         "gap_closed_cumulative_of_means": float((cum.mean() - 4 * cf.mean()) / (bayes_cum.mean() - 4 * cf.mean())),
         "gap_closed_final_of_means": float((R[:, :, -1].mean() - cf.mean()) / (bayes[:, -1].mean() - cf.mean())),
         "return_curve": R.mean(axis=(0, 1)).tolist(),
@@ -173,6 +182,8 @@ def main(argv=None) -> dict:
         "best_pearl_by_validation": best,
         "test_gap_closed_cumulative": t["gap_closed_cumulative"],
         "validation_gap_closed_cumulative": v["gap_closed_cumulative"],
+        "test_gap_closed_cumulative_of_score_means": t["gap_closed_cumulative_of_score_means"],
+        "validation_gap_closed_cumulative_of_score_means": v["gap_closed_cumulative_of_score_means"],
         "validation_minus_test_gap_closed_cumulative_iqm": v["gap_closed_cumulative"]["iqm"] - t["gap_closed_cumulative"]["iqm"],
         "test_return_after_1_and_3_context_episodes": [t["return_curve"][1], t["return_curve"][3]],
         "goals": {"gap_closed_cumulative IQM >= 2/3": t["gap_closed_cumulative"]["iqm"] >= 2 / 3,

@@ -46,8 +46,8 @@ def test_regions_are_disjoint_and_test_extrapolates(dist):
     assert fatigue_train <= dist.fatigue_train_max
     extra = [t for t in split["test"] if t.meta["region"] == "test-extrapolation"]
     assert extra and all(t.h1.fatigue > fatigue_train for t in extra)  # outside the training support
-    a = [_logit(t.h1.drop_switch) - _logit(t.h1.drop_repeat) for t in split["train"]]
-    assert max(a) <= dist.bands[0] < min(_logit(t.h1.drop_switch) - _logit(t.h1.drop_repeat)
+    a = [dist.switch_aversion(t.h1) for t in split["train"]]
+    assert max(a) <= dist.bands[0] < min(dist.switch_aversion(t.h1)
                                          for t in split["validation"])
     assert dist.sample(np.random.default_rng(5), "heldout") == dist.sample(np.random.default_rng(5), "test")
     with pytest.raises(ValueError, match="split"):
@@ -129,7 +129,7 @@ def test_hidden_aversion_bands_bound_the_magnitude_and_every_region_keeps_both_s
                           ("test", lambda m: m > hi)):
         profiles = [p for p in (dist.sample_profile(rng, split) for _ in range(200))
                     if p.fatigue <= dist.fatigue_train_max]  # the extrapolation part of test is any a
-        a = np.array([_logit(p.drop_switch) - _logit(p.drop_repeat) for p in profiles])
+        a = np.array([dist.switch_aversion(p) for p in profiles])
         assert all(inside(m) for m in np.abs(a)), split
         assert 0.3 < np.mean(a > 0) < 0.7, split  # repeat-or-switch is not known from the region
     assert TaskDistribution.named("hhrc-v1").aversion_magnitude is False  # hhrc-v1's regions bound a, not |a|

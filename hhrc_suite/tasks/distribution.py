@@ -233,7 +233,12 @@ class TaskDistribution:
     # ---- h1 -----------------------------------------------------------------------------
     def region(self, profile: H1Profile) -> str:
         """"train", "validation", "test" or "test-extrapolation" for an h1 profile."""
-        return self._region_of(_logit(profile.drop_switch) - _logit(profile.drop_repeat), profile.fatigue)
+        return self._region_of(self.switch_aversion(profile), profile.fatigue)
+
+    @staticmethod
+    def switch_aversion(profile: H1Profile) -> float:
+        """h1's switch aversion a = logit(drop_switch) - logit(drop_repeat), the axis the regions' bands cut."""
+        return _logit(profile.drop_switch) - _logit(profile.drop_repeat)
 
     def _region_of(self, aversion: float, fatigue: float) -> str:
         if fatigue > self.fatigue_train_max:

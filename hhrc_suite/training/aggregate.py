@@ -65,9 +65,44 @@ def aggregate(matrix, reps: int = REPS, seed: int = 0) -> dict:
     return out
 
 
-def gap_closed(returns, context_free, reference) -> np.ndarray:
-    """Per task, the share of the gap from the best context-free policy to the reference closed."""
+MIN_GAP = 0.5  # in return: a task whose reference is not this far above the floor has no gap to close
+
+
+def gap_closed(returns, context_free, reference, signed: bool = False) -> np.ndarray:
+    """Per task, the share of the gap from the best context-free policy to the reference closed; NaN (left
+    out of `aggregate`) where the reference is less than MIN_GAP above the floor: where it is below, the
+    share's sign flips and a learner below both would be credited with more than the whole gap.
+    ``signed=True``: the definition before 2026-12-25 (any |gap| >= MIN_GAP kept, negative gaps included)."""
     r, lo, hi = (np.asarray(x, dtype=float) for x in (returns, context_free, reference))
     span = hi - lo
+    kept = np.abs(span) >= MIN_GAP if signed else span >= MIN_GAP
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.where(np.abs(span) >= 0.5, (r - lo) / span, np.nan)
+        return np.where(kept, (r - lo) / span, np.nan)
+
+
+def gap_closed_of_means(scores, context_free, reference, reps: int = REPS, seed: int = 0) -> dict:
+    """{"point", "ci", "n_tasks"}: the share of the gap from the context-free policy to the reference that the
+    MEAN score closes, (mean score - mean floor) / (mean reference - mean floor), over a (runs x tasks) matrix
+    and per-task floors and references, all normalised per task (random 0, oracle 1) so that tasks weigh the
+    same. Unlike the IQM of per-task shares (`gap_closed`), it needs no task's gap to be positive (a
+    context-free rule can beat the reference on a task) and no task with a gap near 0 can carry it; it
+    counts every task, trimming none. 95% percentile bootstrap over tasks, each task's learner,
+    floor and reference resampled together (scipy.stats.bootstrap, paired)."""
+    from scipy import stats
+
+    m = np.atleast_2d(np.asarray(scores, dtype=float))
+    lo, hi = np.asarray(context_free, dtype=float), np.asarray(reference, dtype=float)
+    keep = np.isfinite(m).all(axis=0) & np.isfinite(lo) & np.isfinite(hi)
+    if not keep.any():
+        raise ValueError("gap_closed_of_means: no task with a finite score, floor and reference")
+    closed, gap = m[:, keep].mean(axis=0) - lo[keep], hi[keep] - lo[keep]
+    if gap.mean() <= 0:
+        raise ValueError(f"gap_closed_of_means: the reference is not above the floor on average ({gap.mean():.4g})")
+
+    def share(c, g, axis=-1):
+        return c.mean(axis=axis) / g.mean(axis=axis)
+
+    res = stats.bootstrap((closed, gap), share, paired=True, vectorized=True, n_resamples=reps,
+                          method="percentile", rng=np.random.default_rng(seed))
+    ci = res.confidence_interval
+    return {"point": float(share(closed, gap)), "ci": [float(ci.low), float(ci.high)], "n_tasks": int(keep.sum())}

@@ -121,6 +121,23 @@ def policy_rows(specs, make_policy, episodes: int, oracle) -> dict:
             "episodes": len(gaps)}
 
 
+class FirstEpisode:
+    """The reference on its first episode of a task each time (its belief reset to the prior)."""
+
+    def __init__(self, belief: BeliefPolicy):
+        self.belief = belief
+
+    def reset(self) -> None:
+        self.belief.set_task(self.belief.spec)  # the prior again: every episode is a first one
+        self.belief.reset()
+
+    def act(self, obs, mask, rng, game=None) -> int:
+        return self.belief.act(obs, mask, rng, game=game)
+
+    def observe(self, before, action, event) -> None:
+        self.belief.observe(before, action, event)
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--root", type=Path, required=True, help="folder with default/seed*/pearl.pt")
@@ -145,34 +162,16 @@ def main(argv=None) -> dict:
             specs, lambda spec, t=trainer, n=run.name: LearnerPolicy(t, n), args.episodes, oracle)
     for name, policy in cf.items():
         result["policies"][name] = policy_rows(specs, lambda spec, p=policy: p, args.episodes, oracle)
-    split = "test" if args.split == "test" else args.split
 
     def fresh_belief(spec):
-        belief = BeliefPolicy(dist, split, seed=1)
+        belief = BeliefPolicy(dist, args.split, seed=1)  # the prior of the split's region
         belief.set_task(spec)
-        return _FirstEpisode(belief)
+        return FirstEpisode(belief)
 
     result["policies"]["Bayes-adaptive, first episode"] = policy_rows(specs, fresh_belief, args.episodes, oracle)
     result["seconds"] = round(time.time() - t0, 1)
     report(result, args.out)
     return result
-
-
-class _FirstEpisode:
-    """The reference on its first episode of a task each time (its belief reset to the prior)."""
-
-    def __init__(self, belief: BeliefPolicy):
-        self.belief = belief
-
-    def reset(self) -> None:
-        self.belief.set_task(self.belief.spec)  # the prior again: every episode is a first one
-        self.belief.reset()
-
-    def act(self, obs, mask, rng, game=None) -> int:
-        return self.belief.act(obs, mask, rng, game=game)
-
-    def observe(self, before, action, event) -> None:
-        self.belief.observe(before, action, event)
 
 
 if __name__ == "__main__":

@@ -41,12 +41,11 @@ __all__ = ["CONTEXT_EPISODES", "ConfigError", "ExperimentConfig", "best_heuristi
 # slot latent that reads h2's order). "paper": PEARL as Rakelly et al. ran it: a flat latent from a
 # generic MLP over (s, a, r, s'), plain MLP actor and critics, nothing task-specific in the networks
 # (the observation itself still carries the env's hand-built candidate-fit features).
-# n_step 5 for every learner since 2026-12-25 (chosen on validation by a rule fixed before the runs: docs/training.md).
 VARIANTS = {
     "structured": dict(variant="structured", architecture="color_equivariant", hidden_sizes=(64,), film=True,
-                       slot_latent_dim=2, num_grad_steps_per_iteration=100, n_step=5),
+                       slot_latent_dim=2, num_grad_steps_per_iteration=100),
     "paper": dict(variant="paper", architecture="mlp", hidden_sizes=(128, 128), film=False, slot_latent_dim=0,
-                  num_grad_steps_per_iteration=100, n_step=5),
+                  num_grad_steps_per_iteration=100),
 }
 
 

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The headline's training runs: hhrc-train's default (structured PEARL + the non-adaptive SAC beside it)
-# and PEARL as in the paper (pearl.variant=paper, no second SAC), seeds 0-4, in ROOT/<variant>/seed<S>.
+# and PEARL as in the paper (pearl.variant=paper, 90 iterations, no second SAC), seeds 0-4, in ROOT/<variant>/seed<S>.
 #
 #     bash benchmarks/headline_runs.sh            # then: python benchmarks/headline.py
 #
@@ -23,6 +23,7 @@ mkdir -p "$ROOT"
 first=${SEEDS%% *}
 train default "$first" > "$ROOT/default-first.log" 2>&1
 ( for s in $SEEDS; do [ "$s" = "$first" ] || train default "$s"; done ) > "$ROOT/default.log" 2>&1 &
-( for s in $SEEDS; do train paper "$s" --set pearl.variant=paper --set sac_iterations=0; done ) > "$ROOT/paper.log" 2>&1 &
+# paper PEARL on 90 iterations (30 left it still rising; chosen on validation, docs/training.md 2026-12-25)
+( for s in $SEEDS; do train paper "$s" --set pearl.variant=paper --set sac_iterations=0 --set iterations=90; done ) > "$ROOT/paper.log" 2>&1 &
 wait
 echo "headline runs done in $ROOT"

@@ -28,11 +28,11 @@ import numpy as np
 import torch
 
 from common import report  # noqa: E402  (benchmarks/ is on sys.path when run as a script)
-from hhrc_suite.tasks.bayes import BeliefPolicy
+from hhrc_suite.tasks.bayes import BeliefPolicy, state_before
 from hhrc_suite.tasks.episode import new_game
 from hhrc_suite.tasks.game import WAIT
 from hhrc_suite.tasks.observation import encode
-from hhrc_suite.tasks.planner import TIE, Rules, TablePlanner
+from hhrc_suite.tasks.planner import TIE, ExactOraclePolicy
 from hhrc_suite.tasks.policies import context_free_policies
 from hhrc_suite.tasks.rng import make_rngs
 from hhrc_suite.training.experiment import ExperimentConfig, experiment_distribution, load_tasks, sample_tasks
@@ -41,20 +41,6 @@ from hhrc_suite.training.pearl import PearlTrainer
 CLASSES = ("wait where the oracle hands over", "hands over where the oracle waits",
            "a color that does not fit h2's current sub-goal", "a fitting color, not the oracle's")
 SPLITS = {"validation": "validation", "test": "heldout", "train": "train"}
-
-
-class OraclePlanners:
-    """The exact planner of each episode's truth, with WAIT an action in every state (a policy may wait
-    where waiting cannot help, and its loss there must be counted too); kept per (task, h1, order)."""
-
-    def __init__(self):
-        self.cache: dict = {}
-
-    def planner(self, spec, profile, order) -> TablePlanner:
-        key = (spec.to_json(), profile, tuple(order))
-        if key not in self.cache:
-            self.cache[key] = TablePlanner(Rules(spec, profile, order, all_waits=True))
-        return self.cache[key]
 
 
 class LearnerPolicy:
@@ -83,7 +69,7 @@ def classify(game, action: int, best: list[int]) -> int:
     return 2 if not game.fits(action) else 3
 
 
-def episode_regret(spec, policy, oracle: OraclePlanners, seed: int) -> tuple[np.ndarray, float, float]:
+def episode_regret(spec, policy, oracle: ExactOraclePolicy, seed: int) -> tuple[np.ndarray, float, float]:
     """(loss per class, the episode's return, the oracle's value at its start)."""
     rngs = make_rngs(seed)
     game = new_game(spec, rngs.humans)
@@ -98,10 +84,10 @@ def episode_regret(spec, policy, oracle: OraclePlanners, seed: int) -> tuple[np.
         gap = planner.value(state) - q[action]
         if gap > TIE:
             loss[classify(game, action, planner.best_actions(state))] += gap
-        before = {"position": game.position, "fatigue": game.fatigue, "last_color": game.last_color,
-                  "in_play": game.colors_in_play(), "remaining": [list(r) for r in game.remaining]}
+        observes = hasattr(policy, "observe")
+        before = state_before(game) if observes else None
         reward, event = game.step(action)
-        if hasattr(policy, "observe"):
+        if observes:
             policy.observe(before, action, event)
         total += reward
     return loss, total, start_value
@@ -151,7 +137,8 @@ def main(argv=None) -> dict:
         raise SystemExit(f"{args.root}/default/seed*/pearl.pt: no finished structured-PEARL run there")
     cfg = ExperimentConfig(suite=json.loads((runs[0] / "config.json").read_text()).get("suite"))
     specs = sample_tasks(cfg)[SPLITS[args.split]][:args.tasks]
-    dist, oracle, t0 = experiment_distribution(cfg), OraclePlanners(), time.time()
+    # WAIT valued in every state: a policy may wait where waiting cannot help, and that loss counts too
+    dist, oracle, t0 = experiment_distribution(cfg), ExactOraclePolicy(all_waits=True), time.time()
     cf = context_free_policies()
     result = {"runs": [str(r) for r in runs], "split": args.split, "tasks": len(specs), "policies": {}}
     for run in runs:

@@ -3,7 +3,7 @@
 import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution, TaskSpec
-from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief
+from hhrc_suite.tasks.bayes import BeliefPolicy, play_with_belief, state_before
 from hhrc_suite.tasks.rng import make_rngs
 
 
@@ -121,8 +121,7 @@ def _play_logged(spec, policy, rngs):
     policy.reset()
     total = 0.0
     while not game.over:
-        before = {"position": game.position, "fatigue": game.fatigue, "last_color": game.last_color,
-                  "in_play": game.colors_in_play(), "remaining": [list(r) for r in game.remaining]}
+        before = state_before(game)
         action = policy.act(None, game.legal_mask(), rngs.layout, game=game)
         reward, event = game.step(action)
         policy.observe(before, action, event)

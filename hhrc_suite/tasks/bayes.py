@@ -255,6 +255,12 @@ class BeliefPolicy:
             self.h2_w = new / new.sum()
 
 
+def state_before(game) -> dict:
+    """What `BeliefPolicy.observe` reads of the game as it was before a step (take it before `game.step`)."""
+    return {"position": game.position, "fatigue": game.fatigue, "last_color": game.last_color,
+            "in_play": game.colors_in_play(), "remaining": [list(r) for r in game.remaining]}
+
+
 def play_with_belief(spec, policy: BeliefPolicy, humans_rng, policy_rng) -> float:
     """One episode of a `BeliefPolicy` (it observes every step); the belief carries to the next call."""
     from hhrc_suite.tasks.episode import new_game
@@ -265,8 +271,7 @@ def play_with_belief(spec, policy: BeliefPolicy, humans_rng, policy_rng) -> floa
     total = 0.0
     obs = None
     while not game.over:
-        before = {"position": game.position, "fatigue": game.fatigue, "last_color": game.last_color,
-                  "in_play": game.colors_in_play(), "remaining": [list(r) for r in game.remaining]}
+        before = state_before(game)
         action = policy.act(obs, game.legal_mask(), policy_rng, game=game)
         reward, event = game.step(action)
         policy.observe(before, action, event)

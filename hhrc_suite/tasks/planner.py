@@ -213,17 +213,19 @@ class ExactOraclePolicy:
     """The exact oracle as a policy: told everything hidden (it reads `game`), acts optimally.
 
     One planner per episode's (task, h1, h2 order): memo tables are kept across episodes.
+    ``all_waits``: WAIT an action in every state (`Rules`), so that another policy's wait can be valued too.
     """
 
     name = "exact-oracle"
 
-    def __init__(self):
+    def __init__(self, all_waits: bool = False):
         self._planners: dict[tuple, ExactPlanner] = {}
+        self.all_waits = all_waits
 
     def planner(self, spec, profile, order) -> ExactPlanner:
         key = (spec.to_json(), profile, tuple(order))  # a spec's blocks dict makes it unhashable
         if key not in self._planners:
-            self._planners[key] = TablePlanner(Rules(spec, profile, order))
+            self._planners[key] = TablePlanner(Rules(spec, profile, order, all_waits=self.all_waits))
         return self._planners[key]
 
     def reset(self) -> None:

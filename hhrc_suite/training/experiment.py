@@ -62,12 +62,12 @@ class ExperimentConfig:
     # Without a suite, validation and test tasks come from this seed, the same for every training seed:
     # scores of several seeds are then a (runs x tasks) matrix for rliable's stratified bootstrap.
     eval_task_seed: int = 2026
-    # A fixed schedule (the run's length does not depend on the machine): 30 x 100 gradient steps,
-    # evaluated at iteration 0 and every 3 iterations (11 points), chosen on the validation region;
-    # timings and the runs behind the choice in docs/log.md.
-    iterations: int = 30  # PEARL meta-training iterations (fewer only if a time_budget_s runs out first)
+    # A fixed schedule (the run's length does not depend on the machine): 60 x 100 gradient steps,
+    # evaluated at iteration 0 and every 3 iterations (21 points), chosen on the validation region;
+    # timings and the runs behind the choice in docs/training.md (2026-12-25).
+    iterations: int = 60  # PEARL meta-training iterations (fewer only if a time_budget_s runs out first)
     eval_every: int = 3  # iterations between evaluations (and checkpoints); iteration 0 is always evaluated
-    sac_iterations: int = 30  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
+    sac_iterations: int = 60  # non-adaptive discrete SAC baseline iterations (latent_dim=0)
     baseline_episodes: int = 4  # episodes per task for the random/heuristic/oracle baselines
     eval_rollouts: int = 2  # rollouts per context step in the final meta-test
     # Wall-clock budget of the whole run in seconds (0: none, the default: a budget makes where training

@@ -1,13 +1,14 @@
 """Score learner probes on the VALIDATION region only (never test), the headline's way.
 
     python benchmarks/validation_probe.py RUN [RUN ...] [--rollouts R] [--refs benchmarks/results/headline_references.json]
-        [--paired-with BASE_RUN ...] [--json OUT] [--training-context]
+        [--paired-with BASE_RUN ...] [--json OUT] [--training-context] [--meta-test KEY=VALUE ...]
 
 Per run (a finished `hhrc-train` folder with meta_test.json): the validation return after 0..3 context
 episodes, the cumulative return, and the share of the cumulative gap from the best context-free policy
 to the Bayes-adaptive reference that it closes (IQM over the 40 tasks with its 95% stratified bootstrap
 interval, rliable, as `headline.py`), then the same over all the runs given (seeds x tasks). Test scores
-are not read: a probe's choice is made on validation alone.
+are not read: a probe's choice is made on validation alone. ``--meta-test eval_online_context=true``: the
+candidate runs meta-test with that setting (``config.META_TEST_FIELDS``; the baseline runs as trained).
 
 ``--rollouts R`` (R > 1) meta-tests each run's pearl.pt again on validation with R rollouts per context
 step (the humans' seed of every meta-test; the context grows by the first rollout of each step), which
@@ -19,6 +20,7 @@ and 8 rollouts gave one checkpoint's cumulative return 27 points apart (docs/tra
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -30,12 +32,13 @@ sys.path.insert(0, str(ROOT))
 from hhrc_suite.training.aggregate import aggregate, gap_closed  # noqa: E402
 
 
-def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1, training_context: bool = False) -> np.ndarray:
+def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1, training_context: bool = False,
+                       settings: dict | None = None) -> np.ndarray:
     """(tasks, 4) PEARL returns on validation after 0..3 context episodes (meta_test.json's, or the mean
     of ``sequences`` fresh meta-tests, humans' seeds EVAL_SEED + i, with ``rollouts`` rollouts per
     context step). ``training_context``: the context episodes as training collects them instead
     (`meta_test_training_context`)."""
-    if rollouts <= 1 and sequences <= 1 and not training_context:
+    if rollouts <= 1 and sequences <= 1 and not training_context and not settings:
         return np.asarray(json.loads((Path(run) / "meta_test.json").read_text())["validation"]["pearl"], float)
     from hhrc_suite.training.experiment import load_tasks
     from hhrc_suite.training.pearl import PearlTrainer
@@ -43,6 +46,8 @@ def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1, trainin
 
     tasks = load_tasks(Path(run) / "tasks.json")["validation"]
     trainer = PearlTrainer.from_checkpoint(Path(run) / "pearl.pt", tasks[:1])
+    if settings:
+        trainer.cfg = dataclasses.replace(trainer.cfg, **settings)  # validated by PearlConfig.__post_init__
     if training_context:
         return np.mean([meta_test_training_context(trainer, tasks, CONTEXT_EPISODES, rollouts, EVAL_SEED + i)
                         for i in range(sequences)], axis=0)
@@ -94,6 +99,19 @@ def paired(R: np.ndarray, B: np.ndarray, ref: dict) -> dict:
             for k, v in d.items() if k in ("iqm", "iqm_ci", "mean", "mean_ci")}
 
 
+def meta_test_setting(text: str) -> tuple[str, object]:
+    """KEY=VALUE (VALUE a JSON literal: true, 0.1) for one of ``config.META_TEST_FIELDS``."""
+    from hhrc_suite.training.config import META_TEST_FIELDS
+
+    key, sep, value = text.partition("=")
+    if not sep or key not in META_TEST_FIELDS:
+        raise argparse.ArgumentTypeError(f"{text!r}: want KEY=VALUE with KEY one of {sorted(META_TEST_FIELDS)}")
+    try:
+        return key, json.loads(value)
+    except json.JSONDecodeError:
+        raise argparse.ArgumentTypeError(f"{text!r}: VALUE must be a JSON literal (true, false, 0.1)") from None
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+")
@@ -105,13 +123,17 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="write the scores here")
     ap.add_argument("--training-context", action="store_true",
                     help="context episodes as training collects them (z ~ prior, T = 1), not the evaluated ones")
+    ap.add_argument("--meta-test", dest="settings", action="append", default=[], type=meta_test_setting,
+                    metavar="KEY=VALUE", help="meta-test the candidate runs with this setting (baselines as trained)")
     args = ap.parse_args(argv)
     ref = json.loads(Path(args.refs).read_text())["validation"]
-    mats = [validation_returns(Path(r), args.rollouts, args.sequences, args.training_context) for r in args.runs]
+    settings = dict(args.settings)
+    mats = [validation_returns(Path(r), args.rollouts, args.sequences, args.training_context, settings)
+            for r in args.runs]
     for run, m in zip(args.runs, mats):
         print(run, json.dumps(score(m[None], ref)))
     out = {"runs": args.runs, "rollouts": args.rollouts, "sequences": args.sequences,
-           "training_context": args.training_context,
+           "training_context": args.training_context, "meta_test_settings": settings,
            "all": score(np.stack(mats), ref)}
     if len(mats) > 1:
         print("all", json.dumps(out["all"]))

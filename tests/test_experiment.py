@@ -146,16 +146,18 @@ def test_eval_cli_on_the_run(quick_run, capsys):
 def test_eval_cli_meta_test_settings(quick_run, tmp_path, capsys):
     run, _ = quick_run
     out = tmp_path / "e.json"
-    assert cli.eval_main([str(run), "--temperature", "0", "--prior-mean", "--posterior-mean", "--out", str(out)]) == 0
-    assert json.loads(out.read_text())["meta_test"] == {"eval_posterior_mean": True, "eval_prior_mean": True,
-                                                        "eval_temperature": 0.0}
+    assert cli.eval_main([str(run), "--temperature", "0", "--prior-mean", "--posterior-mean", "--online-context",
+                          "--out", str(out)]) == 0
+    assert json.loads(out.read_text())["meta_test"] == {"eval_online_context": True, "eval_posterior_mean": True,
+                                                        "eval_prior_mean": True, "eval_temperature": 0.0}
     # without flags the checkpoint's own meta-test settings hold (here: ones that differ from the defaults)
     ckpt = torch.load(run / "pearl.pt", weights_only=True)
-    ckpt["config"].update(eval_posterior_mean=True, eval_prior_mean=True, eval_temperature=0.5)
+    ckpt["config"].update(eval_posterior_mean=True, eval_prior_mean=True, eval_temperature=0.5,
+                          eval_online_context=True)
     torch.save(ckpt, tmp_path / "own.pt")
     assert cli.eval_main([str(tmp_path / "own.pt"), "--n-tasks", "2", "--out", str(out)]) == 0
-    assert json.loads(out.read_text())["meta_test"] == {"eval_posterior_mean": True, "eval_prior_mean": True,
-                                                        "eval_temperature": 0.5}
+    assert json.loads(out.read_text())["meta_test"] == {"eval_online_context": True, "eval_posterior_mean": True,
+                                                        "eval_prior_mean": True, "eval_temperature": 0.5}
     assert cli.eval_main([str(run), "--temperature", "-1", "--out", str(out)]) == 2
     assert "pearl.eval_temperature: must be >= 0" in capsys.readouterr().err
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -301,6 +302,35 @@ def test_pearl_adapts_to_hidden_task_from_rewards():
     # H = 5, two actions: knowing the task gives 5, not knowing it gives 2.5 in expectation
     assert after >= 4.0, res.mean(0)
     assert after > before + 1.0, res.mean(0)
+    # online inference (z re-inferred after every step): one rewarded step tells the task, so the
+    # first episode, on a prior sample of z offline, adapts too
+    trainer.cfg = dataclasses.replace(trainer.cfg, eval_online_context=True)
+    online = trainer.meta_test(test_tasks, n_context_episodes=3, n_eval_rollouts=2, seed=123)
+    assert online[:, 0].mean() >= 4.0 and online[:, 0].mean() > before + 1.0, (res.mean(0), online.mean(0))
+
+
+def test_rollout_hands_z_update_the_steps_so_far_and_acts_on_its_z():
+    trainer = make_trainer()
+    env = trainer.env_for([0, 1, 1])
+    calls, used = [], []
+    act = trainer.sac.act
+    trainer.sac.act = lambda obs, mask, z, **kw: (used.append(z[0, 0].item()), act(obs, mask, z, **kw))[1]
+
+    def z_update(tr, valid, t):
+        calls.append((t, int(valid[:, :t].sum()), int(valid[:, t:].sum())))
+        return torch.full((3, trainer.cfg.z_dim), float(t))
+
+    trainer.rollout(env, torch.zeros(3, trainer.cfg.z_dim), z_update=z_update)
+    assert calls == [(t, 3 * t, 0) for t in range(1, 5)]  # H = 5: before steps 1..4, t steps filled, none after
+    assert used == [0.0, 1.0, 2.0, 3.0, 4.0]
+
+
+def test_online_inference_is_a_checked_meta_test_setting():
+    from hhrc_suite.training.config import META_TEST_FIELDS, ConfigError
+
+    assert "eval_online_context" in META_TEST_FIELDS  # hhrc-eval may set it on a trained checkpoint
+    with pytest.raises(ConfigError, match="eval_online_context"):
+        small_cfg(eval_online_context="yes")
 
 
 def test_losses_match_golden():
@@ -420,6 +450,7 @@ def test_a_complete_config_written_before_the_new_fields_keeps_what_it_ran():
         del old[k]
     cfg = PearlConfig.from_dict(old)
     assert (cfg.n_step, cfg.q_init_return) == (LEGACY_VALUES["n_step"], LEGACY_VALUES["q_init_return"])
+    assert cfg.eval_online_context is LEGACY_VALUES["eval_online_context"] is False
     exp = ExperimentConfig().to_dict()
     exp["pearl"] = old
     assert ExperimentConfig.from_dict(exp).pearl.q_init_return == LEGACY_VALUES["q_init_return"]

@@ -134,6 +134,9 @@ def eval_main(argv=None) -> int:
     parser.add_argument("--posterior-mean", action="store_true",
                         help="after the first episode, act on the posterior mean of z rather than a sample "
                              "(default: the checkpoint's eval_posterior_mean)")
+    parser.add_argument("--online-context", action="store_true",
+                        help="re-infer z after every step from the context and the episode so far "
+                             "(default: the checkpoint's eval_online_context)")
     parser.add_argument("--workers", type=int, default=None,
                         help="meta-test the tasks over N Ray workers, each task on its own random streams (the "
                              "same returns for any N; serially without ray installed). Physics is always task by task")
@@ -145,6 +148,7 @@ def eval_main(argv=None) -> int:
         # only what was asked for: the rest stays as the checkpoint's config has it
         settings = {k: v for k, v in (("eval_prior_mean", args.prior_mean or None),
                                       ("eval_posterior_mean", args.posterior_mean or None),
+                                      ("eval_online_context", args.online_context or None),
                                       ("eval_temperature", args.temperature)) if v is not None}
         result = evaluate_checkpoint(args.target, args.backend, args.split, args.n_tasks, args.rollouts, args.seed,
                                      meta_test_settings=settings, workers=args.workers, address=args.address)

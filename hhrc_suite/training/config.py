@@ -89,6 +89,9 @@ class PearlConfig:
     eval_temperature: float = 0.1
     eval_posterior_mean: bool = False  # after the first context episode, act on the posterior mean of z
     eval_prior_mean: bool = False  # first episode on z = 0 rather than a prior sample (off: PEARL's protocol)
+    # Re-infer z after every step from the context episodes plus the episode so far (online inference, as
+    # variBAD's); off: PEARL's one z per episode. A sample, or the mean with eval_posterior_mean.
+    eval_online_context: bool = False
 
     @property
     def z_dim(self) -> int:
@@ -134,7 +137,7 @@ class PearlConfig:
                                    max_len=2 if self.architecture == "color_equivariant" else None)
         self.encoder_hidden_sizes = widths(p + "encoder_hidden_sizes", self.encoder_hidden_sizes)
         for name in ("film", "use_next_obs_in_context", "q_init_return", "terminal_on_truncation", "eval_posterior_mean",
-                     "eval_prior_mean", "privileged_latent", "infer_flat_latent"):
+                     "eval_prior_mean", "eval_online_context", "privileged_latent", "infer_flat_latent"):
             boolean(p + name, getattr(self, name))
         integer(p + "latent_dim", self.latent_dim, 0)
         integer(p + "slot_latent_dim", self.slot_latent_dim, 0)
@@ -173,7 +176,7 @@ class PearlConfig:
 
 
 # Fields added after configs were written, with the value that reproduces what such a config ran.
-LEGACY_VALUES = {"n_step": 1, "q_init_return": False}
+LEGACY_VALUES = {"n_step": 1, "q_init_return": False, "eval_online_context": False}
 
 
 def with_legacy_fields(d: dict) -> dict:
@@ -188,7 +191,7 @@ def with_legacy_fields(d: dict) -> dict:
 
 
 # How a trained policy acts at meta-test (hhrc-eval may override these without retraining).
-META_TEST_FIELDS = frozenset({"eval_temperature", "eval_posterior_mean", "eval_prior_mean"})
+META_TEST_FIELDS = frozenset({"eval_temperature", "eval_posterior_mean", "eval_prior_mean", "eval_online_context"})
 # Fields that may differ between a checkpoint and the config loading it: where and how fast it runs,
 # and how it acts at meta-test (neither changes what was trained).
 RUNTIME_FIELDS = frozenset({"device", "torch_num_threads"}) | META_TEST_FIELDS

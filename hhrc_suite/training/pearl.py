@@ -56,6 +56,9 @@ from hhrc_suite.training.encoder import (
 )
 from hhrc_suite.training.sac import DiscreteSAC
 
+# What the context encoder reads of a transition (``make_context``).
+CONTEXT_FIELDS = ("obs", "action", "reward", "next_obs")
+
 __all__ = ["ARCHITECTURE_FIELDS", "CHECKPOINT_FORMAT", "CheckpointError", "IterationAborted", "PearlTrainer",
            "default_env_factory"]  # the checkpoint names stay importable from here
 
@@ -217,10 +220,13 @@ class PearlTrainer:
         return torch.as_tensor(x, dtype=dtype, device=self.device)
 
     @torch.no_grad()
-    def rollout(self, env, z: torch.Tensor | None, temperature: float = 1.0, seed: int | None = None):
+    def rollout(self, env, z: torch.Tensor | None, temperature: float = 1.0, seed: int | None = None,
+                z_update: Callable[[dict, np.ndarray, int], torch.Tensor] | None = None):
         """One episode in every slot of ``env`` with a fixed z per slot (n, L) or None.
 
         Actions are sampled at ``temperature`` (see ``DiscreteSAC.act``; 0 = argmax).
+        ``z_update(transitions, valid, t)``, if given, replaces z before every step t >= 1, from the
+        episode's first t steps (online inference, ``cfg.eval_online_context``).
 
         Returns ``(transitions, valid, returns)``: arrays (n, H, ...), bool (n, H) marking the
         steps taken before each slot's episode ended, and the undiscounted return per slot.
@@ -241,6 +247,8 @@ class PearlTrainer:
         obs, mask = env.reset(seed=seed)
         alive = np.ones(n, np.bool_)
         for t in range(H):
+            if z_update is not None and t > 0:
+                z = z_update(tr, valid, t)
             act_mask = np.asarray(mask, np.bool_) | ~alive[:, None]  # ended slots: any action is ignored
             actions = self.sac.act(self._tensor(obs, torch.float32), self._tensor(act_mask), z,
                                    generator=self.gen, temperature=temperature).cpu().numpy()
@@ -422,13 +430,31 @@ class PearlTrainer:
                 if z is None:
                     z = (self.sample_z(n, mean=self.cfg.eval_prior_mean) if k == 0
                          else self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean))
-                tr, valid, ret = self.rollout(env, z, temperature=temp, seed=seed if first else None)
+                online = self._online_z(context, ids) if self.inferred_online else None
+                tr, valid, ret = self.rollout(env, z, temperature=temp, seed=seed if first else None, z_update=online)
                 first = False
                 total += ret
                 if r == 0 and k < n_context_episodes:
                     context.add_rollouts(ids, tr, valid)
             results[:, k] = total / n_eval_rollouts
         return results
+
+    @property
+    def inferred_online(self) -> bool:
+        """Whether meta-test re-infers z within the episode: ``cfg.eval_online_context`` with an encoder."""
+        return self.cfg.eval_online_context and self.encoder is not None and not self.privileged
+
+    def _online_z(self, context: MultiTaskBuffer, ids: np.ndarray) -> Callable[[dict, np.ndarray, int], torch.Tensor]:
+        """``rollout``'s z_update for online inference: z ~ q(z | the context episodes + the episode's
+        first t steps), the posterior mean with ``cfg.eval_posterior_mean``."""
+        past, past_valid = context.all(ids)
+
+        def z_after(tr: dict, valid: np.ndarray, t: int) -> torch.Tensor:
+            data = {k: np.concatenate([past[k], tr[k][:, :t]], axis=1) for k in CONTEXT_FIELDS}
+            return self.sample_z(len(ids), data, np.concatenate([past_valid, valid[:, :t]], axis=1),
+                                 mean=self.cfg.eval_posterior_mean)
+
+        return z_after
 
     # ------------------------------------------------------------------------------------------
     # checkpoints (hhrc_suite.training.checkpoint)

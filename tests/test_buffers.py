@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer
+from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer, with_episode_so_far
 
 OBS_DIM, N_ACTIONS = 3, 4
 
@@ -121,3 +121,18 @@ def test_ring_matches_a_reference_model(capacity, chunks):
         next_id += n
     assert stored_ids(buf, 0) == sorted(model)
     assert set(FIELDS) == set(buf.data)
+
+
+def test_with_episode_so_far_appends_the_first_t_steps_of_each_slot():
+    buf = MultiTaskBuffer(2, 3, obs_dim=1, n_actions=2)
+    buf.add(0, obs=np.zeros((2, 1)), action=np.array([1, 1]), reward=np.array([5.0, 5.0]), next_obs=np.zeros((2, 1)),
+            done=np.zeros(2, bool), mask=np.ones((2, 2), bool), next_mask=np.ones((2, 2), bool))
+    H = 4
+    tr = {k: np.zeros((2, H, *buf.data[k].shape[2:]), buf.data[k].dtype) for k in FIELDS}
+    tr["reward"][:] = np.arange(H)[None, :] + np.array([[10.0], [20.0]])
+    valid = np.array([[True, True, True, False], [True, False, False, False]])  # slot 1 ended after one step
+    data, ok = with_episode_so_far(buf.all(np.array([0, 1])), tr, valid, 3)
+    assert data["reward"].shape == (2, 3 + 3) and ok.shape == (2, 6)
+    assert ok.tolist() == [[True, True, False, True, True, True], [False, False, False, True, False, False]]
+    assert data["reward"][0][ok[0]].tolist() == [5.0, 5.0, 10.0, 11.0, 12.0]
+    assert data["reward"][1][ok[1]].tolist() == [20.0]

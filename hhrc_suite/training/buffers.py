@@ -16,6 +16,14 @@ import numpy as np
 FIELDS = ("obs", "action", "reward", "next_obs", "done", "mask", "next_mask")
 
 
+def with_episode_so_far(stored: tuple[dict, np.ndarray], tr: dict, valid: np.ndarray, t: int):
+    """``MultiTaskBuffer.all``'s (arrays, valid) with the first ``t`` steps of a batched rollout
+    (arrays (n, H, ...), ``valid`` (n, H)) appended per task: the context for online inference."""
+    data, data_valid = stored
+    return ({k: np.concatenate([data[k], tr[k][:, :t]], axis=1) for k in FIELDS},
+            np.concatenate([data_valid, valid[:, :t]], axis=1))
+
+
 class MultiTaskBuffer:
     def __init__(self, n_tasks: int, capacity: int, obs_dim: int, n_actions: int):
         if n_tasks < 1 or capacity < 1:

@@ -42,10 +42,13 @@ __all__ = ["CONTEXT_EPISODES", "ConfigError", "ExperimentConfig", "best_heuristi
 # generic MLP over (s, a, r, s'), plain MLP actor and critics, nothing task-specific in the networks
 # (the observation itself still carries the env's hand-built candidate-fit features).
 VARIANTS = {
+    # meta-test: z re-inferred after every step, on the posterior mean (chosen on validation, docs/training.md 12-25)
     "structured": dict(variant="structured", architecture="color_equivariant", hidden_sizes=(64,), film=True,
-                       slot_latent_dim=2, num_grad_steps_per_iteration=100),
+                       slot_latent_dim=2, num_grad_steps_per_iteration=100,
+                       eval_online_context=True, eval_posterior_mean=True),
+    # PEARL's own protocol at meta-test too: one z per episode, sampled
     "paper": dict(variant="paper", architecture="mlp", hidden_sizes=(128, 128), film=False, slot_latent_dim=0,
-                  num_grad_steps_per_iteration=100),
+                  num_grad_steps_per_iteration=100, eval_online_context=False, eval_posterior_mean=False),
 }
 
 

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from hhrc_suite.training.buffers import MultiTaskBuffer
+from hhrc_suite.training.buffers import MultiTaskBuffer, with_episode_so_far
 from hhrc_suite.training import checkpoint, cpu_memory
 from hhrc_suite.training.checkpoint import ARCHITECTURE_FIELDS, CHECKPOINT_FORMAT, CheckpointError
 from hhrc_suite.training.config import PearlConfig
@@ -55,9 +55,6 @@ from hhrc_suite.training.encoder import (
     privileged_z,
 )
 from hhrc_suite.training.sac import DiscreteSAC
-
-# What the context encoder reads of a transition (``make_context``).
-CONTEXT_FIELDS = ("obs", "action", "reward", "next_obs")
 
 __all__ = ["ARCHITECTURE_FIELDS", "CHECKPOINT_FORMAT", "CheckpointError", "IterationAborted", "PearlTrainer",
            "default_env_factory"]  # the checkpoint names stay importable from here
@@ -447,14 +444,9 @@ class PearlTrainer:
     def _online_z(self, context: MultiTaskBuffer, ids: np.ndarray) -> Callable[[dict, np.ndarray, int], torch.Tensor]:
         """``rollout``'s z_update for online inference: z ~ q(z | the context episodes + the episode's
         first t steps), the posterior mean with ``cfg.eval_posterior_mean``."""
-        past, past_valid = context.all(ids)
-
-        def z_after(tr: dict, valid: np.ndarray, t: int) -> torch.Tensor:
-            data = {k: np.concatenate([past[k], tr[k][:, :t]], axis=1) for k in CONTEXT_FIELDS}
-            return self.sample_z(len(ids), data, np.concatenate([past_valid, valid[:, :t]], axis=1),
-                                 mean=self.cfg.eval_posterior_mean)
-
-        return z_after
+        past = context.all(ids)
+        return lambda tr, valid, t: self.sample_z(len(ids), *with_episode_so_far(past, tr, valid, t),
+                                                  mean=self.cfg.eval_posterior_mean)
 
     # ------------------------------------------------------------------------------------------
     # checkpoints (hhrc_suite.training.checkpoint)

@@ -4,7 +4,7 @@
         [--out benchmarks/results/learner_regret.json]
 
 For each structured-PEARL checkpoint ROOT/default/seed*/pearl.pt (its first meta-test episode: z from the
-prior, actions at its meta-test temperature), the best context-free heuristic of the split and the
+prior, re-inferred within the episode where the checkpoint meta-tests online, actions at its meta-test temperature), the best context-free heuristic of the split and the
 Bayes-adaptive reference's first episode play the split's tasks in the pure-Python game. At every step the
 exact oracle's planner for the episode's truth (h1's profile, h2's traits and the order h2 follows this
 episode) gives V*(s) - Q*(s, a), the expected return the step gives up; summed over an episode it is the
@@ -44,14 +44,15 @@ SPLITS = {"validation": "validation", "test": "heldout", "train": "train"}
 
 
 class LearnerPolicy:
-    """A trained PEARL checkpoint acting in the pure-Python game with one z per episode (its first meta-test
-    episode: z from the prior)."""
+    """A trained PEARL checkpoint acting in the pure-Python game as in its first meta-test episode: z from the
+    prior, re-inferred after every step from the steps so far where the checkpoint meta-tests online
+    (``PearlTrainer.inferred_online``), else one z for the episode."""
 
     def __init__(self, trainer: PearlTrainer, name: str):
-        self.trainer, self.name, self.z = trainer, name, None
+        self.trainer, self.name, self.z, self.steps = trainer, name, None, []
 
     def reset(self) -> None:
-        self.z = self.trainer.sample_z(1)
+        self.z, self.steps = self.trainer.sample_z(1), []
 
     def act(self, obs, mask, rng, game=None) -> int:
         with torch.no_grad():
@@ -59,6 +60,14 @@ class LearnerPolicy:
                                      torch.as_tensor(np.asarray(mask, bool)[None]), self.z,
                                      generator=self.trainer.gen, temperature=self.trainer.cfg.eval_temperature)
         return int(a.item())
+
+    def after_step(self, obs, action: int, reward: float, next_obs) -> None:
+        if not self.trainer.inferred_online:
+            return
+        self.steps.append((obs, action, reward, next_obs))
+        data = {k: np.asarray([col], dtype) for k, col, dtype in
+                zip(("obs", "action", "reward", "next_obs"), zip(*self.steps), (np.float32, np.int64, np.float32, np.float32))}
+        self.z = self.trainer.sample_z(1, data, np.ones((1, len(self.steps)), bool), mean=self.trainer.cfg.eval_posterior_mean)
 
 
 def classify(game, action: int, best: list[int]) -> int:
@@ -78,7 +87,8 @@ def episode_regret(spec, policy, oracle: ExactOraclePolicy, seed: int) -> tuple[
     policy.reset()
     while not game.over:
         mask = game.legal_mask()
-        action = policy.act(encode(game), mask, rngs.layout, game=game)
+        obs = encode(game)
+        action = policy.act(obs, mask, rngs.layout, game=game)
         state = game.key()
         q = planner.q_values(state)
         gap = planner.value(state) - q[action]
@@ -89,6 +99,8 @@ def episode_regret(spec, policy, oracle: ExactOraclePolicy, seed: int) -> tuple[
         reward, event = game.step(action)
         if observes:
             policy.observe(before, action, event)
+        if hasattr(policy, "after_step"):
+            policy.after_step(obs, action, reward, encode(game))
         total += reward
     return loss, total, start_value
 

@@ -19,6 +19,8 @@ for every seed; `--meta-test-file` names another file of that shape in each run 
   below both with more than the gap there). ``*_of_score_means``: the share of the gap that the mean
   random-to-oracle score closes, every task counted (`aggregate.gap_closed_of_means`, bootstrap over
   tasks); ``*_of_means``: the same share of the mean returns over all runs and tasks.
+- ``cumulative_return_minus_best_context_free``: the learner's cumulative return minus the best context-free
+  policy's, per seed and task, aggregated (mean and IQM with intervals).
 - ``return_curve``: mean return after 0..3 context episodes, and after 3 minus after 1
   (``return_3_minus_1_paired``: the per seed and task difference aggregated, mean with its 95% interval).
 It also writes docs/fig3_headline.png (returns against environment steps, mean and 95% band over
@@ -78,6 +80,8 @@ def scores(R: np.ndarray, ref: dict) -> dict:
         "return_curve": R.mean(axis=(0, 1)).tolist(),
         "cumulative_return": float(cum.mean()),
         "cumulative_return_per_seed": cum.mean(axis=1).tolist(),
+        # per seed and task, the learner's cumulative return minus the best context-free policy's (in return)
+        "cumulative_return_minus_best_context_free": aggregate(cum - 4 * cf[None]),
     }
     out["return_3_minus_1"] = out["return_curve"][3] - out["return_curve"][1]
     out["return_3_minus_1_paired"] = aggregate(R[:, :, 3] - R[:, :, 1])

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer, with_episode_so_far
+from hhrc_suite.training.buffers import FIELDS, MultiTaskBuffer, random_prefix, with_episode_so_far
 
 OBS_DIM, N_ACTIONS = 3, 4
 
@@ -136,3 +136,14 @@ def test_with_episode_so_far_appends_the_first_t_steps_of_each_slot():
     assert ok.tolist() == [[True, True, False, True, True, True], [False, False, False, True, False, False]]
     assert data["reward"][0][ok[0]].tolist() == [5.0, 5.0, 10.0, 11.0, 12.0]
     assert data["reward"][1][ok[1]].tolist() == [20.0]
+
+
+def test_random_prefix_keeps_a_uniform_one_to_n_of_each_rows_valid_entries():
+    valid = np.arange(8)[None, :] < np.array([8, 3, 1, 0])[:, None]
+    rng = np.random.default_rng(0)
+    kept = np.array([random_prefix(valid, rng).sum(axis=1) for _ in range(2000)])
+    assert kept.min(axis=0).tolist() == [1, 1, 1, 0] and kept.max(axis=0).tolist() == [8, 3, 1, 0]
+    assert abs(kept[:, 0].mean() - 4.5) < 0.2  # uniform on 1..8
+    cut = random_prefix(valid, rng)
+    assert not (cut & ~valid).any()  # never marks padding valid
+    assert all(row[: row.sum()].all() for row in cut)  # a prefix of the row

@@ -458,3 +458,20 @@ def test_a_complete_config_written_before_the_new_fields_keeps_what_it_ran():
     assert PearlConfig.from_dict({"kl_lambda": 1.0}).q_init_return == PearlConfig().q_init_return
     exp["pearl"] = {"kl_lambda": 1.0}
     assert ExperimentConfig.from_dict(exp).pearl.q_init_return == ExperimentConfig().pearl.q_init_return
+
+
+def test_context_subsample_feeds_the_encoder_sets_of_random_size_and_is_off_by_default():
+    from hhrc_suite.training.config import ConfigError
+
+    assert PearlConfig().context_subsample is False
+    with pytest.raises(ConfigError, match="context_subsample"):
+        small_cfg(context_subsample=1)
+    torch.manual_seed(0)
+    plain, sub = make_trainer(small_cfg(seed=0)), make_trainer(small_cfg(seed=0, context_subsample=True))
+    seen = []
+    encoder_forward = sub.encoder.forward
+    sub.encoder.forward = lambda ctx, valid: (seen.append(valid.sum(1).tolist()), encoder_forward(ctx, valid))[1]
+    a, b = plain.train_iteration(), sub.train_iteration()
+    assert math.isfinite(b["critic_loss"]) and a["critic_loss"] != b["critic_loss"]
+    sizes = [n for step in seen for n in step]
+    assert min(sizes) >= 1 and len(set(sizes)) > 5  # sizes from 1 up, not always the full 16

@@ -16,6 +16,13 @@ import numpy as np
 FIELDS = ("obs", "action", "reward", "next_obs", "done", "mask", "next_mask")
 
 
+def random_prefix(valid: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """``valid`` (T, N), each row cut to its first k True entries, k uniform in 1..n (n its True count, at
+    least 1). Of ``sample_without_replacement``'s random sample, a random subset of random size."""
+    keep = rng.integers(1, np.maximum(valid.sum(axis=1), 1) + 1)
+    return valid & (np.arange(valid.shape[1])[None, :] < keep[:, None])
+
+
 def with_episode_so_far(stored: tuple[dict, np.ndarray], tr: dict, valid: np.ndarray, t: int):
     """``MultiTaskBuffer.all``'s (arrays, valid) with the first ``t`` steps of a batched rollout
     (arrays (n, H, ...), ``valid`` (n, H)) appended per task: the context for online inference."""

@@ -75,6 +75,9 @@ class PearlConfig:
     meta_batch_size: int = 8  # tasks per gradient step (PEARL: 16; 8 x 128 is ~3x cheaper on CPU)
     batch_size: int = 128  # RL transitions per task per gradient step (PEARL: 256)
     context_batch_size: int = 64  # context transitions per task per gradient step (PEARL: 64)
+    # Each task's context in a gradient step keeps only a uniform 1..n of its n sampled transitions, so the
+    # encoder also learns from a few (as online inference asks of it early in an episode). False: all n.
+    context_subsample: bool = False
     num_grad_steps_per_iteration: int = 250  # gradient steps per train_iteration (PEARL: 2000)
     num_tasks_per_collect: int = 5  # training tasks collected from per iteration (PEARL: 5)
     num_initial_episodes: int = 4  # episodes with z ~ prior for every training task before the first update
@@ -137,7 +140,8 @@ class PearlConfig:
                                    max_len=2 if self.architecture == "color_equivariant" else None)
         self.encoder_hidden_sizes = widths(p + "encoder_hidden_sizes", self.encoder_hidden_sizes)
         for name in ("film", "use_next_obs_in_context", "q_init_return", "terminal_on_truncation", "eval_posterior_mean",
-                     "eval_prior_mean", "eval_online_context", "privileged_latent", "infer_flat_latent"):
+                     "eval_prior_mean", "eval_online_context", "context_subsample", "privileged_latent",
+                     "infer_flat_latent"):
             boolean(p + name, getattr(self, name))
         integer(p + "latent_dim", self.latent_dim, 0)
         integer(p + "slot_latent_dim", self.slot_latent_dim, 0)
@@ -176,7 +180,7 @@ class PearlConfig:
 
 
 # Fields added after configs were written, with the value that reproduces what such a config ran.
-LEGACY_VALUES = {"n_step": 1, "q_init_return": False, "eval_online_context": False}
+LEGACY_VALUES = {"n_step": 1, "q_init_return": False, "eval_online_context": False, "context_subsample": False}
 
 
 def with_legacy_fields(d: dict) -> dict:

@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from hhrc_suite.training.buffers import MultiTaskBuffer, with_episode_so_far
+from hhrc_suite.training.buffers import MultiTaskBuffer, random_prefix, with_episode_so_far
 from hhrc_suite.training import checkpoint, cpu_memory
 from hhrc_suite.training.checkpoint import ARCHITECTURE_FIELDS, CHECKPOINT_FORMAT, CheckpointError
 from hhrc_suite.training.config import PearlConfig
@@ -338,6 +338,8 @@ class PearlTrainer:
         if self.encoder is None:
             return self.sac.update(batch)
         ctx, ctx_valid = self.context.sample_without_replacement(tasks, cfg.context_batch_size, self.rng)
+        if cfg.context_subsample:
+            ctx_valid = random_prefix(ctx_valid, self.rng)
         mu, var = self.posterior(ctx, ctx_valid)  # (T, L), with grad
         z = ContextEncoder.sample(mu, var, self.gen)  # one z per task, shared by its RL batch
         kl = kl_to_standard_normal(mu, var).mean()
@@ -408,7 +410,8 @@ class PearlTrainer:
         """Returns (n_tasks, n_context_episodes + 1): mean return after 0, 1, ... context episodes.
 
         For each k, ``n_eval_rollouts`` episodes are run with fresh z ~ q(z | first k episodes)
-        (prior for k = 0); the first of them becomes the (k+1)-th context episode. Actions are
+        (prior for k = 0; with ``cfg.eval_online_context`` re-inferred after every step from those and the
+        episode so far); the first of them becomes the (k+1)-th context episode. Actions are
         sampled at ``temperature`` (default ``cfg.eval_temperature``; 0 = argmax over legal actions).
         """
         if n_eval_rollouts < 1:

@@ -140,7 +140,9 @@ def test_eval_cli_on_the_run(quick_run, capsys):
     assert result["n_tasks"] == summary["n_heldout_tasks"]
     assert len(result["return_curve"]) == 4
     # the same seed and checkpoint give the same meta-test as the run's own final evaluation (1 rollout)
-    assert "return after 0,1,2,3" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "return after 0,1,2,3" in out
+    assert "eval_online_context=True" in out  # the protocol it meta-tested with, the structured preset's
 
 
 def test_eval_cli_meta_test_settings(quick_run, tmp_path, capsys):

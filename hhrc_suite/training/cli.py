@@ -157,6 +157,7 @@ def eval_main(argv=None) -> int:
         return 2
     curve = ", ".join(f"{c:.2f}" for c in result["return_curve"])
     print(f"{args.backend} backend, {result['n_tasks']} {args.split} tasks")
+    print("  meta-test settings: " + ", ".join(f"{k}={v}" for k, v in result["meta_test"].items()))
     print(f"  return after 0,1,2,3 context episodes: {curve}")
     print(f"  normalised score (final): {result['normalized_score']:.3f}")
     for key in ("random_return", "oracle_return", "theoretical_max"):

@@ -183,8 +183,8 @@ def quick_config(seed: int = 0) -> ExperimentConfig:
         time_budget_s=0.0,
         pearl=PearlConfig(seed=seed, architecture="mlp", num_grad_steps_per_iteration=40, meta_batch_size=4, batch_size=64,
                           context_batch_size=32, num_tasks_per_collect=4, hidden_sizes=(64, 64),
-                          encoder_hidden_sizes=(64, 64)),
-    )
+                          encoder_hidden_sizes=(64, 64), eval_online_context=True, eval_posterior_mean=True),
+    )  # meta-tests as the default preset does
 
 
 # ---- tasks and baselines --------------------------------------------------------------------------

@@ -15,12 +15,12 @@ and `eval_posterior_mean`).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 
+from hhrc_suite.training.config import with_meta_test_settings
 from hhrc_suite.training.experiment import load_tasks
 from hhrc_suite.training.scores import meta_test_scores
 from hhrc_suite.training.pearl import PearlTrainer
@@ -33,8 +33,8 @@ def scores_at(run: Path, checkpoint: str, temperatures, rollouts: int, posterior
     trainer = PearlTrainer.from_checkpoint(run / checkpoint, tasks[:1])
     out = {}
     for temperature in temperatures:
-        trainer.cfg = dataclasses.replace(trainer.cfg, eval_temperature=float(temperature),
-                                          eval_posterior_mean=posterior_mean, eval_prior_mean=prior_mean)
+        trainer.cfg = with_meta_test_settings(trainer.cfg, dict(eval_temperature=float(temperature),
+                                              eval_posterior_mean=posterior_mean, eval_prior_mean=prior_mean))
         s = meta_test_scores(trainer, tasks, baselines, rollouts)
         out[str(temperature)] = {"score": s["score"], "score_mean": s["score_mean"],
                                  "final_return": s["final_return"], "cumulative_return": float(np.sum(s["curve"])),

@@ -65,9 +65,10 @@ class LearnerPolicy:
         if not self.trainer.inferred_online:
             return
         self.steps.append((obs, action, reward, next_obs))
-        data = {k: np.asarray([col], dtype) for k, col, dtype in
-                zip(("obs", "action", "reward", "next_obs"), zip(*self.steps), (np.float32, np.int64, np.float32, np.float32))}
-        self.z = self.trainer.sample_z(1, data, np.ones((1, len(self.steps)), bool), mean=self.trainer.cfg.eval_posterior_mean)
+        obs_seq, actions, rewards, next_seq = zip(*self.steps)
+        data = {"obs": np.asarray([obs_seq], np.float32), "action": np.asarray([actions], np.int64),
+                "reward": np.asarray([rewards], np.float32), "next_obs": np.asarray([next_seq], np.float32)}
+        self.z = self.trainer.infer_online(data, np.ones((1, len(self.steps)), bool))
 
 
 def classify(game, action: int, best: list[int]) -> int:
@@ -85,9 +86,9 @@ def episode_regret(spec, policy, oracle: ExactOraclePolicy, seed: int) -> tuple[
     planner = oracle.planner(game.spec, game.profile, game.order)
     start_value, total, loss = planner.value(game.key()), 0.0, np.zeros(len(CLASSES))
     policy.reset()
+    obs = encode(game)
     while not game.over:
         mask = game.legal_mask()
-        obs = encode(game)
         action = policy.act(obs, mask, rngs.layout, game=game)
         state = game.key()
         q = planner.q_values(state)
@@ -99,8 +100,10 @@ def episode_regret(spec, policy, oracle: ExactOraclePolicy, seed: int) -> tuple[
         reward, event = game.step(action)
         if observes:
             policy.observe(before, action, event)
+        next_obs = encode(game)
         if hasattr(policy, "after_step"):
-            policy.after_step(obs, action, reward, encode(game))
+            policy.after_step(obs, action, reward, next_obs)
+        obs = next_obs
         total += reward
     return loss, total, start_value
 

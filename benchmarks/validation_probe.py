@@ -20,7 +20,6 @@ and 8 rollouts gave one checkpoint's cumulative return 27 points apart (docs/tra
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -41,13 +40,13 @@ def validation_returns(run: Path, rollouts: int = 1, sequences: int = 1, trainin
     if rollouts <= 1 and sequences <= 1 and not training_context and not settings:
         return np.asarray(json.loads((Path(run) / "meta_test.json").read_text())["validation"]["pearl"], float)
     from hhrc_suite.training.experiment import load_tasks
+    from hhrc_suite.training.config import with_meta_test_settings
     from hhrc_suite.training.pearl import PearlTrainer
     from hhrc_suite.training.scores import CONTEXT_EPISODES, EVAL_SEED
 
     tasks = load_tasks(Path(run) / "tasks.json")["validation"]
     trainer = PearlTrainer.from_checkpoint(Path(run) / "pearl.pt", tasks[:1])
-    if settings:
-        trainer.cfg = dataclasses.replace(trainer.cfg, **settings)  # validated by PearlConfig.__post_init__
+    trainer.cfg = with_meta_test_settings(trainer.cfg, settings or {})
     if training_context:
         return np.mean([meta_test_training_context(trainer, tasks, CONTEXT_EPISODES, rollouts, EVAL_SEED + i)
                         for i in range(sequences)], axis=0)

@@ -196,8 +196,24 @@ def with_legacy_fields(d: dict) -> dict:
 
 # How a trained policy acts at meta-test (hhrc-eval may override these without retraining).
 META_TEST_FIELDS = frozenset({"eval_temperature", "eval_posterior_mean", "eval_prior_mean", "eval_online_context"})
+
+
+def check_meta_test_settings(settings: dict) -> None:
+    """ConfigError naming any key of ``settings`` that is not one of ``META_TEST_FIELDS``."""
+    if set(settings) - META_TEST_FIELDS:
+        raise ConfigError(f"meta_test_settings: unknown {sorted(set(settings) - META_TEST_FIELDS)} "
+                          f"(allowed: {sorted(META_TEST_FIELDS)})")
+
+
+def with_meta_test_settings(cfg: PearlConfig, settings: dict) -> PearlConfig:
+    """``cfg`` acting at meta-test with ``settings`` (checked; values validated by PearlConfig), trained as before."""
+    check_meta_test_settings(settings)
+    return dataclasses.replace(cfg, **settings) if settings else cfg
+
+
 # Fields that may differ between a checkpoint and the config loading it: where and how fast it runs,
 # and how it acts at meta-test (neither changes what was trained).
 RUNTIME_FIELDS = frozenset({"device", "torch_num_threads"}) | META_TEST_FIELDS
 
-__all__ = ["ConfigError", "LEGACY_VALUES", "PearlConfig", "META_TEST_FIELDS", "RUNTIME_FIELDS", "with_legacy_fields"]
+__all__ = ["ConfigError", "LEGACY_VALUES", "PearlConfig", "META_TEST_FIELDS", "RUNTIME_FIELDS", "check_meta_test_settings",
+           "with_legacy_fields", "with_meta_test_settings"]

@@ -9,14 +9,14 @@ task's own (`ray_eval`): the same returns in this process or over Ray workers.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 
 from hhrc_suite.tasks import TaskDistribution
-from hhrc_suite.training.config import META_TEST_FIELDS, ConfigError
+from hhrc_suite.training.config import (META_TEST_FIELDS, ConfigError, check_meta_test_settings,
+                                        with_meta_test_settings)
 from hhrc_suite.training.experiment import evaluate_baselines, load_tasks
 from hhrc_suite.training.pearl import PearlTrainer
 from hhrc_suite.training.files import atomic_write_text
@@ -61,9 +61,7 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ConfigError(f"workers: must be an integer >= 1, got {workers!r}")
     settings = dict(meta_test_settings or {})
-    if set(settings) - META_TEST_FIELDS:
-        raise ConfigError(f"meta_test_settings: unknown {sorted(set(settings) - META_TEST_FIELDS)} "
-                         f"(allowed: {sorted(META_TEST_FIELDS)})")
+    check_meta_test_settings(settings)  # before any work
     ckpt, run = resolve_target(target)
     if run is not None and (run / "tasks.json").exists():
         tasks = load_tasks(run / "tasks.json")[split]
@@ -82,8 +80,7 @@ def evaluate_checkpoint(target, backend: str = "symbolic", split: str = "heldout
         baselines = evaluate_baselines(tasks, episodes=10, seed=seed * 7919 + 50_000)
     baselines = {k: v[: len(tasks)] for k, v in baselines.items()}
     trainer = PearlTrainer.from_checkpoint(ckpt, tasks[:1])
-    if settings:
-        trainer.cfg = dataclasses.replace(trainer.cfg, **settings)  # validated by PearlConfig.__post_init__
+    trainer.cfg = with_meta_test_settings(trainer.cfg, settings)
     per_task = None
     if backend == "physics" or workers is not None:
         # each task on its own streams from (seed, task index): the same returns for any number of

@@ -430,7 +430,8 @@ class PearlTrainer:
                 if z is None:
                     z = (self.sample_z(n, mean=self.cfg.eval_prior_mean) if k == 0
                          else self.sample_z(n, *context.all(ids), mean=self.cfg.eval_posterior_mean))
-                online = self._online_z(context, ids) if self.inferred_online else None
+                online = ((lambda tr, valid, t, past=context.all(ids): self.infer_online(  # past: this step's context
+                    *with_episode_so_far(past, tr, valid, t))) if self.inferred_online else None)
                 tr, valid, ret = self.rollout(env, z, temperature=temp, seed=seed if first else None, z_update=online)
                 first = False
                 total += ret
@@ -444,12 +445,10 @@ class PearlTrainer:
         """Whether meta-test re-infers z within the episode: ``cfg.eval_online_context`` with an encoder."""
         return self.cfg.eval_online_context and self.encoder is not None and not self.privileged
 
-    def _online_z(self, context: MultiTaskBuffer, ids: np.ndarray) -> Callable[[dict, np.ndarray, int], torch.Tensor]:
-        """``rollout``'s z_update for online inference: z ~ q(z | the context episodes + the episode's
-        first t steps), the posterior mean with ``cfg.eval_posterior_mean``."""
-        past = context.all(ids)
-        return lambda tr, valid, t: self.sample_z(len(ids), *with_episode_so_far(past, tr, valid, t),
-                                                  mean=self.cfg.eval_posterior_mean)
+    def infer_online(self, data: dict[str, np.ndarray], valid: np.ndarray) -> torch.Tensor:
+        """Online inference's z from a context that ends with the episode so far (arrays (n, N, ...)): a
+        posterior sample, or its mean with ``cfg.eval_posterior_mean``."""
+        return self.sample_z(len(valid), data, valid, mean=self.cfg.eval_posterior_mean)
 
     # ------------------------------------------------------------------------------------------
     # checkpoints (hhrc_suite.training.checkpoint)

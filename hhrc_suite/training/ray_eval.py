@@ -11,12 +11,12 @@ over the batch instead (faster in the symbolic body, used during training).
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from hhrc_suite.training.config import with_meta_test_settings
 from hhrc_suite.training.experiment import CONTEXT_EPISODES
 from hhrc_suite.training.pearl import PearlTrainer
 from hhrc_suite.training.ray_support import fault_point, run_jobs, say_serial, start_ray
@@ -42,8 +42,7 @@ class TaskEvaluator:
         self.trainer = PearlTrainer.from_checkpoint(checkpoint, [first_task])  # built on the symbolic body
         if backend == "physics":
             self.trainer.set_env_factory(self._recording(physics_factory))
-        if settings:
-            self.trainer.cfg = dataclasses.replace(self.trainer.cfg, **settings)  # validated by PearlConfig
+        self.trainer.cfg = with_meta_test_settings(self.trainer.cfg, settings or {})
         self.rollouts = int(rollouts)
 
     def _recording(self, factory):
